@@ -1,0 +1,367 @@
+"""The impedance map: lambda* over a grid of own x partner biases (Fig. 2A).
+
+It is the data a gain schedule looks up at run time (:mod:`soie.control`), saved as CSV
+and Parquet with a JSON side file of the parameters that made it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+
+from soie._errors import InputError
+from soie._io import atomic_write_json, write_figure, write_frame
+from soie.methods import CostMethod, Exact
+from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
+from soie.optimize import optimize_conditions
+from soie.params import SOIEParams
+
+__all__ = ["ImpedanceMap", "impedance_map", "parse_range"]
+
+_COLUMNS = [
+    "own_bias_deg",
+    "partner_bias_deg",
+    "lambda",
+    "stiffness_Nm_per_rad",
+    "damping_Nms_per_rad",
+    "cost",
+    "cost_se",
+    "at_bound",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class ImpedanceMap:
+    """lambda* on a rectangular grid of noise conditions.
+
+    Attributes
+    ----------
+    own_bias_deg : ndarray, shape (A,)
+        Own sensing biases delta_nu, deg, increasing.
+    partner_bias_deg : ndarray, shape (P,)
+        Partner (haptic) biases delta_mu, deg, increasing.
+    lambda_ : ndarray, shape (A, P)
+        lambda*[i, j] for own bias i and partner bias j.
+    cost, cost_se : ndarray, shape (A, P)
+        Jbar at lambda* and its standard error.
+    at_bound : ndarray of bool, shape (A, P)
+    rho_s : float
+        Viscosity/stiffness ratio used (damping = rho stiffness), s.
+    method : str
+        The cost method that made the map.
+    params : SOIEParams or None
+        The parameters (the biases of ``params.noise`` are overridden by the grid).
+    """
+
+    own_bias_deg: NDArray[np.float64]
+    partner_bias_deg: NDArray[np.float64]
+    lambda_: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    cost_se: NDArray[np.float64]
+    at_bound: NDArray[np.bool_]
+    rho_s: float = 0.01
+    method: str = "exact"
+    params: SOIEParams | None = None
+
+    def __post_init__(self) -> None:
+        a, p = self.own_bias_deg, self.partner_bias_deg
+        if a.ndim != 1 or p.ndim != 1 or self.lambda_.shape != (a.size, p.size):
+            raise InputError(
+                f"impedance map shapes disagree: {a.shape} own x {p.shape} partner biases "
+                f"but lambda is {self.lambda_.shape}"
+            )
+        if np.any(np.diff(a) <= 0) or np.any(np.diff(p) <= 0):
+            raise InputError("impedance map biases must be strictly increasing")
+
+    @property
+    def stiffness_Nm_per_rad(self) -> NDArray[np.float64]:
+        """Control stiffness lambda* 180/pi, Nm/rad; shape (A, P)."""
+        return self.lambda_ * DEG_PER_RAD
+
+    @property
+    def damping_Nms_per_rad(self) -> NDArray[np.float64]:
+        """Control viscosity rho lambda* 180/pi, Nm s/rad; shape (A, P)."""
+        return self.rho_s * self.stiffness_Nm_per_rad
+
+    @property
+    def lambda_min(self) -> float:
+        """Smallest lambda* of the map (the robot-robot "constant low")."""
+        return float(np.min(self.lambda_))
+
+    @property
+    def lambda_max(self) -> float:
+        """Largest lambda* of the map (the robot-robot "constant high", HIC)."""
+        return float(np.max(self.lambda_))
+
+    def lookup(self, own_bias_deg: ArrayLike, partner_bias_deg: ArrayLike) -> NDArray[np.float64]:
+        """lambda for a noise condition by bilinear interpolation, clipped to the grid.
+
+        A grid with one point along an axis is constant along it.
+
+        Parameters
+        ----------
+        own_bias_deg, partner_bias_deg : array_like
+            Broadcastable arrays of biases, deg.
+
+        Returns
+        -------
+        ndarray
+            lambda, of the broadcast shape.
+        """
+        x = np.asarray(own_bias_deg, dtype=float)
+        y = np.asarray(partner_bias_deg, dtype=float)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise InputError("noise biases for the gain lookup must be finite")
+        x, y = np.broadcast_arrays(x, y)
+
+        def locate(grid: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[Any, Any]:
+            if grid.size == 1:
+                return np.zeros(v.shape, dtype=int), np.zeros(v.shape)
+            vc = np.clip(v, grid[0], grid[-1])
+            i = np.clip(np.searchsorted(grid, vc, side="right") - 1, 0, grid.size - 2)
+            w = (vc - grid[i]) / (grid[i + 1] - grid[i])
+            return i, w
+
+        i, wx = locate(self.own_bias_deg, x)
+        j, wy = locate(self.partner_bias_deg, y)
+        L = self.lambda_
+        i1 = np.minimum(i + 1, L.shape[0] - 1)
+        j1 = np.minimum(j + 1, L.shape[1] - 1)
+        return np.asarray(
+            (1 - wx) * (1 - wy) * L[i, j]
+            + wx * (1 - wy) * L[i1, j]
+            + (1 - wx) * wy * L[i, j1]
+            + wx * wy * L[i1, j1]
+        )
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per condition: the columns of ``impedance_map.csv``."""
+        A, P = np.meshgrid(self.own_bias_deg, self.partner_bias_deg, indexing="ij")
+        return pd.DataFrame(
+            {
+                "own_bias_deg": A.ravel(),
+                "partner_bias_deg": P.ravel(),
+                "lambda": self.lambda_.ravel(),
+                "stiffness_Nm_per_rad": self.stiffness_Nm_per_rad.ravel(),
+                "damping_Nms_per_rad": self.damping_Nms_per_rad.ravel(),
+                "cost": self.cost.ravel(),
+                "cost_se": self.cost_se.ravel(),
+                "at_bound": self.at_bound.ravel(),
+            }
+        )
+
+    def effect_sizes(self) -> dict[str, float]:
+        """How much stiffness changes across the map with each noise (Nm/rad).
+
+        ``own_effect`` is the mean over partner biases of stiffness(own max) -
+        stiffness(own min); ``partner_effect`` likewise along the partner axis.
+        """
+        k = self.stiffness_Nm_per_rad
+        return {
+            "own_effect_Nm_per_rad": float(np.mean(k[-1, :] - k[0, :])),
+            "partner_effect_Nm_per_rad": float(np.mean(k[:, -1] - k[:, 0])),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form: grid axes, the table rows and the effect sizes."""
+        return {
+            "method": self.method,
+            "rho_s": self.rho_s,
+            "own_bias_deg": self.own_bias_deg.tolist(),
+            "partner_bias_deg": self.partner_bias_deg.tolist(),
+            "rows": self.to_frame().to_dict(orient="records"),
+            **self.effect_sizes(),
+        }
+
+    def save(self, out_dir: str | Path) -> dict[str, Path]:
+        """Write ``impedance_map.csv``, ``.parquet``, ``.json`` (parameters) and ``.png``."""
+        out = Path(out_dir)
+        df = self.to_frame()
+        meta = {
+            "method": self.method,
+            "rho_s": self.rho_s,
+            "own_bias_deg": self.own_bias_deg.tolist(),
+            "partner_bias_deg": self.partner_bias_deg.tolist(),
+            "params": None if self.params is None else asdict(self.params),
+            **self.effect_sizes(),
+        }
+        paths = {
+            "csv": write_frame(df, out / "impedance_map.csv"),
+            "parquet": write_frame(df, out / "impedance_map.parquet"),
+            "json": atomic_write_json(out / "impedance_map.json", meta),
+        }
+        paths["png"] = write_figure(self.plot(), out / "impedance_map.png")
+        return paths
+
+    @classmethod
+    def load(cls, path: str | Path) -> ImpedanceMap:
+        """Read a map saved by :meth:`save` (a folder, or its CSV or Parquet file)."""
+        p = Path(path)
+        if p.is_dir():
+            p = p / "impedance_map.parquet" if (p / "impedance_map.parquet").exists() else p / "impedance_map.csv"
+        if not p.exists():
+            raise InputError(f"no impedance map at {path}: run `soie map --out DIR` first")
+        try:
+            df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
+        except Exception as exc:  # a corrupt file of any kind
+            raise InputError(f"cannot read impedance map {p}: {exc.__class__.__name__}; regenerate it") from None
+        missing = [c for c in ("own_bias_deg", "partner_bias_deg", "lambda") if c not in df.columns]
+        if missing:
+            raise InputError(f"impedance map {p} lacks column(s) {', '.join(missing)}")
+        a = np.unique(df["own_bias_deg"].to_numpy(float))
+        b = np.unique(df["partner_bias_deg"].to_numpy(float))
+        if len(df) != a.size * b.size:
+            raise InputError(f"impedance map {p} is not a full grid of own x partner biases")
+        df = df.sort_values(["own_bias_deg", "partner_bias_deg"])
+        shape = (a.size, b.size)
+
+        def col(name: str, default: float) -> NDArray[np.float64]:
+            if name in df.columns:
+                return df[name].to_numpy(float).reshape(shape)
+            return np.full(shape, default)
+
+        lam = col("lambda", math.nan)
+        if not np.all(np.isfinite(lam)):
+            raise InputError(f"impedance map {p} has missing lambda values")
+        rho = 0.01
+        method = "exact"
+        meta = p.with_suffix(".json")
+        if meta.exists():
+            try:
+                m = json.loads(meta.read_text())
+                rho = float(m.get("rho_s", rho))
+                method = str(m.get("method", method))
+            except (ValueError, OSError):
+                pass
+        return cls(
+            own_bias_deg=a,
+            partner_bias_deg=b,
+            lambda_=lam,
+            cost=col("cost", math.nan),
+            cost_se=col("cost_se", 0.0),
+            at_bound=col("at_bound", 0.0).astype(bool),
+            rho_s=rho,
+            method=method,
+        )
+
+    def plot(self, ax: Any = None) -> Any:
+        """Heatmap of stiffness over own x partner bias (Fig. 2A); returns the figure."""
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(5.2, 4.2))
+        else:
+            fig = ax.figure
+        k = self.stiffness_Nm_per_rad
+
+        def edges(c: NDArray[np.float64]) -> NDArray[np.float64]:
+            if c.size == 1:
+                return np.array([c[0] - 0.5, c[0] + 0.5])
+            mid = 0.5 * (c[1:] + c[:-1])
+            return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+        mesh = ax.pcolormesh(edges(self.partner_bias_deg), edges(self.own_bias_deg), k, cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label="stiffness (Nm/rad)")
+        ax.set_xlabel("partner noise bias δμ (deg)")
+        ax.set_ylabel("own noise bias δν (deg)")
+        ax.set_title(f"SOIE optimal stiffness ({self.method})")
+        return fig
+
+
+def parse_range(text: str, name: str = "range") -> NDArray[np.float64]:
+    """Parse ``START:STOP:COUNT`` (inclusive linspace) or a single number.
+
+    Raises :class:`~soie._errors.InputError` with a one-line message if malformed.
+    """
+    parts = str(text).split(":")
+    try:
+        if len(parts) == 1:
+            vals = np.array([float(parts[0])])
+        elif len(parts) == 3:
+            start, stop, count = float(parts[0]), float(parts[1]), parts[2]
+            if not count.strip().isdigit() or int(count) < 1:
+                raise ValueError
+            vals = np.linspace(start, stop, int(count))
+            if int(count) > 1 and not stop > start:
+                raise InputError(f"{name} {text!r}: STOP must exceed START")
+        else:
+            raise ValueError
+    except InputError:
+        raise
+    except ValueError:
+        raise InputError(f"{name} {text!r} is malformed: write START:STOP:COUNT, e.g. 0:7:8") from None
+    if not np.all(np.isfinite(vals)):
+        raise InputError(f"{name} {text!r} must be finite numbers")
+    return vals
+
+
+def impedance_map(
+    own_bias_deg: ArrayLike,
+    partner_bias_deg: ArrayLike,
+    params: SOIEParams | None = None,
+    *,
+    method: CostMethod | None = None,
+    grid_points: int = 101,
+) -> ImpedanceMap:
+    """lambda* for every own x partner bias of a grid, in one batched optimisation.
+
+    Parameters
+    ----------
+    own_bias_deg : array_like, shape (A,)
+        Own sensing biases, deg (paper: 0, 1, ..., 7).
+    partner_bias_deg : array_like, shape (P,)
+        Partner biases, deg.
+    params : SOIEParams, optional
+        Everything else (stds, plant, cost); :func:`~soie.params.paper_defaults` if None.
+    method : CostMethod, optional
+        Exact (default) or Monte Carlo.
+    grid_points : int
+        Grid points of the lambda search.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = impedance_map(np.arange(8.0), np.arange(8.0))
+    >>> m.lambda_.shape
+    (8, 8)
+    """
+    params = SOIEParams() if params is None else params
+    method = Exact() if method is None else method
+    a = np.atleast_1d(np.asarray(own_bias_deg, dtype=float))
+    p = np.atleast_1d(np.asarray(partner_bias_deg, dtype=float))
+    if a.ndim != 1 or p.ndim != 1 or a.size == 0 or p.size == 0:
+        raise InputError("the map needs 1-D, non-empty own and partner bias grids")
+    agent = LinearAgent.from_params(params.agent)
+    A, P = np.meshgrid(a, p, indexing="ij")
+    nz = params.noise
+    noise = NoiseModel.create(
+        own_bias_deg=A.reshape(-1, 1),
+        own_std_deg=nz.own_std_deg,
+        partner_bias_deg=P.reshape(-1, 1),
+        partner_std_deg=nz.partner_std_deg,
+        motor_std_Nm=nz.motor_std_Nm,
+    )
+    r = optimize_conditions(agent, noise, params.cost, method=method, grid_points=grid_points)
+    shape = (a.size, p.size)
+    return ImpedanceMap(
+        own_bias_deg=a,
+        partner_bias_deg=p,
+        lambda_=r.lam.reshape(shape),
+        cost=r.cost.reshape(shape),
+        cost_se=r.se.reshape(shape),
+        at_bound=r.at_bound.reshape(shape),
+        rho_s=params.agent.rho_s,
+        method=method.name,
+        params=params,
+    )
+

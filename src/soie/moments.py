@@ -1,0 +1,190 @@
+"""Exact propagation of the mean and covariance of the tracking error (SPEC §2).
+
+The noise is one Gaussian sample per step of dt, held over the step (zero-order hold),
+so the discrete model is exact, not an approximation of eq_mean:
+
+``m+ = Phi m + G E[s]``, ``P+ = Phi P Phi' + G Var(s) G'``,
+``Phi = e^{Abar dt}``, ``G = int_0^dt e^{Abar s} ds B``,
+
+both from one matrix exponential of the augmented matrix [[Abar, B], [0, 0]] dt.
+Everything is batched: a whole lambda grid (and a grid of noise conditions) is one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from soie.model import LinearAgent, NoiseModel
+
+__all__ = ["Moments", "SteadyState", "discrete_step", "expm_batched", "propagate", "steady_state"]
+
+
+def discrete_step(
+    agent: LinearAgent, lam: ArrayLike, dt_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Zero-order-hold discretisation of the closed loop for a batch of lambda.
+
+    Returns
+    -------
+    Phi : ndarray, shape (*batch, 2n, 2n)
+        e^{Abar dt}.
+    G : ndarray, shape (*batch, 2n, n)
+        int_0^dt e^{Abar s} ds B: the response to a torque held over the step, deg per Nm.
+    """
+    Abar = agent.closed_loop(lam)
+    d, n = agent.B.shape
+    batch = Abar.shape[:-2]
+    # exp([[X, cY], [0, 0]]) = [[e^X, c F(X) Y], [0, 1]] is linear in the upper-right
+    # block, so B is scaled to unit size first: it keeps the norm (and the squarings) small.
+    scale = float(np.max(np.abs(agent.B))) or 1.0
+    aug = np.zeros((*batch, d + n, d + n))
+    aug[..., :d, :d] = Abar * dt_s
+    aug[..., :d, d:] = agent.B * (dt_s / scale)
+    E = expm_batched(aug)
+    return E[..., :d, :d], E[..., :d, d:] * scale
+
+
+def expm_batched(X: ArrayLike, *, order: int = 18) -> NDArray[np.float64]:
+    """Matrix exponential of a stack of small matrices, shape (..., k, k).
+
+    Scaling and squaring: X is scaled by 2^-s so that its 1-norm is at most 1/2, the
+    Taylor series is summed to ``order`` terms by Horner's rule (truncation error below
+    0.5^19/19! ~ 1e-23 relative), then squared s times. numpy's stacked matmul keeps a
+    whole lambda grid in a few calls; :func:`scipy.linalg.expm` is the reference it is
+    tested against.
+    """
+    A = np.asarray(X, dtype=float)
+    k = A.shape[-1]
+    norm = np.max(np.sum(np.abs(A), axis=-2), axis=-1) if A.size else np.zeros(A.shape[:-2])
+    s = int(max(0, np.ceil(np.log2(max(float(np.max(norm, initial=0.0)), 1e-300) / 0.5))))
+    As = A / (2.0**s)
+    eye = np.eye(k)
+    E = eye + As / order
+    for j in range(order - 1, 0, -1):
+        E = eye + (As @ E) / j
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+@dataclass(frozen=True, eq=False)
+class Moments:
+    """Mean and covariance trajectories of the tracking error.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (N + 1,)
+        Times of the samples, s; index 0 is the initial state.
+    mean : ndarray, shape (*batch, N + 1, 2n)
+        m_i, deg and deg/s.
+    cov : ndarray, shape (*batch, N + 1, 2n, 2n)
+        P_i, deg^2 (and deg^2/s, deg^2/s^2).
+    """
+
+    time_s: NDArray[np.float64]
+    mean: NDArray[np.float64]
+    cov: NDArray[np.float64]
+
+
+def propagate(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    lam: ArrayLike,
+    *,
+    dt_s: float,
+    n_steps: int,
+    m0: ArrayLike | None = None,
+    P0: ArrayLike | None = None,
+) -> Moments:
+    """Propagate (m, P) step by step with the exact one-step map.
+
+    Parameters
+    ----------
+    agent, noise : LinearAgent, NoiseModel
+        The closed loop and the noise condition(s); batch shapes broadcast with ``lam``.
+    lam : array_like, shape (*batch,) or (*batch, n)
+        Impedance parameters.
+    dt_s : float
+        Step, s.
+    n_steps : int
+        Number of steps N.
+    m0, P0 : array_like, optional
+        Initial mean (2n,) and covariance (2n, 2n); zero by default (SPEC §2).
+    """
+    Phi, G = discrete_step(agent, lam, dt_s)
+    s_mean, s_cov = noise.torque_moments(agent, lam)
+    g = np.einsum("...ij,...j->...i", G, s_mean)
+    W = G @ s_cov @ np.swapaxes(G, -1, -2)
+    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
+    d = agent.B.shape[0]
+    Phi = np.broadcast_to(Phi, (*batch, d, d))
+    PhiT = np.swapaxes(Phi, -1, -2)
+    mean = np.empty((*batch, n_steps + 1, d))
+    cov = np.empty((*batch, n_steps + 1, d, d))
+    mean[..., 0, :] = 0.0 if m0 is None else np.asarray(m0, dtype=float)
+    cov[..., 0, :, :] = 0.0 if P0 is None else np.asarray(P0, dtype=float)
+    m = mean[..., 0, :]
+    P = cov[..., 0, :, :]
+    for i in range(1, n_steps + 1):
+        m = np.einsum("...ij,...j->...i", Phi, m) + g
+        P = Phi @ P @ PhiT + W
+        mean[..., i, :] = m
+        cov[..., i, :, :] = P
+    return Moments(time_s=np.arange(n_steps + 1) * dt_s, mean=mean, cov=cov)
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyState:
+    """The stationary mean and covariance of the discrete model, where one exists.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (*batch, 2n)
+        m_inf = (1 - Phi)^-1 G E[s], deg.
+    cov : ndarray, shape (*batch, 2n, 2n)
+        P_inf solving P = Phi P Phi' + G Var(s) G' (discrete Lyapunov), deg^2.
+    stable : ndarray of bool, shape (*batch,)
+        Spectral radius of Phi below 1; where False, mean and cov are NaN.
+    """
+
+    mean: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    stable: NDArray[np.bool_]
+
+
+def steady_state(agent: LinearAgent, noise: NoiseModel, lam: ArrayLike, *, dt_s: float) -> SteadyState:
+    """Stationary moments by one batched linear solve of the discrete Lyapunov equation.
+
+    vec(P) = (1 - Phi kron Phi)^-1 vec(W), solved for the whole batch at once; it agrees
+    with :func:`scipy.linalg.solve_discrete_lyapunov` item by item (tested).
+    """
+    Phi, G = discrete_step(agent, lam, dt_s)
+    s_mean, s_cov = noise.torque_moments(agent, lam)
+    g = np.einsum("...ij,...j->...i", G, s_mean)
+    W = G @ s_cov @ np.swapaxes(G, -1, -2)
+    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
+    d = Phi.shape[-1]
+    Phi = np.broadcast_to(Phi, (*batch, d, d))
+    g = np.broadcast_to(g, (*batch, d))
+    W = np.broadcast_to(W, (*batch, d, d))
+    radius = np.max(np.abs(np.linalg.eigvals(Phi)), axis=-1)
+    # A margin keeps (1 - Phi kron Phi) away from singular for marginally stable loops.
+    stable = radius < 1.0 - 1e-12
+    kron = np.einsum("...ik,...jl->...ijkl", Phi, Phi).reshape(*batch, d * d, d * d)
+    eye2 = np.eye(d * d)
+    eye = np.eye(d)
+    safe_kron = np.where(stable[..., None, None], kron, 0.0)
+    safe_phi = np.where(stable[..., None, None], Phi, 0.0)
+    vecP = np.linalg.solve(eye2 - safe_kron, W.reshape(*batch, d * d, 1))[..., 0]
+    mean = np.linalg.solve(eye - safe_phi, g[..., None])[..., 0]
+    cov = vecP.reshape(*batch, d, d)
+    cov = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    nan = np.nan
+    return SteadyState(
+        mean=np.where(stable[..., None], mean, nan),
+        cov=np.where(stable[..., None, None], cov, nan),
+        stable=stable,
+    )

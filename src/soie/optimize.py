@@ -1,0 +1,239 @@
+"""The optimal impedance lambda* = argmin Jbar over [lambda_min, lambda_max] (Methods).
+
+A grid (>= 101 points, endpoints included) finds the best cell, then a bounded refine
+zooms in around it: each zoom level evaluates a small local grid in one batched call,
+clipped to the bounds, and a final parabola through the best point and its neighbours
+polishes the minimum. Everything is batched over noise conditions, so a whole impedance
+map costs a few calls. ``at_bound`` says when lambda* sits on a bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from soie._errors import InputError
+from soie.methods import CostMethod, Exact
+from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
+from soie.params import CostParams, SOIEParams
+
+__all__ = ["OptimalImpedance", "optimal_impedance", "optimize_conditions"]
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalImpedance:
+    """lambda* for one noise condition.
+
+    Attributes
+    ----------
+    lambda_ : float
+        lambda*, dimensionless (L = lambda [1 Nm/deg, rho Nm s/deg]).
+    stiffness_Nm_per_rad : float
+        lambda* 180/pi.
+    damping_Nms_per_rad : float
+        rho lambda* 180/pi.
+    cost : float
+        Jbar(lambda*).
+    cost_se : float
+        Its standard error (0 for the exact method).
+    at_bound : bool
+        lambda* is on lambda_min or lambda_max.
+    method : str
+        "exact" or "montecarlo".
+    grid_lambda, grid_cost : ndarray, shape (G,)
+        The grid stage, for plots of the cost curve.
+    """
+
+    lambda_: float
+    stiffness_Nm_per_rad: float
+    damping_Nms_per_rad: float
+    cost: float
+    cost_se: float
+    at_bound: bool
+    method: str
+    grid_lambda: NDArray[np.float64]
+    grid_cost: NDArray[np.float64]
+
+    def to_dict(self) -> dict[str, object]:
+        """The JSON keys of ``soie optimize --json``."""
+        return {
+            "lambda": self.lambda_,
+            "stiffness_Nm_per_rad": self.stiffness_Nm_per_rad,
+            "damping_Nms_per_rad": self.damping_Nms_per_rad,
+            "cost": self.cost,
+            "cost_se": self.cost_se,
+            "at_bound": self.at_bound,
+            "method": self.method,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class _BatchResult:
+    lam: NDArray[np.float64]
+    cost: NDArray[np.float64]
+    se: NDArray[np.float64]
+    at_bound: NDArray[np.bool_]
+    grid: NDArray[np.float64]
+    grid_cost: NDArray[np.float64]
+
+
+def optimize_conditions(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    cost: CostParams,
+    *,
+    method: CostMethod | None = None,
+    grid_points: int = 101,
+    zoom_points: int = 21,
+    zoom_levels: int = 4,
+) -> _BatchResult:
+    """lambda* for a batch of C noise conditions of a one-joint agent.
+
+    Parameters
+    ----------
+    agent : LinearAgent
+        One joint (n = 1).
+    noise : NoiseModel
+        Arrays of shape (C, 1) (or (1,) for one condition).
+    cost : CostParams
+        Weights, horizon and the bounds of lambda.
+    method : CostMethod
+        :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
+    grid_points : int
+        Points of the first grid, endpoints included (>= 101 recommended).
+    zoom_points, zoom_levels : int
+        Local grid size and number of zoom levels of the refine; the final resolution
+        is the grid spacing times (2 / (zoom_points - 1)) ** zoom_levels before the
+        parabolic polish.
+
+    Returns
+    -------
+    result
+        ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G).
+    """
+    if agent.n != 1:
+        raise InputError("optimize_conditions is for one joint; use soie.beyond.multijoint for n > 1")
+    if grid_points < 3 or zoom_points < 3 or zoom_levels < 0:
+        raise InputError("grid_points and zoom_points must be >= 3 and zoom_levels >= 0")
+    method = Exact() if method is None else method
+    lo, hi = cost.lambda_min, cost.lambda_max
+
+    def as_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return x.reshape(-1, 1) if x.ndim == 1 else x
+
+    nz = NoiseModel(
+        own_bias_deg=as_batch(noise.own_bias_deg)[:, None, :],
+        own_std_deg=as_batch(noise.own_std_deg)[:, None, :],
+        partner_bias_deg=as_batch(noise.partner_bias_deg)[:, None, :],
+        partner_std_deg=as_batch(noise.partner_std_deg)[:, None, :],
+        motor_std_Nm=as_batch(noise.motor_std_Nm)[:, None, :],
+    )
+    C = int(
+        np.broadcast_shapes(
+            *(a.shape[:-2] for a in (nz.own_bias_deg, nz.own_std_deg, nz.partner_bias_deg, nz.partner_std_deg, nz.motor_std_Nm))
+        )[0]
+    )
+
+    def evaluate(lam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        est = method.cost(agent, nz, cost, lam[..., None])
+        v = np.broadcast_to(est.value, (C, lam.shape[-1]))
+        s = np.broadcast_to(est.se, (C, lam.shape[-1]))
+        # A diverging estimate (Euler) is never the optimum.
+        return np.where(np.isfinite(v), v, np.inf), s
+
+    grid = np.linspace(lo, hi, grid_points)
+    grid_cost, grid_se = evaluate(grid)
+    best = np.argmin(grid_cost, axis=1)
+    rows = np.arange(C)
+    best_lam = grid[best]
+    best_cost = grid_cost[rows, best]
+    best_se = grid_se[rows, best]
+    half = np.full(C, grid[1] - grid[0])
+    local = None
+    local_cost = None
+    for _ in range(zoom_levels):
+        a = np.clip(best_lam - half, lo, hi)
+        b = np.clip(best_lam + half, lo, hi)
+        local = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, zoom_points)
+        local_cost, local_se = evaluate(local)
+        k = np.argmin(local_cost, axis=1)
+        improve = local_cost[rows, k] <= best_cost
+        best_lam = np.where(improve, local[rows, k], best_lam)
+        best_se = np.where(improve, local_se[rows, k], best_se)
+        best_cost = np.where(improve, local_cost[rows, k], best_cost)
+        half = (b - a) / (zoom_points - 1)
+    if local is not None and local_cost is not None:
+        # Parabola through the best point of the last zoom and its two neighbours.
+        k = np.clip(np.argmin(local_cost, axis=1), 1, zoom_points - 2)
+        x0, x1, x2 = local[rows, k - 1], local[rows, k], local[rows, k + 1]
+        f0, f1, f2 = local_cost[rows, k - 1], local_cost[rows, k], local_cost[rows, k + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            num = (x1 - x0) ** 2 * (f1 - f2) - (x1 - x2) ** 2 * (f1 - f0)
+            den = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0)
+            vertex = x1 - 0.5 * num / den
+        ok = np.isfinite(vertex) & (den != 0) & (vertex > x0) & (vertex < x2)
+        vertex = np.where(ok, vertex, best_lam)
+        vc, vs = evaluate(vertex[:, None])
+        take = ok & (vc[:, 0] < best_cost)
+        best_lam = np.where(take, vertex, best_lam)
+        best_se = np.where(take, vs[:, 0], best_se)
+        best_cost = np.where(take, vc[:, 0], best_cost)
+    span = hi - lo
+    at_bound = (best_lam <= lo + 1e-9 * span) | (best_lam >= hi - 1e-9 * span)
+    return _BatchResult(
+        lam=best_lam, cost=best_cost, se=best_se, at_bound=at_bound, grid=grid, grid_cost=grid_cost
+    )
+
+
+def optimal_impedance(
+    params: SOIEParams,
+    *,
+    method: CostMethod | None = None,
+    grid_points: int = 101,
+    zoom_points: int = 21,
+    zoom_levels: int = 4,
+) -> OptimalImpedance:
+    """lambda* for the noise condition of ``params``.
+
+    Parameters
+    ----------
+    params : SOIEParams
+        Agent, noise and cost (see :func:`soie.params.paper_defaults`).
+    method : CostMethod, optional
+        :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
+    grid_points, zoom_points, zoom_levels : int
+        See :func:`optimize_conditions`.
+
+    Examples
+    --------
+    >>> from soie import paper_defaults, optimal_impedance
+    >>> r = optimal_impedance(paper_defaults().with_(own_bias_deg=0.0, partner_bias_deg=3.67))
+    >>> round(r.stiffness_Nm_per_rad, 2)
+    30.79
+    """
+    method = Exact() if method is None else method
+    agent = LinearAgent.from_params(params.agent)
+    noise = NoiseModel.from_params(params.noise)
+    r = optimize_conditions(
+        agent,
+        noise,
+        params.cost,
+        method=method,
+        grid_points=grid_points,
+        zoom_points=zoom_points,
+        zoom_levels=zoom_levels,
+    )
+    lam = float(r.lam[0])
+    return OptimalImpedance(
+        lambda_=lam,
+        stiffness_Nm_per_rad=lam * DEG_PER_RAD,
+        damping_Nms_per_rad=lam * DEG_PER_RAD * params.agent.rho_s,
+        cost=float(r.cost[0]),
+        cost_se=float(r.se[0]),
+        at_bound=bool(r.at_bound[0]),
+        method=method.name,
+        grid_lambda=r.grid,
+        grid_cost=r.grid_cost[0],
+    )
