@@ -18,8 +18,8 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
-    "write_frame",
     "write_figure",
+    "write_frame",
 ]
 
 
@@ -31,7 +31,9 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or ".tmp", dir=target.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{target.name}.", suffix=suffix or ".tmp", dir=target.parent
+    )
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -45,7 +47,9 @@ def atomic_path(target: str | os.PathLike[str], suffix: str = "") -> Iterator[Pa
         raise
 
 
-def _write_with(target: str | os.PathLike[str], mode: str, writer: Callable[[IO[Any]], None]) -> Path:
+def _write_with(
+    target: str | os.PathLike[str], mode: str, writer: Callable[[IO[Any]], object]
+) -> Path:
     with atomic_path(target) as tmp:
         with open(tmp, mode) as fh:
             writer(fh)

@@ -22,10 +22,14 @@ from soie.params import CostParams
 __all__ = ["cost_from_moments", "effort_term", "exact_cost", "weight_matrices"]
 
 
-def weight_matrices(cost: CostParams, n: int = 1) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def weight_matrices(
+    cost: CostParams, n: int = 1
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Q and Q_T for n joints (the same weights on every joint), shape (2n, 2n) each."""
     q = np.concatenate([np.full(n, cost.q_position), np.full(n, cost.q_velocity)])
-    qt = np.concatenate([np.full(n, cost.q_terminal_position), np.full(n, cost.q_terminal_velocity)])
+    qt = np.concatenate(
+        [np.full(n, cost.q_terminal_position), np.full(n, cost.q_terminal_velocity)]
+    )
     return np.diag(q), np.diag(qt)
 
 
@@ -88,7 +92,9 @@ def _transition(
     return T
 
 
-def _power_and_sum(T: NDArray[np.float64], N: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _power_and_sum(
+    T: NDArray[np.float64], N: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(T^N, T + T^2 + ... + T^N) by binary doubling, batched over leading axes."""
     eye = np.broadcast_to(np.eye(T.shape[-1]), T.shape)
     pow_acc, sum_acc = eye.copy(), np.zeros_like(T)  # the accumulated (T^a, S_a), a = 0

@@ -205,13 +205,19 @@ class ImpedanceMap:
         """Read a map saved by :meth:`save` (a folder, or its CSV or Parquet file)."""
         p = Path(path)
         if p.is_dir():
-            p = p / "impedance_map.parquet" if (p / "impedance_map.parquet").exists() else p / "impedance_map.csv"
+            p = (
+                p / "impedance_map.parquet"
+                if (p / "impedance_map.parquet").exists()
+                else p / "impedance_map.csv"
+            )
         if not p.exists():
             raise InputError(f"no impedance map at {path}: run `soie map --out DIR` first")
         try:
             df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
         except Exception as exc:  # a corrupt file of any kind
-            raise InputError(f"cannot read impedance map {p}: {exc.__class__.__name__}; regenerate it") from None
+            raise InputError(
+                f"cannot read impedance map {p}: {exc.__class__.__name__}; regenerate it"
+            ) from None
         missing = [c for c in ("own_bias_deg", "partner_bias_deg", "lambda") if c not in df.columns]
         if missing:
             raise InputError(f"impedance map {p} lacks column(s) {', '.join(missing)}")
@@ -270,7 +276,9 @@ class ImpedanceMap:
             mid = 0.5 * (c[1:] + c[:-1])
             return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
 
-        mesh = ax.pcolormesh(edges(self.partner_bias_deg), edges(self.own_bias_deg), k, cmap="viridis")
+        mesh = ax.pcolormesh(
+            edges(self.partner_bias_deg), edges(self.own_bias_deg), k, cmap="viridis"
+        )
         fig.colorbar(mesh, ax=ax, label="stiffness (Nm/rad)")
         ax.set_xlabel("partner noise bias δμ (deg)")
         ax.set_ylabel("own noise bias δν (deg)")
@@ -299,7 +307,9 @@ def parse_range(text: str, name: str = "range") -> NDArray[np.float64]:
     except InputError:
         raise
     except ValueError:
-        raise InputError(f"{name} {text!r} is malformed: write START:STOP:COUNT, e.g. 0:7:8") from None
+        raise InputError(
+            f"{name} {text!r} is malformed: write START:STOP:COUNT, e.g. 0:7:8"
+        ) from None
     if not np.all(np.isfinite(vals)):
         raise InputError(f"{name} {text!r} must be finite numbers")
     return vals
@@ -336,7 +346,7 @@ def impedance_map(
     (8, 8)
     """
     params = SOIEParams() if params is None else params
-    method = Exact() if method is None else method
+    cost_method: CostMethod = Exact() if method is None else method
     a = np.atleast_1d(np.asarray(own_bias_deg, dtype=float))
     p = np.atleast_1d(np.asarray(partner_bias_deg, dtype=float))
     if a.ndim != 1 or p.ndim != 1 or a.size == 0 or p.size == 0:
@@ -351,7 +361,7 @@ def impedance_map(
         partner_std_deg=nz.partner_std_deg,
         motor_std_Nm=nz.motor_std_Nm,
     )
-    r = optimize_conditions(agent, noise, params.cost, method=method, grid_points=grid_points)
+    r = optimize_conditions(agent, noise, params.cost, method=cost_method, grid_points=grid_points)
     shape = (a.size, p.size)
     return ImpedanceMap(
         own_bias_deg=a,
@@ -361,7 +371,6 @@ def impedance_map(
         cost_se=r.se.reshape(shape),
         at_bound=r.at_bound.reshape(shape),
         rho_s=params.agent.rho_s,
-        method=method.name,
+        method=cost_method.name,
         params=params,
     )
-

@@ -37,7 +37,10 @@ class CostEstimate:
 class CostMethod(Protocol):
     """What the optimiser needs from a cost method."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """ "exact" or "montecarlo"."""
+        ...
 
     def cost(
         self, agent: LinearAgent, noise: NoiseModel, cost: CostParams, lam: ArrayLike

@@ -143,7 +143,9 @@ class LinearAgent:
         if self.n == 1 and (a.ndim == 0 or a.shape[-1] != 1):
             a = a[..., None]
         if a.shape[-1] != self.n:
-            raise InputError(f"lambda must have {self.n} entries per condition, got shape {a.shape}")
+            raise InputError(
+                f"lambda must have {self.n} entries per condition, got shape {a.shape}"
+            )
         if not np.all(np.isfinite(a)):
             raise InputError("lambda must be finite")
         return a

@@ -133,7 +133,7 @@ def propagate(
         P = Phi @ P @ PhiT + W
         mean[..., i, :] = m
         cov[..., i, :, :] = P
-    return Moments(time_s=np.arange(n_steps + 1) * dt_s, mean=mean, cov=cov)
+    return Moments(time_s=np.arange(n_steps + 1, dtype=float) * dt_s, mean=mean, cov=cov)
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,7 +155,9 @@ class SteadyState:
     stable: NDArray[np.bool_]
 
 
-def steady_state(agent: LinearAgent, noise: NoiseModel, lam: ArrayLike, *, dt_s: float) -> SteadyState:
+def steady_state(
+    agent: LinearAgent, noise: NoiseModel, lam: ArrayLike, *, dt_s: float
+) -> SteadyState:
     """Stationary moments by one batched linear solve of the discrete Lyapunov equation.
 
     vec(P) = (1 - Phi kron Phi)^-1 vec(W), solved for the whole batch at once; it agrees

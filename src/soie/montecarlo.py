@@ -26,7 +26,7 @@ from soie.model import LinearAgent, NoiseModel
 from soie.moments import Moments, discrete_step
 from soie.params import CostParams
 
-__all__ = ["MonteCarloResult", "monte_carlo", "SCHEMES"]
+__all__ = ["SCHEMES", "MonteCarloResult", "monte_carlo"]
 
 #: The one-step schemes: the exact map, or explicit Euler–Maruyama (comparison only).
 SCHEMES = ("exact", "euler")
@@ -60,7 +60,9 @@ class MonteCarloResult:
     substeps: int
 
 
-def _as_generator(seed: int | np.random.SeedSequence | np.random.Generator | None) -> np.random.Generator:
+def _as_generator(
+    seed: int | np.random.SeedSequence | np.random.Generator | None,
+) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed
     return np.random.default_rng(seed)
@@ -114,7 +116,9 @@ def monte_carlo(
     Lt = agent.gain(a)
     Lp = Lt[..., :, :n]  # (*b, n, n)
     Hp = agent.H[:, :n]
-    batch = np.broadcast_shapes(a.shape[:-1], noise.own_bias_deg.shape[:-1], noise.partner_bias_deg.shape[:-1])
+    batch = np.broadcast_shapes(
+        a.shape[:-1], noise.own_bias_deg.shape[:-1], noise.partner_bias_deg.shape[:-1]
+    )
     if scheme == "exact":
         Phi, G = discrete_step(agent, a, dt)
         PhiT = np.swapaxes(np.broadcast_to(Phi, (*batch, d, d)), -1, -2)
@@ -159,12 +163,12 @@ def monte_carlo(
                 mean[..., k, :] = mh
                 cov[..., k, :, :] = np.einsum("...mi,...mj->...ij", e, e) / M
         per_path += (z * z) @ qtdiag
-    value = per_path.mean(axis=-1) + effort_term(np.broadcast_to(a, (*batch, n)), cost)
-    se = per_path.std(axis=-1, ddof=1) / np.sqrt(M)
+        value = per_path.mean(axis=-1) + effort_term(np.broadcast_to(a, (*batch, n)), cost)
+        se = per_path.std(axis=-1, ddof=1) / np.sqrt(M)
     moments = None
     if return_moments:
         assert mean is not None and cov is not None
-        moments = Moments(time_s=np.arange(N + 1) * dt, mean=mean, cov=cov)
+        moments = Moments(time_s=np.arange(N + 1, dtype=float) * dt, mean=mean, cov=cov)
     return MonteCarloResult(
         cost=value, cost_se=se, moments=moments, n_paths=M, scheme=scheme, substeps=int(substeps)
     )

@@ -114,10 +114,12 @@ def optimize_conditions(
         ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G).
     """
     if agent.n != 1:
-        raise InputError("optimize_conditions is for one joint; use soie.beyond.multijoint for n > 1")
+        raise InputError(
+            "optimize_conditions is for one joint; use soie.beyond.multijoint for n > 1"
+        )
     if grid_points < 3 or zoom_points < 3 or zoom_levels < 0:
         raise InputError("grid_points and zoom_points must be >= 3 and zoom_levels >= 0")
-    method = Exact() if method is None else method
+    cost_method: CostMethod = Exact() if method is None else method
     lo, hi = cost.lambda_min, cost.lambda_max
 
     def as_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -132,12 +134,21 @@ def optimize_conditions(
     )
     C = int(
         np.broadcast_shapes(
-            *(a.shape[:-2] for a in (nz.own_bias_deg, nz.own_std_deg, nz.partner_bias_deg, nz.partner_std_deg, nz.motor_std_Nm))
+            *(
+                a.shape[:-2]
+                for a in (
+                    nz.own_bias_deg,
+                    nz.own_std_deg,
+                    nz.partner_bias_deg,
+                    nz.partner_std_deg,
+                    nz.motor_std_Nm,
+                )
+            )
         )[0]
     )
 
     def evaluate(lam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        est = method.cost(agent, nz, cost, lam[..., None])
+        est = cost_method.cost(agent, nz, cost, lam[..., None])
         v = np.broadcast_to(est.value, (C, lam.shape[-1]))
         s = np.broadcast_to(est.se, (C, lam.shape[-1]))
         # A diverging estimate (Euler) is never the optimum.
@@ -213,14 +224,14 @@ def optimal_impedance(
     >>> round(r.stiffness_Nm_per_rad, 2)
     30.79
     """
-    method = Exact() if method is None else method
+    cost_method: CostMethod = Exact() if method is None else method
     agent = LinearAgent.from_params(params.agent)
     noise = NoiseModel.from_params(params.noise)
     r = optimize_conditions(
         agent,
         noise,
         params.cost,
-        method=method,
+        method=cost_method,
         grid_points=grid_points,
         zoom_points=zoom_points,
         zoom_levels=zoom_levels,
@@ -233,7 +244,7 @@ def optimal_impedance(
         cost=float(r.cost[0]),
         cost_se=float(r.se[0]),
         at_bound=bool(r.at_bound[0]),
-        method=method.name,
+        method=cost_method.name,
         grid_lambda=r.grid,
         grid_cost=r.grid_cost[0],
     )

@@ -14,12 +14,12 @@ from typing import Any
 from soie._errors import InputError
 
 __all__ = [
+    "HUMAN_ROBOT_CONDITIONS",
     "AgentParams",
     "CostParams",
     "NoiseParams",
     "SOIEParams",
     "paper_defaults",
-    "HUMAN_ROBOT_CONDITIONS",
 ]
 
 
@@ -36,7 +36,9 @@ def _finite(name: str, value: float) -> float:
 def _nonneg(name: str, value: float) -> float:
     v = _finite(name, value)
     if v < 0:
-        raise InputError(f"{name} must be >= 0, got {v:g}: a standard deviation or weight is never negative")
+        raise InputError(
+            f"{name} must be >= 0, got {v:g}: a standard deviation or weight is never negative"
+        )
     return v
 
 
@@ -221,16 +223,16 @@ class SOIEParams:
         7.01
         """
         parts: dict[str, dict[str, float]] = {"agent": {}, "noise": {}, "cost": {}}
-        names = {
-            part: {f.name for f in fields(getattr(self, part))} for part in parts
-        }
+        names = {part: {f.name for f in fields(getattr(self, part))} for part in parts}
         for key, value in changes.items():
             for part, known in names.items():
                 if key in known:
                     parts[part][key] = value
                     break
             else:
-                raise InputError(f"unknown parameter {key!r}: see AgentParams, NoiseParams, CostParams")
+                raise InputError(
+                    f"unknown parameter {key!r}: see AgentParams, NoiseParams, CostParams"
+                )
         return SOIEParams(
             agent=replace(self.agent, **parts["agent"]),
             noise=replace(self.noise, **parts["noise"]),

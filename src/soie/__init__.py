@@ -1,0 +1,50 @@
+"""soie: stochastic-optimal-information-and-effort (SOIE) impedance control.
+
+The curated public API. Everything else may move between releases.
+"""
+
+from __future__ import annotations
+
+from soie._errors import InputError
+from soie.cost import exact_cost
+from soie.impedance_map import ImpedanceMap, impedance_map
+from soie.methods import Exact, MonteCarlo
+from soie.model import LinearAgent, NoiseModel, lambda_to_stiffness, stiffness_to_lambda
+from soie.moments import propagate, steady_state
+from soie.montecarlo import monte_carlo
+from soie.optimize import OptimalImpedance, optimal_impedance
+from soie.params import (
+    HUMAN_ROBOT_CONDITIONS,
+    AgentParams,
+    CostParams,
+    NoiseParams,
+    SOIEParams,
+    paper_defaults,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "HUMAN_ROBOT_CONDITIONS",
+    "AgentParams",
+    "CostParams",
+    "Exact",
+    "ImpedanceMap",
+    "InputError",
+    "LinearAgent",
+    "MonteCarlo",
+    "NoiseModel",
+    "NoiseParams",
+    "OptimalImpedance",
+    "SOIEParams",
+    "__version__",
+    "exact_cost",
+    "impedance_map",
+    "lambda_to_stiffness",
+    "monte_carlo",
+    "optimal_impedance",
+    "paper_defaults",
+    "propagate",
+    "steady_state",
+    "stiffness_to_lambda",
+]

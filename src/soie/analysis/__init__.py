@@ -1,0 +1,23 @@
+"""Analysis of experiment data: ART ANOVA and the paper's statistical tests."""
+
+from __future__ import annotations
+
+from soie.analysis.art import art_align_rank, art_anova, factorial_anova
+from soie.analysis.stats import (
+    friedman,
+    last_trials_slope,
+    paired_ttest,
+    paired_wilcoxon,
+    shapiro_by,
+)
+
+__all__ = [
+    "art_align_rank",
+    "art_anova",
+    "factorial_anova",
+    "friedman",
+    "last_trials_slope",
+    "paired_ttest",
+    "paired_wilcoxon",
+    "shapiro_by",
+]

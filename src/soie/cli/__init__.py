@@ -1,0 +1,88 @@
+"""The ``soie`` command line: thin over the library, it only parses, calls and prints.
+
+Bad input of any kind (a flag, a parameter, a file) ends with one line on stderr and exit
+status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from soie._errors import InputError
+
+__all__ = ["ArgumentParser", "build_parser", "main"]
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"soie: error: {message} (see `{self.prog} --help`)\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> ArgumentParser:
+    """The parser with every subcommand registered."""
+    from soie.cli import core_commands
+
+    parser = ArgumentParser(
+        prog="soie",
+        description="SOIE: stochastic-optimal-information-and-effort impedance control.",
+    )
+    from soie import __version__
+
+    parser.add_argument("--version", action="version", version=f"soie {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
+    sub.required = True
+    for module in _command_modules():
+        module.register(sub)
+    core_commands.register(sub)
+    return parser
+
+
+def _command_modules() -> list[Any]:
+    """Modules contributing subcommands beyond the core ones (each has ``register``)."""
+    import importlib
+
+    names = [
+        "soie.cli.sim_commands",
+        "soie.cli.human_commands",
+        "soie.cli.beyond_commands",
+        "soie.cli.session_commands",
+        "soie.cli.report_commands",
+    ]
+    mods: list[Any] = []
+    for name in names:
+        try:
+            mods.append(importlib.import_module(name))
+        except ModuleNotFoundError as exc:
+            # Only a module that is not part of this installation is skipped.
+            if exc.name != name:
+                raise
+    return mods
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``soie`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        rc = args.handler(args)
+    except InputError as exc:
+        lines = str(exc).splitlines() or [repr(exc)]
+        sys.stderr.write(f"soie: error: {lines[0]}\n")
+        return 2
+    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError) as exc:
+        sys.stderr.write(f"soie: error: {exc.strerror or exc}: {exc.filename}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("soie: interrupted\n")
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
