@@ -47,12 +47,12 @@ def discrete_step(
     return E[..., :d, :d], E[..., :d, d:] * scale
 
 
-def expm_batched(X: ArrayLike, *, order: int = 18) -> NDArray[np.float64]:
+def expm_batched(X: ArrayLike, *, order: int = 14) -> NDArray[np.float64]:
     """Matrix exponential of a stack of small matrices, shape (..., k, k).
 
     Scaling and squaring: X is scaled by 2^-s so that its 1-norm is at most 1/2, the
     Taylor series is summed to ``order`` terms by Horner's rule (truncation error below
-    0.5^19/19! ~ 1e-23 relative), then squared s times. numpy's stacked matmul keeps a
+    0.5^15/15! ~ 2e-17 relative), then squared s times. numpy's stacked matmul keeps a
     whole lambda grid in a few calls; :func:`scipy.linalg.expm` is the reference it is
     tested against.
     """

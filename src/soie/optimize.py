@@ -87,7 +87,7 @@ def optimize_conditions(
     method: CostMethod | None = None,
     grid_points: int = 101,
     zoom_points: int = 21,
-    zoom_levels: int = 4,
+    zoom_levels: int = 2,
 ) -> _BatchResult:
     """lambda* for a batch of C noise conditions of a one-joint agent.
 
@@ -204,7 +204,7 @@ def optimal_impedance(
     method: CostMethod | None = None,
     grid_points: int = 101,
     zoom_points: int = 21,
-    zoom_levels: int = 4,
+    zoom_levels: int = 2,
 ) -> OptimalImpedance:
     """lambda* for the noise condition of ``params``.
 
