@@ -21,9 +21,13 @@ from soie._io import atomic_write_json, write_figure, write_frame
 from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.optimize import optimize_conditions
-from soie.params import SOIEParams
+from soie.params import CostParams, SOIEParams
+from soie.parallel import check_executor, parallel_map
 
 __all__ = ["ImpedanceMap", "impedance_map", "parse_range"]
+
+#: Conditions per task of a map (see :func:`impedance_map`).
+_CHUNK = 8
 
 _COLUMNS = [
     "own_bias_deg",
@@ -322,6 +326,8 @@ def impedance_map(
     *,
     method: CostMethod | None = None,
     grid_points: int = 101,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> ImpedanceMap:
     """lambda* for every own x partner bias of a grid, in one batched optimisation.
 
@@ -337,6 +343,9 @@ def impedance_map(
         Exact (default) or Monte Carlo.
     grid_points : int
         Grid points of the lambda search.
+    workers, scheduler
+        Split the conditions over local processes or a dask scheduler
+        (:func:`soie.parallel.parallel_map`); the map is the same bits either way.
 
     Examples
     --------
@@ -361,16 +370,45 @@ def impedance_map(
         partner_std_deg=nz.partner_std_deg,
         motor_std_Nm=nz.motor_std_Nm,
     )
-    r = optimize_conditions(agent, noise, params.cost, method=cost_method, grid_points=grid_points)
+    check_executor(workers, scheduler)
+    # Fixed chunks of conditions, whatever the executor: numpy's stacked kernels may round
+    # differently for different batch sizes, so the chunking is part of the computation.
+    n_cond = A.size
+    chunks = [np.arange(i, min(i + _CHUNK, n_cond)) for i in range(0, n_cond, _CHUNK)]
+    tasks = [(agent, _take(noise, idx), params.cost, cost_method, grid_points) for idx in chunks]
+    parts = parallel_map(_optimize_task, tasks, workers=workers, scheduler=scheduler)
+    lam, cost, se, bound = (
+        np.concatenate([getattr(r, k) for r in parts]) for k in ("lam", "cost", "se", "at_bound")
+    )
     shape = (a.size, p.size)
     return ImpedanceMap(
         own_bias_deg=a,
         partner_bias_deg=p,
-        lambda_=r.lam.reshape(shape),
-        cost=r.cost.reshape(shape),
-        cost_se=r.se.reshape(shape),
-        at_bound=r.at_bound.reshape(shape),
+        lambda_=lam.reshape(shape),
+        cost=cost.reshape(shape),
+        cost_se=se.reshape(shape),
+        at_bound=bound.reshape(shape),
         rho_s=params.agent.rho_s,
         method=cost_method.name,
         params=params,
     )
+
+
+def _take(noise: NoiseModel, idx: NDArray[np.intp]) -> NoiseModel:
+    """The conditions ``idx`` of a batch of shape (C, n) (scalars broadcast)."""
+
+    def pick(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return x[idx] if x.ndim == 2 and x.shape[0] > 1 else x
+
+    return NoiseModel(
+        own_bias_deg=pick(noise.own_bias_deg),
+        own_std_deg=pick(noise.own_std_deg),
+        partner_bias_deg=pick(noise.partner_bias_deg),
+        partner_std_deg=pick(noise.partner_std_deg),
+        motor_std_Nm=pick(noise.motor_std_Nm),
+    )
+
+
+def _optimize_task(task: tuple[LinearAgent, NoiseModel, CostParams, CostMethod, int]) -> Any:
+    agent, noise, cost, method, grid_points = task
+    return optimize_conditions(agent, noise, cost, method=method, grid_points=grid_points)

@@ -78,12 +78,17 @@ class MonteCarlo:
         One-step map of the sampled paths; "euler" is a labelled comparison.
     substeps : int
         Euler sub-steps per dt.
+    workers, scheduler
+        Executor of the blocks of paths (:func:`soie.parallel.parallel_map`); the
+        result is the same bits whatever they are.
     """
 
     n_paths: int = 500
     seed: int = 0
     scheme: str = "exact"
     substeps: int = 1
+    workers: int = 1
+    scheduler: str | None = None
     name: str = "montecarlo"
 
     def __post_init__(self) -> None:
@@ -107,14 +112,23 @@ class MonteCarlo:
             seed=self.seed,
             scheme=self.scheme,
             substeps=self.substeps,
+            workers=self.workers,
+            scheduler=self.scheduler,
         )
         return CostEstimate(value=r.cost, se=r.cost_se)
 
 
-def method_from_name(name: str, *, paths: int = 500, seed: int = 0) -> CostMethod:
+def method_from_name(
+    name: str,
+    *,
+    paths: int = 500,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> CostMethod:
     """``"exact"`` or ``"montecarlo"``, as the command line spells them."""
     if name == "exact":
         return Exact()
     if name == "montecarlo":
-        return MonteCarlo(n_paths=paths, seed=seed)
+        return MonteCarlo(n_paths=paths, seed=seed, workers=workers, scheduler=scheduler)
     raise InputError(f"unknown method {name!r}: use exact or montecarlo")

@@ -16,6 +16,7 @@ comparison only: at dt = 0.01 s it diverges (SPEC §2).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,61 +61,44 @@ class MonteCarloResult:
     substeps: int
 
 
-def _as_generator(
-    seed: int | np.random.SeedSequence | np.random.Generator | None,
-) -> np.random.Generator:
+def _block_seeds(
+    seed: int | np.random.SeedSequence | np.random.Generator | None, n_blocks: int
+) -> list[np.random.SeedSequence]:
+    """One child SeedSequence per block of paths: block b always gets the same stream."""
     if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(seed)
+        seed = np.random.SeedSequence(int(seed.integers(2**63)))
+    elif not isinstance(seed, np.random.SeedSequence):
+        seed = np.random.SeedSequence(seed)
+    return list(seed.spawn(n_blocks))
 
 
-def monte_carlo(
+@dataclass(frozen=True, eq=False)
+class _Block:
+    """The sampled sums of one block of paths (to be combined across blocks)."""
+
+    per_path: NDArray[np.float64]  # (*batch, Mb) per-path cost sum_k z_k' Q z_k + terminal
+    sum_z: NDArray[np.float64] | None  # (*batch, N + 1, d)
+    sum_zz: NDArray[np.float64] | None  # (*batch, N + 1, d, d)
+
+
+def _simulate_block(
     agent: LinearAgent,
     noise: NoiseModel,
     cost: CostParams,
-    lam: ArrayLike,
-    *,
-    n_paths: int = 500,
-    seed: int | np.random.SeedSequence | np.random.Generator | None = 0,
-    scheme: str = "exact",
-    substeps: int = 1,
-    return_moments: bool = False,
-) -> MonteCarloResult:
-    """Sample M paths of the discrete tracking-error model and estimate Jbar.
-
-    Parameters
-    ----------
-    agent, noise, cost
-        Model, noise condition(s) (batch broadcasts with ``lam``) and cost.
-    lam : array_like, shape (*batch,) or (*batch, n)
-        Impedance parameters; all share the same noise draws.
-    n_paths : int
-        M, the number of sample paths (paper: 500).
-    seed : int, SeedSequence or Generator
-        Source of the draws. An int or SeedSequence gives the same draws on every call,
-        which makes the cost a deterministic function of lambda; a Generator is consumed.
-    scheme : {"exact", "euler"}
-        One-step map.
-    substeps : int
-        Euler sub-steps per dt (e.g. 10 for 1 ms at dt = 0.01 s); ignored for "exact".
-    return_moments : bool
-        Also return m_hat and P_hat at every step (memory: batch x N x (2n)^2 floats).
-    """
-    if scheme not in SCHEMES:
-        raise InputError(f"unknown Monte Carlo scheme {scheme!r}: use one of {', '.join(SCHEMES)}")
-    if int(n_paths) != n_paths or n_paths < 2:
-        raise InputError(f"the number of paths must be an integer >= 2, got {n_paths!r}")
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-    M = int(n_paths)
-    rng = _as_generator(seed)
-    a = agent.as_lambda(lam)
+    a: NDArray[np.float64],
+    n_paths: int,
+    seed: np.random.SeedSequence,
+    scheme: str,
+    substeps: int,
+    return_moments: bool,
+) -> _Block:
+    rng = np.random.default_rng(seed)
+    M = n_paths
     n = agent.n
     d = 2 * n
     N = cost.n_steps
     dt = cost.dt_s
-    Lt = agent.gain(a)
-    Lp = Lt[..., :, :n]  # (*b, n, n)
+    Lp = agent.gain(a)[..., :, :n]  # (*b, n, n) position block of L'
     Hp = agent.H[:, :n]
     batch = np.broadcast_shapes(
         a.shape[:-1], noise.own_bias_deg.shape[:-1], noise.partner_bias_deg.shape[:-1]
@@ -132,10 +116,8 @@ def monte_carlo(
     qtdiag = np.diag(QT)
     z = np.zeros((*batch, M, d))
     per_path = np.zeros((*batch, M))
-    mean = cov = None
-    if return_moments:
-        mean = np.zeros((*batch, N + 1, d))
-        cov = np.zeros((*batch, N + 1, d, d))
+    sum_z = np.zeros((*batch, N + 1, d)) if return_moments else None
+    sum_zz = np.zeros((*batch, N + 1, d, d)) if return_moments else None
     own_b = noise.own_bias_deg[..., None, :]
     own_s = noise.own_std_deg[..., None, :]
     par_b = noise.partner_bias_deg[..., None, :]
@@ -156,19 +138,94 @@ def monte_carlo(
                 for _ in range(substeps):
                     z = z + h * (z @ AbarT + drive)
             per_path += (z * z) @ qdiag
-            if return_moments:
-                assert mean is not None and cov is not None
-                mh = z.mean(axis=-2)
-                e = z - mh[..., None, :]
-                mean[..., k, :] = mh
-                cov[..., k, :, :] = np.einsum("...mi,...mj->...ij", e, e) / M
+            if sum_z is not None and sum_zz is not None:
+                sum_z[..., k, :] = z.sum(axis=-2)
+                sum_zz[..., k, :, :] = np.einsum("...mi,...mj->...ij", z, z)
         per_path += (z * z) @ qtdiag
+    return _Block(per_path=per_path, sum_z=sum_z, sum_zz=sum_zz)
+
+
+def monte_carlo(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    cost: CostParams,
+    lam: ArrayLike,
+    *,
+    n_paths: int = 500,
+    seed: int | np.random.SeedSequence | np.random.Generator | None = 0,
+    scheme: str = "exact",
+    substeps: int = 1,
+    return_moments: bool = False,
+    block_paths: int = 250,
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> MonteCarloResult:
+    """Sample M paths of the discrete tracking-error model and estimate Jbar.
+
+    Parameters
+    ----------
+    agent, noise, cost
+        Model, noise condition(s) (batch broadcasts with ``lam``) and cost.
+    lam : array_like, shape (*batch,) or (*batch, n)
+        Impedance parameters; all share the same noise draws.
+    n_paths : int
+        M, the number of sample paths (paper: 500).
+    seed : int, SeedSequence or Generator
+        Source of the draws. Paths come in blocks of ``block_paths``; block b draws from
+        the b-th child of ``SeedSequence(seed)``, so an int or SeedSequence gives the same
+        draws on every call (the cost is a deterministic function of lambda) and the
+        result does not depend on ``workers`` or the scheduler. A Generator is consumed.
+    scheme : {"exact", "euler"}
+        One-step map.
+    substeps : int
+        Euler sub-steps per dt (e.g. 10 for 1 ms at dt = 0.01 s); ignored for "exact".
+    return_moments : bool
+        Also return m_hat and P_hat at every step (memory: batch x N x (2n)^2 floats).
+    block_paths : int
+        Paths per block (part of the definition of the random stream).
+    workers : int
+        Local processes for the blocks (joblib).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler to run the blocks on instead.
+    """
+    from soie.parallel import parallel_map
+
+    if scheme not in SCHEMES:
+        raise InputError(f"unknown Monte Carlo scheme {scheme!r}: use one of {', '.join(SCHEMES)}")
+    if int(n_paths) != n_paths or n_paths < 2:
+        raise InputError(f"the number of paths must be an integer >= 2, got {n_paths!r}")
+    if int(substeps) != substeps or substeps < 1:
+        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+    if int(block_paths) != block_paths or block_paths < 1:
+        raise InputError(f"block_paths must be an integer >= 1, got {block_paths!r}")
+    M = int(n_paths)
+    a = agent.as_lambda(lam)
+    n = agent.n
+    sizes = [min(block_paths, M - start) for start in range(0, M, int(block_paths))]
+    seeds = _block_seeds(seed, len(sizes))
+    tasks = [
+        (agent, noise, cost, a, size, sq, scheme, int(substeps), return_moments)
+        for size, sq in zip(sizes, seeds, strict=True)
+    ]
+    blocks = parallel_map(_run_block, tasks, workers=workers, scheduler=scheduler)
+    per_path = np.concatenate([b.per_path for b in blocks], axis=-1)
+    batch = per_path.shape[:-1]
+    with np.errstate(over="ignore", invalid="ignore"):
         value = per_path.mean(axis=-1) + effort_term(np.broadcast_to(a, (*batch, n)), cost)
         se = per_path.std(axis=-1, ddof=1) / np.sqrt(M)
     moments = None
     if return_moments:
-        assert mean is not None and cov is not None
-        moments = Moments(time_s=np.arange(N + 1, dtype=float) * dt, mean=mean, cov=cov)
+        s1 = sum(b.sum_z for b in blocks if b.sum_z is not None)
+        s2 = sum(b.sum_zz for b in blocks if b.sum_zz is not None)
+        mean = np.asarray(s1) / M
+        # P_hat = sum_i e_i e_i' / M = sum_i z_i z_i' / M - m_hat m_hat'
+        cov = np.asarray(s2) / M - np.einsum("...i,...j->...ij", mean, mean)
+        N = cost.n_steps
+        moments = Moments(time_s=np.arange(N + 1, dtype=float) * cost.dt_s, mean=mean, cov=cov)
     return MonteCarloResult(
         cost=value, cost_se=se, moments=moments, n_paths=M, scheme=scheme, substeps=int(substeps)
     )
+
+
+def _run_block(task: tuple[Any, ...]) -> _Block:
+    return _simulate_block(*task)

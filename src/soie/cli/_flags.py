@@ -11,7 +11,7 @@ from soie._errors import InputError
 from soie._io import _jsonable
 from soie.params import AgentParams, CostParams, NoiseParams, SOIEParams
 
-__all__ = ["add_model_flags", "nonneg_int", "params_from_args", "print_json"]
+__all__ = ["add_executor_flags", "add_model_flags", "nonneg_int", "params_from_args", "print_json"]
 
 _D_AGENT = AgentParams()
 _D_NOISE = NoiseParams()
@@ -154,7 +154,25 @@ def add_model_flags(p: argparse.ArgumentParser, *, biases: bool = True) -> None:
         metavar="N",
         help="Monte Carlo seed (default %(default)s)",
     )
+    add_executor_flags(m)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_executor_flags(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--workers N`` and ``--scheduler ADDRESS``: where independent tasks run."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="local processes for independent tasks (default 1)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786",
+    )
 
 
 def params_from_args(args: argparse.Namespace) -> SOIEParams:

@@ -38,13 +38,6 @@ def register(sub: Any) -> None:
         metavar="DIR",
         help="write impedance_map.{csv,parquet,json,png} here",
     )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=1,
-        metavar="N",
-        help="local processes for the Monte Carlo map (default 1)",
-    )
     p.set_defaults(handler=_map)
 
     p = sub.add_parser("bench", help="speed and memory benchmarks")
@@ -70,7 +63,13 @@ def _optimize(args: argparse.Namespace) -> int:
     from soie.optimize import optimal_impedance
 
     params = params_from_args(args)
-    method = method_from_name(args.method, paths=args.paths, seed=args.seed)
+    method = method_from_name(
+        args.method,
+        paths=args.paths,
+        seed=args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
     r = optimal_impedance(params, method=method)
     out = r.to_dict()
     out.update(
@@ -99,8 +98,16 @@ def _map(args: argparse.Namespace) -> int:
     own = parse_range(args.own_bias, "--own-bias")
     partner = parse_range(args.partner_bias, "--partner-bias")
     params = params_from_args(args)
-    method = method_from_name(args.method, paths=args.paths, seed=args.seed)
-    m = impedance_map(own, partner, params, method=method)
+    method = method_from_name(
+        args.method,
+        paths=args.paths,
+        seed=args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
+    m = impedance_map(
+        own, partner, params, method=method, workers=args.workers, scheduler=args.scheduler
+    )
     if args.out is not None:
         m.save(args.out)
     if args.json:

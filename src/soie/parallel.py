@@ -1,0 +1,71 @@
+"""Run independent tasks in-process, on local processes (joblib) or on a dask cluster.
+
+Results come back in task order and every task carries its own seed, so the numbers are
+the same bits whatever the executor: one process, ``workers=N``, or a dask.distributed
+scheduler (the optional extra ``soie[dask]``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+from soie._errors import InputError
+
+__all__ = ["check_executor", "parallel_map"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+def check_executor(workers: int, scheduler: str | None) -> None:
+    """Validate ``--workers`` and ``--scheduler`` before any work starts."""
+    if int(workers) != workers or workers < 1:
+        raise InputError(f"--workers must be an integer >= 1, got {workers!r}")
+    if scheduler is not None and not str(scheduler).strip():
+        raise InputError("--scheduler must be an address such as tcp://127.0.0.1:8786")
+
+
+def parallel_map(
+    fn: Callable[[T], R],
+    tasks: Sequence[T],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> list[R]:
+    """``[fn(t) for t in tasks]``, possibly in parallel; the order of results is kept.
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable (module-level) function of one task.
+    tasks : sequence
+        Picklable task arguments.
+    workers : int
+        Local processes (joblib's loky backend) when > 1 and no scheduler is given.
+    scheduler : str, optional
+        Address of a running dask.distributed scheduler (e.g. ``tcp://127.0.0.1:8786``).
+    """
+    check_executor(workers, scheduler)
+    if scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise InputError(
+                "--scheduler needs dask.distributed: pip install 'soie[dask]'"
+            ) from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
+        try:
+            futures = client.map(fn, list(tasks), pure=False)
+            out: list[Any] = client.gather(futures)
+        finally:
+            client.close()
+        return out
+    if workers > 1 and len(tasks) > 1:
+        from joblib import Parallel, delayed
+
+        return list(Parallel(n_jobs=min(workers, len(tasks)))(delayed(fn)(t) for t in tasks))
+    return [fn(t) for t in tasks]

@@ -1,0 +1,68 @@
+"""The same map and Monte Carlo, bit for bit, in-process, on 2 processes and on dask."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from soie import (
+    InputError,
+    LinearAgent,
+    MonteCarlo,
+    NoiseModel,
+    impedance_map,
+    monte_carlo,
+    paper_defaults,
+)
+from soie.parallel import parallel_map
+
+P = paper_defaults()
+B = np.arange(8.0)
+
+
+@pytest.fixture(scope="module")
+def dask_address():
+    distributed = pytest.importorskip("dask.distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def test_exact_map_identical_across_executors(dask_address: str) -> None:
+    one = impedance_map(B, B)
+    two = impedance_map(B, B, workers=2)
+    dask = impedance_map(B, B, scheduler=dask_address)
+    assert one.lambda_.tobytes() == two.lambda_.tobytes() == dask.lambda_.tobytes()
+    assert one.cost.tobytes() == two.cost.tobytes() == dask.cost.tobytes()
+
+
+def test_monte_carlo_identical_across_executors(dask_address: str) -> None:
+    ag = LinearAgent.from_params(P.agent)
+    nz = NoiseModel.create(own_bias_deg=7.01, partner_bias_deg=2.56)
+    lam = np.linspace(0.05, 0.5, 4)
+    kw = dict(n_paths=300, seed=11, block_paths=100)
+    one = monte_carlo(ag, nz, P.cost, lam, **kw)
+    two = monte_carlo(ag, nz, P.cost, lam, workers=2, **kw)
+    dask = monte_carlo(ag, nz, P.cost, lam, scheduler=dask_address, **kw)
+    assert one.cost.tobytes() == two.cost.tobytes() == dask.cost.tobytes()
+    assert one.cost_se.tobytes() == two.cost_se.tobytes() == dask.cost_se.tobytes()
+
+
+def test_monte_carlo_map_identical_with_workers() -> None:
+    short = P.with_(horizon_s=1.0)
+    mc1 = MonteCarlo(n_paths=40, seed=3)
+    mc2 = MonteCarlo(n_paths=40, seed=3, workers=2)
+    a = impedance_map(B[:3], B[:2], short, method=mc1, grid_points=11)
+    b = impedance_map(B[:3], B[:2], short, method=mc2, grid_points=11, workers=2)
+    assert a.lambda_.tobytes() == b.lambda_.tobytes()
+
+
+def test_bad_executor_settings() -> None:
+    with pytest.raises(InputError, match="--workers must be an integer >= 1"):
+        parallel_map(abs, [1], workers=0)
+    with pytest.raises(InputError, match="cannot reach the dask scheduler"):
+        parallel_map(abs, [1], scheduler="tcp://127.0.0.1:1")
