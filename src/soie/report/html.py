@@ -1,0 +1,152 @@
+"""One self-contained HTML page: every figure embedded, paper and soie side by side.
+
+The page has no external resources (images are base64 data URIs, the style is inline),
+so it can be mailed or archived as one file. A small inline script counts the images
+that decoded and writes the count into ``<body data-images-loaded>`` and the title, which
+is what the headless-browser test reads.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Comparison", "ReportSection", "render_report"]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One result: the paper's value and soie's, with a note on agreement.
+
+    Attributes
+    ----------
+    quantity : str
+        What is compared, with its unit.
+    paper : str
+        The paper's value as printed (text, so "p < 0.001" or "SN > SS > NN > NS" fit).
+    soie : str
+        soie's value.
+    note : str
+        Whether it agrees, and why not if it does not.
+    """
+
+    quantity: str
+    paper: str
+    soie: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class ReportSection:
+    """A part of the report (the map, one experiment).
+
+    Attributes
+    ----------
+    title : str
+    comparisons : sequence of Comparison
+    figures : sequence of Path
+        PNG files to embed, in order.
+    params : dict
+        The parameters used (printed as a table).
+    seconds : float
+        How long the part took, s.
+    text : str
+        A paragraph of explanation (plain text; escaped).
+    """
+
+    title: str
+    comparisons: Sequence[Comparison] = ()
+    figures: Sequence[Path] = ()
+    params: dict[str, Any] = field(default_factory=dict)
+    seconds: float = math.nan
+    text: str = ""
+
+
+_STYLE = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1100px;margin:2em auto;
+padding:0 1em;color:#222;line-height:1.45}
+h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.8em 0;font-size:.92em}
+th,td{border:1px solid #ddd;padding:.3em .6em;text-align:left;vertical-align:top}
+th{background:#f3f3f3}td.num{font-variant-numeric:tabular-nums}
+figure{display:inline-block;margin:.5em;max-width:100%}figure img{max-width:520px;width:100%}
+figcaption{font-size:.8em;color:#555}.meta{color:#555;font-size:.9em}
+"""
+
+_SCRIPT = """
+<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+  document.body.setAttribute('data-images-loaded', ok + '/' + imgs.length);
+  document.title = document.title + ' [images ' + ok + '/' + imgs.length + ']';
+});
+</script>
+"""
+
+
+def _img(path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    name = html.escape(Path(path).name)
+    return (
+        f'<figure><img alt="{name}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{name}</figcaption></figure>"
+    )
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def render_report(
+    sections: Sequence[ReportSection],
+    *,
+    title: str,
+    meta: dict[str, Any],
+) -> str:
+    """The HTML page for ``sections``; ``meta`` (seed, versions, total time) goes on top."""
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        _table(["", ""], [(k, v) for k, v in meta.items()]),
+        "<h2>Summary: paper and soie side by side</h2>",
+        _table(
+            ["part", "quantity", "paper", "soie", "note"],
+            [
+                (s.title, c.quantity, c.paper, c.soie, c.note)
+                for s in sections
+                for c in s.comparisons
+            ],
+        ),
+    ]
+    for s in sections:
+        parts.append(f"<h2>{html.escape(s.title)}</h2>")
+        took = "" if math.isnan(s.seconds) else f"took {s.seconds:.2f} s"
+        parts.append(f"<p class='meta'>{took}</p>")
+        if s.text:
+            parts.append(f"<p>{html.escape(s.text)}</p>")
+        if s.comparisons:
+            parts.append(
+                _table(
+                    ["quantity", "paper", "soie", "note"],
+                    [(c.quantity, c.paper, c.soie, c.note) for c in s.comparisons],
+                )
+            )
+        parts.extend(_img(f) for f in s.figures)
+        if s.params:
+            parts.append("<details><summary>parameters</summary>")
+            parts.append(_table(["parameter", "value"], list(s.params.items())))
+            parts.append("</details>")
+    parts.append(_SCRIPT)
+    parts.append("</body></html>")
+    return "\n".join(parts)
