@@ -1,0 +1,354 @@
+"""A session store that loses nothing: SQLite for the index, Parquet for each trial.
+
+Layout of a store folder::
+
+    DIR/store.sqlite        sessions, their planned trials, and the completed-trial index
+    DIR/trials/<session>/<index>.parquet   one trial's time series
+
+A trial is recorded in two steps. Its Parquet file is written to a temp file, fsynced and
+renamed into place; then one SQLite transaction inserts its row with the file's SHA-256
+and size. Only a committed row counts as a completed trial. Killed at any moment
+(SIGKILL included) the store holds every trial whose row committed, and a Parquet file
+without a row (a kill between the rename and the commit) is an orphan that the next run
+overwrites. ``trial_index`` is the primary key of the trial table, so a trial can never be
+recorded twice; the checksum catches a file damaged after the fact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import sqlite3
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from soie._errors import InputError
+from soie._io import atomic_path
+
+__all__ = ["SessionStatus", "SessionStore"]
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    session_id TEXT PRIMARY KEY,
+    protocol TEXT NOT NULL,
+    participant TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    created_unix REAL NOT NULL,
+    settings_json TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS planned (
+    session_id TEXT NOT NULL REFERENCES sessions(session_id),
+    trial_index INTEGER NOT NULL,
+    spec_json TEXT NOT NULL,
+    PRIMARY KEY (session_id, trial_index)
+);
+CREATE TABLE IF NOT EXISTS trials (
+    session_id TEXT NOT NULL REFERENCES sessions(session_id),
+    trial_index INTEGER NOT NULL,
+    path TEXT NOT NULL,
+    sha256 TEXT NOT NULL,
+    n_bytes INTEGER NOT NULL,
+    n_rows INTEGER NOT NULL,
+    measures_json TEXT NOT NULL,
+    flags_json TEXT NOT NULL,
+    recorded_unix REAL NOT NULL,
+    PRIMARY KEY (session_id, trial_index)
+);
+"""
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class SessionStatus:
+    """What a store holds for one session.
+
+    Attributes
+    ----------
+    session_id : str
+    completed_trials : int
+        Trials with a committed row.
+    expected_trials : int
+        Trials planned for the session.
+    duplicates : int
+        Trial indices recorded more than once (0 unless the store was edited by hand).
+    corrupt : int
+        Recorded trials whose file is missing or whose checksum or size differs.
+    orphans : int
+        Trial files without a committed row (an interrupted write; redone on resume).
+    next_trial : int or None
+        The first planned trial not yet completed.
+    """
+
+    session_id: str
+    completed_trials: int
+    expected_trials: int
+    duplicates: int
+    corrupt: int
+    orphans: int
+    next_trial: int | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON keys of ``soie session status --json``."""
+        return {
+            "session_id": self.session_id,
+            "completed_trials": self.completed_trials,
+            "expected_trials": self.expected_trials,
+            "duplicates": self.duplicates,
+            "corrupt": self.corrupt,
+            "orphans": self.orphans,
+            "next_trial": self.next_trial,
+            "complete": self.next_trial is None,
+        }
+
+
+class SessionStore:
+    """An embedded, crash-safe store of experiment sessions (see the module docstring).
+
+    Parameters
+    ----------
+    root : path
+        The store folder; created if missing.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        if self.root.exists() and not self.root.is_dir():
+            raise InputError(f"--store {self.root} exists and is not a folder")
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.db_path = self.root / "store.sqlite"
+        try:
+            with self._connect() as con:
+                con.executescript(_SCHEMA)
+        except sqlite3.DatabaseError as exc:
+            raise InputError(
+                f"{self.db_path} is not a soie store ({exc}): use another --store"
+            ) from None
+
+    @contextlib.contextmanager
+    def _connect(self) -> Iterator[sqlite3.Connection]:
+        con = sqlite3.connect(self.db_path, timeout=30.0, isolation_level=None)
+        try:
+            # WAL and synchronous=FULL: a committed row survives a kill or a power cut.
+            con.execute("PRAGMA journal_mode=WAL")
+            con.execute("PRAGMA synchronous=FULL")
+            con.execute("PRAGMA foreign_keys=ON")
+            yield con
+        finally:
+            con.close()
+
+    # ------------------------------------------------------------------ sessions
+    def open_session(
+        self,
+        session_id: str,
+        *,
+        protocol: str,
+        participant: str,
+        seed: int,
+        planned: Sequence[dict[str, Any]],
+        settings: dict[str, Any] | None = None,
+    ) -> None:
+        """Create a session with its planned trials, or check an existing one matches.
+
+        Resuming with other settings (another seed, protocol or plan) is refused: the
+        randomised order of a session is fixed when it is first created.
+        """
+        # Temp files of a write that was killed before its rename are never data.
+        for stale in (self.root / "trials" / session_id).glob(".*.tmp"):
+            stale.unlink(missing_ok=True)
+        plan_json = [json.dumps(p, sort_keys=True) for p in planned]
+        settings_json = json.dumps(settings or {}, sort_keys=True)
+        with self._connect() as con:
+            row = con.execute(
+                "SELECT protocol, participant, seed, settings_json FROM sessions WHERE session_id=?",
+                (session_id,),
+            ).fetchone()
+            if row is not None:
+                if (row[0], row[1], int(row[2]), row[3]) != (
+                    protocol,
+                    participant,
+                    seed,
+                    settings_json,
+                ):
+                    raise InputError(
+                        f"session {session_id} exists with other settings "
+                        f"(protocol {row[0]}, seed {row[2]}): resume with the same command or use a new --store"
+                    )
+                stored = [
+                    r[0]
+                    for r in con.execute(
+                        "SELECT spec_json FROM planned WHERE session_id=? ORDER BY trial_index",
+                        (session_id,),
+                    )
+                ]
+                if stored != plan_json:
+                    raise InputError(
+                        f"session {session_id} has another trial plan: use a new --store"
+                    )
+                return
+            con.execute("BEGIN IMMEDIATE")
+            con.execute(
+                "INSERT INTO sessions VALUES (?, ?, ?, ?, ?, ?)",
+                (session_id, protocol, participant, int(seed), time.time(), settings_json),
+            )
+            con.executemany(
+                "INSERT INTO planned VALUES (?, ?, ?)",
+                [(session_id, i, s) for i, s in enumerate(plan_json)],
+            )
+            con.execute("COMMIT")
+
+    def sessions(self) -> list[str]:
+        """Session ids in the store."""
+        with self._connect() as con:
+            return [
+                r[0] for r in con.execute("SELECT session_id FROM sessions ORDER BY created_unix")
+            ]
+
+    def planned(self, session_id: str) -> list[dict[str, Any]]:
+        """The planned trial specs, in order."""
+        with self._connect() as con:
+            rows = con.execute(
+                "SELECT spec_json FROM planned WHERE session_id=? ORDER BY trial_index",
+                (session_id,),
+            ).fetchall()
+        if not rows:
+            raise InputError(f"no session {session_id!r} in {self.root}: check --participant")
+        return [json.loads(r[0]) for r in rows]
+
+    def completed(self, session_id: str) -> set[int]:
+        """Indices of the committed trials."""
+        with self._connect() as con:
+            return {
+                int(r[0])
+                for r in con.execute(
+                    "SELECT trial_index FROM trials WHERE session_id=?", (session_id,)
+                )
+            }
+
+    def next_trial(self, session_id: str) -> int | None:
+        """The first planned trial without a committed row, or None when complete."""
+        done = self.completed(session_id)
+        for i in range(len(self.planned(session_id))):
+            if i not in done:
+                return i
+        return None
+
+    # ------------------------------------------------------------------ trials
+    def trial_path(self, session_id: str, index: int) -> Path:
+        """Where trial ``index``'s Parquet file lives."""
+        return self.root / "trials" / session_id / f"{index:05d}.parquet"
+
+    def record_trial(
+        self,
+        session_id: str,
+        index: int,
+        timeseries: pd.DataFrame,
+        *,
+        measures: dict[str, Any] | None = None,
+        flags: dict[str, Any] | None = None,
+    ) -> None:
+        """Record one completed trial: the file atomically, then its row in one commit."""
+        if index in self.completed(session_id):
+            raise InputError(f"trial {index} of session {session_id} is already recorded")
+        path = self.trial_path(session_id, index)
+        with atomic_path(path) as tmp:
+            timeseries.to_parquet(tmp, index=False)
+        digest = _sha256(path)
+        with self._connect() as con:
+            con.execute("BEGIN IMMEDIATE")
+            con.execute(
+                "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    session_id,
+                    int(index),
+                    str(path.relative_to(self.root)),
+                    digest,
+                    path.stat().st_size,
+                    len(timeseries),
+                    json.dumps(measures or {}, sort_keys=True, default=float),
+                    json.dumps(flags or {}, sort_keys=True, default=str),
+                    time.time(),
+                ),
+            )
+            con.execute("COMMIT")
+
+    def read_trial(self, session_id: str, index: int) -> pd.DataFrame:
+        """A recorded trial's time series, checked against its checksum."""
+        with self._connect() as con:
+            row = con.execute(
+                "SELECT path, sha256 FROM trials WHERE session_id=? AND trial_index=?",
+                (session_id, int(index)),
+            ).fetchone()
+        if row is None:
+            raise InputError(f"trial {index} of session {session_id} is not recorded")
+        path = self.root / row[0]
+        if not path.exists() or _sha256(path) != row[1]:
+            raise InputError(
+                f"trial {index} of session {session_id} is corrupt: its file does not match"
+            )
+        return pd.read_parquet(path)
+
+    def trial_table(self, session_id: str) -> pd.DataFrame:
+        """One row per recorded trial: index, planned spec, measures and flags."""
+        plan = self.planned(session_id)
+        with self._connect() as con:
+            rows = con.execute(
+                "SELECT trial_index, measures_json, flags_json, n_rows FROM trials "
+                "WHERE session_id=? ORDER BY trial_index",
+                (session_id,),
+            ).fetchall()
+        recs = []
+        for idx, mj, fj, n_rows in rows:
+            rec: dict[str, Any] = {
+                "session_id": session_id,
+                "trial_index": int(idx),
+                "n_samples": int(n_rows),
+            }
+            rec.update(plan[int(idx)])
+            rec.update(json.loads(mj))
+            rec.update({f"flag_{k}": v for k, v in json.loads(fj).items()})
+            recs.append(rec)
+        return pd.DataFrame(recs)
+
+    def status(self, session_id: str) -> SessionStatus:
+        """Counts of completed, expected, duplicate, corrupt and orphan trials."""
+        expected = len(self.planned(session_id))
+        with self._connect() as con:
+            rows = con.execute(
+                "SELECT trial_index, path, sha256, n_bytes FROM trials WHERE session_id=?",
+                (session_id,),
+            ).fetchall()
+        indices = [int(r[0]) for r in rows]
+        duplicates = len(indices) - len(set(indices))
+        corrupt = 0
+        for _, rel, digest, n_bytes in rows:
+            p = self.root / rel
+            if not p.exists() or p.stat().st_size != n_bytes or _sha256(p) != digest:
+                corrupt += 1
+        recorded = {str(self.root / r[1]) for r in rows}
+        folder = self.root / "trials" / session_id
+        files = {str(p) for p in folder.glob("*.parquet")} if folder.exists() else set()
+        orphans = len(files - recorded)
+        done = set(indices)
+        nxt = next((i for i in range(expected) if i not in done), None)
+        return SessionStatus(
+            session_id=session_id,
+            completed_trials=len(done),
+            expected_trials=expected,
+            duplicates=duplicates,
+            corrupt=corrupt,
+            orphans=orphans,
+            next_trial=nxt,
+        )
