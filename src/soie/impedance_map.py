@@ -21,8 +21,8 @@ from soie._io import atomic_write_json, write_figure, write_frame
 from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.optimize import optimize_conditions
-from soie.params import CostParams, SOIEParams
 from soie.parallel import check_executor, parallel_map
+from soie.params import CostParams, SOIEParams
 
 __all__ = ["ImpedanceMap", "impedance_map", "parse_range"]
 

@@ -172,7 +172,8 @@ class SessionStore:
         settings_json = json.dumps(settings or {}, sort_keys=True)
         with self._connect() as con:
             row = con.execute(
-                "SELECT protocol, participant, seed, settings_json FROM sessions WHERE session_id=?",
+                "SELECT protocol, participant, seed, settings_json FROM sessions "
+                "WHERE session_id=?",
                 (session_id,),
             ).fetchone()
             if row is not None:
@@ -184,7 +185,8 @@ class SessionStore:
                 ):
                     raise InputError(
                         f"session {session_id} exists with other settings "
-                        f"(protocol {row[0]}, seed {row[2]}): resume with the same command or use a new --store"
+                        f"(protocol {row[0]}, seed {row[2]}): resume with the same command "
+                        "or use a new --store"
                     )
                 stored = [
                     r[0]
