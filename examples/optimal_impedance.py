@@ -11,7 +11,8 @@ params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
 
 exact = optimal_impedance(params)
 print(
-    f"exact:       lambda* = {exact.lambda_:.4f}, stiffness = {exact.stiffness_Nm_per_rad:.2f} Nm/rad"
+    f"exact:       lambda* = {exact.lambda_:.4f}, "
+    f"stiffness = {exact.stiffness_Nm_per_rad:.2f} Nm/rad"
 )
 
 # The paper's method: 500 sample paths, common random numbers across the lambda grid.
