@@ -78,9 +78,9 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
 
 
 def _bench_sim(repeat: int | None = None) -> dict[str, Any]:
-    from soie.experiments.robot_robot import bench_sim
+    from soie.bench_sim import bench_sim
 
-    return {"suite": "sim", **bench_sim(repeat=repeat)}
+    return {"suite": "sim", **(bench_sim() if repeat is None else bench_sim(runs=repeat))}
 
 
 def _bench_beyond(repeat: int | None = None) -> dict[str, Any]:

@@ -1,0 +1,154 @@
+"""``soie robot-robot`` (the simulated robot-robot experiment) and ``soie rt`` (a 1 kHz loop)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie._io import _jsonable
+
+__all__ = ["register", "robot_robot_command", "rt_command"]
+
+
+def _seed(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return v
+
+
+def _print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(_jsonable(obj), allow_nan=False) + "\n")
+
+
+def register(subparsers: Any) -> None:
+    """Add ``robot-robot`` and ``rt`` to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "robot-robot",
+        help="simulate the robot-robot experiment (Fig. 2): 8 x 8 noise conditions x 3 controllers",
+        description=(
+            "Two simulated Hi5 handles on a 17.2 Nm/rad spring track the multisine target with "
+            "SOIE, constant high and constant low impedance. Writes trials.parquet, "
+            "timeseries.parquet, summary.json and the Fig. 2 A-E panels to DIR."
+        ),
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="root seed (default 0)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="biases 0, 3, 7 deg only (27 trials instead of 192), same code path",
+    )
+    p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
+    p.set_defaults(handler=robot_robot_command)
+
+    p = subparsers.add_parser(
+        "rt",
+        help="run the controller in a wall-clock 1 kHz loop against a device",
+        description=(
+            "Absolute 1 kHz deadlines (sleep, then spin), measured periods fed to the "
+            "controller, garbage collector off during the loop. Prints cycles, late_cycles "
+            "(> 0.5 ms past the deadline), period_p99_us and compute_p99_us."
+        ),
+    )
+    p.add_argument("--device", default="sim", metavar="NAME", help="device: sim (default sim)")
+    p.add_argument(
+        "--seconds", type=float, default=5.0, metavar="S", help="duration, s (default 5)"
+    )
+    p.add_argument(
+        "--controller",
+        default="soie",
+        metavar="soie|high|low",
+        help="gain schedule kind (default soie)",
+    )
+    p.add_argument(
+        "--own-bias", type=float, default=0.0, metavar="DEG", help="own sensing bias, deg"
+    )
+    p.add_argument(
+        "--partner-bias", type=float, default=0.0, metavar="DEG", help="partner bias, deg"
+    )
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="device noise seed")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="ask for the SCHED_FIFO real-time policy during the loop (Linux, if permitted)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON line")
+    p.set_defaults(handler=rt_command)
+
+
+def robot_robot_command(args: argparse.Namespace) -> int:
+    """Handler of ``soie robot-robot``."""
+    from soie.experiments.robot_robot import run_robot_robot
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file: give a folder")
+    result = run_robot_robot(seed=args.seed, quick=args.quick)
+    result.save(out)
+    s = result.summary
+    if args.json:
+        _print_json(s)
+        return 0
+    lines = [
+        f"{s['trials']} trials -> {out}",
+        f"{'measure':<16}{'soie':>10}{'high':>10}{'low':>10}",
+    ]
+    for name in ("error_rms_deg", "effort_rms_Nm", "pearson_r", "snr_db", "delay_s"):
+        v = s[name]
+        lines.append(
+            f"{name:<16}" + "".join(f"{v.get(k, math.nan):>10.4g}" for k in ("soie", "high", "low"))
+        )
+    r = s["error_diff_vs_noise_diff_r"]
+    lines.append(
+        f"error diff vs noise diff: r = {r.get('low', math.nan):.3f} (low), "
+        f"{r.get('high', math.nan):.3f} (high)"
+    )
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def rt_command(args: argparse.Namespace) -> int:
+    """Handler of ``soie rt``."""
+    from soie.rt import DEVICES, run_rt
+
+    if args.device not in DEVICES:
+        raise InputError(f"unknown device {args.device!r}: use --device sim")
+    if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600):
+        raise InputError(f"--seconds must be in (0, 3600], got {args.seconds!r}")
+    for flag, v in (("--own-bias", args.own_bias), ("--partner-bias", args.partner_bias)):
+        if not math.isfinite(v):
+            raise InputError(f"{flag} must be a finite number of degrees")
+    r = run_rt(
+        device=args.device,
+        seconds=args.seconds,
+        controller=args.controller,
+        own_bias_deg=args.own_bias,
+        partner_bias_deg=args.partner_bias,
+        seed=args.seed,
+        realtime=args.realtime,
+    )
+    d = r.to_dict()
+    if args.json:
+        _print_json(d)
+        return 0
+    rows = [
+        ("cycles", f"{d['cycles']}"),
+        ("late_cycles", f"{d['late_cycles']} ({100 * d['late_fraction']:.3f} %)"),
+        ("missed_deadlines", f"{d['missed_deadlines']}"),
+        ("period_p99_us", f"{d['period_p99_us']:.1f}"),
+        ("compute_p99_us", f"{d['compute_p99_us']:.1f}"),
+        ("watchdog_trips", f"{d['watchdog_trips']}"),
+        ("realtime", f"{d['realtime']}"),
+    ]
+    sys.stdout.write("\n".join(f"{k:<18}{v}" for k, v in rows) + "\n")
+    return 0

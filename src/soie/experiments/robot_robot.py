@@ -1,0 +1,630 @@
+"""The robot-robot experiment (Section "Impedance adjustment in robot-robot collaboration").
+
+Two simulated Hi5 handles joined by a virtual spring (17.2 Nm/rad) track the multisine
+target (alpha 2.031, beta 1.093 rad/s, 10 s). Each robot senses the target with a bias
+delta_nu in {0, 1, ..., 7} deg and per-sample std 0.05 deg: 8 x 8 noise conditions, each
+run with three controllers,
+
+- ``soie``: robot 1 uses ``map.lookup(b1, b2)``, robot 2 ``map.lookup(b2, b1)``;
+- ``high``: both use ``map.lambda_max``; ``low``: both use ``map.lambda_min``,
+
+with the SOIE impedance map over own x partner biases 0..7 deg (Fig. 2A): 192 trials in one
+batched simulation. The measures are defined in :func:`trial_measures` and in
+``docs/measures.md``; the statistics across trials in :func:`summarise`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy import stats
+
+from soie._errors import InputError
+from soie._io import atomic_write_json, write_figure, write_frame
+from soie.analysis.metrics import pearson_r, rms, rms_error, snr_db, xcorr_delay
+from soie.control.schedule import ControllerKind, GainSchedule
+from soie.impedance_map import ImpedanceMap
+from soie.impedance_map import impedance_map as compute_impedance_map
+from soie.model import DEG_PER_RAD
+from soie.sim.dyad import DyadParams, DyadResult, draw_sensing_noise, simulate_dyad
+from soie.sim.target import ROBOT_ROBOT_TARGET, TargetSpec
+
+__all__ = [
+    "CONTROLLERS",
+    "DEFINITIONS",
+    "FULL_BIASES_DEG",
+    "PAPER_VALUES",
+    "QUICK_BIASES_DEG",
+    "RobotRobotResult",
+    "decoded_figure",
+    "effort_figure",
+    "error_difference_figure",
+    "prediction_figure",
+    "run_robot_robot",
+    "summarise",
+    "trial_measures",
+    "trial_seed",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The paper's own-sensing biases of each robot, deg.
+FULL_BIASES_DEG: tuple[float, ...] = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
+#: Biases of ``quick=True`` (3 x 3 conditions x 3 controllers = 27 trials), deg.
+QUICK_BIASES_DEG: tuple[float, ...] = (0.0, 3.0, 7.0)
+#: The controllers, in the order of the trial table.
+CONTROLLERS: tuple[str, ...] = ("soie", "high", "low")
+#: Search window of the cross-correlation delay, s.
+MAX_LAG_S = 2.0
+
+#: Values reported in the paper's robot-robot section, for comparison only.
+PAPER_VALUES: dict[str, Any] = {
+    "pearson_r": {"soie": 0.89, "high": 0.14, "low": 0.53},
+    "snr_db": {"soie": 6.99, "high": -2.76, "low": -0.57},
+    "delay_s": {"soie": 0.24, "high": 0.56, "low": 0.64},
+    "error_diff_vs_noise_diff_r": {"low": 0.958, "high": 0.956},
+    "ttest": "effort lower with low and higher with high impedance than SOIE (p < 0.001); "
+    "error larger with low and with high impedance than SOIE (p < 0.001)",
+}
+
+#: One-line definitions written into summary.json (full text: docs/measures.md).
+DEFINITIONS: dict[str, str] = {
+    "window": "whole trial, t in [0, 10) s, the 1000 samples recorded at 100 Hz",
+    "error_rms_deg": "sum over the two robots of sqrt(mean((q* - q_i)^2)), deg (e:error)",
+    "effort_rms_Nm": "sqrt(mean(tau^2)) of the measured interaction torque, Nm (e:effort); "
+    "mean of the two robots' sensors",
+    "decoded_target": "eta_hat_i = eta~_i + tau_i / K_i: sensed target plus measured "
+    "interaction torque over control stiffness (Nm/rad) (e:prediction)",
+    "pearson_r": "Pearson r(eta_hat_i, q*), mean of the two robots",
+    "snr_db": "10 log10(mean(q*^2) / mean((eta_hat_i - q*)^2)), mean of the two robots",
+    "delay_s": "lag of eta_hat_i behind q* at the peak of the cross-correlation (overlap "
+    "Pearson, lags within +-2 s), mean of the two robots",
+    "prediction_rms_deg": "sqrt(mean((eta_hat_i - q*)^2)), mean of the two robots",
+    "torque_abs_r": "variant, not the paper's: |Pearson r(tau_i / K_i, q*)|, mean of the "
+    "two robots: the target information in the torque term alone",
+    "per_controller": "each value is the mean over that controller's trials",
+    "ttest": "scipy.stats.ttest_rel(other, soie) paired by noise condition; "
+    "mean_diff = mean(other - soie)",
+    "error_diff_vs_noise_diff": "least-squares line of error_rms_deg(other) - "
+    "error_rms_deg(soie) per condition on |b1 - b2| (deg): Pearson r, slope, intercept",
+}
+
+_MEASURES = ("pearson_r", "snr_db", "delay_s", "effort_rms_Nm", "error_rms_deg")
+
+
+def _key(bias_deg: float) -> int:
+    """A non-negative integer seed key for a bias (milli-degrees, sign folded in)."""
+    c = round(float(bias_deg) * 1000.0)
+    return 2 * abs(c) + (1 if c < 0 else 0)
+
+
+def trial_seed(seed: int, bias_1_deg: float, bias_2_deg: float) -> np.random.SeedSequence:
+    """The random stream of one noise condition: ``SeedSequence(seed, spawn_key=(b1, b2))``.
+
+    It draws the trial's start phase t0, then the sensing noise of robot 1 and of robot 2.
+    The key names the condition, not its place in the batch, so a trial draws the same
+    numbers whichever other trials run with it (``quick`` trials are the same trials as in
+    the full run). The three controllers of a condition share the stream (common random
+    numbers): their paired differences are due to the controller alone, and Fig. 2C shows
+    them on the same target.
+    """
+    return np.random.SeedSequence(int(seed), spawn_key=(_key(bias_1_deg), _key(bias_2_deg)))
+
+
+# ------------------------------------------------------------------------------ measures
+
+
+def trial_measures(result: DyadResult, *, max_lag_s: float = MAX_LAG_S) -> pd.DataFrame:
+    """The per-trial measures of a simulated batch, one row per trial.
+
+    All use the recorded samples (100 Hz) over the whole trial, ``t in [0, T)``, 1000
+    samples for T = 10 s; means are plain means of the samples.
+
+    Columns (robot i = 1, 2; a column without suffix combines the two robots):
+
+    - ``error_rms_deg_i``: tracking error (e:error), ``sqrt(mean((q* - q_i)^2))``, deg, the
+      handle angle against the true target. ``error_rms_deg`` = error_1 + error_2, the
+      paper's tracking performance.
+    - ``effort_rms_Nm_i``: effort (e:effort), ``sqrt(mean(tau_i^2))`` of the interaction
+      torque measured by robot i's torque sensor, Nm. ``effort_rms_Nm`` is the mean of the
+      two (they are equal up to sensor noise: tau_2 = -tau_1).
+    - ``pearson_r_i``: Pearson r between the decoded target eta_hat_i = eta~_i + tau_i / K_i
+      (e:prediction; eta~ the robot's sensed target, tau its measured interaction torque,
+      K its control stiffness, Nm/rad) and the true target q*.
+    - ``snr_db_i``: ``10 log10(mean(q*^2) / mean((eta_hat_i - q*)^2))``: signal = the true
+      target, noise = everything in the decoded target that is not the target (bias
+      included, means not removed).
+    - ``delay_s_i``: lag of eta_hat_i behind q* at the peak of their cross-correlation (the
+      Pearson r of the overlapping segments at each lag, lags within +-``max_lag_s``),
+      positive when the prediction lags.
+    - ``prediction_rms_deg_i``: ``sqrt(mean((eta_hat_i - q*)^2))``, deg (Fig. 2E).
+    - ``torque_r_i`` (variant, not the paper's): Pearson r between the torque term alone,
+      tau_i / K_i, and q*: the target information the torque carries beyond one's own
+      sensing. tau_2 = -tau_1, so ``torque_r_2 = -torque_r_1`` up to sensor noise; the
+      combined ``torque_abs_r`` is the mean of |torque_r_i|.
+    - ``motor_rms_Nm_i``: RMS motor command, Nm.
+
+    ``pearson_r``, ``snr_db``, ``delay_s``, ``prediction_rms_deg`` are the means of the two
+    robots.
+    """
+    tgt = (result.target_rad * DEG_PER_RAD).T  # (n, T)
+    ang = np.moveaxis(result.angle_rad, 0, -1) * DEG_PER_RAD  # (n, 2, T)
+    dec = np.moveaxis(result.decoded_target_rad, 0, -1) * DEG_PER_RAD
+    tau = np.moveaxis(result.sensed_torque_Nm, 0, -1)
+    u = np.moveaxis(result.motor_torque_Nm, 0, -1)
+    K = result.stiffness_Nm_per_rad  # (n, 2)
+    dt = float(result.time_s[1] - result.time_s[0]) if result.time_s.size > 1 else 0.01
+    t2 = np.broadcast_to(tgt[:, None, :], dec.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        torque_term = np.where(K[..., None] > 0, tau / K[..., None], np.nan) * DEG_PER_RAD
+    cols: dict[str, Any] = {}
+    per_robot = {
+        "error_rms_deg": np.asarray(rms_error(t2, ang)),
+        "effort_rms_Nm": np.asarray(rms(tau)),
+        "pearson_r": np.asarray(pearson_r(t2, dec)),
+        "snr_db": np.asarray(snr_db(t2, dec)),
+        "delay_s": np.asarray(xcorr_delay(t2, dec, dt, max_lag_s=max_lag_s)),
+        "prediction_rms_deg": np.asarray(rms_error(t2, dec)),
+        "torque_r": np.asarray(pearson_r(t2, torque_term)),
+        "motor_rms_Nm": np.asarray(rms(u)),
+    }
+    for name, v in per_robot.items():
+        cols[f"{name}_1"] = v[:, 0]
+        cols[f"{name}_2"] = v[:, 1]
+    combined = {
+        "error_rms_deg": per_robot["error_rms_deg"].sum(axis=1),
+        "effort_rms_Nm": per_robot["effort_rms_Nm"].mean(axis=1),
+    }
+    for name in ("pearson_r", "snr_db", "delay_s", "prediction_rms_deg"):
+        combined[name] = per_robot[name].mean(axis=1)
+    combined["torque_abs_r"] = np.abs(per_robot["torque_r"]).mean(axis=1)
+    cols.update(combined)
+    cols["saturated_steps"] = result.saturated_steps.sum(axis=1)
+    cols["watchdog_trips"] = result.watchdog_trips.sum(axis=1)
+    return pd.DataFrame(cols)
+
+
+def _ttest(a: FloatArray, b: FloatArray) -> dict[str, float]:
+    """Paired t-test of a against b (scipy.stats.ttest_rel(a, b)); mean_diff = mean(a - b)."""
+    d = a - b
+    if d.size < 2 or np.all(d == d[0]):
+        t, p = math.nan, math.nan
+    else:
+        res = stats.ttest_rel(a, b)
+        t, p = float(res.statistic), float(res.pvalue)
+    return {
+        "t": t,
+        "p": p,
+        "n": int(d.size),
+        "mean_diff": float(np.mean(d)) if d.size else math.nan,
+    }
+
+
+def _line(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
+    """Pearson r, slope and intercept of y on x (NaN when undefined)."""
+    if x.size < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan, math.nan, math.nan
+    fit = stats.linregress(x, y)
+    return float(fit.rvalue), float(fit.slope), float(fit.intercept)
+
+
+def summarise(trials: pd.DataFrame) -> dict[str, Any]:
+    """Across-trial statistics of a trial table.
+
+    Returns
+    -------
+    dict
+        - ``trials``: number of trials.
+        - ``pearson_r``, ``snr_db``, ``delay_s``, ``effort_rms_Nm``, ``error_rms_deg``,
+          ``prediction_rms_deg``, ``torque_abs_r``: ``{controller: mean over its trials}``
+          of the trial columns (see :func:`trial_measures`; ``error_rms_deg`` is the sum
+          over the two robots).
+        - ``ttest``: for ``effort_rms_Nm`` and ``error_rms_deg``, ``soie_vs_low`` and
+          ``soie_vs_high``: ``scipy.stats.ttest_rel(other, soie)`` paired by noise
+          condition, ``{t, p, n, mean_diff}`` with mean_diff = mean(other - soie).
+        - ``error_diff_vs_noise_diff_r`` / ``_slope`` / ``_intercept``: for ``low`` and
+          ``high``, the least-squares line of error(other) - error(soie) (deg, per
+          condition) on the noise difference |b1 - b2| (deg): Pearson r, slope (deg/deg),
+          intercept (deg).
+    """
+    out: dict[str, Any] = {"trials": len(trials)}
+    kinds = [k for k in CONTROLLERS if k in set(trials["controller"])]
+    for name in (*_MEASURES, "prediction_rms_deg", "torque_abs_r"):
+        out[name] = {k: float(trials.loc[trials["controller"] == k, name].mean()) for k in kinds}
+    keys = ["bias_1_deg", "bias_2_deg"]
+    wide = trials.pivot_table(
+        index=keys, columns="controller", values=["effort_rms_Nm", "error_rms_deg"]
+    )
+    out["ttest"] = {}
+    for name in ("effort_rms_Nm", "error_rms_deg"):
+        out["ttest"][name] = {}
+        for other in ("low", "high"):
+            if "soie" in kinds and other in kinds:
+                a = wide[(name, other)].to_numpy(float)
+                b = wide[(name, "soie")].to_numpy(float)
+                out["ttest"][name][f"soie_vs_{other}"] = _ttest(a, b)
+    nd = np.abs(
+        wide.index.get_level_values(0).to_numpy(float)
+        - wide.index.get_level_values(1).to_numpy(float)
+    )
+    r_out: dict[str, float] = {}
+    s_out: dict[str, float] = {}
+    i_out: dict[str, float] = {}
+    for other in ("low", "high"):
+        if "soie" in kinds and other in kinds:
+            diff = (wide[("error_rms_deg", other)] - wide[("error_rms_deg", "soie")]).to_numpy(
+                float
+            )
+            r_out[other], s_out[other], i_out[other] = _line(nd, diff)
+    out["error_diff_vs_noise_diff_r"] = r_out
+    out["error_diff_vs_noise_diff_slope"] = s_out
+    out["error_diff_vs_noise_diff_intercept"] = i_out
+    return out
+
+
+# ------------------------------------------------------------------------------ the run
+
+
+@dataclass(frozen=True, eq=False)
+class RobotRobotResult:
+    """The outcome of :func:`run_robot_robot`.
+
+    Attributes
+    ----------
+    trials : pandas.DataFrame
+        One row per trial: ``trial``, ``controller``, ``bias_1_deg``, ``bias_2_deg``,
+        ``noise_diff_deg``, ``t0_s``, ``lambda_1``, ``lambda_2``, ``stiffness_Nm_per_rad_1``,
+        ``stiffness_Nm_per_rad_2`` and the measures of :func:`trial_measures`.
+    timeseries : pandas.DataFrame
+        Long format, one row per (trial, robot, 100 Hz sample): ``trial``, ``controller``,
+        ``robot``, ``time_s``, ``target_deg``, ``angle_deg``, ``sensed_target_deg``,
+        ``decoded_target_deg``, ``interaction_torque_Nm`` (sensed), ``motor_torque_Nm``.
+    summary : dict
+        :func:`summarise`, plus ``settings`` and the paper's values under ``paper``.
+    impedance_map : ImpedanceMap
+        The SOIE map the gains came from.
+    example_condition : tuple of float
+        (b1, b2) shown in Fig. 2C.
+    """
+
+    trials: pd.DataFrame
+    timeseries: pd.DataFrame
+    summary: dict[str, Any]
+    impedance_map: ImpedanceMap
+    example_condition: tuple[float, float]
+
+    def figures(self) -> dict[str, Any]:
+        """The panels of Fig. 2 as matplotlib figures, keyed by file stem."""
+        return {
+            "fig2a_impedance_map": self.impedance_map.plot(),
+            "fig2b_effort": effort_figure(self.trials),
+            "fig2c_decoded_target": decoded_figure(
+                self.trials, self.timeseries, self.example_condition
+            ),
+            "fig2d_error_difference": error_difference_figure(self.trials, self.summary),
+            "fig2e_prediction": prediction_figure(self.trials),
+        }
+
+    def save(self, out_dir: str | Path) -> dict[str, Path]:
+        """Write ``trials.parquet``, ``timeseries.parquet``, ``summary.json``,
+        ``impedance_map.csv`` and the figures ``fig2a_...png`` to ``fig2e_...png``."""
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a folder: give a folder path")
+        paths = {
+            "trials": write_frame(self.trials, out / "trials.parquet"),
+            "timeseries": write_frame(self.timeseries, out / "timeseries.parquet"),
+            "impedance_map": write_frame(self.impedance_map.to_frame(), out / "impedance_map.csv"),
+        }
+        for stem, fig in self.figures().items():
+            paths[stem] = write_figure(fig, out / f"{stem}.png")
+        paths["summary"] = atomic_write_json(out / "summary.json", self.summary)
+        return paths
+
+
+def _biases(biases_deg: Sequence[float] | None, quick: bool) -> tuple[float, ...]:
+    if biases_deg is None:
+        return QUICK_BIASES_DEG if quick else FULL_BIASES_DEG
+    try:
+        b = tuple(float(v) for v in biases_deg)
+    except (TypeError, ValueError):
+        raise InputError("biases_deg must be a sequence of numbers (deg)") from None
+    if not b or not all(math.isfinite(v) for v in b):
+        raise InputError("biases_deg must be a non-empty sequence of finite numbers (deg)")
+    if len(set(b)) != len(b):
+        raise InputError("biases_deg must not repeat a value")
+    return b
+
+
+def run_robot_robot(
+    *,
+    seed: int = 0,
+    quick: bool = False,
+    biases_deg: Sequence[float] | None = None,
+    sigma_deg: float = 0.05,
+    controllers: Sequence[str] = CONTROLLERS,
+    impedance_map: ImpedanceMap | None = None,
+    dyad: DyadParams | None = None,
+    target: TargetSpec = ROBOT_ROBOT_TARGET,
+    max_lag_s: float = MAX_LAG_S,
+    example_condition: tuple[float, float] | None = None,
+) -> RobotRobotResult:
+    """Run the robot-robot experiment as one batch.
+
+    Parameters
+    ----------
+    seed : int
+        Root seed; trial streams are :func:`trial_seed` (seed, b1, b2).
+    quick : bool
+        Biases 0, 3, 7 deg only (27 trials) instead of 0..7 (192); same code path.
+    biases_deg : sequence of float, optional
+        Own biases of each robot, deg; overrides ``quick``.
+    sigma_deg : float
+        Per-sample std of the sensing noise, deg. 0.05.
+    controllers : sequence of str
+        Subset of ``("soie", "high", "low")``.
+    impedance_map : ImpedanceMap, optional
+        The SOIE map; by default :func:`soie.impedance_map.impedance_map` over own x partner
+        biases 0..7 deg with the paper's parameters (the same map, hence the same
+        lambda_min / lambda_max, in quick runs).
+    dyad : DyadParams, optional
+        Handles, spring (17.2 Nm/rad), limits, feedforward, optional relaxed hands.
+    target : TargetSpec
+        The multisine target; robot-robot preset by default.
+    max_lag_s : float
+        Search window of the cross-correlation delay, s.
+    example_condition : (float, float), optional
+        (b1, b2) shown in Fig. 2C; default (min bias, max bias).
+
+    Returns
+    -------
+    RobotRobotResult
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+    if not (math.isfinite(sigma_deg) and sigma_deg >= 0):
+        raise InputError(f"sigma_deg must be finite and >= 0, got {sigma_deg!r}")
+    kinds = [ControllerKind.parse(c).value for c in controllers]
+    if not kinds or len(set(kinds)) != len(kinds):
+        raise InputError("controllers must be a non-empty list of distinct soie/high/low")
+    biases = _biases(biases_deg, quick)
+    dyad = DyadParams() if dyad is None else dyad
+    if impedance_map is None:
+        imap = compute_impedance_map(np.asarray(FULL_BIASES_DEG), np.asarray(FULL_BIASES_DEG))
+    elif isinstance(impedance_map, ImpedanceMap):
+        imap = impedance_map
+    else:
+        raise InputError("impedance_map must be an ImpedanceMap (see soie.impedance_map)")
+    if example_condition is None:
+        example_condition = (min(biases), max(biases))
+
+    rows = [(b1, b2, kind) for b1 in biases for b2 in biases for kind in kinds]
+    n = len(rows)
+    b1 = np.array([r[0] for r in rows])
+    b2 = np.array([r[1] for r in rows])
+    lam = np.empty((n, 2))
+    for kind in kinds:
+        sel = np.array([r[2] == kind for r in rows])
+        sched = GainSchedule(imap, kind)
+        lam[sel, 0] = sched.lambdas(b1[sel], b2[sel])
+        lam[sel, 1] = sched.lambdas(b2[sel], b1[sel])
+    K = lam * DEG_PER_RAD
+    D = imap.rho_s * K
+
+    rngs = [np.random.default_rng(trial_seed(seed, r[0], r[1])) for r in rows]
+    zeros = target.zeros()
+    t0 = np.array([zeros[rng.integers(0, zeros.size)] for rng in rngs])
+    n_steps = round(target.duration_s / dyad.hi5.control_period_s)
+    nu = draw_sensing_noise(rngs, n_steps, np.stack([b1, b2], axis=1), sigma_deg)
+    torque_noise = None
+    if dyad.hi5.torque_noise_std_Nm > 0:
+        torque_noise = np.stack(
+            [rng.normal(0.0, dyad.hi5.torque_noise_std_Nm, (n_steps, 2)) for rng in rngs], axis=1
+        )
+    result = simulate_dyad(target.at(t0), K, D, nu, params=dyad, torque_noise_Nm=torque_noise)
+
+    trials = pd.DataFrame(
+        {
+            "trial": np.arange(n),
+            "controller": [r[2] for r in rows],
+            "bias_1_deg": b1,
+            "bias_2_deg": b2,
+            "noise_diff_deg": np.abs(b1 - b2),
+            "t0_s": t0,
+            "lambda_1": lam[:, 0],
+            "lambda_2": lam[:, 1],
+            "stiffness_Nm_per_rad_1": K[:, 0],
+            "stiffness_Nm_per_rad_2": K[:, 1],
+        }
+    )
+    trials = pd.concat([trials, trial_measures(result, max_lag_s=max_lag_s)], axis=1)
+    timeseries = _timeseries(result, trials["controller"].to_numpy())
+    summary = summarise(trials)
+    summary["paper"] = PAPER_VALUES
+    summary["definitions"] = DEFINITIONS
+    summary["settings"] = {
+        "seed": int(seed),
+        "quick": bool(quick),
+        "biases_deg": list(biases),
+        "sigma_deg": float(sigma_deg),
+        "controllers": kinds,
+        "lambda_min": imap.lambda_min,
+        "lambda_max": imap.lambda_max,
+        "spring_Nm_per_rad": dyad.spring_Nm_per_rad,
+        "feedforward": dyad.feedforward,
+        "hands": [dyad.hand_1 is not None, dyad.hand_2 is not None],
+        "initial": dyad.initial,
+        "duration_s": target.duration_s,
+        "control_period_s": dyad.hi5.control_period_s,
+        "record_period_s": dyad.hi5.record_period_s,
+        "max_lag_s": max_lag_s,
+        "measures": "docs/measures.md",
+    }
+    return RobotRobotResult(
+        trials=trials,
+        timeseries=timeseries,
+        summary=summary,
+        impedance_map=imap,
+        example_condition=(float(example_condition[0]), float(example_condition[1])),
+    )
+
+
+def _timeseries(result: DyadResult, controllers: NDArray[Any]) -> pd.DataFrame:
+    """Long-format table of the recorded samples: (trial, robot, sample) rows."""
+    n_rec, n, _ = result.angle_rad.shape
+
+    def per_robot(a: FloatArray, scale: float = 1.0) -> FloatArray:
+        return np.asarray(np.transpose(a, (1, 2, 0)).reshape(-1) * scale)  # (n, 2, T) order
+
+    tgt = np.broadcast_to(result.target_rad.T[:, None, :], (n, 2, n_rec)).reshape(-1)
+    trial = np.repeat(np.arange(n), 2 * n_rec)
+    return pd.DataFrame(
+        {
+            "trial": trial,
+            "controller": pd.Categorical(
+                np.repeat(controllers, 2 * n_rec), categories=list(CONTROLLERS)
+            ),
+            "robot": np.tile(np.repeat(np.array([1, 2], dtype=np.int8), n_rec), n),
+            "time_s": np.tile(result.time_s, 2 * n),
+            "target_deg": tgt * DEG_PER_RAD,
+            "angle_deg": per_robot(result.angle_rad, DEG_PER_RAD),
+            "sensed_target_deg": per_robot(result.sensed_target_rad, DEG_PER_RAD),
+            "decoded_target_deg": per_robot(result.decoded_target_rad, DEG_PER_RAD),
+            "interaction_torque_Nm": per_robot(result.sensed_torque_Nm),
+            "motor_torque_Nm": per_robot(result.motor_torque_Nm),
+        }
+    )
+
+
+# ------------------------------------------------------------------------------ figures
+
+_COLOURS = {"soie": "tab:green", "high": "tab:red", "low": "tab:blue"}
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _paired(trials: pd.DataFrame, value: str) -> pd.DataFrame:
+    """Per-condition table of one measure, one column per controller."""
+    return trials.pivot_table(
+        index=["bias_1_deg", "bias_2_deg"], columns="controller", values=value
+    )
+
+
+def effort_figure(trials: pd.DataFrame) -> Any:
+    """Fig. 2B: effort of low / high impedance minus that of SOIE, per condition."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.4, 3.8))
+    w = _paired(trials, "effort_rms_Nm")
+    others = [k for k in ("low", "high") if k in w.columns and "soie" in w.columns]
+    data = [(w[k] - w["soie"]).to_numpy(float) for k in others]
+    if data:
+        ax.boxplot(data, showfliers=False)
+        ax.set_xticks(range(1, len(others) + 1), [f"{k} - SOIE" for k in others])
+        rng = np.random.default_rng(0)  # jitter of the dots only
+        for i, (k, d) in enumerate(zip(others, data, strict=True)):
+            ax.scatter(
+                1 + i + rng.uniform(-0.12, 0.12, d.size), d, s=9, color=_COLOURS[k], alpha=0.7
+            )
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_ylabel("effort difference (Nm, RMS interaction torque)")
+    ax.set_title("B: effort relative to SOIE")
+    return fig
+
+
+def decoded_figure(
+    trials: pd.DataFrame, timeseries: pd.DataFrame, condition: tuple[float, float]
+) -> Any:
+    """Fig. 2C: decoded target of robot 1 in one condition, one line per controller.
+
+    Top: the decoded target eta~ + tau / K (e:prediction) against the real target.
+    Bottom: the torque term tau / K alone (the variant measure).
+    """
+    plt = _pyplot()
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.2), sharex=True)
+    sel = trials[(trials["bias_1_deg"] == condition[0]) & (trials["bias_2_deg"] == condition[1])]
+    drawn_target = False
+    for _, row in sel.iterrows():
+        ts = timeseries[(timeseries["trial"] == row["trial"]) & (timeseries["robot"] == 1)]
+        t = ts["time_s"].to_numpy(float)
+        if not drawn_target:
+            ax.plot(t, ts["target_deg"], color="k", lw=1.6, label="real target")
+            drawn_target = True
+        kind = str(row["controller"])
+        ax.plot(t, ts["decoded_target_deg"], color=_COLOURS[kind], lw=1.0, label=kind)
+        term = ts["interaction_torque_Nm"].to_numpy(float) / row["stiffness_Nm_per_rad_1"]
+        ax2.plot(t, term * DEG_PER_RAD, color=_COLOURS[kind], lw=1.0, label=kind)
+    ax.set_ylabel("target (deg)")
+    ax.set_title(f"C: decoded target of robot 1, biases {condition[0]:g} / {condition[1]:g} deg")
+    ax.legend(fontsize=8, ncol=4)
+    ax2.set_ylabel("torque term tau/K (deg)")
+    ax2.set_xlabel("time (s)")
+    return fig
+
+
+def error_difference_figure(trials: pd.DataFrame, summary: dict[str, Any]) -> Any:
+    """Fig. 2D: tracking-error difference to SOIE against the noise difference."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.8, 3.8))
+    w = _paired(trials, "error_rms_deg")
+    nd = np.abs(
+        w.index.get_level_values(0).to_numpy(float) - w.index.get_level_values(1).to_numpy(float)
+    )
+    xs = np.linspace(0.0, float(nd.max()) if nd.size else 1.0, 2)
+    for k in ("low", "high"):
+        if k not in w.columns or "soie" not in w.columns:
+            continue
+        d = (w[k] - w["soie"]).to_numpy(float)
+        r = summary["error_diff_vs_noise_diff_r"].get(k, math.nan)
+        ax.scatter(nd, d, s=12, color=_COLOURS[k], alpha=0.75, label=f"{k} - SOIE (r = {r:.3f})")
+        slope = summary["error_diff_vs_noise_diff_slope"].get(k, math.nan)
+        icpt = summary["error_diff_vs_noise_diff_intercept"].get(k, math.nan)
+        if math.isfinite(slope):
+            ax.plot(xs, icpt + slope * xs, color=_COLOURS[k], lw=1.0)
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("noise difference |b1 - b2| (deg)")
+    ax.set_ylabel("error difference (deg, sum of both robots)")
+    ax.set_title("D: tracking error relative to SOIE")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def prediction_figure(trials: pd.DataFrame) -> Any:
+    """Fig. 2E: RMS error of the decoded target, robots with unbiased vs biased sensing."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.0, 3.8))
+    rows = []
+    for i in (1, 2):
+        part = trials[["controller", f"bias_{i}_deg", f"prediction_rms_deg_{i}"]]
+        rows.append(part.set_axis(["controller", "bias", "pred"], axis=1))
+    long = pd.concat(rows, ignore_index=True)
+    long["group"] = np.where(long["bias"] == 0, "unbiased (0 deg)", "biased (> 0 deg)")
+    groups = ["unbiased (0 deg)", "biased (> 0 deg)"]
+    kinds = [k for k in CONTROLLERS if k in set(long["controller"])]
+    width = 0.8 / max(len(kinds), 1)
+    for j, k in enumerate(kinds):
+        means, sds = [], []
+        for g in groups:
+            v = long.loc[(long["controller"] == k) & (long["group"] == g), "pred"].to_numpy(float)
+            means.append(float(np.mean(v)) if v.size else math.nan)
+            sds.append(float(np.std(v)) if v.size else math.nan)
+        x = np.arange(len(groups)) + (j - (len(kinds) - 1) / 2) * width
+        ax.bar(x, means, width, yerr=sds, color=_COLOURS[k], label=k, capsize=3)
+    ax.set_xticks(np.arange(len(groups)), groups)
+    ax.set_ylabel("prediction error RMS(decoded - target) (deg)")
+    ax.set_title("E: target prediction")
+    ax.legend(fontsize=8)
+    return fig

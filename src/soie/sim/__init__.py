@@ -1,0 +1,39 @@
+"""Simulation of the Hi5 dual wrist interface: target, handles, two-robot dyads."""
+
+from __future__ import annotations
+
+from soie.sim.dyad import DyadParams, DyadPlant, DyadResult, draw_sensing_noise, simulate_dyad
+from soie.sim.hi5 import (
+    SPRING_NM_PER_RAD,
+    Hi5Params,
+    RelaxedHand,
+    SimDevice,
+    sense_torque,
+    zoh_discretise,
+)
+from soie.sim.target import (
+    HUMAN_ROBOT_TARGET,
+    ROBOT_ROBOT_TARGET,
+    MultisineTarget,
+    TargetSpec,
+    target_zeros,
+)
+
+__all__ = [
+    "HUMAN_ROBOT_TARGET",
+    "ROBOT_ROBOT_TARGET",
+    "SPRING_NM_PER_RAD",
+    "DyadParams",
+    "DyadPlant",
+    "DyadResult",
+    "Hi5Params",
+    "MultisineTarget",
+    "RelaxedHand",
+    "SimDevice",
+    "TargetSpec",
+    "draw_sensing_noise",
+    "sense_torque",
+    "simulate_dyad",
+    "target_zeros",
+    "zoh_discretise",
+]

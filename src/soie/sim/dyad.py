@@ -1,0 +1,402 @@
+"""Two Hi5 handles joined by a virtual spring, each run by an impedance controller, batched.
+
+Physics (SI units), handles i = 1, 2 with partner j::
+
+    I qddot_i = u_i + tau_i - K_h,i q_i - D_h,i qdot_i,     tau_1 = k (q_2 - q_1) = -tau_2
+
+(eq. e:torque, k = 17.2 Nm/rad), integrated exactly over each 1 ms control period with the
+motor torques held (:func:`soie.sim.hi5.zoh_discretise`; the state is
+``x = [q_1, q_2, qdot_1, qdot_2]``).
+
+Control, per 1 ms sample k of trial n and robot i: the sensed target
+``eta~ = q*(t_k) + nu`` with ``nu ~ N(delta_nu,i, sigma_nu^2)`` drawn per sample (the velocity
+and acceleration of the sensed target are the target's, the noise being on position only,
+SPEC §2), then the law of :func:`soie.control.controller.impedance_torque`, saturation at
+the motor limit and the watchdog of :class:`soie.control.safety.BatchWatchdog` - the same
+per-cycle mathematics as :class:`soie.control.controller.ImpedanceController`.
+
+Everything is vectorised over trials: arrays have shape ``(n_trials, 2)`` (robot last), the
+time loop runs once for the whole batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from soie._errors import InputError
+from soie.control.controller import PlantModel, decoded_target, impedance_torque
+from soie.control.safety import BatchWatchdog, SafetyLimits
+from soie.model import DEG_PER_RAD
+from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params, RelaxedHand, zoh_discretise
+from soie.sim.target import MultisineTarget
+
+__all__ = [
+    "DyadParams",
+    "DyadPlant",
+    "DyadResult",
+    "draw_sensing_noise",
+    "simulate_dyad",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DyadParams:
+    """Two handles, their spring and their controllers' fixed settings.
+
+    Attributes
+    ----------
+    hi5 : Hi5Params
+        The handle (both handles are alike, apart from the hands below).
+    spring_Nm_per_rad : float
+        Virtual spring k, Nm/rad. 17.2.
+    hand_1, hand_2 : RelaxedHand or None
+        A relaxed hand in handle 1 / 2 (the paper's robot-robot experiment had an
+        experimenter's relaxed hand in one handle; default: none in either).
+    limits : SafetyLimits
+        The controllers' saturation and watchdog limits.
+    feedforward : bool
+        Controllers add psi(eta~) = I eta~ddot (their plant model: the handle inertia, no
+        hand). Default True.
+    initial : {"target", "rest"}
+        Initial state: on the target (q*(0), q*'(0)) or at rest at 0. Default "target",
+        so that the measures reflect tracking, not a start-up transient.
+    """
+
+    hi5: Hi5Params = field(default_factory=Hi5Params)
+    spring_Nm_per_rad: float = SPRING_NM_PER_RAD
+    hand_1: RelaxedHand | None = None
+    hand_2: RelaxedHand | None = None
+    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    feedforward: bool = True
+    initial: Literal["target", "rest"] = "target"
+
+    def __post_init__(self) -> None:
+        k = float(self.spring_Nm_per_rad)
+        if not (np.isfinite(k) and k >= 0):
+            raise InputError(f"spring stiffness must be finite and >= 0, got {k!r}")
+        object.__setattr__(self, "spring_Nm_per_rad", k)
+        if self.initial not in ("target", "rest"):
+            raise InputError(f"initial must be 'target' or 'rest', got {self.initial!r}")
+
+    @property
+    def plant(self) -> PlantModel:
+        """The controllers' plant model (handle inertia only)."""
+        return PlantModel(inertia_kgm2=self.hi5.inertia_kgm2)
+
+
+@dataclass(frozen=True, eq=False)
+class DyadPlant:
+    """The linear two-handle plant and its exact 1 ms step.
+
+    Attributes
+    ----------
+    A : ndarray, shape (4, 4)
+        ``xdot = A x + B u`` with ``x = [q_1, q_2, qdot_1, qdot_2]`` (rad, rad/s).
+    B : ndarray, shape (4, 2)
+        Motor torques u = [u_1, u_2], Nm.
+    Phi, Gamma : ndarray, shapes (4, 4), (4, 2)
+        Exact zero-order-hold step over ``dt``.
+    torque_map : ndarray, shape (4, 2)
+        ``tau = x @ torque_map`` gives the spring torques [tau_1, tau_2], Nm.
+    dt : float
+        Step, s.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    Phi: FloatArray
+    Gamma: FloatArray
+    torque_map: FloatArray
+    spring_Nm_per_rad: float
+    inertia_kgm2: float
+    dt: float
+
+    @classmethod
+    def from_params(cls, params: DyadParams) -> DyadPlant:
+        """The plant of :class:`DyadParams`."""
+        i = params.hi5.inertia_kgm2
+        k = params.spring_Nm_per_rad
+        kh = [0.0 if h is None else h.stiffness_Nm_per_rad for h in (params.hand_1, params.hand_2)]
+        dh = [0.0 if h is None else h.damping_Nms_per_rad for h in (params.hand_1, params.hand_2)]
+        A = np.zeros((4, 4))
+        A[0, 2] = A[1, 3] = 1.0
+        A[2, 0], A[2, 1], A[2, 2] = -(k + kh[0]) / i, k / i, -dh[0] / i
+        A[3, 1], A[3, 0], A[3, 3] = -(k + kh[1]) / i, k / i, -dh[1] / i
+        B = np.zeros((4, 2))
+        B[2, 0] = B[3, 1] = 1.0 / i
+        dt = params.hi5.control_period_s
+        phi, gam = zoh_discretise(A, B, dt)
+        tm = np.zeros((4, 2))
+        tm[0, 0], tm[1, 0] = -k, k  # tau_1 = k (q_2 - q_1)
+        tm[0, 1], tm[1, 1] = k, -k  # tau_2 = k (q_1 - q_2)
+        return cls(A, B, phi, gam, tm, k, i, dt)
+
+    def step(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """One exact step: x of shape (..., 4), u of shape (..., 2) held over ``dt``."""
+        return np.asarray(x @ self.Phi.T + u @ self.Gamma.T)
+
+    def spring_torques(self, x: FloatArray) -> FloatArray:
+        """[tau_1, tau_2] = [k (q_2 - q_1), k (q_1 - q_2)], Nm; shape (..., 2)."""
+        return np.asarray(x @ self.torque_map)
+
+    def energy(self, x: FloatArray) -> FloatArray:
+        """Kinetic plus spring energy (hands' springs excluded), J; shape (...)."""
+        q1, q2, v1, v2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+        return np.asarray(
+            0.5 * self.inertia_kgm2 * (v1 * v1 + v2 * v2)
+            + 0.5 * self.spring_Nm_per_rad * (q2 - q1) ** 2
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class DyadResult:
+    """Recorded samples of a batch of dyad trials.
+
+    Arrays of one robot per column have shape ``(n_samples, n_trials, 2)`` (sample, trial,
+    robot); ``target_rad`` and the target derivatives are ``(n_samples, n_trials)``.
+    Sample s is taken at ``time_s[s]`` **before** that cycle's step: the sensors the
+    controller read and the torque it commanded.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n_samples,)
+    target_rad, target_velocity_rad_s, target_acceleration_rad_s2 : ndarray
+        The true target and its derivatives.
+    angle_rad, velocity_rad_s : ndarray
+        Handle states q, qdot.
+    sensed_target_rad : ndarray
+        eta~ = target + sensing noise.
+    interaction_torque_Nm : ndarray
+        True spring torque tau on each handle.
+    sensed_torque_Nm : ndarray
+        Torque sensor reading (clipped to the range, plus sensor noise).
+    motor_torque_Nm : ndarray
+        Motor torque u applied: the controller's saturated command (0 while its watchdog
+        is tripped), clipped again at the motor's limit if that is the lower one.
+    decoded_target_rad : ndarray
+        eta~ + sensed tau / K_c (e:prediction), rad.
+    stiffness_Nm_per_rad, damping_Nms_per_rad : ndarray, shape (n_trials, 2)
+        The gains used.
+    saturated_steps, watchdog_trips : ndarray of int, shape (n_trials, 2)
+        Control steps (1 kHz) with a saturated command; watchdog trips.
+    """
+
+    time_s: FloatArray
+    target_rad: FloatArray
+    target_velocity_rad_s: FloatArray
+    target_acceleration_rad_s2: FloatArray
+    angle_rad: FloatArray
+    velocity_rad_s: FloatArray
+    sensed_target_rad: FloatArray
+    interaction_torque_Nm: FloatArray
+    sensed_torque_Nm: FloatArray
+    motor_torque_Nm: FloatArray
+    decoded_target_rad: FloatArray
+    stiffness_Nm_per_rad: FloatArray
+    damping_Nms_per_rad: FloatArray
+    saturated_steps: NDArray[np.int64]
+    watchdog_trips: NDArray[np.int64]
+
+    @property
+    def n_trials(self) -> int:
+        """Number of trials in the batch."""
+        return int(self.angle_rad.shape[1])
+
+
+def draw_sensing_noise(
+    rngs: Sequence[np.random.Generator],
+    n_steps: int,
+    bias_deg: ArrayLike,
+    std_deg: ArrayLike,
+) -> FloatArray:
+    """Per-sample sensing noise nu of both robots of every trial, rad.
+
+    Trial n draws from ``rngs[n]`` alone (``n_steps`` samples of robot 1, then of robot 2),
+    so a trial's noise does not depend on the other trials of the batch.
+
+    Parameters
+    ----------
+    rngs : sequence of numpy.random.Generator, length n_trials
+    n_steps : int
+        Control samples per trial.
+    bias_deg, std_deg : array_like, shape (n_trials, 2) or broadcastable
+        delta_nu and sigma_nu of each robot, deg.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, n_trials, 2)
+    """
+    n = len(rngs)
+    bias = np.broadcast_to(np.asarray(bias_deg, dtype=float), (n, 2)) / DEG_PER_RAD
+    std = np.broadcast_to(np.asarray(std_deg, dtype=float), (n, 2)) / DEG_PER_RAD
+    if np.any(std < 0) or not np.all(np.isfinite(std)) or not np.all(np.isfinite(bias)):
+        raise InputError("sensing noise bias and std must be finite, std >= 0")
+    out = np.empty((n_steps, n, 2))
+    for i, rng in enumerate(rngs):
+        z = rng.standard_normal((2, n_steps))
+        out[:, i, :] = (bias[i][:, None] + std[i][:, None] * z).T
+    return out
+
+
+def _trial_array(name: str, value: ArrayLike, n: int) -> FloatArray:
+    a = np.asarray(value, dtype=float)
+    try:
+        a = np.broadcast_to(a, (n, 2)).copy()
+    except ValueError:
+        raise InputError(f"{name} must broadcast to (n_trials, 2) = ({n}, 2)") from None
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise InputError(f"{name} must be finite and >= 0")
+    return a
+
+
+def simulate_dyad(
+    target: MultisineTarget,
+    stiffness_Nm_per_rad: ArrayLike,
+    damping_Nms_per_rad: ArrayLike,
+    sensing_noise_rad: FloatArray,
+    *,
+    params: DyadParams | None = None,
+    duration_s: float | None = None,
+    record_every: int | None = None,
+    torque_noise_Nm: FloatArray | None = None,
+) -> DyadResult:
+    """Run a batch of two-robot tracking trials at the control rate.
+
+    Parameters
+    ----------
+    target : MultisineTarget
+        Target with ``t0_s`` of shape (n_trials,).
+    stiffness_Nm_per_rad, damping_Nms_per_rad : array_like, shape (n_trials, 2)
+        Control gains K_c, D_c of each robot.
+    sensing_noise_rad : ndarray, shape (n_steps, n_trials, 2)
+        nu per control sample (:func:`draw_sensing_noise`).
+    params : DyadParams, optional
+    duration_s : float, optional
+        Trial length; the target's ``spec.duration_s`` by default. ``n_steps`` =
+        duration / control period.
+    record_every : int, optional
+        Record one sample in this many control steps; ``params.hi5.record_every`` (10:
+        100 Hz) by default, 1 for every step.
+    torque_noise_Nm : ndarray, shape (n_steps, n_trials, 2), optional
+        Torque sensor noise per sample; None for none.
+
+    Returns
+    -------
+    DyadResult
+    """
+    params = DyadParams() if params is None else params
+    t0 = np.atleast_1d(np.asarray(target.t0_s, dtype=float))
+    n = t0.size
+    hi5 = params.hi5
+    dt = hi5.control_period_s
+    T = target.spec.duration_s if duration_s is None else float(duration_s)
+    n_steps = round(T / dt)
+    if n_steps < 1 or abs(n_steps * dt - T) > 1e-9 * max(T, 1.0):
+        raise InputError(f"trial length {T!r} s must be a whole number of control periods")
+    every = hi5.record_every if record_every is None else int(record_every)
+    if every < 1:
+        raise InputError("record_every must be >= 1")
+    nu = np.asarray(sensing_noise_rad, dtype=float)
+    if nu.shape != (n_steps, n, 2):
+        raise InputError(f"sensing noise must have shape {(n_steps, n, 2)}, got {nu.shape}")
+    if torque_noise_Nm is not None and np.shape(torque_noise_Nm) != (n_steps, n, 2):
+        raise InputError(f"torque noise must have shape {(n_steps, n, 2)}")
+    K = _trial_array("stiffness", stiffness_Nm_per_rad, n)
+    D = _trial_array("damping", damping_Nms_per_rad, n)
+    plant = DyadPlant.from_params(params)
+    model = params.plant
+    ff_i = model.inertia_kgm2 if params.feedforward else 0.0
+    umax = params.limits.max_torque_Nm
+    motor_max = hi5.motor_max_torque_Nm
+    srange = hi5.torque_sensor_range_Nm
+    res = hi5.encoder_resolution_rad
+
+    tgt = MultisineTarget(target.spec, t0)
+    p0, v0, _ = tgt.kinematics(0.0)
+    x = np.zeros((n, 4))
+    if params.initial == "target":
+        x[:, 0] = x[:, 1] = p0
+        x[:, 2] = x[:, 3] = v0
+    phi_t = np.ascontiguousarray(plant.Phi.T)
+    gam_t = np.ascontiguousarray(plant.Gamma.T)
+    tmap = plant.torque_map
+
+    n_rec = -(-n_steps // every)
+    rec_t: FloatArray = np.arange(n_rec, dtype=np.float64) * float(every * dt)
+    rec = {
+        name: np.empty((n_rec, n, 2))
+        for name in (
+            "angle",
+            "velocity",
+            "sensed_target",
+            "tau",
+            "tau_s",
+            "u",
+            "decoded",
+        )
+    }
+    tp, tv, ta = (np.empty((n_rec, n)) for _ in range(3))
+    wd = BatchWatchdog(params.limits, (n, 2))
+    sat = np.zeros((n, 2), dtype=np.int64)
+    chunk = 1000
+    for c0 in range(0, n_steps, chunk):
+        c1 = min(n_steps, c0 + chunk)
+        P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
+        for k in range(c0, c1):
+            j = k - c0
+            p, v, a = P[j][:, None], V[j][:, None], Acc[j][:, None]
+            q = x[:, :2]
+            qd = x[:, 2:]
+            if res > 0:
+                q = np.round(q / res) * res
+            eta = p + nu[k]
+            tau = x @ tmap
+            tau_s = tau if torque_noise_Nm is None else tau + torque_noise_Nm[k]
+            tau_s = np.clip(tau_s, -srange, srange)
+            bad = wd.bad(dt if k > 0 else 0.0, q, qd, tau_s, eta + v + a)
+            ok = wd.check(bad)
+            u = impedance_torque(q, qd, eta, v, a, K, D, ff_i)
+            us = np.minimum(np.maximum(u, -umax), umax)
+            clipped = us != u
+            if not ok.all():
+                us = np.where(ok, us, 0.0)
+                clipped &= ok  # a tripped cycle commands 0 Nm: not a saturation
+            sat += clipped
+            if motor_max < umax:  # a motor weaker than the controller's limit clips again
+                us = np.minimum(np.maximum(us, -motor_max), motor_max)
+            if k % every == 0:
+                s = k // every
+                rec["angle"][s] = q
+                rec["velocity"][s] = qd
+                rec["sensed_target"][s] = eta
+                rec["tau"][s] = tau
+                rec["tau_s"][s] = tau_s
+                rec["u"][s] = us
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    rec["decoded"][s] = np.where(K > 0, decoded_target(eta, tau_s, K), np.nan)
+                tp[s], tv[s], ta[s] = P[j], V[j], Acc[j]
+            x = x @ phi_t + us @ gam_t
+    return DyadResult(
+        time_s=rec_t,
+        target_rad=tp,
+        target_velocity_rad_s=tv,
+        target_acceleration_rad_s2=ta,
+        angle_rad=rec["angle"],
+        velocity_rad_s=rec["velocity"],
+        sensed_target_rad=rec["sensed_target"],
+        interaction_torque_Nm=rec["tau"],
+        sensed_torque_Nm=rec["tau_s"],
+        motor_torque_Nm=rec["u"],
+        decoded_target_rad=rec["decoded"],
+        stiffness_Nm_per_rad=K,
+        damping_Nms_per_rad=D,
+        saturated_steps=sat,
+        watchdog_trips=wd.trips.copy(),
+    )

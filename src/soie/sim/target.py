@@ -1,0 +1,182 @@
+"""The multisine target of the tracking experiments (eq. b_traj).
+
+``q*(t) = A sin(alpha t*) sin(beta t*)`` with ``t* = t + t0`` and ``t0`` a zero of ``q*``
+in ``[0, t0_max]`` drawn at random for each trial, so that every trial starts with the
+target at 0 but at a different phase of the (non-periodic) multisine. Position, velocity
+and acceleration are analytic; all functions broadcast over time and over trials.
+
+Presets: :data:`ROBOT_ROBOT_TARGET` (alpha 2.031, beta 1.093 rad/s, 10 s trials) and
+:data:`HUMAN_ROBOT_TARGET` (alpha 3.04, beta 2.51 rad/s, 20 s trials), amplitude 18.5 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from soie._errors import InputError
+from soie.model import DEG_PER_RAD
+
+__all__ = [
+    "HUMAN_ROBOT_TARGET",
+    "ROBOT_ROBOT_TARGET",
+    "MultisineTarget",
+    "TargetSpec",
+    "target_zeros",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    """Parameters of the multisine target of one experiment.
+
+    Attributes
+    ----------
+    amplitude_deg : float
+        A, deg. Paper: 18.5.
+    alpha_rad_s, beta_rad_s : float
+        The two angular frequencies, rad/s.
+    duration_s : float
+        Trial length T, s.
+    t0_max_s : float
+        Start phases t0 are zeros of q* in [0, t0_max_s], s. Paper: 10.
+    """
+
+    amplitude_deg: float = 18.5
+    alpha_rad_s: float = 2.031
+    beta_rad_s: float = 1.093
+    duration_s: float = 10.0
+    t0_max_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude_deg", "alpha_rad_s", "beta_rad_s", "duration_s", "t0_max_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise InputError(f"target {name} must be a finite number > 0, got {v!r}")
+
+    def zeros(self) -> FloatArray:
+        """The candidate start phases t0 (s): zeros of q* in [0, t0_max_s], increasing."""
+        return target_zeros(self.alpha_rad_s, self.beta_rad_s, self.t0_max_s)
+
+    def draw(self, rng: np.random.Generator, size: int | None = None) -> MultisineTarget:
+        """A target with t0 drawn uniformly among :meth:`zeros` by ``rng``.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the draw (one integer per trial).
+        size : int, optional
+            Number of trials; None gives a scalar t0.
+        """
+        z = self.zeros()
+        idx = rng.integers(0, z.size, size=size)
+        return MultisineTarget(self, np.asarray(z[idx], dtype=float))
+
+    def at(self, t0_s: ArrayLike) -> MultisineTarget:
+        """A target with given start phase(s) t0, s (any value, not only a zero)."""
+        t0 = np.asarray(t0_s, dtype=float)
+        if not np.all(np.isfinite(t0)):
+            raise InputError("target start phase t0 must be finite")
+        return MultisineTarget(self, t0)
+
+
+#: Robot-robot experiment: alpha 2.031 rad/s, beta 1.093 rad/s, 10 s.
+ROBOT_ROBOT_TARGET = TargetSpec(alpha_rad_s=2.031, beta_rad_s=1.093, duration_s=10.0)
+#: Human-robot experiment: alpha 3.04 rad/s, beta 2.51 rad/s, 20 s.
+HUMAN_ROBOT_TARGET = TargetSpec(alpha_rad_s=3.04, beta_rad_s=2.51, duration_s=20.0)
+
+
+def target_zeros(alpha_rad_s: float, beta_rad_s: float, t_max_s: float) -> FloatArray:
+    """Zeros of ``sin(alpha t) sin(beta t)`` in ``[0, t_max_s]``.
+
+    They are ``k pi / alpha`` and ``k pi / beta`` for integers k >= 0; a zero shared by both
+    factors (t = 0 always) is listed once.
+
+    Returns
+    -------
+    ndarray, shape (n_zeros,)
+        Increasing times, s.
+    """
+    if not (alpha_rad_s > 0 and beta_rad_s > 0 and t_max_s >= 0):
+        raise InputError("target frequencies must be > 0 and t_max >= 0")
+    za = np.arange(0, math.floor(t_max_s * alpha_rad_s / math.pi) + 1) * (math.pi / alpha_rad_s)
+    zb = np.arange(0, math.floor(t_max_s * beta_rad_s / math.pi) + 1) * (math.pi / beta_rad_s)
+    z = np.sort(np.concatenate([za, zb]))
+    keep = np.concatenate([[True], np.diff(z) > 1e-9])
+    return np.asarray(z[keep], dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class MultisineTarget:
+    """A target of :class:`TargetSpec` with its start phase(s) fixed.
+
+    Attributes
+    ----------
+    spec : TargetSpec
+    t0_s : ndarray, shape () or (n_trials,)
+        Start phase of each trial, s.
+    """
+
+    spec: TargetSpec
+    t0_s: FloatArray
+
+    def _phase(self, t_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        t = np.asarray(t_s, dtype=float)
+        t0 = np.asarray(self.t0_s, dtype=float)
+        ts = t + t0 if (t.ndim == 0 or t0.ndim == 0) else t[..., None] + t0
+        return ts, self.spec.alpha_rad_s * ts, self.spec.beta_rad_s * ts
+
+    def _amp_rad(self) -> float:
+        return self.spec.amplitude_deg / DEG_PER_RAD
+
+    def position_rad(self, t_s: ArrayLike) -> FloatArray:
+        """q*(t), rad.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n_t,) or scalar
+            Trial time t (not t*), s.
+
+        Returns
+        -------
+        ndarray, shape (n_t, n_trials) (or (n_t,) / (n_trials,) / () when either is scalar)
+        """
+        _, a, b = self._phase(t_s)
+        return self._amp_rad() * np.sin(a) * np.sin(b)
+
+    def velocity_rad_s(self, t_s: ArrayLike) -> FloatArray:
+        """dq*/dt, rad/s; shapes as :meth:`position_rad`."""
+        _, a, b = self._phase(t_s)
+        al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
+        return self._amp_rad() * (al * np.cos(a) * np.sin(b) + be * np.sin(a) * np.cos(b))
+
+    def acceleration_rad_s2(self, t_s: ArrayLike) -> FloatArray:
+        """d^2q*/dt^2, rad/s^2; shapes as :meth:`position_rad`."""
+        _, a, b = self._phase(t_s)
+        al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
+        return self._amp_rad() * (
+            -(al * al + be * be) * np.sin(a) * np.sin(b) + 2.0 * al * be * np.cos(a) * np.cos(b)
+        )
+
+    def position_deg(self, t_s: ArrayLike) -> FloatArray:
+        """q*(t), deg; shapes as :meth:`position_rad`."""
+        return self.position_rad(t_s) * DEG_PER_RAD
+
+    def kinematics(self, t_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Position (rad), velocity (rad/s) and acceleration (rad/s^2) at once.
+
+        Shares the sines and cosines between the three; shapes as :meth:`position_rad`.
+        """
+        _, a, b = self._phase(t_s)
+        al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
+        amp = self._amp_rad()
+        sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+        pos = amp * sa * sb
+        vel = amp * (al * ca * sb + be * sa * cb)
+        acc = amp * (-(al * al + be * be) * sa * sb + 2.0 * al * be * ca * cb)
+        return pos, vel, acc

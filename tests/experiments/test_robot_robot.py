@@ -1,0 +1,146 @@
+"""Tests of the simulated robot-robot experiment (quick grid; the full run is marked slow)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from soie._errors import InputError
+from soie.cli import sim_commands
+from soie.experiments import run_robot_robot
+from soie.experiments.robot_robot import PAPER_VALUES, RobotRobotResult
+
+
+@pytest.fixture(scope="module")
+def quick() -> RobotRobotResult:
+    return run_robot_robot(seed=0, quick=True)
+
+
+def test_quick_grid_and_columns(quick: RobotRobotResult) -> None:
+    t = quick.trials
+    assert len(t) == 27
+    assert set(t["controller"]) == {"soie", "high", "low"}
+    assert sorted(set(t["bias_1_deg"])) == [0.0, 3.0, 7.0]
+    for col in (
+        "error_rms_deg",
+        "effort_rms_Nm",
+        "pearson_r",
+        "snr_db",
+        "delay_s",
+        "prediction_rms_deg",
+        "torque_abs_r",
+        "lambda_1",
+        "lambda_2",
+    ):
+        assert t[col].notna().all(), col
+    # Gains: SOIE from the map for (own, partner), constant high / low its max / min.
+    m = quick.impedance_map
+    soie = t[t["controller"] == "soie"]
+    np.testing.assert_allclose(soie["lambda_1"], m.lookup(soie["bias_1_deg"], soie["bias_2_deg"]))
+    np.testing.assert_allclose(soie["lambda_2"], m.lookup(soie["bias_2_deg"], soie["bias_1_deg"]))
+    assert (t.loc[t["controller"] == "high", ["lambda_1", "lambda_2"]] == m.lambda_max).all().all()
+    assert (t.loc[t["controller"] == "low", ["lambda_1", "lambda_2"]] == m.lambda_min).all().all()
+    # Long-format time series: 2 robots x 1000 samples (100 Hz, 10 s) per trial.
+    assert len(quick.timeseries) == 27 * 2 * 1000
+    assert (t["saturated_steps"] == 0).all() and (t["watchdog_trips"] == 0).all()
+
+
+def test_summary_keys(quick: RobotRobotResult) -> None:
+    s = quick.summary
+    assert s["trials"] == 27
+    for name in ("pearson_r", "snr_db", "delay_s", "effort_rms_Nm", "error_rms_deg"):
+        assert set(s[name]) == {"soie", "high", "low"}
+    assert set(s["ttest"]) == {"effort_rms_Nm", "error_rms_deg"}
+    assert set(s["ttest"]["effort_rms_Nm"]) == {"soie_vs_low", "soie_vs_high"}
+    assert set(s["error_diff_vs_noise_diff_r"]) == {"low", "high"}
+    assert s["paper"] == PAPER_VALUES
+
+
+def test_measures_directions(quick: RobotRobotResult) -> None:
+    s = quick.summary
+    # Physically guaranteed by the gains: the spring stretches less the softer the robots.
+    assert s["effort_rms_Nm"]["low"] < s["effort_rms_Nm"]["soie"] < s["effort_rms_Nm"]["high"]
+    # SOIE gives the less noisy robot the stiffer gain, so the pair sits nearer the better
+    # estimate: lower summed error than both constants. Checked robust over seeds 0-5
+    # (4.35 vs 6.67 / 6.79 deg, the noise being 0.05 deg).
+    e = s["error_rms_deg"]
+    assert e["soie"] < e["low"] and e["soie"] < e["high"]
+    # Error difference grows with the noise difference (r 0.955-0.958 on seeds 0-5).
+    assert s["error_diff_vs_noise_diff_r"]["low"] > 0.9
+    assert s["error_diff_vs_noise_diff_r"]["high"] > 0.9
+    # The SPEC §4 caveat: the decoded target eta~ + tau/K contains the target itself, so
+    # with 0.05 deg noise its correlation is ~1 and its delay ~0 for every controller.
+    for k in ("soie", "high", "low"):
+        assert s["pearson_r"][k] > 0.99
+        assert abs(s["delay_s"][k]) < 0.01
+
+
+def test_same_seed_same_table_other_seed_differs() -> None:
+    a = run_robot_robot(seed=3, biases_deg=[0.0, 7.0])
+    b = run_robot_robot(seed=3, biases_deg=[0.0, 7.0])
+    pd.testing.assert_frame_equal(a.trials, b.trials)
+    c = run_robot_robot(seed=4, biases_deg=[0.0, 7.0])
+    assert not np.array_equal(a.trials["snr_db"], c.trials["snr_db"])
+
+
+def test_trial_does_not_depend_on_the_batch() -> None:
+    small = run_robot_robot(seed=1, biases_deg=[7.0], controllers=["soie"]).trials
+    big = run_robot_robot(seed=1, biases_deg=[0.0, 7.0]).trials
+    row = big[
+        (big["bias_1_deg"] == 7.0) & (big["bias_2_deg"] == 7.0) & (big["controller"] == "soie")
+    ]
+    cols = [c for c in small.columns if c != "trial"]
+    pd.testing.assert_frame_equal(
+        small[cols].reset_index(drop=True), row[cols].reset_index(drop=True)
+    )
+
+
+def test_cli_writes_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    sim_commands.register(sub)
+    args = parser.parse_args(
+        ["robot-robot", "--out", str(tmp_path / "rr"), "--quick", "--seed", "2"]
+    )
+    assert args.handler(args) == 0
+    out = tmp_path / "rr"
+    for name in (
+        "trials.parquet",
+        "timeseries.parquet",
+        "summary.json",
+        "fig2a_impedance_map.png",
+        "fig2b_effort.png",
+        "fig2c_decoded_target.png",
+        "fig2d_error_difference.png",
+        "fig2e_prediction.png",
+    ):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials"] == 27
+    assert summary["settings"]["seed"] == 2
+    assert len(pd.read_parquet(out / "trials.parquet")) == 27
+    assert "27 trials" in capsys.readouterr().out
+
+
+def test_bad_input() -> None:
+    with pytest.raises(InputError, match="seed"):
+        run_robot_robot(seed=-1)
+    with pytest.raises(InputError, match="biases_deg"):
+        run_robot_robot(biases_deg=[])
+    with pytest.raises(InputError, match="controller kind"):
+        run_robot_robot(quick=True, controllers=["stiff"])
+
+
+@pytest.mark.slow
+def test_full_run_within_ten_seconds() -> None:
+    t = time.perf_counter()
+    r = run_robot_robot(seed=0)
+    wall = time.perf_counter() - t
+    assert r.summary["trials"] == 192
+    assert wall <= 10.0  # the contract; about 1 s on a 2-core machine
