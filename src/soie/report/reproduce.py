@@ -154,6 +154,11 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
     s = r.summary
     paper = PAPER["robot_robot"]
     rows = []
+    notes = {
+        "pearson_r": "not reproduced: the decoded target contains the sensed target (r ~ 1)",
+        "snr_db": "SOIE highest as in the paper; the constants' signs and order differ",
+        "delay_s": "not reproduced: no delay in a faithful 1 kHz model",
+    }
     for key, label, unit in (
         ("pearson_r", "decoded target vs target, Pearson r", ""),
         ("snr_db", "SNR of the decoded target", " dB"),
@@ -165,6 +170,7 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
                     f"{label} [{ctrl}]",
                     _fmt(paper[key][ctrl], 2) + unit,
                     _fmt(s[key][ctrl]) + unit,
+                    notes[key] if ctrl == "soie" else "",
                 )
             )
     eff = s["effort_rms_Nm"]
@@ -194,6 +200,7 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
                 f"error difference vs noise difference, r [{ctrl}]",
                 _fmt(paper["error_diff_vs_noise_diff_r"][ctrl]),
                 _fmt(ediff[ctrl] if isinstance(ediff, dict) else ediff),
+                "reproduced",
             )
         )
     figs = [p for k, p in sorted(paths.items()) if str(p).endswith(".png")]
