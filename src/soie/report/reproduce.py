@@ -112,7 +112,8 @@ def _part_map(out: Path, seed: int, quick: bool) -> _Part:
         Comparison(
             "map: effect of own vs partner noise (Nm/rad over 0–7 deg)",
             "stiffness falls with own noise, rises with partner noise; own matters more",
-            f"own {eff['own_effect_Nm_per_rad']:+.1f}, partner {eff['partner_effect_Nm_per_rad']:+.1f}",
+            f"own {eff['own_effect_Nm_per_rad']:+.1f}, "
+            f"partner {eff['partner_effect_Nm_per_rad']:+.1f}",
             f"directions as the paper; the {larger} effect is larger in the model",
         )
     )
