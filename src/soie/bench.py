@@ -22,7 +22,20 @@ __all__ = ["SUITES", "bench_core", "run_suite", "timed_median"]
 
 
 def timed_median(fn: Callable[[], object], repeat: int) -> float:
-    """Median wall time of ``repeat`` calls of ``fn`` after one warm-up call, s."""
+    """Median wall time of ``repeat`` calls of ``fn`` after one warm-up call, s.
+
+    Parameters
+    ----------
+    fn : callable
+        The function to time, called without arguments.
+    repeat : int
+        Number of timed calls (at least one is made).
+
+    Returns
+    -------
+    float
+        Median wall time of one call, s.
+    """
     fn()
     times = []
     for _ in range(max(1, repeat)):
@@ -49,6 +62,17 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
     Keys: ``optimize_exact_s``, ``map8x8_exact_s``, ``optimize_montecarlo500_s``,
     ``montecarlo_over_exact`` (speed ratio), ``montecarlo500_peak_MiB`` (traced numpy and
     Python allocations during one Monte Carlo optimisation), ``peak_rss_MiB`` (process).
+
+    Parameters
+    ----------
+    repeat : int, optional
+        Repetitions of each timing; by default 30 for the exact optimisation, 10 for the
+        map and 3 for the Monte Carlo (which is capped at 3).
+
+    Returns
+    -------
+    dict
+        The figures above, times in s, memory in MiB, with ``suite`` and ``grid_points``.
     """
     from soie.impedance_map import impedance_map
     from soie.methods import MonteCarlo
@@ -97,7 +121,20 @@ SUITES: dict[str, Callable[[int | None], dict[str, Any]]] = {
 
 
 def run_suite(name: str, repeat: int | None = None) -> dict[str, Any]:
-    """Run one benchmark suite by name."""
+    """Run one benchmark suite by name.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SUITES`: ``"core"``, ``"sim"`` or ``"beyond"``.
+    repeat : int, optional
+        Repetitions of each timing (>= 1); the suite's own defaults when None.
+
+    Returns
+    -------
+    dict
+        The suite's figures, its name under ``suite``.
+    """
     if name not in SUITES:
         raise InputError(f"unknown benchmark suite {name!r}: use one of {', '.join(SUITES)}")
     if repeat is not None and repeat < 1:

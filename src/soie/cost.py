@@ -25,7 +25,21 @@ __all__ = ["cost_from_moments", "effort_term", "exact_cost", "weight_matrices"]
 def weight_matrices(
     cost: CostParams, n: int = 1
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Q and Q_T for n joints (the same weights on every joint), shape (2n, 2n) each."""
+    """Q and Q_T for n joints (the same weights on every joint), shape (2n, 2n) each.
+
+    Parameters
+    ----------
+    cost : CostParams
+        The position and velocity weights, running and terminal.
+    n : int, optional
+        Number of joints; 1 by default.
+
+    Returns
+    -------
+    Q, Q_T : ndarray, shape (2n, 2n)
+        Diagonal running and terminal weights, 1/deg^2 (position) and s^2/deg^2
+        (velocity).
+    """
     q = np.concatenate([np.full(n, cost.q_position), np.full(n, cost.q_velocity)])
     qt = np.concatenate(
         [np.full(n, cost.q_terminal_position), np.full(n, cost.q_terminal_velocity)]
@@ -34,7 +48,20 @@ def weight_matrices(
 
 
 def effort_term(lam: NDArray[np.float64], cost: CostParams) -> NDArray[np.float64]:
-    """R |lambda|^2 summed over the N steps; ``lam`` of shape (*batch, n)."""
+    """R |lambda|^2 summed over the N steps; ``lam`` of shape (*batch, n).
+
+    Parameters
+    ----------
+    lam : ndarray, shape (*batch, n)
+        Impedance parameters lambda, dimensionless.
+    cost : CostParams
+        The effort weight R and the number of steps N.
+
+    Returns
+    -------
+    ndarray, shape (*batch,)
+        ``N R sum_j lambda_j^2``, dimensionless.
+    """
     return cost.n_steps * cost.effort_weight * np.sum(lam**2, axis=-1)
 
 
@@ -53,10 +80,13 @@ def cost_from_moments(
         Impedance parameters.
     cost : CostParams
         Weights and grid.
+    n : int, optional
+        Number of joints; 1 by default.
 
     Returns
     -------
     ndarray, shape (*batch,)
+        Jbar, dimensionless (deg^2-weighted).
     """
     m = np.asarray(mean, dtype=float)
     P = np.asarray(cov, dtype=float)

@@ -52,10 +52,11 @@ class ImpedanceMap:
     partner_bias_deg : ndarray, shape (P,)
         Partner (haptic) biases delta_mu, deg, increasing.
     lambda_ : ndarray, shape (A, P)
-        lambda*[i, j] for own bias i and partner bias j.
+        lambda*[i, j] for own bias i and partner bias j, dimensionless.
     cost, cost_se : ndarray, shape (A, P)
-        Jbar at lambda* and its standard error.
+        Jbar at lambda* and its standard error (0 for the exact method), dimensionless.
     at_bound : ndarray of bool, shape (A, P)
+        True where lambda* lies on a bound of the lambda search.
     rho_s : float
         Viscosity/stiffness ratio used (damping = rho stiffness), s.
     method : str
@@ -185,7 +186,18 @@ class ImpedanceMap:
         }
 
     def save(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``impedance_map.csv``, ``.parquet``, ``.json`` (parameters) and ``.png``."""
+        """Write ``impedance_map.csv``, ``.parquet``, ``.json`` (parameters) and ``.png``.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The folder to write into.
+
+        Returns
+        -------
+        dict of str to Path
+            The files written, by kind: ``"csv"``, ``"parquet"``, ``"json"``, ``"png"``.
+        """
         out = Path(out_dir)
         df = self.to_frame()
         meta = {
@@ -206,7 +218,21 @@ class ImpedanceMap:
 
     @classmethod
     def load(cls, path: str | Path) -> ImpedanceMap:
-        """Read a map saved by :meth:`save` (a folder, or its CSV or Parquet file)."""
+        """Read a map saved by :meth:`save` (a folder, or its CSV or Parquet file).
+
+        Parameters
+        ----------
+        path : str or Path
+            A folder holding ``impedance_map.parquet`` (preferred) or
+            ``impedance_map.csv``, or one of those files.
+
+        Returns
+        -------
+        ImpedanceMap
+            The map, with ``rho_s`` and ``method`` from the JSON side file when present
+            and ``params`` None. A missing, unreadable or incomplete file raises
+            :class:`~soie.InputError`.
+        """
         p = Path(path)
         if p.is_dir():
             p = (
@@ -262,7 +288,18 @@ class ImpedanceMap:
         )
 
     def plot(self, ax: Any = None) -> Any:
-        """Heatmap of stiffness over own x partner bias (Fig. 2A); returns the figure."""
+        """Heatmap of stiffness over own x partner bias (Fig. 2A); returns the figure.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; a new figure is made when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure holding the heatmap (stiffness in Nm/rad, biases in deg).
+        """
         import matplotlib
 
         matplotlib.use("Agg", force=False)
@@ -294,6 +331,19 @@ def parse_range(text: str, name: str = "range") -> NDArray[np.float64]:
     """Parse ``START:STOP:COUNT`` (inclusive linspace) or a single number.
 
     Raises :class:`~soie._errors.InputError` with a one-line message if malformed.
+
+    Parameters
+    ----------
+    text : str
+        ``"START:STOP:COUNT"`` (e.g. ``"0:7:8"``; STOP > START when COUNT > 1) or one
+        number.
+    name : str, optional
+        What the range is, for the error message (e.g. ``"--own-bias"``).
+
+    Returns
+    -------
+    ndarray, shape (COUNT,)
+        The values, in the units of the text (shape (1,) for a single number).
     """
     parts = str(text).split(":")
     try:
@@ -343,9 +393,14 @@ def impedance_map(
         Exact (default) or Monte Carlo.
     grid_points : int
         Grid points of the lambda search.
-    workers, scheduler
+    workers, scheduler : int, str or None
         Split the conditions over local processes or a dask scheduler
         (:func:`soie.parallel.parallel_map`); the map is the same bits either way.
+
+    Returns
+    -------
+    ImpedanceMap
+        lambda*, cost and bound flags, each of shape (A, P).
 
     Examples
     --------

@@ -28,6 +28,7 @@ class CostEstimate:
     Attributes
     ----------
     value, se : ndarray, shape (*batch,)
+        Jbar (dimensionless) and its standard error (same units; 0 when exact).
     """
 
     value: NDArray[np.float64]
@@ -45,20 +46,60 @@ class CostMethod(Protocol):
     def cost(
         self, agent: LinearAgent, noise: NoiseModel, cost: CostParams, lam: ArrayLike
     ) -> CostEstimate:
-        """Jbar for a batch of lambda."""
+        """Jbar for a batch of lambda.
+
+        Parameters
+        ----------
+        agent : LinearAgent
+            The closed loop, state in degrees.
+        noise : NoiseModel
+            Noise condition(s); the batch shape broadcasts with ``lam``'s.
+        cost : CostParams
+            Weights, horizon and step.
+        lam : array_like, shape (*batch,) or (*batch, n)
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        CostEstimate
+            Jbar and its standard error, shape (*batch,).
+        """
         ...
 
 
 @dataclass(frozen=True)
 class Exact:
-    """Exact moments through the one-step map (no sampling error)."""
+    """Exact moments through the one-step map (no sampling error).
+
+    Attributes
+    ----------
+    name : str
+        ``"exact"``.
+    """
 
     name: str = "exact"
 
     def cost(
         self, agent: LinearAgent, noise: NoiseModel, cost: CostParams, lam: ArrayLike
     ) -> CostEstimate:
-        """Exact Jbar (:func:`soie.cost.exact_cost`)."""
+        """Exact Jbar (:func:`soie.cost.exact_cost`).
+
+        Parameters
+        ----------
+        agent : LinearAgent
+            The closed loop, state in degrees.
+        noise : NoiseModel
+            Noise condition(s); the batch shape broadcasts with ``lam``'s.
+        cost : CostParams
+            Weights, horizon and step.
+        lam : array_like, shape (*batch,) or (*batch, n)
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        CostEstimate
+            Jbar and its standard error, shape (*batch,).
+        """
         v = exact_cost(agent, noise, cost, lam)
         return CostEstimate(value=v, se=np.zeros_like(v))
 
@@ -81,6 +122,8 @@ class MonteCarlo:
     workers, scheduler
         Executor of the blocks of paths (:func:`soie.parallel.parallel_map`); the
         result is the same bits whatever they are.
+    name : str
+        ``"montecarlo"``.
     """
 
     n_paths: int = 500
@@ -102,7 +145,24 @@ class MonteCarlo:
     def cost(
         self, agent: LinearAgent, noise: NoiseModel, cost: CostParams, lam: ArrayLike
     ) -> CostEstimate:
-        """Monte Carlo Jbar (:func:`soie.montecarlo.monte_carlo`)."""
+        """Monte Carlo Jbar (:func:`soie.montecarlo.monte_carlo`).
+
+        Parameters
+        ----------
+        agent : LinearAgent
+            The closed loop, state in degrees.
+        noise : NoiseModel
+            Noise condition(s); the batch shape broadcasts with ``lam``'s.
+        cost : CostParams
+            Weights, horizon and step.
+        lam : array_like, shape (*batch,) or (*batch, n)
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        CostEstimate
+            Jbar and its standard error, shape (*batch,).
+        """
         r = monte_carlo(
             agent,
             noise,
@@ -126,7 +186,27 @@ def method_from_name(
     workers: int = 1,
     scheduler: str | None = None,
 ) -> CostMethod:
-    """``"exact"`` or ``"montecarlo"``, as the command line spells them."""
+    """``"exact"`` or ``"montecarlo"``, as the command line spells them.
+
+    Parameters
+    ----------
+    name : {"exact", "montecarlo"}
+        The method.
+    paths : int, optional
+        Monte Carlo sample paths M; 500 by default.
+    seed : int, optional
+        Seed of the Monte Carlo draws; 0 by default.
+    workers : int, optional
+        Local processes for the Monte Carlo blocks; 1 by default.
+    scheduler : str, optional
+        Address of a dask.distributed scheduler for the Monte Carlo blocks.
+
+    Returns
+    -------
+    CostMethod
+        :class:`Exact` or :class:`MonteCarlo` (the other arguments are ignored for
+        ``"exact"``).
+    """
     if name == "exact":
         return Exact()
     if name == "montecarlo":

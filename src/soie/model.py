@@ -32,12 +32,34 @@ DEG_PER_RAD = 180.0 / math.pi
 
 
 def lambda_to_stiffness(lam: ArrayLike) -> NDArray[np.float64]:
-    """Control stiffness in Nm/rad for an impedance parameter lambda (L = lambda Nm/deg)."""
+    """Control stiffness in Nm/rad for an impedance parameter lambda (L = lambda Nm/deg).
+
+    Parameters
+    ----------
+    lam : array_like
+        Impedance parameter lambda, dimensionless (any shape).
+
+    Returns
+    -------
+    ndarray
+        Stiffness ``lam * 180/pi``, Nm/rad, same shape as ``lam``.
+    """
     return np.asarray(lam, dtype=float) * DEG_PER_RAD
 
 
 def stiffness_to_lambda(stiffness_Nm_per_rad: ArrayLike) -> NDArray[np.float64]:
-    """Impedance parameter lambda for a control stiffness in Nm/rad."""
+    """Impedance parameter lambda for a control stiffness in Nm/rad.
+
+    Parameters
+    ----------
+    stiffness_Nm_per_rad : array_like
+        Control stiffness, Nm/rad (any shape).
+
+    Returns
+    -------
+    ndarray
+        Lambda ``stiffness * pi/180``, dimensionless, same shape as the input.
+    """
     return np.asarray(stiffness_Nm_per_rad, dtype=float) / DEG_PER_RAD
 
 
@@ -80,7 +102,18 @@ class LinearAgent:
 
     @classmethod
     def from_params(cls, agent: AgentParams) -> LinearAgent:
-        """The one-joint agent of :class:`~soie.params.AgentParams`."""
+        """The one-joint agent of :class:`~soie.params.AgentParams`.
+
+        Parameters
+        ----------
+        agent : AgentParams
+            Plant and connection, per radian (Table I units).
+
+        Returns
+        -------
+        LinearAgent
+            The agent with n = 1, state in degrees.
+        """
         return cls.from_matrices(
             inertia_kgm2=agent.inertia_kgm2,
             stiffness_Nm_per_rad=agent.stiffness_Nm_per_rad,
@@ -110,13 +143,18 @@ class LinearAgent:
         inertia_kgm2 : float or ndarray, shape (n, n)
             Inertia matrix I, kg m^2; symmetric positive definite (coupled joints allowed).
         stiffness_Nm_per_rad, damping_Nms_per_rad : float or ndarray, shape (n, n)
-            Intrinsic K, D.
+            Intrinsic K, Nm/rad, and D, Nm s/rad.
         coupling_stiffness_Nm_per_rad, coupling_damping_Nms_per_rad : float or ndarray
-            Connection H = [H_k, H_d], each (n, n).
+            Connection H = [H_k, H_d], Nm/rad and Nm s/rad, each a scalar or (n, n).
         rho_s : float
             Control viscosity/stiffness ratio, s.
         n : int, optional
             Number of joints; inferred from ``inertia_kgm2`` when it is a matrix.
+
+        Returns
+        -------
+        LinearAgent
+            The agent, its matrices converted to a state in degrees.
         """
         inertia = np.asarray(inertia_kgm2, dtype=float)
         if n is None:
@@ -138,7 +176,19 @@ class LinearAgent:
         return cls(A=A, B=B, H=H, rho_s=float(rho_s))
 
     def as_lambda(self, lam: ArrayLike) -> NDArray[np.float64]:
-        """Return ``lam`` as an array of shape ``(*batch, n)``."""
+        """Return ``lam`` as an array of shape ``(*batch, n)``.
+
+        Parameters
+        ----------
+        lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        ndarray, shape (*batch, n)
+            ``lam`` as floats, checked finite; a wrong last dimension raises
+            :class:`~soie.InputError`.
+        """
         a = np.asarray(lam, dtype=float)
         if self.n == 1 and (a.ndim == 0 or a.shape[-1] != 1):
             a = a[..., None]
@@ -151,14 +201,36 @@ class LinearAgent:
         return a
 
     def gain(self, lam: ArrayLike) -> NDArray[np.float64]:
-        """The control gain L' = diag(lambda) [1_n, rho 1_n], Nm/deg; shape (*batch, n, 2n)."""
+        """The control gain L' = diag(lambda) [1_n, rho 1_n], Nm/deg; shape (*batch, n, 2n).
+
+        Parameters
+        ----------
+        lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        ndarray, shape (*batch, n, 2n)
+            L', Nm/deg (position block) and Nm s/deg (velocity block).
+        """
         a = self.as_lambda(lam)
         n = self.n
         basis = np.hstack([np.eye(n), self.rho_s * np.eye(n)])  # (n, 2n)
         return a[..., :, None] * basis
 
     def closed_loop(self, lam: ArrayLike) -> NDArray[np.float64]:
-        """Abar = A - B H - B L' (eq_closedsys); shape (*batch, 2n, 2n)."""
+        """Abar = A - B H - B L' (eq_closedsys); shape (*batch, 2n, 2n).
+
+        Parameters
+        ----------
+        lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+            Impedance parameters lambda, dimensionless.
+
+        Returns
+        -------
+        ndarray, shape (*batch, 2n, 2n)
+            The closed-loop matrix Abar, 1/s and 1/s^2.
+        """
         Lt = self.gain(lam)
         return self.A - self.B @ self.H - self.B @ Lt
 
@@ -188,7 +260,18 @@ class NoiseModel:
 
     @classmethod
     def from_params(cls, noise: NoiseParams) -> NoiseModel:
-        """The one-joint noise of :class:`~soie.params.NoiseParams`."""
+        """The one-joint noise of :class:`~soie.params.NoiseParams`.
+
+        Parameters
+        ----------
+        noise : NoiseParams
+            One noise condition (biases and standard deviations in deg, motor noise in Nm).
+
+        Returns
+        -------
+        NoiseModel
+            The noise with each array of shape (1,).
+        """
         return cls.create(
             own_bias_deg=noise.own_bias_deg,
             own_std_deg=noise.own_std_deg,
@@ -207,7 +290,23 @@ class NoiseModel:
         partner_std_deg: ArrayLike = 0.05,
         motor_std_Nm: ArrayLike = 0.0,
     ) -> NoiseModel:
-        """Validated construction; scalars are read as one joint."""
+        """Validated construction; scalars are read as one joint.
+
+        Parameters
+        ----------
+        own_bias_deg, own_std_deg : array_like, shape (*batch, n)
+            delta_nu and sigma_nu of the own position sensing noise, deg.
+        partner_bias_deg, partner_std_deg : array_like, shape (*batch, n)
+            delta_mu and sigma_mu of the haptic noise (the partner's error), deg.
+        motor_std_Nm : array_like, shape (*batch, n)
+            sigma_zeta of the motor noise, Nm.
+
+        Returns
+        -------
+        NoiseModel
+            The noise; each scalar becomes shape (1,). A non-finite value or a negative
+            standard deviation raises :class:`~soie.InputError`.
+        """
         vals = {}
         for name, v in (
             ("own_bias_deg", own_bias_deg),
@@ -232,12 +331,19 @@ class NoiseModel:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Mean and covariance of the held torque noise s = -L' nu + H mu + zeta.
 
+        Parameters
+        ----------
+        agent : LinearAgent
+            The agent whose gain L' and connection H map the sensing noise to torque.
+        lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+            Impedance parameters lambda, dimensionless; broadcast with the noise arrays.
+
         Returns
         -------
         mean : ndarray, shape (*batch, n)
             E[s] = -L' delta_nu + H delta_mu, Nm (eq_mean's input).
         cov : ndarray, shape (*batch, n, n)
-            Var(s) = L' Sigma_nu L + H Sigma_mu H' + Sigma_zeta, Nm^2.
+            Var(s) = L' Sigma_nu L'^T + H Sigma_mu H^T + Sigma_zeta, Nm^2.
         """
         n = agent.n
         Lt = agent.gain(lam)  # (*b, n, 2n)

@@ -27,6 +27,15 @@ def discrete_step(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Zero-order-hold discretisation of the closed loop for a batch of lambda.
 
+    Parameters
+    ----------
+    agent : LinearAgent
+        The closed loop, state in degrees.
+    lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+        Impedance parameters lambda, dimensionless.
+    dt_s : float
+        Step of the hold, s.
+
     Returns
     -------
     Phi : ndarray, shape (*batch, 2n, 2n)
@@ -55,6 +64,18 @@ def expm_batched(X: ArrayLike, *, order: int = 14) -> NDArray[np.float64]:
     0.5^15/15! ~ 2e-17 relative), then squared s times. numpy's stacked matmul keeps a
     whole lambda grid in a few calls; :func:`scipy.linalg.expm` is the reference it is
     tested against.
+
+    Parameters
+    ----------
+    X : array_like, shape (..., k, k)
+        The matrices (any units that make ``X`` dimensionless, e.g. ``Abar dt``).
+    order : int, optional
+        Number of Taylor terms; 14 by default.
+
+    Returns
+    -------
+    ndarray, shape (..., k, k)
+        e^X for each matrix of the stack.
     """
     A = np.asarray(X, dtype=float)
     k = A.shape[-1]
@@ -113,6 +134,11 @@ def propagate(
         Number of steps N.
     m0, P0 : array_like, optional
         Initial mean (2n,) and covariance (2n, 2n); zero by default (SPEC §2).
+
+    Returns
+    -------
+    Moments
+        Mean and covariance at the N + 1 times 0, dt, ..., N dt.
     """
     Phi, G = discrete_step(agent, lam, dt_s)
     s_mean, s_cov = noise.torque_moments(agent, lam)
@@ -162,6 +188,22 @@ def steady_state(
 
     vec(P) = (1 - Phi kron Phi)^-1 vec(W), solved for the whole batch at once; it agrees
     with :func:`scipy.linalg.solve_discrete_lyapunov` item by item (tested).
+
+    Parameters
+    ----------
+    agent : LinearAgent
+        The closed loop, state in degrees.
+    noise : NoiseModel
+        The noise condition(s); batch shapes broadcast with ``lam``.
+    lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+        Impedance parameters lambda, dimensionless.
+    dt_s : float
+        Step of the discrete model, s.
+
+    Returns
+    -------
+    SteadyState
+        Stationary mean and covariance; NaN where the loop is not stable.
     """
     Phi, G = discrete_step(agent, lam, dt_s)
     s_mean, s_cov = noise.torque_moments(agent, lam)

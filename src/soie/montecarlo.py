@@ -164,10 +164,10 @@ def monte_carlo(
 
     Parameters
     ----------
-    agent, noise, cost
+    agent, noise, cost : LinearAgent, NoiseModel, CostParams
         Model, noise condition(s) (batch broadcasts with ``lam``) and cost.
     lam : array_like, shape (*batch,) or (*batch, n)
-        Impedance parameters; all share the same noise draws.
+        Impedance parameters lambda, dimensionless; all share the same noise draws.
     n_paths : int
         M, the number of sample paths (paper: 500).
     seed : int, SeedSequence or Generator
@@ -187,6 +187,12 @@ def monte_carlo(
         Local processes for the blocks (joblib).
     scheduler : str, optional
         Address of a dask.distributed scheduler to run the blocks on instead.
+
+    Returns
+    -------
+    MonteCarloResult
+        The cost estimate and its standard error, shape (*batch,), and the moments when
+        ``return_moments`` is set.
     """
     from soie.parallel import parallel_map
 

@@ -31,19 +31,19 @@ class OptimalImpedance:
     lambda_ : float
         lambda*, dimensionless (L = lambda [1 Nm/deg, rho Nm s/deg]).
     stiffness_Nm_per_rad : float
-        lambda* 180/pi.
+        Control stiffness lambda* 180/pi, Nm/rad.
     damping_Nms_per_rad : float
-        rho lambda* 180/pi.
+        Control viscosity rho lambda* 180/pi, Nm s/rad.
     cost : float
-        Jbar(lambda*).
+        Jbar(lambda*), dimensionless.
     cost_se : float
-        Its standard error (0 for the exact method).
+        Its standard error (0 for the exact method), same units.
     at_bound : bool
         lambda* is on lambda_min or lambda_max.
     method : str
         "exact" or "montecarlo".
     grid_lambda, grid_cost : ndarray, shape (G,)
-        The grid stage, for plots of the cost curve.
+        The grid stage (lambda, dimensionless, and Jbar), for plots of the cost curve.
     """
 
     lambda_: float
@@ -96,10 +96,10 @@ def optimize_conditions(
     agent : LinearAgent
         One joint (n = 1).
     noise : NoiseModel
-        Arrays of shape (C, 1) (or (1,) for one condition).
+        Arrays of shape (C, 1) (or (1,) for one condition), deg and Nm.
     cost : CostParams
         Weights, horizon and the bounds of lambda.
-    method : CostMethod
+    method : CostMethod, optional
         :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
     grid_points : int
         Points of the first grid, endpoints included (>= 101 recommended).
@@ -110,8 +110,9 @@ def optimize_conditions(
 
     Returns
     -------
-    result
-        ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G).
+    result : object
+        ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G);
+        lambda dimensionless, the costs Jbar.
     """
     if agent.n != 1:
         raise InputError(
@@ -216,6 +217,11 @@ def optimal_impedance(
         :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
     grid_points, zoom_points, zoom_levels : int
         See :func:`optimize_conditions`.
+
+    Returns
+    -------
+    OptimalImpedance
+        lambda*, the stiffness and viscosity it gives, its cost and the grid stage.
 
     Examples
     --------

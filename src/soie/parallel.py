@@ -19,7 +19,21 @@ R = TypeVar("R")
 
 
 def check_executor(workers: int, scheduler: str | None) -> None:
-    """Validate ``--workers`` and ``--scheduler`` before any work starts."""
+    """Validate ``--workers`` and ``--scheduler`` before any work starts.
+
+    Parameters
+    ----------
+    workers : int
+        Number of local processes; an integer >= 1.
+    scheduler : str or None
+        Address of a dask.distributed scheduler, or None for local execution; must not
+        be blank.
+
+    Raises
+    ------
+    InputError
+        When either value is invalid.
+    """
     if int(workers) != workers or workers < 1:
         raise InputError(f"--workers must be an integer >= 1, got {workers!r}")
     if scheduler is not None and not str(scheduler).strip():
@@ -45,6 +59,11 @@ def parallel_map(
         Local processes (joblib's loky backend) when > 1 and no scheduler is given.
     scheduler : str, optional
         Address of a running dask.distributed scheduler (e.g. ``tcp://127.0.0.1:8786``).
+
+    Returns
+    -------
+    list
+        ``fn(t)`` for each task, in the order of ``tasks``.
     """
     check_executor(workers, scheduler)
     if scheduler is not None:

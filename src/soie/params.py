@@ -152,7 +152,7 @@ class CostParams:
     dt_s : float
         Step of the cost sum and of the noise samples, s. Methods: 0.01 (N = 2000).
     lambda_min, lambda_max : float
-        Bounds of the impedance parameter lambda. Methods: [0, 1].
+        Bounds of the impedance parameter lambda (dimensionless). Methods: [0, 1].
     """
 
     q_position: float = 1.0
@@ -202,6 +202,15 @@ class SOIEParams:
     """Everything the one-agent SOIE optimisation needs.
 
     Build it with :func:`paper_defaults` and change fields with :meth:`with_`.
+
+    Attributes
+    ----------
+    agent : AgentParams
+        The plant of the agent and its connection to the partner.
+    noise : NoiseParams
+        The noise condition (sensing, haptic and motor noise).
+    cost : CostParams
+        The cost weights, the horizon, the time step and the bounds of lambda.
     """
 
     agent: AgentParams = field(default_factory=AgentParams)
@@ -215,6 +224,17 @@ class SOIEParams:
 
     def with_(self, **changes: float) -> SOIEParams:
         """Return a copy with fields of the parts changed by name.
+
+        Parameters
+        ----------
+        **changes : float
+            New values by field name of :class:`AgentParams`, :class:`NoiseParams` or
+            :class:`CostParams` (e.g. ``own_bias_deg=7.01``), in the units of the field.
+
+        Returns
+        -------
+        SOIEParams
+            A validated copy; an unknown name raises :class:`~soie.InputError`.
 
         Examples
         --------

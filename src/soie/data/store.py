@@ -78,6 +78,7 @@ class SessionStatus:
     Attributes
     ----------
     session_id : str
+        The session's id.
     completed_trials : int
         Trials with a committed row.
     expected_trials : int
@@ -164,6 +165,26 @@ class SessionStore:
 
         Resuming with other settings (another seed, protocol or plan) is refused: the
         randomised order of a session is fixed when it is first created.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        protocol : str
+            Name of the experiment protocol.
+        participant : str
+            The participant's id.
+        seed : int
+            Seed of the session's randomised trial order.
+        planned : sequence of dict
+            One JSON-serialisable spec per planned trial, in trial order.
+        settings : dict, optional
+            Further JSON-serialisable settings that a resume must match; empty by default.
+
+        Raises
+        ------
+        InputError
+            When the session exists with other settings or another plan.
         """
         # Temp files of a write that was killed before its rename are never data.
         for stale in (self.root / "trials" / session_id).glob(".*.tmp"):
@@ -219,7 +240,19 @@ class SessionStore:
             ]
 
     def planned(self, session_id: str) -> list[dict[str, Any]]:
-        """The planned trial specs, in order."""
+        """The planned trial specs, in order.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        list of dict
+            One spec per planned trial; an unknown session raises
+            :class:`~soie.InputError`.
+        """
         with self._connect() as con:
             rows = con.execute(
                 "SELECT spec_json FROM planned WHERE session_id=? ORDER BY trial_index",
@@ -230,7 +263,18 @@ class SessionStore:
         return [json.loads(r[0]) for r in rows]
 
     def completed(self, session_id: str) -> set[int]:
-        """Indices of the committed trials."""
+        """Indices of the committed trials.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        set of int
+            Trial indices with a committed row (empty for an unknown session).
+        """
         with self._connect() as con:
             return {
                 int(r[0])
@@ -240,7 +284,18 @@ class SessionStore:
             }
 
     def next_trial(self, session_id: str) -> int | None:
-        """The first planned trial without a committed row, or None when complete."""
+        """The first planned trial without a committed row, or None when complete.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        int or None
+            The trial index, or None when every planned trial is recorded.
+        """
         done = self.completed(session_id)
         for i in range(len(self.planned(session_id))):
             if i not in done:
@@ -249,7 +304,20 @@ class SessionStore:
 
     # ------------------------------------------------------------------ trials
     def trial_path(self, session_id: str, index: int) -> Path:
-        """Where trial ``index``'s Parquet file lives."""
+        """Where trial ``index``'s Parquet file lives.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        index : int
+            Trial index (0-based, in plan order).
+
+        Returns
+        -------
+        Path
+            ``root/trials/<session_id>/<index:05d>.parquet`` (it may not exist yet).
+        """
         return self.root / "trials" / session_id / f"{index:05d}.parquet"
 
     def record_trial(
@@ -261,7 +329,23 @@ class SessionStore:
         measures: dict[str, Any] | None = None,
         flags: dict[str, Any] | None = None,
     ) -> None:
-        """Record one completed trial: the file atomically, then its row in one commit."""
+        """Record one completed trial: the file atomically, then its row in one commit.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        index : int
+            Trial index (0-based, in plan order); a recorded index raises
+            :class:`~soie.InputError`.
+        timeseries : pandas.DataFrame
+            The trial's time series, written to Parquet without its index.
+        measures : dict, optional
+            Per-trial measures (numbers), stored as JSON.
+        flags : dict, optional
+            Per-trial flags, stored as JSON; they appear as ``flag_<name>`` columns of
+            :meth:`trial_table`.
+        """
         if index in self.completed(session_id):
             raise InputError(f"trial {index} of session {session_id} is already recorded")
         path = self.trial_path(session_id, index)
@@ -287,7 +371,21 @@ class SessionStore:
             con.execute("COMMIT")
 
     def read_trial(self, session_id: str, index: int) -> pd.DataFrame:
-        """A recorded trial's time series, checked against its checksum."""
+        """A recorded trial's time series, checked against its checksum.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        index : int
+            Trial index (0-based, in plan order).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The time series; a trial not recorded, or whose file is missing or does not
+            match its SHA-256, raises :class:`~soie.InputError`.
+        """
         with self._connect() as con:
             row = con.execute(
                 "SELECT path, sha256 FROM trials WHERE session_id=? AND trial_index=?",
@@ -303,7 +401,19 @@ class SessionStore:
         return pd.read_parquet(path)
 
     def trial_table(self, session_id: str) -> pd.DataFrame:
-        """One row per recorded trial: index, planned spec, measures and flags."""
+        """One row per recorded trial: index, planned spec, measures and flags.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``session_id``, ``trial_index``, ``n_samples``, the planned spec's
+            keys, the measures and ``flag_<name>`` for each flag.
+        """
         plan = self.planned(session_id)
         with self._connect() as con:
             rows = con.execute(
@@ -325,7 +435,18 @@ class SessionStore:
         return pd.DataFrame(recs)
 
     def status(self, session_id: str) -> SessionStatus:
-        """Counts of completed, expected, duplicate, corrupt and orphan trials."""
+        """Counts of completed, expected, duplicate, corrupt and orphan trials.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        SessionStatus
+            The counts and the next trial to run.
+        """
         expected = len(self.planned(session_id))
         with self._connect() as con:
             rows = con.execute(

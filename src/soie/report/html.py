@@ -48,7 +48,9 @@ class ReportSection:
     Attributes
     ----------
     title : str
+        Heading of the part.
     comparisons : sequence of Comparison
+        The paper-versus-soie results of the part.
     figures : sequence of Path
         PNG files to embed, in order.
     params : dict
@@ -113,7 +115,23 @@ def render_report(
     title: str,
     meta: dict[str, Any],
 ) -> str:
-    """The HTML page for ``sections``; ``meta`` (seed, versions, total time) goes on top."""
+    """The HTML page for ``sections``; ``meta`` (seed, versions, total time) goes on top.
+
+    Parameters
+    ----------
+    sections : sequence of ReportSection
+        The parts of the report, in order; their comparisons are also gathered into
+        the summary table.
+    title : str
+        Title and top heading of the page.
+    meta : dict
+        Run information printed as a key-value table at the top.
+
+    Returns
+    -------
+    str
+        The self-contained HTML page (figures embedded as base64 PNG).
+    """
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
