@@ -1,0 +1,79 @@
+"""Beyond the paper: two agents, time-varying impedance, n joints, online adaptation.
+
+- :mod:`soie.beyond.two_agent`: both agents modelled (4-D closed loop, exact moments), each
+  agent's best response to the other, iterated to a fixed point.
+- :mod:`soie.beyond.schedule`: lambda(t) on a knot grid, optimised over the exact moment
+  equations with a hand-derived adjoint gradient (L-BFGS-B).
+- :mod:`soie.beyond.multijoint`: lambda per joint for n joints with coupled inertia.
+- :mod:`soie.beyond.adapt`: online estimation of the noise condition and a rate-limited,
+  hysteretic gain schedule, run in the two-handle simulation.
+- :mod:`soie.beyond.figures`: one figure for each.
+"""
+
+from __future__ import annotations
+
+from soie.beyond.adapt import (
+    AdaptationResult,
+    AdaptationSettings,
+    AdaptiveController,
+    ImpedanceAdapter,
+    NoiseEstimate,
+    NoiseEstimator,
+    adaptation_map,
+    settling_time,
+    simulate_adaptation,
+)
+from soie.beyond.multijoint import MultiJointOptimum, optimal_impedance_nd, wrist_agent
+from soie.beyond.schedule import (
+    Schedule,
+    discrete_step_derivative,
+    interpolation_matrix,
+    knot_grid,
+    optimal_schedule,
+    stage_costs,
+    time_varying_cost,
+)
+from soie.beyond.two_agent import (
+    Dyad,
+    DyadMember,
+    FixedPoint,
+    FixedPointMap,
+    best_response,
+    fixed_point,
+    fixed_point_map,
+    joint_system,
+    two_agent_costs,
+    two_agent_moments,
+)
+
+__all__ = [
+    "AdaptationResult",
+    "AdaptationSettings",
+    "AdaptiveController",
+    "Dyad",
+    "DyadMember",
+    "FixedPoint",
+    "FixedPointMap",
+    "ImpedanceAdapter",
+    "MultiJointOptimum",
+    "NoiseEstimate",
+    "NoiseEstimator",
+    "Schedule",
+    "adaptation_map",
+    "best_response",
+    "discrete_step_derivative",
+    "fixed_point",
+    "fixed_point_map",
+    "interpolation_matrix",
+    "joint_system",
+    "knot_grid",
+    "optimal_impedance_nd",
+    "optimal_schedule",
+    "settling_time",
+    "simulate_adaptation",
+    "stage_costs",
+    "time_varying_cost",
+    "two_agent_costs",
+    "two_agent_moments",
+    "wrist_agent",
+]
