@@ -1,0 +1,187 @@
+"""``soie fit-human``, ``soie human-human`` and ``soie human-robot``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie.cli._flags import nonneg_int, print_json
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add the human experiment subcommands to an argparse subparsers object."""
+    p = sub.add_parser(
+        "fit-human",
+        help="fit the SOIE hyper-parameters (sharp and noisy sensing bias, effort weight) "
+        "to human-human data",
+        description=(
+            "Particle swarm fit of the three SOIE hyper-parameters to the condition means of a "
+            "CSV with columns condition, cocontraction_mean_Nm, cocontraction_sd_Nm, "
+            "error_mean_deg, error_sd_deg (docs/human_data.md). Writes prediction.csv, "
+            "fit_prediction.csv, the Fig. 3 figure and summary.json."
+        ),
+    )
+    p.add_argument(
+        "--data", required=True, type=Path, metavar="FILE.csv", help="human-human condition means"
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--seed", type=nonneg_int, default=0, metavar="N", help="swarm seed (default %(default)s)"
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="a smaller swarm (12 particles, 25 iterations)"
+    )
+    p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
+    p.set_defaults(handler=_fit_human)
+
+    p = sub.add_parser(
+        "human-human",
+        help="Fig. 3: SOIE's cocontraction and error in SN, SS, NS, NN and its fit to data",
+        description=(
+            "Predict cocontraction and tracking error of interacting humans with SOIE (Table I "
+            "hyper-parameters) and fit the hyper-parameters to data: by default the shipped "
+            "SYNTHETIC data set made by the model."
+        ),
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--seed", type=nonneg_int, default=0, metavar="N", help="swarm seed (default %(default)s)"
+    )
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        metavar="FILE.csv",
+        help="data to fit instead of the shipped synthetic set",
+    )
+    p.add_argument("--quick", action="store_true", help="a smaller swarm")
+    p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
+    p.set_defaults(handler=_human_human)
+
+    p = sub.add_parser(
+        "human-robot",
+        help="Fig. 4 and S1: the human-robot protocol with simulated participants",
+        description=(
+            "Run the human-robot protocol (calibration, 10 solo trials, 8 blocks of 10 trials, "
+            "SOIE and HIC by halves) for simulated participants; write trials.parquet, the "
+            "figures of Fig. 4 A-D and S1 and summary.json."
+        ),
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--participants",
+        type=nonneg_int,
+        default=12,
+        metavar="N",
+        help="simulated participants, >= 2 (default %(default)s)",
+    )
+    p.add_argument(
+        "--seed", type=nonneg_int, default=0, metavar="N", help="root seed (default %(default)s)"
+    )
+    p.add_argument("--quick", action="store_true", help="at most 4 participants, same code path")
+    p.add_argument(
+        "--hic",
+        choices=("sn", "map_max"),
+        default="sn",
+        help="HIC stiffness: SN's SOIE value or the impedance map's maximum (default %(default)s)",
+    )
+    p.add_argument(
+        "--samples",
+        choices=("figure", "all", "none"),
+        default="figure",
+        help="trials whose 100 Hz samples are written (default %(default)s)",
+    )
+    p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
+    p.set_defaults(handler=_human_robot)
+
+
+def _fit_human(args: argparse.Namespace) -> int:
+    from soie.experiments.human_human import run_human_human
+
+    result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
+    result.save(args.out)
+    return _report_human(result.summary, args)
+
+
+def _human_human(args: argparse.Namespace) -> int:
+    from soie.experiments.human_human import run_human_human
+
+    result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
+    result.save(args.out)
+    return _report_human(result.summary, args)
+
+
+def _report_human(summary: dict[str, Any], args: argparse.Namespace) -> int:
+    if args.json:
+        print_json(summary)
+        return 0
+    fit = summary["fit"]
+    tag = (
+        " (SYNTHETIC data)"
+        if summary["synthetic_data"] and "SYNTHETIC" not in summary["data"]
+        else ""
+    )
+    print(f"data: {summary['data']}{tag}")
+    print(
+        f"fit: sharp bias {fit['sharp_bias_deg']:.4g} deg, "
+        f"noisy bias {fit['noisy_bias_deg']:.4g} deg, "
+        f"effort weight {fit['effort_weight']:.4g} (objective {fit['objective']:.3g})"
+    )
+    if "truth" in summary:
+        t = summary["truth"]
+        print(
+            f"known: sharp bias {t['sharp_bias_deg']:g}, noisy bias {t['noisy_bias_deg']:g}, "
+            f"effort weight {t['effort_weight']:g}"
+        )
+    for cond, row in summary["fitted_prediction"].items():
+        print(
+            f"  {cond}: cocontraction {row['cocontraction_Nm']:.3f} Nm, "
+            f"error {row['error_deg']:.3f} deg"
+        )
+    pat = summary["pattern"]
+    print(
+        f"pattern (Table I hyper-parameters): cocontraction {pat['ordering']}; own-noise effect "
+        f"{pat['own_noise_effect']:+.3f} Nm, "
+        f"partner-noise effect {pat['partner_noise_effect']:+.3f} Nm"
+    )
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _human_robot(args: argparse.Namespace) -> int:
+    from soie.experiments.human_robot import HumanRobotSettings, run_human_robot
+
+    if args.participants < 2:
+        raise InputError(
+            f"--participants must be >= 2 for the paired tests, got {args.participants}"
+        )
+    settings = HumanRobotSettings(hic=args.hic, samples=args.samples)
+    result = run_human_robot(
+        participants=args.participants, seed=args.seed, quick=args.quick, settings=settings
+    )
+    result.save(args.out)
+    s = result.summary
+    if args.json:
+        print_json(s)
+        return 0
+    paper = s["paper"]
+    print(
+        f"{s['participants']} simulated participants, {s['trials']} trials, "
+        f"{s['wall_time_s']:.1f} s"
+    )
+    print("SOIE stiffness (Nm/rad)   ours   paper")
+    for c, v in s["stiffness_Nm_per_rad"].items():
+        print(f"  {c}                    {v:6.2f}  {paper['stiffness_Nm_per_rad'][c]:6.2f}")
+    for c in ("NS", "NN"):
+        print(
+            f"{c}: robot error reduction {s['robot_error_reduction_deg'][c]:+.2f} deg "
+            f"(paper {paper['robot_error_reduction_deg'][c]:.2f}), J_h SOIE-HIC "
+            f"{s['human_cost_difference'][c]:+.3f} (Holm p {s['wilcoxon']['J_h'][c]:.3g}; "
+            f"paper p {paper['human_cost_p'][c]})"
+        )
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,166 @@
+"""Tests for soie.experiments.human_human: Fig. 3 prediction, synthetic data, the fit."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from soie._errors import InputError
+from soie.data import dataset_path, read_dataset
+from soie.experiments.human_human import (
+    CONDITIONS,
+    DATA_COLUMNS,
+    _predict_batch,
+    fit_human,
+    make_synthetic_dataset,
+    noise_pattern,
+    predict_human_human,
+    read_human_data,
+    run_human_human,
+    validate_human_data,
+)
+from soie.params import CostParams
+from soie.sim.human import HumanHyper, WristParams, cocontraction_from_lambda
+
+TRUTH = HumanHyper()  # the hyper-parameters the shipped data were made with
+
+
+@pytest.fixture(scope="module")
+def shipped() -> pd.DataFrame:
+    return read_dataset("synthetic_human_human")
+
+
+def test_shipped_data_is_the_generator_output_and_labelled(shipped: pd.DataFrame) -> None:
+    assert "synthetic" in Path(dataset_path("synthetic_human_human")).name
+    assert shipped["source"].str.contains("SYNTHETIC").all()
+    made = make_synthetic_dataset(seed=0)
+    # The CSV stores the generator's values written with 6 significant digits.
+    pd.testing.assert_frame_equal(shipped, made, check_exact=False, rtol=1e-9)
+    assert list(shipped.columns[: len(DATA_COLUMNS)]) == list(DATA_COLUMNS)
+
+
+def test_synthetic_means_are_the_model_at_the_truth(shipped: pd.DataFrame) -> None:
+    pred = predict_human_human(TRUTH)
+    # Rounded to 6 significant digits.
+    np.testing.assert_allclose(
+        shipped["cocontraction_mean_Nm"], pred["cocontraction_Nm"], rtol=1e-5
+    )
+    np.testing.assert_allclose(shipped["error_mean_deg"], pred["error_deg"], rtol=1e-5)
+    assert (shipped["cocontraction_sd_Nm"] > 0).all() and (shipped["n"] == 44).all()
+
+
+def test_fig3_pattern_of_the_model() -> None:
+    pred = predict_human_human()
+    pat = noise_pattern(pred)
+    # The paper's Fig. 3: cocontraction falls with own visual noise and rises with the
+    # partner's. (Which effect is larger is reported in the summary, not asserted.)
+    assert pat["falls_with_own_noise"] and pat["rises_with_partner_noise"]
+    assert set(pat["ordering"].split(" > ")) == set(CONDITIONS)
+    # Cocontraction is lambda (180/pi) / kappa.
+    np.testing.assert_allclose(
+        pred["cocontraction_Nm"], cocontraction_from_lambda(pred["lambda"], gain_per_rad=10.0)
+    )
+
+
+def test_hyper_parameters_are_identifiable() -> None:
+    w, c = WristParams(), CostParams()
+    x0 = TRUTH.as_array()
+
+    def f(x: np.ndarray) -> np.ndarray:
+        lam, err = _predict_batch(x[:1], x[1:2], x[2:3], CONDITIONS, w, c)
+        return np.concatenate([cocontraction_from_lambda(lam[0]), err[0]])
+
+    jac = np.column_stack([(f(x0 + h) - f(x0 - h)) / 2e-4 for h in 1e-4 * np.eye(3)])
+    s = np.linalg.svd(jac / np.abs(f(x0))[:, None], compute_uv=False)
+    # 8 numbers (4 conditions x 2 measures), 3 parameters: full rank. The smallest
+    # singular value is about 1/20 of the largest (both biases and R up together barely
+    # change lambda*, which depends on delta/sqrt(R); only the error sets the scale).
+    assert s[-1] > 0.01 * s[0]
+
+
+def test_fit_recovers_the_synthetic_hyper_parameters(shipped: pd.DataFrame) -> None:
+    fit = fit_human(shipped, seed=0, n_particles=12, n_iter=25)
+    # Swarm, then least squares. The data are the model's output rounded to 6 significant
+    # digits (relative 5e-7); with a condition number of about 20 that moves the optimum
+    # by about 1e-5 relative, and lambda* itself is resolved to about 1e-6. 1e-3 leaves
+    # two orders of magnitude of margin.
+    assert fit.hyper.sharp_bias_deg == pytest.approx(TRUTH.sharp_bias_deg, rel=1e-3)
+    assert fit.hyper.noisy_bias_deg == pytest.approx(TRUTH.noisy_bias_deg, rel=1e-3)
+    assert fit.hyper.effort_weight == pytest.approx(TRUTH.effort_weight, rel=1e-3)
+    assert fit.polished and fit.objective < 1e-8
+
+
+def test_swarm_alone_recovers_the_hyper_parameters(shipped: pd.DataFrame) -> None:
+    fit = fit_human(shipped, seed=0, polish=False)
+    # The swarm alone (24 particles, 60 iterations, as the paper fits by PSO only) stops
+    # short along the weak direction of test_hyper_parameters_are_identifiable: over
+    # seeds 0-4 it ends within 4 % of the truth on every parameter. 8 % is twice that.
+    for got, want in zip(fit.hyper.as_array(), TRUTH.as_array(), strict=True):
+        assert got == pytest.approx(want, rel=0.08)
+    assert not fit.polished
+
+
+def test_fit_on_a_subset_of_conditions(shipped: pd.DataFrame) -> None:
+    fit = fit_human(
+        shipped[shipped["condition"].isin(["SS", "NN", "SN"])], seed=1, n_particles=10, n_iter=15
+    )
+    assert list(fit.prediction["condition"]) == ["SN", "SS", "NN"]
+    assert np.isfinite(fit.objective)
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "data.csv"
+    p.write_text(text)
+    return p
+
+
+def test_bad_data_gives_clear_errors(tmp_path: Path, shipped: pd.DataFrame) -> None:
+    with pytest.raises(InputError, match="lacks column"):
+        validate_human_data(shipped.drop(columns=["error_sd_deg"]))
+    bad = shipped.copy()
+    bad.loc[0, "condition"] = "XY"
+    with pytest.raises(InputError, match=r"unknown condition.*'XY'"):
+        validate_human_data(bad)
+    dup = pd.concat([shipped, shipped.iloc[:1]])
+    with pytest.raises(InputError, match="more than once"):
+        validate_human_data(dup)
+    neg = shipped.copy()
+    neg.loc[1, "error_mean_deg"] = -1.0
+    with pytest.raises(InputError, match="negative"):
+        validate_human_data(neg)
+    with pytest.raises(InputError, match="one condition"):
+        validate_human_data(shipped.iloc[:1])
+    with pytest.raises(InputError, match="not a finite number"):
+        read_human_data(
+            _write(
+                tmp_path,
+                "condition,cocontraction_mean_Nm,cocontraction_sd_Nm,"
+                "error_mean_deg,error_sd_deg\nSN,abc,1,1,1\nSS,1,1,1,1\n",
+            )
+        )
+    with pytest.raises(InputError, match="not a readable CSV"):
+        read_human_data(_write(tmp_path, 'a,b\n"unterminated\n1,2,3,4\n'))
+    with pytest.raises(InputError, match="does not exist"):
+        read_human_data(tmp_path / "missing.csv")
+
+
+def test_lower_case_conditions_are_accepted(shipped: pd.DataFrame) -> None:
+    low = shipped.assign(condition=shipped["condition"].str.lower())
+    assert list(validate_human_data(low)["condition"]) == list(CONDITIONS)
+
+
+def test_run_human_human_is_deterministic_and_saves(tmp_path: Path) -> None:
+    a = run_human_human(seed=2, quick=True)
+    b = run_human_human(seed=2, quick=True)
+    assert a.summary == b.summary
+    s = a.summary
+    assert s["synthetic_data"] and "SYNTHETIC" in s["data"]
+    assert set(s["prediction"]) == set(CONDITIONS)
+    assert s["truth"]["sharp_bias_deg"] == 2.56
+    paths = a.save(tmp_path)
+    assert paths["figure"].name == "fig3_synthetic.png" and paths["figure"].stat().st_size > 0
+    assert json.loads((tmp_path / "summary.json").read_text())["fit"]["seed"] == 2
