@@ -40,7 +40,7 @@ def _browser() -> str:
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report")
-    reproduce(out, quick=True, seed=0, parts=("map", "robot_robot"), progress=False)
+    reproduce(out, quick=True, seed=0, progress=False)
     return out
 
 
@@ -49,11 +49,13 @@ def test_report_is_self_contained_with_the_side_by_side_table(report_dir: Path) 
     assert "paper and soie side by side" in page
     # Every image is embedded; nothing is fetched from elsewhere.
     assert re.findall(r"<img [^>]*src=\"(?!data:image/png;base64,)", page) == []
-    assert len(re.findall(r"<img ", page)) >= 6
+    assert len(re.findall(r"<img ", page)) >= 12
     assert "version of numpy" in page and "seed" in page
     summary = json.loads((report_dir / "summary.json").read_text())
     assert summary["map"]["stiffness_Nm_per_rad"]["SN"] == pytest.approx(30.79, rel=5e-3)
-    assert "robot_robot" in summary and "seconds" in summary
+    for part in ("robot_robot", "human_human", "human_robot"):
+        assert part in summary
+    assert "seconds" in summary
     assert (report_dir / "results.md").read_text().startswith("# Paper and soie")
 
 
@@ -77,7 +79,7 @@ def test_every_image_loads_in_headless_chromium(report_dir: Path) -> None:
     m = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
     assert m, "the page's load script did not run"
     loaded, total = int(m.group(1)), int(m.group(2))
-    assert total >= 6 and loaded == total
+    assert total >= 12 and loaded == total
     shot = report_dir / "screenshot.png"
     with tempfile.TemporaryDirectory() as profile:
         subprocess.run(

@@ -204,7 +204,7 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
                 "reproduced",
             )
         )
-    figs = [p for k, p in sorted(paths.items()) if str(p).endswith(".png")]
+    figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
         comparisons=rows,
@@ -216,6 +216,120 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
             "contains the sensed target itself, so with 0.05 deg noise its correlation with "
             "the target is near 1 for every controller (SPEC §4): the paper's r and delay "
             "contrasts are not reproduced by a faithful model of the stated setup."
+        ),
+    )
+    return _Part(section, s)
+
+
+def _figures(paths: dict[str, Path]) -> list[Path]:
+    return [p for _, p in sorted(paths.items()) if str(p).endswith(".png")]
+
+
+def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
+    from soie.experiments.human_human import run_human_human
+
+    r = run_human_human(seed=seed, quick=quick)
+    paths = r.save(out)
+    s = r.summary
+    pat = s["pattern"]
+    fit = s["fit"]
+    hyper = s["hyper"]
+    rows = [
+        Comparison(
+            "cocontraction falls with own visual noise",
+            "yes",
+            "yes" if pat["falls_with_own_noise"] else "no",
+            f"own-noise effect {pat['own_noise_effect']:+.2f} Nm",
+        ),
+        Comparison(
+            "cocontraction rises with the partner's visual noise",
+            "yes",
+            "yes" if pat["rises_with_partner_noise"] else "no",
+            f"partner-noise effect {pat['partner_noise_effect']:+.2f} Nm",
+        ),
+        Comparison(
+            "own noise has the larger effect on cocontraction",
+            "yes",
+            "yes" if pat["own_effect_larger"] else "no",
+            "as in the 8 x 8 map, the partner effect is larger in the model",
+        ),
+        Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
+        Comparison(
+            "swarm fit of (sharp noise, noisy noise, effort weight) to the synthetic data",
+            "fitted to Börner et al. (not public)",
+            f"{fit['sharp_bias_deg']:.3f} deg, {fit['noisy_bias_deg']:.3f} deg, "
+            f"{fit['effort_weight']:.3f}",
+            f"true {hyper['sharp_bias_deg']}, {hyper['noisy_bias_deg']}, "
+            f"{hyper['effort_weight']} (SYNTHETIC data)",
+        ),
+    ]
+    section = ReportSection(
+        title="Human-human prediction (Fig. 3, on SYNTHETIC data)",
+        comparisons=rows,
+        figures=_figures(paths),
+        params={"seed": seed, "quick": quick, "data": s.get("data")},
+        text=(
+            "The human-human data of the paper are not public. The fit runs on a synthetic "
+            "data set made by the model with known hyper-parameters (labelled synthetic); "
+            "`soie fit-human --data FILE.csv` fits your own."
+        ),
+    )
+    return _Part(section, s)
+
+
+def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
+    from soie.experiments.human_robot import run_human_robot
+
+    r = run_human_robot(seed=seed, quick=quick)
+    paths = r.save(out)
+    s = r.summary
+    paper = PAPER["human_robot"]
+    red = s["robot_error_reduction_deg"]
+    dj = s["human_cost_difference"]
+    wj = s["wilcoxon"].get("J_h", {})
+    wr = s["wilcoxon"].get("robot_error_deg", {})
+    k = s["stiffness_Nm_per_rad"]
+    order = sorted(k, key=lambda c: -k[c])
+    rows = [
+        Comparison(
+            "robot stiffness ordering with SOIE",
+            "SN > SS > NN > NS",
+            " > ".join(order),
+            "same" if order == ["SN", "SS", "NN", "NS"] else "differs",
+        ),
+    ]
+    for c in ("NS", "NN"):
+        rows.append(
+            Comparison(
+                f"robot error reduction HIC - SOIE, {c} (deg)",
+                _fmt(paper["robot_error_reduction_deg"][c], 2) + " (p < 0.001)",
+                f"{_fmt(red[c], 2)} (Holm p {_fmt(wr.get(c, math.nan))})",
+            )
+        )
+    for c in ("NS", "NN"):
+        rows.append(
+            Comparison(
+                f"human cost J_h, SOIE - HIC, {c}",
+                f"lower with SOIE (p = {paper['human_cost_p'][c]})",
+                f"{_fmt(dj[c])} (Holm p {_fmt(wj.get(c, math.nan))})",
+                "same direction" if dj[c] < 0 else "differs",
+            )
+        )
+    section = ReportSection(
+        title="Human-robot experiment (Fig. 4, S1, simulated participants)",
+        comparisons=rows,
+        figures=_figures(paths),
+        params={
+            "participants": s.get("participants"),
+            "trials": s.get("trials"),
+            "seed": seed,
+            "quick": quick,
+            "HIC stiffness (Nm/rad)": s.get("hic_stiffness_Nm_per_rad"),
+        },
+        text=(
+            "Simulated participants run the paper's protocol (calibration, 10 solo trials, "
+            "8 blocks of 10 interaction trials, SOIE and HIC by halves). The cohort is more "
+            "homogeneous than real people, so its p values are smaller than the paper's."
         ),
     )
     return _Part(section, s)
@@ -243,6 +357,8 @@ class ReproduceResult:
 PARTS: dict[str, tuple[str, Callable[[Path, int, bool], _Part]]] = {
     "map": ("SOIE impedance map", _part_map),
     "robot_robot": ("robot-robot experiment", _part_robot_robot),
+    "human_human": ("human-human prediction", _part_human_human),
+    "human_robot": ("human-robot experiment", _part_human_robot),
 }
 
 
