@@ -66,7 +66,18 @@ def _command_modules() -> list[Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``soie`` console script."""
+    """Entry point of the ``soie`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after ``soie``; ``sys.argv[1:]`` when None.
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success, 2 on bad input (one line on stderr), 130 on Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
