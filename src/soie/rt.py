@@ -58,7 +58,13 @@ class Device(Protocol):
         ...
 
     def write(self, torque_Nm: float) -> None:
-        """Command a motor torque, Nm."""
+        """Command a motor torque.
+
+        Parameters
+        ----------
+        torque_Nm : float
+            Motor torque, Nm, held until the next write.
+        """
         ...
 
 
@@ -130,7 +136,9 @@ def run_loop(
     Parameters
     ----------
     controller : ImpedanceController
+        The controller; its :meth:`~ImpedanceController.update` is called once per cycle.
     device : Device
+        Read before and written after each update.
     seconds : float
         Duration, s (> 0); ``round(seconds / period_s)`` deadlines.
     period_s : float
@@ -147,6 +155,7 @@ def run_loop(
     Returns
     -------
     RTResult
+        Cycle counts and timing statistics of the run.
     """
     if not (math.isfinite(seconds) and seconds > 0):
         raise InputError(f"seconds must be a number > 0, got {seconds!r}")
@@ -244,6 +253,20 @@ def _leave_realtime(previous: tuple[int, Any]) -> None:
 def open_device(name: str, *, seed: int = 0, own_bias_deg: float = 0.0) -> Device:
     """The device called ``name``; only ``"sim"`` (a simulated Hi5 handle) for now.
 
+    Parameters
+    ----------
+    name : str
+        Device name, one of :data:`DEVICES`.
+    seed : int
+        Seed of the simulated device's noise generator.
+    own_bias_deg : float
+        Bias of the simulated target sensing, deg.
+
+    Returns
+    -------
+    Device
+        For ``"sim"``, a :class:`soie.sim.hi5.SimDevice` with the default handle.
+
     Raises
     ------
     InputError
@@ -288,6 +311,11 @@ def run_rt(
         Control period, s.
     realtime : bool
         Try the SCHED_FIFO real-time policy during the loop.
+
+    Returns
+    -------
+    RTResult
+        Timing of the run (see :func:`run_loop`).
     """
     dev = (
         open_device(device, seed=seed, own_bias_deg=own_bias_deg)

@@ -272,13 +272,41 @@ class ImpedanceController:
         return self.watchdog.fault
 
     def set_condition(self, own_bias_deg: float, partner_bias_deg: float) -> Gains:
-        """Look the gains up for a new noise condition (needs a schedule); returns them."""
+        """Look the gains up for a new noise condition (needs a schedule).
+
+        Parameters
+        ----------
+        own_bias_deg, partner_bias_deg : float
+            The new noise condition: own sensing bias delta_nu and partner bias delta_mu,
+            deg.
+
+        Returns
+        -------
+        Gains
+            The gains in use from the next cycle on.
+
+        Raises
+        ------
+        InputError
+            If the controller was built with fixed :class:`Gains`, not a schedule.
+        """
         if self._schedule is None:
             raise InputError("this controller has fixed gains: build it with a GainSchedule")
         return self.set_gains(self._schedule.gains(own_bias_deg, partner_bias_deg))
 
     def set_gains(self, gains: Gains) -> Gains:
-        """Use ``gains`` from the next cycle on; returns them."""
+        """Use ``gains`` from the next cycle on.
+
+        Parameters
+        ----------
+        gains : Gains
+            The new impedance setting.
+
+        Returns
+        -------
+        Gains
+            ``gains``.
+        """
         if not isinstance(gains, Gains):
             raise InputError("set_gains needs a Gains")
         self._gains = gains

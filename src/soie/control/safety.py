@@ -96,7 +96,20 @@ class SafetyLimits:
 
 
 def saturate(torque_Nm: float, limit_Nm: float) -> float:
-    """Clip a torque to ``[-limit_Nm, limit_Nm]`` (plain floats, no allocation)."""
+    """Clip a torque to ``[-limit_Nm, limit_Nm]`` (plain floats, no allocation).
+
+    Parameters
+    ----------
+    torque_Nm : float
+        Torque to clip, Nm.
+    limit_Nm : float
+        Saturation limit, Nm (> 0).
+
+    Returns
+    -------
+    float
+        The clipped torque, Nm.
+    """
     if torque_Nm > limit_Nm:
         return limit_Nm
     if torque_Nm < -limit_Nm:
@@ -110,6 +123,7 @@ class Watchdog:
     Parameters
     ----------
     limits : SafetyLimits
+        Torque sensor range, period, angle and velocity limits and recovery cycles.
     """
 
     __slots__ = (
@@ -147,8 +161,24 @@ class Watchdog:
     ) -> str | None:
         """The fault of one cycle, or None when it is good.
 
-        ``other`` is the sum of the remaining sensor values (target and its derivatives):
-        only its finiteness is checked.
+        Parameters
+        ----------
+        period_s : float
+            Measured period since the previous cycle, s; 0 on the first cycle.
+        angle : float
+            Handle angle, rad.
+        velocity : float
+            Handle velocity, rad/s.
+        torque : float
+            Measured interaction torque, Nm.
+        other : float
+            Sum of the remaining sensor values (the sensed target, rad, and its
+            derivatives): only its finiteness is checked.
+
+        Returns
+        -------
+        str or None
+            One of the ``FAULT_*`` strings, or None for a good cycle.
         """
         total = angle + velocity + torque + other
         if total - total != 0.0:  # NaN or +-inf somewhere (inf - inf is NaN)
@@ -166,7 +196,19 @@ class Watchdog:
     def check(
         self, period_s: float, angle: float, velocity: float, torque: float, other: float
     ) -> bool:
-        """Update the state with one cycle; True when torque may be commanded."""
+        """Update the state with one cycle.
+
+        Parameters
+        ----------
+        period_s, angle, velocity, torque, other : float
+            As in :meth:`diagnose`: period (s), angle (rad), velocity (rad/s),
+            interaction torque (Nm) and the sum of the other sensor values.
+
+        Returns
+        -------
+        bool
+            True when torque may be commanded this cycle; False while tripped.
+        """
         fault = self.diagnose(period_s, angle, velocity, torque, other)
         if fault is not None:
             if not self.tripped:
@@ -191,6 +233,7 @@ class BatchWatchdog:
     Parameters
     ----------
     limits : SafetyLimits
+        Limits shared by every controller of the batch.
     shape : tuple of int
         Batch shape, e.g. ``(n_trials, 2)``.
     """
@@ -210,7 +253,28 @@ class BatchWatchdog:
         torque: NDArray[np.float64],
         other: NDArray[np.float64],
     ) -> NDArray[np.bool_]:
-        """Which controllers have a bad cycle (the conditions of :meth:`Watchdog.diagnose`)."""
+        """Which controllers have a bad cycle (the conditions of :meth:`Watchdog.diagnose`).
+
+        Parameters
+        ----------
+        period_s : float
+            Measured period since the previous cycle, shared by the batch, s; 0 on the
+            first cycle.
+        angle : ndarray, shape ``shape``
+            Handle angles, rad.
+        velocity : ndarray, shape ``shape``
+            Handle velocities, rad/s.
+        torque : ndarray, shape ``shape``
+            Measured interaction torques, Nm.
+        other : ndarray, shape ``shape``
+            Sum of the remaining sensor values (sensed target and its derivatives); only
+            its finiteness is checked.
+
+        Returns
+        -------
+        ndarray of bool, shape ``shape``
+            True where the cycle is bad.
+        """
         lim = self.limits
         total = angle + velocity + torque + other
         bad = ~np.isfinite(total) | (np.abs(torque) >= lim.torque_sensor_range_Nm)
@@ -223,7 +287,19 @@ class BatchWatchdog:
         return bad
 
     def check(self, bad: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """Update with one cycle's bad mask; return where torque may be commanded."""
+        """Update the state with one cycle's bad mask.
+
+        Parameters
+        ----------
+        bad : ndarray of bool, shape ``shape``
+            Bad cycles, from :meth:`bad`.
+
+        Returns
+        -------
+        ndarray of bool, shape ``shape``
+            True where torque may be commanded this cycle. It may be an internal array
+            shared between calls: do not modify it.
+        """
         if not bad.any() and not self.tripped.any():
             return self._all_ok
         self.trips += bad & ~self.tripped

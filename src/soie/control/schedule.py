@@ -35,7 +35,22 @@ class ControllerKind(StrEnum):
 
     @classmethod
     def parse(cls, value: str | ControllerKind) -> ControllerKind:
-        """The kind named by ``value`` (case-insensitive); InputError if unknown."""
+        """The kind named by ``value`` (case-insensitive).
+
+        Parameters
+        ----------
+        value : str or ControllerKind
+            ``"soie"``, ``"high"`` or ``"low"``, or a kind (returned as is).
+
+        Returns
+        -------
+        ControllerKind
+
+        Raises
+        ------
+        InputError
+            If ``value`` names no kind.
+        """
         if isinstance(value, ControllerKind):
             return value
         try:
@@ -84,12 +99,12 @@ class Gains:
 class GainSchedule:
     """lambda as a function of the noise condition, from an impedance map.
 
-    Parameters
+    Attributes
     ----------
     impedance_map : ImpedanceMap
         The SOIE map (its ``rho_s`` sets the damping ratio).
     kind : ControllerKind or str
-        ``soie``, ``high`` or ``low``.
+        ``soie``, ``high`` or ``low``; a str is parsed into a :class:`ControllerKind`.
     """
 
     impedance_map: ImpedanceMap
@@ -108,7 +123,19 @@ class GainSchedule:
         return float(self.impedance_map.rho_s)
 
     def lambdas(self, own_bias_deg: ArrayLike, partner_bias_deg: ArrayLike) -> NDArray[np.float64]:
-        """lambda for each condition (broadcast arrays of own and partner bias, deg)."""
+        """lambda for each noise condition.
+
+        Parameters
+        ----------
+        own_bias_deg, partner_bias_deg : array_like
+            Own and partner sensing biases, deg; broadcast together, e.g. shape
+            ``(n_trials,)``.
+
+        Returns
+        -------
+        ndarray
+            lambda (Nm/deg), of the broadcast shape of the two biases.
+        """
         own = np.asarray(own_bias_deg, dtype=float)
         partner = np.asarray(partner_bias_deg, dtype=float)
         shape = np.broadcast_shapes(own.shape, partner.shape)
@@ -122,6 +149,17 @@ class GainSchedule:
         return np.full(shape, value)
 
     def gains(self, own_bias_deg: float, partner_bias_deg: float) -> Gains:
-        """The :class:`Gains` of one noise condition (biases in deg)."""
+        """The :class:`Gains` of one noise condition.
+
+        Parameters
+        ----------
+        own_bias_deg, partner_bias_deg : float
+            Own and partner sensing biases, deg.
+
+        Returns
+        -------
+        Gains
+            lambda of the condition, with the map's ``rho_s``.
+        """
         lam = float(self.lambdas(own_bias_deg, partner_bias_deg))
         return Gains(lambda_=lam, rho_s=self.rho_s)

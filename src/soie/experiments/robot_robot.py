@@ -114,6 +114,18 @@ def trial_seed(seed: int, bias_1_deg: float, bias_2_deg: float) -> np.random.See
     the full run). The three controllers of a condition share the stream (common random
     numbers): their paired differences are due to the controller alone, and Fig. 2C shows
     them on the same target.
+
+    Parameters
+    ----------
+    seed : int
+        Root seed of the experiment (>= 0).
+    bias_1_deg, bias_2_deg : float
+        Sensing biases of robot 1 and robot 2 in this condition, deg.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+        Seed of the condition's generator (``numpy.random.default_rng(trial_seed(...))``).
     """
     return np.random.SeedSequence(int(seed), spawn_key=(_key(bias_1_deg), _key(bias_2_deg)))
 
@@ -152,7 +164,19 @@ def trial_measures(result: DyadResult, *, max_lag_s: float = MAX_LAG_S) -> pd.Da
     - ``motor_rms_Nm_i``: RMS motor command, Nm.
 
     ``pearson_r``, ``snr_db``, ``delay_s``, ``prediction_rms_deg`` are the means of the two
-    robots.
+    robots. ``saturated_steps`` and ``watchdog_trips`` are the sums over the two robots.
+
+    Parameters
+    ----------
+    result : DyadResult
+        A simulated batch of n_trials trials (:func:`soie.sim.dyad.simulate_dyad`).
+    max_lag_s : float
+        Search window of the cross-correlation delay, s (lags within +-max_lag_s).
+
+    Returns
+    -------
+    pandas.DataFrame
+        n_trials rows, in the batch's trial order, with the columns above.
     """
     tgt = (result.target_rad * DEG_PER_RAD).T  # (n, T)
     ang = np.moveaxis(result.angle_rad, 0, -1) * DEG_PER_RAD  # (n, 2, T)
@@ -217,6 +241,12 @@ def _line(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
 
 def summarise(trials: pd.DataFrame) -> dict[str, Any]:
     """Across-trial statistics of a trial table.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        One row per trial with ``controller``, ``bias_1_deg``, ``bias_2_deg`` and the
+        columns of :func:`trial_measures` (:attr:`RobotRobotResult.trials`).
 
     Returns
     -------
@@ -313,8 +343,27 @@ class RobotRobotResult:
         }
 
     def save(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``trials.parquet``, ``timeseries.parquet``, ``summary.json``,
-        ``impedance_map.csv`` and the figures ``fig2a_...png`` to ``fig2e_...png``."""
+        """Write the tables, the summary and the figures to a folder.
+
+        The files are ``trials.parquet``, ``timeseries.parquet``, ``summary.json``,
+        ``impedance_map.csv`` and the figures ``fig2a_...png`` to ``fig2e_...png``.
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Output folder (created if missing).
+
+        Returns
+        -------
+        dict of str to pathlib.Path
+            The written files, keyed by ``trials``, ``timeseries``, ``impedance_map``,
+            ``summary`` and the figure stems.
+
+        Raises
+        ------
+        InputError
+            If ``out_dir`` exists and is not a folder.
+        """
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(f"--out {out} exists and is not a folder: give a folder path")
@@ -525,7 +574,18 @@ def _paired(trials: pd.DataFrame, value: str) -> pd.DataFrame:
 
 
 def effort_figure(trials: pd.DataFrame) -> Any:
-    """Fig. 2B: effort of low / high impedance minus that of SOIE, per condition."""
+    """Fig. 2B: effort of low / high impedance minus that of SOIE, per condition.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        The trial table (:attr:`RobotRobotResult.trials`): ``controller``, the biases and
+        ``effort_rms_Nm`` (Nm).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(4.4, 3.8))
     w = _paired(trials, "effort_rms_Nm")
@@ -552,6 +612,19 @@ def decoded_figure(
 
     Top: the decoded target eta~ + tau / K (e:prediction) against the real target.
     Bottom: the torque term tau / K alone (the variant measure).
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        The trial table (:attr:`RobotRobotResult.trials`).
+    timeseries : pandas.DataFrame
+        The long-format samples (:attr:`RobotRobotResult.timeseries`).
+    condition : (float, float)
+        Biases (b1, b2) of the condition shown, deg.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     plt = _pyplot()
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.2), sharex=True)
@@ -576,7 +649,21 @@ def decoded_figure(
 
 
 def error_difference_figure(trials: pd.DataFrame, summary: dict[str, Any]) -> Any:
-    """Fig. 2D: tracking-error difference to SOIE against the noise difference."""
+    """Fig. 2D: tracking-error difference to SOIE against the noise difference.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        The trial table (:attr:`RobotRobotResult.trials`): ``controller``, the biases and
+        ``error_rms_deg`` (deg).
+    summary : dict
+        :func:`summarise` of ``trials``: its ``error_diff_vs_noise_diff_r``, ``_slope``
+        and ``_intercept`` give the legend's r and the fitted lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(4.8, 3.8))
     w = _paired(trials, "error_rms_deg")
@@ -603,7 +690,20 @@ def error_difference_figure(trials: pd.DataFrame, summary: dict[str, Any]) -> An
 
 
 def prediction_figure(trials: pd.DataFrame) -> Any:
-    """Fig. 2E: RMS error of the decoded target, robots with unbiased vs biased sensing."""
+    """Fig. 2E: RMS error of the decoded target, robots with unbiased vs biased sensing.
+
+    Bars are the mean (error bars the std) over robots of each controller and group.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        The trial table (:attr:`RobotRobotResult.trials`): ``controller``,
+        ``bias_i_deg`` and ``prediction_rms_deg_i`` (deg) of each robot i = 1, 2.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5.0, 3.8))
     rows = []

@@ -105,6 +105,10 @@ class DyadPlant:
         Exact zero-order-hold step over ``dt``.
     torque_map : ndarray, shape (4, 2)
         ``tau = x @ torque_map`` gives the spring torques [tau_1, tau_2], Nm.
+    spring_Nm_per_rad : float
+        Virtual spring k between the handles, Nm/rad.
+    inertia_kgm2 : float
+        Inertia I of each handle, kg m^2.
     dt : float
         Step, s.
     """
@@ -120,7 +124,17 @@ class DyadPlant:
 
     @classmethod
     def from_params(cls, params: DyadParams) -> DyadPlant:
-        """The plant of :class:`DyadParams`."""
+        """The plant of :class:`DyadParams`.
+
+        Parameters
+        ----------
+        params : DyadParams
+            Handle inertia, control period, spring and the optional relaxed hands.
+
+        Returns
+        -------
+        DyadPlant
+        """
         i = params.hi5.inertia_kgm2
         k = params.spring_Nm_per_rad
         kh = [0.0 if h is None else h.stiffness_Nm_per_rad for h in (params.hand_1, params.hand_2)]
@@ -139,15 +153,50 @@ class DyadPlant:
         return cls(A, B, phi, gam, tm, k, i, dt)
 
     def step(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        """One exact step: x of shape (..., 4), u of shape (..., 2) held over ``dt``."""
+        """One exact step of ``dt``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 4)
+            State ``[q_1, q_2, qdot_1, qdot_2]`` (rad, rad/s), e.g. ``(n_trials, 4)``.
+        u : ndarray, shape (..., 2)
+            Motor torques ``[u_1, u_2]``, Nm, held over the step.
+
+        Returns
+        -------
+        ndarray, shape (..., 4)
+            The state after the step.
+        """
         return np.asarray(x @ self.Phi.T + u @ self.Gamma.T)
 
     def spring_torques(self, x: FloatArray) -> FloatArray:
-        """[tau_1, tau_2] = [k (q_2 - q_1), k (q_1 - q_2)], Nm; shape (..., 2)."""
+        """Spring torques ``[tau_1, tau_2] = [k (q_2 - q_1), k (q_1 - q_2)]``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 4)
+            State ``[q_1, q_2, qdot_1, qdot_2]`` (rad, rad/s).
+
+        Returns
+        -------
+        ndarray, shape (..., 2)
+            Torques on handles 1 and 2, Nm.
+        """
         return np.asarray(x @ self.torque_map)
 
     def energy(self, x: FloatArray) -> FloatArray:
-        """Kinetic plus spring energy (hands' springs excluded), J; shape (...)."""
+        """Kinetic plus spring energy (hands' springs excluded).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 4)
+            State ``[q_1, q_2, qdot_1, qdot_2]`` (rad, rad/s).
+
+        Returns
+        -------
+        ndarray, shape (...)
+            Energy, J.
+        """
         q1, q2, v1, v2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
         return np.asarray(
             0.5 * self.inertia_kgm2 * (v1 * v1 + v2 * v2)
@@ -167,23 +216,25 @@ class DyadResult:
     Attributes
     ----------
     time_s : ndarray, shape (n_samples,)
+        Time of each recorded sample from the trial start, s.
     target_rad, target_velocity_rad_s, target_acceleration_rad_s2 : ndarray
-        The true target and its derivatives.
+        The true target (rad) and its derivatives (rad/s, rad/s^2); shape
+        ``(n_samples, n_trials)``.
     angle_rad, velocity_rad_s : ndarray
-        Handle states q, qdot.
+        Handle states q (rad), qdot (rad/s); shape ``(n_samples, n_trials, 2)``.
     sensed_target_rad : ndarray
-        eta~ = target + sensing noise.
+        eta~ = target + sensing noise, rad.
     interaction_torque_Nm : ndarray
-        True spring torque tau on each handle.
+        True spring torque tau on each handle, Nm.
     sensed_torque_Nm : ndarray
-        Torque sensor reading (clipped to the range, plus sensor noise).
+        Torque sensor reading (plus sensor noise, clipped to the range), Nm.
     motor_torque_Nm : ndarray
         Motor torque u applied: the controller's saturated command (0 while its watchdog
-        is tripped), clipped again at the motor's limit if that is the lower one.
+        is tripped), clipped again at the motor's limit if that is the lower one, Nm.
     decoded_target_rad : ndarray
         eta~ + sensed tau / K_c (e:prediction), rad.
     stiffness_Nm_per_rad, damping_Nms_per_rad : ndarray, shape (n_trials, 2)
-        The gains used.
+        The gains used, K_c (Nm/rad) and D_c (Nm s/rad).
     saturated_steps, watchdog_trips : ndarray of int, shape (n_trials, 2)
         Control steps (1 kHz) with a saturated command; watchdog trips.
     """
@@ -224,6 +275,7 @@ def draw_sensing_noise(
     Parameters
     ----------
     rngs : sequence of numpy.random.Generator, length n_trials
+        One generator per trial.
     n_steps : int
         Control samples per trial.
     bias_deg, std_deg : array_like, shape (n_trials, 2) or broadcastable
@@ -232,6 +284,7 @@ def draw_sensing_noise(
     Returns
     -------
     ndarray, shape (n_steps, n_trials, 2)
+        nu per control sample, trial and robot, rad.
     """
     n = len(rngs)
     bias = np.broadcast_to(np.asarray(bias_deg, dtype=float), (n, 2)) / DEG_PER_RAD
@@ -278,18 +331,20 @@ def simulate_dyad(
     sensing_noise_rad : ndarray, shape (n_steps, n_trials, 2)
         nu per control sample (:func:`draw_sensing_noise`).
     params : DyadParams, optional
+        Handles, spring, limits, feedforward and initial state; ``DyadParams()`` if None.
     duration_s : float, optional
-        Trial length; the target's ``spec.duration_s`` by default. ``n_steps`` =
+        Trial length, s; the target's ``spec.duration_s`` by default. ``n_steps`` =
         duration / control period.
     record_every : int, optional
         Record one sample in this many control steps; ``params.hi5.record_every`` (10:
         100 Hz) by default, 1 for every step.
     torque_noise_Nm : ndarray, shape (n_steps, n_trials, 2), optional
-        Torque sensor noise per sample; None for none.
+        Torque sensor noise per control sample, Nm; None for none.
 
     Returns
     -------
     DyadResult
+        The recorded samples, ``n_samples = ceil(n_steps / record_every)``.
     """
     params = DyadParams() if params is None else params
     t0 = np.atleast_1d(np.asarray(target.t0_s, dtype=float))

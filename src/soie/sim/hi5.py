@@ -160,7 +160,9 @@ def zoh_discretise(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, F
     Parameters
     ----------
     A : array_like, shape (n, n)
+        State matrix.
     B : array_like, shape (n, m)
+        Input matrix.
     dt : float
         Hold period, s.
 
@@ -185,7 +187,24 @@ def zoh_discretise(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, F
 def sense_torque(
     torque_Nm: FloatArray, hi5: Hi5Params, noise_Nm: FloatArray | None = None
 ) -> FloatArray:
-    """Torque sensor reading: true torque plus noise, clipped to the sensor range."""
+    """Torque sensor reading: true torque plus noise, clipped to the sensor range.
+
+    Parameters
+    ----------
+    torque_Nm : ndarray
+        True interaction torque, Nm, any shape (e.g. ``(n_trials, 2)``).
+    hi5 : Hi5Params
+        The handle; its ``torque_sensor_range_Nm`` sets the clipping.
+    noise_Nm : ndarray, optional
+        Sensor noise added before clipping, Nm, broadcastable to ``torque_Nm``; None for
+        none.
+
+    Returns
+    -------
+    ndarray
+        The reading, Nm, within ``+-torque_sensor_range_Nm``; the broadcast shape of
+        ``torque_Nm`` and ``noise_Nm``.
+    """
     r = hi5.torque_sensor_range_Nm
     t = torque_Nm if noise_Nm is None else torque_Nm + noise_Nm
     return np.clip(t, -r, r)
@@ -201,7 +220,8 @@ class SimDevice:
 
     Parameters
     ----------
-    hi5 : Hi5Params
+    hi5 : Hi5Params, optional
+        The handle; ``Hi5Params()`` if None.
     target : MultisineTarget, optional
         A target with a scalar t0; the robot-robot target at t0 = 0 by default.
     spring_Nm_per_rad : float
@@ -301,7 +321,14 @@ class SimDevice:
         return Sensors(q, self.qd, tau, p + self._nu(), v, a)
 
     def write(self, torque_Nm: float) -> None:
-        """Hold ``torque_Nm`` (saturated at the motor limit) for one period and step."""
+        """Hold a motor torque for one control period and advance the handle by it.
+
+        Parameters
+        ----------
+        torque_Nm : float
+            Commanded motor torque, Nm; saturated at ``hi5.motor_max_torque_Nm``, and a
+            non-finite (NaN or infinite) command is replaced by 0 Nm.
+        """
         m = self.hi5.motor_max_torque_Nm
         u = torque_Nm if torque_Nm - torque_Nm == 0.0 else 0.0  # a NaN command is refused
         u = m if u > m else (-m if u < -m else u)

@@ -72,13 +72,28 @@ class TargetSpec:
             Source of the draw (one integer per trial).
         size : int, optional
             Number of trials; None gives a scalar t0.
+
+        Returns
+        -------
+        MultisineTarget
+            ``t0_s`` of shape ``(size,)``, or () when ``size`` is None.
         """
         z = self.zeros()
         idx = rng.integers(0, z.size, size=size)
         return MultisineTarget(self, np.asarray(z[idx], dtype=float))
 
     def at(self, t0_s: ArrayLike) -> MultisineTarget:
-        """A target with given start phase(s) t0, s (any value, not only a zero)."""
+        """A target with given start phase(s) t0 (any value, not only a zero).
+
+        Parameters
+        ----------
+        t0_s : array_like, shape () or (n_trials,)
+            Start phase of each trial, s; finite.
+
+        Returns
+        -------
+        MultisineTarget
+        """
         t0 = np.asarray(t0_s, dtype=float)
         if not np.all(np.isfinite(t0)):
             raise InputError("target start phase t0 must be finite")
@@ -96,6 +111,13 @@ def target_zeros(alpha_rad_s: float, beta_rad_s: float, t_max_s: float) -> Float
 
     They are ``k pi / alpha`` and ``k pi / beta`` for integers k >= 0; a zero shared by both
     factors (t = 0 always) is listed once.
+
+    Parameters
+    ----------
+    alpha_rad_s, beta_rad_s : float
+        The two angular frequencies, rad/s (> 0).
+    t_max_s : float
+        End of the interval, s (>= 0).
 
     Returns
     -------
@@ -118,6 +140,7 @@ class MultisineTarget:
     Attributes
     ----------
     spec : TargetSpec
+        Amplitude, frequencies and trial length.
     t0_s : ndarray, shape () or (n_trials,)
         Start phase of each trial, s.
     """
@@ -150,13 +173,35 @@ class MultisineTarget:
         return self._amp_rad() * np.sin(a) * np.sin(b)
 
     def velocity_rad_s(self, t_s: ArrayLike) -> FloatArray:
-        """dq*/dt, rad/s; shapes as :meth:`position_rad`."""
+        """dq*/dt, rad/s.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n_t,) or scalar
+            Trial time t (not t*), s.
+
+        Returns
+        -------
+        ndarray
+            Shape as :meth:`position_rad`.
+        """
         _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
         return self._amp_rad() * (al * np.cos(a) * np.sin(b) + be * np.sin(a) * np.cos(b))
 
     def acceleration_rad_s2(self, t_s: ArrayLike) -> FloatArray:
-        """d^2q*/dt^2, rad/s^2; shapes as :meth:`position_rad`."""
+        """d^2q*/dt^2, rad/s^2.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n_t,) or scalar
+            Trial time t (not t*), s.
+
+        Returns
+        -------
+        ndarray
+            Shape as :meth:`position_rad`.
+        """
         _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
         return self._amp_rad() * (
@@ -164,13 +209,35 @@ class MultisineTarget:
         )
 
     def position_deg(self, t_s: ArrayLike) -> FloatArray:
-        """q*(t), deg; shapes as :meth:`position_rad`."""
+        """q*(t), deg.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n_t,) or scalar
+            Trial time t (not t*), s.
+
+        Returns
+        -------
+        ndarray
+            Shape as :meth:`position_rad`.
+        """
         return self.position_rad(t_s) * DEG_PER_RAD
 
     def kinematics(self, t_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position (rad), velocity (rad/s) and acceleration (rad/s^2) at once.
 
-        Shares the sines and cosines between the three; shapes as :meth:`position_rad`.
+        Shares the sines and cosines between the three.
+
+        Parameters
+        ----------
+        t_s : array_like, shape (n_t,) or scalar
+            Trial time t (not t*), s.
+
+        Returns
+        -------
+        position, velocity, acceleration : ndarray
+            q* (rad), dq*/dt (rad/s), d^2q*/dt^2 (rad/s^2); each shaped as
+            :meth:`position_rad`.
         """
         _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
