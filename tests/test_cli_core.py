@@ -112,3 +112,17 @@ def test_console_script_exit_status_without_traceback() -> None:
     )
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("command", ["map", "human-human", "robot-robot"])
+def test_an_output_path_that_is_a_file_is_one_line_and_exit_2(capsys, tmp_path, command) -> None:
+    afile = tmp_path / "file"
+    afile.write_text("keep me")
+    argv = [command, "--out", str(afile / "sub" if command == "map" else afile)]
+    if command == "map":
+        argv += ["--own-bias", "0:7:2", "--partner-bias", "0:7:2"]
+    else:
+        argv += ["--quick"]
+    rc, _, err = run(capsys, *argv)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert afile.read_text() == "keep me"  # nothing already written is lost

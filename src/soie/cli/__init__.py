@@ -86,8 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         lines = str(exc).splitlines() or [repr(exc)]
         sys.stderr.write(f"soie: error: {lines[0]}\n")
         return 2
-    except (FileNotFoundError, PermissionError, IsADirectoryError, NotADirectoryError) as exc:
-        sys.stderr.write(f"soie: error: {exc.strerror or exc}: {exc.filename}\n")
+    except OSError as exc:
+        # A path the user gave cannot be read or written (missing, a file where a folder
+        # is needed, no permission, disk full): say which and stop, without a traceback.
+        where = f": {exc.filename}" if exc.filename else ""
+        sys.stderr.write(f"soie: error: {exc.strerror or exc}{where}: check the path\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("soie: interrupted\n")
