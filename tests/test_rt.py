@@ -121,7 +121,7 @@ def test_rt_command_table(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["rt", "--device", "udp://host:1"], "unknown device"),
+        (["rt", "--device", "serial:///dev/ttyS0"], "unknown device"),
         (["rt", "--seconds", "0"], "--seconds"),
         (["rt", "--seconds", "0.01", "--controller", "stiff"], "controller kind"),
     ],
@@ -149,3 +149,21 @@ def test_realtime_request_is_restored() -> None:
     )
     assert isinstance(r.realtime, bool)  # granted or not, depending on privileges
     assert os.sched_getscheduler(0) == before
+
+
+def test_rt_command_over_udp_to_the_simulated_hi5(capsys) -> None:
+    # The same command line against the UDP link on loopback (a simulated Hi5 server).
+    import json as _json
+
+    from soie.cli import main as cli_main
+    from soie.device.udp import SimHi5Server
+
+    with SimHi5Server(host="127.0.0.1", seed=1) as srv:
+        host, port = srv.address
+        rc = cli_main(["rt", "--device", f"udp://{host}:{port}", "--seconds", "0.3", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    d = _json.loads(out)
+    assert d["cycles"] == 300
+    for key in ("late_cycles", "period_p99_us", "compute_p99_us"):
+        assert key in d

@@ -37,32 +37,31 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("--version", action="version", version=f"soie {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
     sub.required = True
+    core_commands.register(sub)
     for module in _command_modules():
         module.register(sub)
-    core_commands.register(sub)
     return parser
 
 
 def _command_modules() -> list[Any]:
     """Modules contributing subcommands beyond the core ones (each has ``register``)."""
-    import importlib
+    from soie.cli import (
+        beyond_commands,
+        device_commands,
+        human_commands,
+        report_commands,
+        session_commands,
+        sim_commands,
+    )
 
-    names = [
-        "soie.cli.sim_commands",
-        "soie.cli.human_commands",
-        "soie.cli.beyond_commands",
-        "soie.cli.session_commands",
-        "soie.cli.report_commands",
+    return [
+        report_commands,
+        sim_commands,
+        human_commands,
+        session_commands,
+        device_commands,
+        beyond_commands,
     ]
-    mods: list[Any] = []
-    for name in names:
-        try:
-            mods.append(importlib.import_module(name))
-        except ModuleNotFoundError as exc:
-            # Only a module that is not part of this installation is skipped.
-            if exc.name != name:
-                raise
-    return mods
 
 
 def main(argv: Sequence[str] | None = None) -> int:

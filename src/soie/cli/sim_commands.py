@@ -119,24 +119,30 @@ def robot_robot_command(args: argparse.Namespace) -> int:
 
 def rt_command(args: argparse.Namespace) -> int:
     """Handler of ``soie rt``."""
-    from soie.rt import DEVICES, run_rt
+    from soie.device import open_device_url
+    from soie.rt import run_rt
 
-    if args.device not in DEVICES:
-        raise InputError(f"unknown device {args.device!r}: use --device sim")
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600):
         raise InputError(f"--seconds must be in (0, 3600], got {args.seconds!r}")
     for flag, v in (("--own-bias", args.own_bias), ("--partner-bias", args.partner_bias)):
         if not math.isfinite(v):
             raise InputError(f"{flag} must be a finite number of degrees")
-    r = run_rt(
-        device=args.device,
-        seconds=args.seconds,
-        controller=args.controller,
-        own_bias_deg=args.own_bias,
-        partner_bias_deg=args.partner_bias,
-        seed=args.seed,
-        realtime=args.realtime,
-    )
+    # "sim" or udp://HOST:PORT; anything else is an InputError naming both.
+    device = open_device_url(args.device, seed=args.seed, own_bias_deg=args.own_bias)
+    try:
+        r = run_rt(
+            device=device,
+            seconds=args.seconds,
+            controller=args.controller,
+            own_bias_deg=args.own_bias,
+            partner_bias_deg=args.partner_bias,
+            seed=args.seed,
+            realtime=args.realtime,
+        )
+    finally:
+        close = getattr(device, "close", None)
+        if close is not None:
+            close()
     d = r.to_dict()
     if args.json:
         _print_json(d)

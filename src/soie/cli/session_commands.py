@@ -1,0 +1,203 @@
+"""``soie session run | status | export``: experiment sessions in a crash-safe store."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie.cli._flags import nonneg_int, print_json
+
+__all__ = ["register"]
+
+
+def _speed(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    v = nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return v
+
+
+def register(subparsers: Any) -> None:
+    """Add ``session`` with its ``run``, ``status`` and ``export`` subcommands."""
+    from soie.cli import ArgumentParser
+
+    p = subparsers.add_parser(
+        "session",
+        help="run, resume, check and export experiment sessions (crash-safe store)",
+        description=(
+            "Experiment sessions that lose nothing: each trial is recorded into the store "
+            "(SQLite index, one Parquet file per trial) when it ends; a killed session "
+            "resumes at the next trial with the same command."
+        ),
+    )
+    sub = p.add_subparsers(dest="session_command", metavar="ACTION", parser_class=ArgumentParser)
+    sub.required = True
+
+    r = sub.add_parser(
+        "run",
+        help="run or resume one participant's session",
+        description=(
+            "Run the protocol for one participant, recording every trial as it ends. Run the "
+            "same command again to resume after an interruption; the trial plan (randomised "
+            "order, gains) is fixed when the session is created."
+        ),
+    )
+    r.add_argument(
+        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+    )
+    r.add_argument(
+        "--participant",
+        required=True,
+        metavar="ID",
+        help="participant ID ending in its number 1..cohort, e.g. P01",
+    )
+    r.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
+    r.add_argument(
+        "--device",
+        default="sim",
+        metavar="sim|udp://HOST:PORT",
+        help="simulated participant and robot (sim, default) or a rig over UDP",
+    )
+    r.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="X",
+        help="speed-up over real time; 0 = as fast as possible (default %(default)s)",
+    )
+    r.add_argument(
+        "--seed", type=nonneg_int, default=0, metavar="N", help="root seed (default %(default)s)"
+    )
+    r.add_argument(
+        "--cohort",
+        type=_positive_int,
+        default=12,
+        metavar="N",
+        help="cohort size of the counterbalancing (default %(default)s)",
+    )
+    r.add_argument(
+        "--trials", type=_positive_int, default=None, metavar="N", help="only the first N trials"
+    )
+    r.add_argument(
+        "--quick",
+        action="store_true",
+        help="1 s trials, 0.25 s rests, 0.15 s countdowns (same code path)",
+    )
+    r.add_argument(
+        "--realtime",
+        action="store_true",
+        help="on a device, run the 1 kHz loop under SCHED_FIFO (Linux, needs the privilege)",
+    )
+    r.add_argument("--json", action="store_true", help="print one JSON line at the end")
+    r.set_defaults(handler=_run)
+
+    s = sub.add_parser("status", help="completed, expected, duplicate and corrupt trials")
+    s.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
+    s.add_argument("--participant", default=None, metavar="ID", help="one participant's session")
+    s.add_argument(
+        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+    )
+    s.add_argument("--json", action="store_true", help="print one JSON line")
+    s.set_defaults(handler=_status)
+
+    e = sub.add_parser(
+        "export",
+        help="write the analysis-ready tables (trials, samples, condition means)",
+        description=(
+            "Write trials.parquet/.csv (one row per intact trial, the columns the human-robot "
+            "analysis reads), samples.parquet, condition_means.csv and export.json to DIR."
+        ),
+    )
+    e.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
+    e.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    e.add_argument("--participant", default=None, metavar="ID", help="only this participant")
+    e.add_argument("--json", action="store_true", help="print export.json as one JSON line")
+    e.set_defaults(handler=_export)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from soie.session import run_session
+
+    def progress(spec: Any, outcome: Any) -> None:
+        err = outcome.measures.get("robot_error_deg", math.nan)
+        mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        sys.stdout.write(
+            f"trial {spec.index + 1:3d} {spec.phase:<11} {spec.controller:<4} "
+            f"{spec.condition:<4} recorded (robot error {err:.3f} deg){mark}\n"
+        )
+        sys.stdout.flush()
+
+    res = run_session(
+        args.store,
+        args.participant,
+        protocol=args.protocol,
+        device=args.device,
+        seed=args.seed,
+        speed=args.speed,
+        cohort=args.cohort,
+        quick=args.quick,
+        trials=args.trials,
+        realtime=args.realtime,
+        on_trial=None if args.json else progress,
+    )
+    if args.json:
+        print_json(res.to_dict())
+        return 0
+    st = res.status
+    print(
+        f"{res.session_id}: {st.completed_trials}/{st.expected_trials} trials "
+        f"({len(res.recorded)} now, {res.already_done} before; {res.marked} marked) "
+        f"in {res.wall_s:.1f} s"
+    )
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    from soie.session import session_status
+
+    d = session_status(args.store, participant_id=args.participant, protocol=args.protocol)
+    if args.json:
+        print_json(d)
+        return 0
+    rows = d["sessions"] if "sessions" in d else [d]
+    for r in rows:
+        print(
+            f"{r['session_id']}: {r['completed_trials']}/{r['expected_trials']} trials, "
+            f"{r['duplicates']} duplicates, {r['corrupt']} corrupt, {r['orphans']} orphans, "
+            f"next {r['next_trial'] if r['next_trial'] is not None else '-'}"
+        )
+    if not rows:
+        print(f"no sessions in {args.store}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from soie.session import export_sessions
+
+    if args.out.resolve() == args.store.resolve():
+        raise InputError("--out must not be the --store folder")
+    d = export_sessions(args.store, args.out, participant_id=args.participant)
+    if args.json:
+        print_json(d)
+        return 0
+    print(
+        f"{d['trials']} trials of {d['sessions']} sessions ({d['skipped_corrupt']} corrupt "
+        f"skipped, {d['marked']} marked), {d['samples']} samples: wrote {args.out}"
+    )
+    return 0

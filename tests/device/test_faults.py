@@ -1,0 +1,142 @@
+"""The fault-injecting proxy, and the controller loop through it: counted, marked, never
+recorded wrong. Loopback only; every loop bounded."""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+
+import pytest
+
+from soie._errors import InputError
+from soie.device.faults import FaultProxy, FaultRates, fault_report
+from soie.device.packet import KIND_STATE, Packet, PacketError, SequenceTracker, decode, encode
+
+LOOPBACK = "127.0.0.1"
+N = 2000
+
+
+def test_rates_are_validated() -> None:
+    for bad in ({"drop": -0.1}, {"corrupt": 1.5}, {"delay": math.nan}, {"duplicate": "x"}):
+        with pytest.raises(InputError, match="must be in"):
+            FaultRates(**bad)
+    with pytest.raises(InputError, match="delay_s"):
+        FaultRates(delay_s=-1.0)
+
+
+def _drain(sock: socket.socket, into: list[bytes], *, wait_s: float) -> None:
+    """Receive until nothing comes for ``wait_s`` (0: only what is there); bounded."""
+    sock.settimeout(wait_s)  # 0.0: non-blocking
+    for _ in range(10 * N):
+        try:
+            into.append(sock.recv(2048))
+        except (BlockingIOError, TimeoutError):
+            return
+
+
+def _through_proxy(rates: FaultRates, seed: int) -> tuple[list[bytes], dict[str, int]]:
+    """Send N STATE-like datagrams from a 'device' through the proxy to a 'controller'."""
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as device,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as controller,
+    ):
+        device.bind((LOOPBACK, 0))
+        controller.bind((LOOPBACK, 0))
+        device.settimeout(1.0)
+        with FaultProxy(device.getsockname(), rates=rates, seed=seed) as proxy:
+            # The controller speaks first (the proxy learns its address), with no faults
+            # on the way there: only the first 'to_device' draw is spent.
+            controller.sendto(b"hello", proxy.address)
+            _, back = device.recvfrom(64)
+            got: list[bytes] = []
+            for i in range(N):
+                device.sendto(encode(Packet(KIND_STATE, i + 1)), back)
+                if i % 20 == 19:
+                    # Let the proxy keep up and empty the receiving socket as we go: a
+                    # socket buffer holds only a few hundred datagrams.
+                    time.sleep(0.002)
+                    _drain(controller, got, wait_s=0.0)
+            _drain(controller, got, wait_s=0.2)
+            counts = proxy.counts()["to_controller"]
+            counts = proxy.counts()["to_controller"]
+    return got, counts
+
+
+def test_proxy_faults_are_seeded_and_near_their_rates() -> None:
+    rates = FaultRates(drop=0.1, corrupt=0.05, duplicate=0.05, delay=0.05, delay_s=0.005)
+    got, c = _through_proxy(rates, seed=7)
+    _, c2 = _through_proxy(rates, seed=7)
+    # Same seed, same datagrams in the same order: the same fault decisions.
+    assert c == c2
+    # Each count is binomial(N, p) (corrupt/duplicate/delay after the drops: N(1 - 0.1)):
+    # within 5 standard deviations.
+    for key, n, p in (
+        ("dropped", N, 0.1),
+        ("corrupted", 0.9 * N, 0.05),
+        ("duplicated", 0.9 * N, 0.05),
+        ("delayed", 0.9 * N, 0.05),
+    ):
+        assert abs(c[key] - n * p) <= 5 * math.sqrt(n * p * (1 - p)), key
+    assert len(got) == c["forwarded"]
+    # Every corrupted datagram fails the CRC (a duplicated corrupted one fails twice).
+    bad = 0
+    tracker = SequenceTracker()
+    for data in got:
+        try:
+            tracker.observe(decode(data).seq)
+        except PacketError:
+            bad += 1
+    assert c["corrupted"] <= bad <= 2 * c["corrupted"]
+    # Delayed datagrams arrive after newer ones; duplicates are recognised.
+    assert tracker.late > 0 and tracker.duplicates > 0
+
+
+def test_blackout_drops_everything() -> None:
+    got, c = _through_proxy(FaultRates(), seed=0)
+    assert c["forwarded"] == N == len(got) and c["dropped"] == 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind((LOOPBACK, 0))
+        with FaultProxy(sink.getsockname()) as proxy:
+            proxy.blackout(10.0)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as src:
+                for _ in range(20):
+                    src.sendto(b"x", proxy.address)
+            deadline = time.monotonic() + 2.0
+            while proxy.counts()["to_device"]["blackout"] < 20 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert proxy.counts()["to_device"] == {
+                "forwarded": 0,
+                "dropped": 0,
+                "corrupted": 0,
+                "duplicated": 0,
+                "delayed": 0,
+                "blackout": 20,
+            }
+    with pytest.raises(InputError, match="blackout"):
+        FaultProxy((LOOPBACK, 9)).blackout(-1.0)
+
+
+def test_controller_loop_through_faults_records_nothing_wrong() -> None:
+    rates = FaultRates(drop=0.03, corrupt=0.03, duplicate=0.03, delay=0.03)
+    r = fault_report(seconds=2.0, rates=rates, seed=5, trial_s=1.0)
+    # The figures the proxy reports and the ones the controller side measured agree in
+    # kind: each injected fault shows up in its counter.
+    px = r["proxy"]["to_controller"]
+    link = r["controller_link"]
+    assert px["dropped"] > 0 and px["corrupted"] > 0 and px["duplicated"] > 0
+    assert link["malformed"] > 0 and link["duplicates"] > 0 and link["late"] > 0
+    # lost counts every seq that never arrived intact: the dropped and the corrupted.
+    assert link["lost"] > 0
+    assert r["server"]["commands"]["malformed"] > 0
+    # Nothing recorded wrong: every valid sample is, bit for bit, what the server sent;
+    # every invalid one is NaN; the store holds each trial once and intact.
+    assert r["recorded_mismatches"] == 0
+    assert r["invalid_with_values"] == 0
+    assert r["samples_recorded"] > 150  # 2 s at 100 Hz, less the skipped periods
+    st = r["store"]
+    assert st["completed_trials"] == st["expected_trials"] == r["trials"] == 2
+    assert st["duplicates"] == st["corrupt"] == st["orphans"] == 0
+    # Every trip of the watchdog has a reason, and a trial with any trip is marked.
+    assert r["watchdog_trips"] == r["trips_link"] + r["trips_overrun"] + r["trips_sensor"]
+    assert r["trials_marked"] >= min(1, r["watchdog_trips"])
