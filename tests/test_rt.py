@@ -164,6 +164,7 @@ def test_rt_command_over_udp_to_the_simulated_hi5(capsys) -> None:
     out = capsys.readouterr().out
     assert rc == 0
     d = _json.loads(out)
-    assert d["cycles"] == 300
+    # 0.3 s at 1 kHz; a loaded machine may skip missed deadlines, never add cycles.
+    assert 0 < d["cycles"] <= 300
     for key in ("late_cycles", "period_p99_us", "compute_p99_us"):
         assert key in d

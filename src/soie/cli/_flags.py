@@ -11,7 +11,14 @@ from soie._errors import InputError
 from soie._io import _jsonable
 from soie.params import AgentParams, CostParams, NoiseParams, SOIEParams
 
-__all__ = ["add_executor_flags", "add_model_flags", "nonneg_int", "params_from_args", "print_json"]
+__all__ = [
+    "add_executor_flags",
+    "add_model_flags",
+    "nonneg_int",
+    "params_from_args",
+    "positive_int",
+    "print_json",
+]
 
 _D_AGENT = AgentParams()
 _D_NOISE = NoiseParams()
@@ -26,6 +33,14 @@ def nonneg_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    v = nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
     return v
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import add_model_flags, nonneg_int, params_from_args, print_json
+from soie.cli._flags import add_model_flags, params_from_args, positive_int, print_json
 
 __all__ = ["register"]
 
@@ -23,13 +23,6 @@ def _set_help(p: argparse.ArgumentParser, option: str, text: str) -> None:
     for action in p._actions:
         if option in action.option_strings:
             action.help = text
-
-
-def _positive_int(text: str) -> int:
-    v = nonneg_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return v
 
 
 def register(sub: Any) -> None:
@@ -99,7 +92,7 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--max-iter",
-        type=_positive_int,
+        type=positive_int,
         default=100,
         metavar="N",
         help="best-response rounds before giving up (default %(default)s)",
@@ -151,7 +144,7 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--knots",
-        type=_positive_int,
+        type=positive_int,
         default=30,
         metavar="K",
         help="number of knots (default %(default)s)",
@@ -164,7 +157,7 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--maxiter",
-        type=_positive_int,
+        type=positive_int,
         default=500,
         metavar="N",
         help="L-BFGS-B iteration limit (default %(default)s)",

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, print_json
+from soie.cli._flags import nonneg_int, positive_int, print_json
 
 __all__ = ["register"]
 
@@ -22,14 +22,6 @@ def _speed(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (math.isfinite(v) and v >= 0):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    v = nonneg_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
     return v
 
 
@@ -86,13 +78,13 @@ def register(subparsers: Any) -> None:
     )
     r.add_argument(
         "--cohort",
-        type=_positive_int,
+        type=positive_int,
         default=12,
         metavar="N",
         help="cohort size of the counterbalancing (default %(default)s)",
     )
     r.add_argument(
-        "--trials", type=_positive_int, default=None, metavar="N", help="only the first N trials"
+        "--trials", type=positive_int, default=None, metavar="N", help="only the first N trials"
     )
     r.add_argument(
         "--quick",

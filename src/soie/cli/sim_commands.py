@@ -3,31 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie._io import _jsonable
+from soie.cli._flags import nonneg_int, print_json
 
 __all__ = ["register", "robot_robot_command", "rt_command"]
-
-
-def _seed(text: str) -> int:
-    """argparse type: an integer >= 0."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(_jsonable(obj), allow_nan=False) + "\n")
 
 
 def register(subparsers: Any) -> None:
@@ -42,7 +26,7 @@ def register(subparsers: Any) -> None:
         ),
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="root seed (default 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="root seed (default 0)")
     p.add_argument(
         "--quick",
         action="store_true",
@@ -76,7 +60,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--partner-bias", type=float, default=0.0, metavar="DEG", help="partner bias, deg"
     )
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="device noise seed")
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="device noise seed")
     p.add_argument(
         "--realtime",
         action="store_true",
@@ -97,7 +81,7 @@ def robot_robot_command(args: argparse.Namespace) -> int:
     result.save(out)
     s = result.summary
     if args.json:
-        _print_json(s)
+        print_json(s)
         return 0
     lines = [
         f"{s['trials']} trials -> {out}",
@@ -145,7 +129,7 @@ def rt_command(args: argparse.Namespace) -> int:
             close()
     d = r.to_dict()
     if args.json:
-        _print_json(d)
+        print_json(d)
         return 0
     rows = [
         ("cycles", f"{d['cycles']}"),
