@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from soie import (
@@ -66,3 +67,17 @@ def test_bad_executor_settings() -> None:
         parallel_map(abs, [1], workers=0)
     with pytest.raises(InputError, match="cannot reach the dask scheduler"):
         parallel_map(abs, [1], scheduler="tcp://127.0.0.1:1")
+
+
+def test_participant_loop_identical_across_executors(dask_address: str, monkeypatch) -> None:
+    import soie.experiments.human_robot as hr
+
+    # Two groups of one participant each, so the loop really is split into tasks.
+    monkeypatch.setattr(hr, "PARTICIPANTS_PER_TASK", 1)
+    one = hr.run_human_robot(participants=2, seed=5, quick=True)
+    two = hr.run_human_robot(participants=2, seed=5, quick=True, workers=2)
+    pd.testing.assert_frame_equal(one.trials, two.trials, check_exact=True)
+    pd.testing.assert_frame_equal(one.samples, two.samples, check_exact=True)
+    # The groups are formed here; the dask workers only simulate them.
+    dask = hr.run_human_robot(participants=2, seed=5, quick=True, scheduler=dask_address)
+    pd.testing.assert_frame_equal(one.trials, dask.trials, check_exact=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, print_json
+from soie.cli._flags import add_executor_flags, nonneg_int, print_json
 
 __all__ = ["register"]
 
@@ -95,6 +95,7 @@ def register(sub: Any) -> None:
         default="figure",
         help="trials whose 100 Hz samples are written (default %(default)s)",
     )
+    add_executor_flags(p)
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=_human_robot)
 
@@ -161,7 +162,12 @@ def _human_robot(args: argparse.Namespace) -> int:
         )
     settings = HumanRobotSettings(hic=args.hic, samples=args.samples)
     result = run_human_robot(
-        participants=args.participants, seed=args.seed, quick=args.quick, settings=settings
+        participants=args.participants,
+        seed=args.seed,
+        quick=args.quick,
+        settings=settings,
+        workers=args.workers,
+        scheduler=args.scheduler,
     )
     result.save(args.out)
     s = result.summary

@@ -62,6 +62,7 @@ from soie.experiments.protocol import (
 )
 from soie.model import DEG_PER_RAD
 from soie.optimize import optimal_impedance
+from soie.parallel import check_executor, parallel_map
 from soie.params import HUMAN_ROBOT_CONDITIONS, SOIEParams, paper_defaults
 from soie.sim.dyad import DyadParams, simulate_dyad
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
@@ -81,6 +82,7 @@ from soie.sim.visual import DotCloud, SharpDisk
 
 __all__ = [
     "PAPER",
+    "PARTICIPANTS_PER_TASK",
     "HumanRobotResult",
     "HumanRobotSettings",
     "SimulatedParticipant",
@@ -659,6 +661,20 @@ class HumanRobotResult:
         return paths
 
 
+#: Participants simulated together in one task of the participant loop (fixed, so the
+#: batching, and with it every bit of the result, does not depend on the executor).
+PARTICIPANTS_PER_TASK = 4
+
+
+def _simulate_group(
+    task: tuple[
+        Sequence[SimulatedHuman], list[TrialSpec], dict[int, CalibrationResult], HumanRobotSettings
+    ],
+) -> TrialBatch:
+    humans, specs, cals, settings = task
+    return simulate_trials(humans, specs, cals, settings=settings)
+
+
 def run_human_robot(
     *,
     participants: int = 12,
@@ -666,6 +682,8 @@ def run_human_robot(
     quick: bool = False,
     settings: HumanRobotSettings | None = None,
     protocol: ProtocolSpec | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> HumanRobotResult:
     """Run the human-robot protocol for a cohort of simulated participants.
 
@@ -679,11 +697,18 @@ def run_human_robot(
         At most 4 participants; otherwise the same protocol and code path.
     settings : HumanRobotSettings, optional
     protocol : ProtocolSpec, optional
+    workers : int
+        Local processes for the participant loop (joblib).
+    scheduler : str, optional
+        Address of a dask.distributed scheduler for the participant loop instead.
+        Participants are simulated in fixed groups of :data:`PARTICIPANTS_PER_TASK`
+        whatever the executor, so the tables are the same bits with any of them.
 
     Returns
     -------
     HumanRobotResult
     """
+    check_executor(workers, scheduler)
     if (
         isinstance(participants, bool)
         or not isinstance(participants, int | np.integer)
@@ -714,7 +739,25 @@ def run_human_robot(
         sessions.append(run_session(SimulatedParticipant(h, s), specs, spec=p, execute=False))
         all_specs.extend(specs)
     cals = {h.participant: ses.calibration for h, ses in zip(humans, sessions, strict=True)}
-    batch = simulate_trials(humans, all_specs, cals, settings=s)
+    tasks = []
+    for g0 in range(0, n, PARTICIPANTS_PER_TASK):
+        group = humans[g0 : g0 + PARTICIPANTS_PER_TASK]
+        ids = {h.participant for h in group}
+        tasks.append(
+            (
+                group,
+                [t for t in all_specs if t.participant in ids],
+                {i: cals[i] for i in ids},
+                s,
+            )
+        )
+    parts = parallel_map(_simulate_group, tasks, workers=workers, scheduler=scheduler)
+    batch = TrialBatch(
+        trials=pd.concat([b.trials for b in parts], ignore_index=True)
+        .sort_values(["participant", "index"])
+        .reset_index(drop=True),
+        samples=pd.concat([b.samples for b in parts], ignore_index=True),
+    )
     timeline = pd.concat(
         [
             ses.timeline.assign(participant=h.participant)
