@@ -6,8 +6,8 @@ The results page is made at build time from ``soie reproduce`` output: set
 ``SOIE_RESULTS_MD`` to the ``results.md`` of a run to include that run, otherwise a quick
 run (``reproduce(<tmp>, quick=True)``, a few seconds) is made here. Either way the text is
 written to ``docs/_generated/results.md`` (and the run's figures beside it), which
-``docs/results.md`` includes. ``SOIE_DOCS_NITPICKY=1`` turns on nitpicky mode: every
-cross-reference to a soie object must then resolve.
+``docs/results.md`` includes. The build is nitpicky: every cross-reference to a soie
+object must resolve (``SOIE_DOCS_NITPICKY=0`` turns that off).
 """
 
 from __future__ import annotations
@@ -61,9 +61,10 @@ numpydoc_xref_param_type = False
 # (soie.fit.pso does), which numpydoc's per-docstring renaming would break.
 numpydoc_citation_re = r"(?!)"
 
-# Cross-references to soie objects must resolve in nitpicky mode; external libraries
-# (numpy, pandas, scipy, ...) have no inventory here (the build runs offline).
-nitpicky = os.environ.get("SOIE_DOCS_NITPICKY", "") not in ("", "0")
+# Cross-references to soie objects must resolve (nitpicky by default; SOIE_DOCS_NITPICKY=0
+# or an empty value turns it off). External libraries (numpy, pandas, scipy, ...) have no
+# inventory here (the build runs offline), so references to them are ignored.
+nitpicky = os.environ.get("SOIE_DOCS_NITPICKY", "1") not in ("", "0")
 nitpick_ignore_regex = [
     (r"py:.*", r"(numpy|np|scipy|pandas|pd|matplotlib|statsmodels|joblib|dask|pyarrow)\b.*"),
     (r"py:.*", r"(time|pathlib|sqlite3|typing|collections)\..*"),

@@ -1,8 +1,9 @@
 """The documentation builds with warnings as errors, and its API pages cover soie.
 
 ``test_docs_build`` (slow) runs ``sphinx-build -W --keep-going -b html docs OUT`` with the
-results page made from a small ``soie reproduce`` run (the map only), so a broken
-cross-reference, a malformed docstring or a page left out of the toctree fails it.
+results page made from a small ``soie reproduce`` run (the map only). The build is
+nitpicky (docs/conf.py), so a cross-reference to a soie object that does not resolve, a
+malformed docstring or a page left out of the toctree fails it.
 ``test_api_pages_cover_public_modules`` (fast, no Sphinx needed) checks that every public
 module with ``__all__`` has an ``automodule`` in ``docs/api/`` and that the top-level page
 lists the whole curated API of ``soie.__all__``.

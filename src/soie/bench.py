@@ -113,6 +113,8 @@ def _bench_beyond(repeat: int | None = None) -> dict[str, Any]:
     return {"suite": "beyond", **bench_beyond(repeat=repeat)}
 
 
+#: The benchmark suites :func:`run_suite` knows, by name: each takes ``repeat`` and
+#: returns its keys and times.
 SUITES: dict[str, Callable[[int | None], dict[str, Any]]] = {
     "core": bench_core,
     "sim": _bench_sim,

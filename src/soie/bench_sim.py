@@ -5,8 +5,9 @@ Keys of :func:`bench_sim` and their targets:
 - ``robot_robot_192_s``: median wall time of the full 192-trial robot-robot experiment
   (:func:`soie.experiments.robot_robot.run_robot_robot`, impedance map included, files not
   written), s; target <= 10.
-- ``controller_update_us``: median time of one :meth:`ImpedanceController.update` call, us,
-  from blocks of calls with the garbage collector off; target <= 20.
+- ``controller_update_us``: median time of one
+  :meth:`~soie.control.controller.ImpedanceController.update` call, us, from blocks of
+  calls with the garbage collector off; target <= 20.
 - ``rt_5s_late_fraction``: fraction of cycles more than 0.5 ms late in a 5 s wall-clock run
   against the simulated handle (:func:`soie.rt.run_rt`, asking for the SCHED_FIFO policy;
   ``rt_realtime`` says whether it was granted); target <= 0.001.

@@ -136,7 +136,8 @@ def run_loop(
     Parameters
     ----------
     controller : ImpedanceController
-        The controller; its :meth:`~ImpedanceController.update` is called once per cycle.
+        The controller; its :meth:`~soie.control.controller.ImpedanceController.update`
+        is called once per cycle.
     device : Device
         Read before and written after each update.
     seconds : float

@@ -769,7 +769,8 @@ def run_session(
     seed : int
         Root seed; part of the session (a resume must give the same).
     speed : float
-        Speed-up over real time (> 0), or 0 for as fast as possible (module docstring).
+        Speed-up factor over real time (dimensionless, > 0), or 0 for as fast as possible
+        (module docstring).
     cohort : int
         Cohort size of the counterbalancing. 12.
     quick : bool

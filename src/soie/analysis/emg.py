@@ -147,8 +147,8 @@ def expected_envelope(
 
     Parameters
     ----------
-    activation : array_like
-        Activation, >= 0.
+    activation : array_like, any shape
+        Activation, >= 0 (dimensionless, as in :func:`synthetic_emg`).
     noise_gain, baseline_mV : float
         As in :func:`synthetic_emg` (mV).
 

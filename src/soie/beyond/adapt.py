@@ -59,7 +59,7 @@ Simulation
 :func:`simulate_adaptation` runs the adaptive robot and, on the same noise, the offline
 controller (the SOIE optimum of the true condition, told the condition) in the two-handle
 plant of :mod:`soie.sim.dyad` at 1 kHz, the adaptive robot through
-:class:`soie.control.ImpedanceController` (``set_gains`` each time lambda moves). The
+:class:`soie.control.controller.ImpedanceController` (``set_gains`` each time lambda moves). The
 partner is a robot with a constant impedance (default: its own offline SOIE optimum for
 its initial condition). Both robots' biases are added to the target with the same sign, as
 in :mod:`soie.sim.dyad`; the map is read as in the robot-robot experiment (own sensing bias,
@@ -130,9 +130,10 @@ class AdaptationSettings:
     rate_limit_per_s : float
         Largest |d lambda / dt|, 1/s.
     hysteresis : float
-        Relative band around the current target lambda inside which lookups are ignored.
+        Relative band around the current target lambda inside which lookups are ignored,
+        as a fraction of ``|target lambda|`` (dimensionless).
     hysteresis_floor : float
-        Absolute floor of that band (in lambda).
+        Absolute floor of that band, in units of lambda (dimensionless).
     std_time_constant_s : float
         Time constant of the own-std estimate, s.
     reference : {"start", "target"}
@@ -375,7 +376,8 @@ class ImpedanceAdapter:
     settings : AdaptationSettings
         Update period, hysteresis, rate limit, warm-up.
     initial_lambda : float, optional
-        lambda before the estimates are ready; default the map's largest (a stiff start).
+        lambda before the estimates are ready, dimensionless, >= 0; default the map's
+        largest (a stiff start).
     """
 
     def __init__(
@@ -435,7 +437,7 @@ class ImpedanceAdapter:
 
 
 class AdaptiveController:
-    """An :class:`~soie.control.ImpedanceController` whose lambda follows the estimate.
+    """An :class:`~soie.control.controller.ImpedanceController` whose lambda follows the estimate.
 
     Call :meth:`update` once per cycle exactly like the plain controller's; the estimate
     and the lambda in use are in ``estimate`` and ``lambda_``.
@@ -453,7 +455,7 @@ class AdaptiveController:
         The controller's plant model (feedforward); also the partner's inertia.
     limits : SafetyLimits, optional
     initial_lambda : float, optional
-        See :class:`ImpedanceAdapter`.
+        The lambda before adapting, dimensionless (see :class:`ImpedanceAdapter`).
     target : MultisineTarget, optional
         Needed for ``reference="target"``.
     """
@@ -756,7 +758,8 @@ def simulate_adaptation(
     dyad : DyadParams, optional
         The two-handle plant (spring 17.2 Nm/rad, limits, feedforward).
     initial_lambda : float, optional
-        The adaptive robot's lambda before adapting (default: the map's largest).
+        The adaptive robot's lambda before adapting, dimensionless (default: the map's
+        largest).
 
     Returns
     -------

@@ -1,7 +1,7 @@
 """Figures of the beyond-the-paper results: fixed-point map, lambda(t), adapted lambda.
 
 Each function returns a matplotlib Figure (Agg backend); write it with
-:func:`soie._io.write_figure` (atomic). Rendering is kept apart from the computations.
+``soie._io.write_figure`` (atomic). Rendering is kept apart from the computations.
 """
 
 from __future__ import annotations

@@ -100,7 +100,7 @@ class MultiJointOptimum:
     stiffness_Nm_per_rad, damping_Nms_per_rad : ndarray, shape (n,)
         lambda* 180/pi and rho lambda* 180/pi.
     cost : float
-        Jbar(lambda*).
+        Jbar(lambda*), dimensionless.
     at_bound : ndarray of bool, shape (n,)
         Joints whose lambda* is on a bound.
     search : str

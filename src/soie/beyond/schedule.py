@@ -14,7 +14,7 @@ schedule this is exactly :func:`soie.cost.exact_cost` (tested).
 Gradient (hand-derived adjoint)
 -------------------------------
 In the augmented second moment ``y = (vec M, m, 1)``, ``M = P + m m'``, one step is linear,
-``y_{k+1} = T_k y_k`` (:func:`soie.cost._transition` of (Phi_k, g_k, W_k) with
+``y_{k+1} = T_k y_k`` (``soie.cost._transition`` of (Phi_k, g_k, W_k) with
 ``g_k = G_k E[s_k]``, ``W_k = G_k Var(s_k) G_k'``), and the error part of Jbar is
 ``sum_i c' y_i + c_T' y_N``. The adjoint ``a_i = dJ/dy_i`` runs backwards:
 ``a_N = c + c_T``, ``a_i = c + T_i' a_{i+1}``. With ``A = mat(a_{k+1})_M`` (symmetric) and
@@ -385,9 +385,9 @@ class Schedule:
     lambda_ : ndarray, shape (K,)
         lambda at the knots (piecewise linear in between).
     lambda_constant : float
-        The constant optimum (from the same initial state).
+        The constant optimum (from the same initial state), dimensionless.
     cost_constant, cost_time_varying : float
-        Jbar of the constant optimum and of the schedule (``<=``).
+        Jbar of the constant optimum and of the schedule (``<=``), dimensionless.
     time_s : ndarray, shape (N,)
         Step start times t_k, s.
     lambda_steps : ndarray, shape (N,)

@@ -214,7 +214,8 @@ class Dyad:
         partner_motor_std_Nm : float, optional
             The partner's motor noise std, Nm; default ``params.noise.motor_std_Nm``.
         partner_effort_weight : float, optional
-            The partner's R; default ``params.cost.effort_weight``.
+            The partner's R, the weight of its lambda^2 per step (dimensionless); default
+            ``params.cost.effort_weight``.
         haptic_std_deg : float
             Haptic channel noise std, deg.
         bias_sides : {"opposite", "same"}
@@ -460,7 +461,7 @@ def two_agent_moments(
     dyad : Dyad
         The two agents.
     lam_own, lam_partner : float
-        Their impedance parameters.
+        Their impedance parameters lambda, dimensionless (L = lambda Nm/deg).
     m0, P0 : array_like, optional
         Joint initial mean (4,) and covariance (4, 4), deg; zero by default.
 
@@ -633,7 +634,7 @@ def best_response(
     dyad : Dyad
         The two agents.
     other_lambda : float
-        The other member's lambda, held fixed.
+        The other member's lambda, held fixed, dimensionless.
     who : {"own", "partner"}
         Whose best response.
     m0, P0 : array_like, optional
@@ -812,9 +813,9 @@ class FixedPoint:
     Attributes
     ----------
     lambda_self, lambda_partner : float
-        Impedance parameters at the end of the iteration.
+        Impedance parameters lambda at the end of the iteration, dimensionless.
     cost_self, cost_partner : float
-        Each agent's Jbar there.
+        Each agent's Jbar there, dimensionless.
     iterations : int
         Best-response rounds done.
     converged : bool
@@ -822,15 +823,17 @@ class FixedPoint:
     status : str
         "converged", "cycle" (the iterates repeat with a period >= 2) or "max_iterations".
     residual : float
-        The last fixed-point residual.
+        The last fixed-point residual, in units of lambda (dimensionless).
     relaxation : float
-        omega of ``lambda <- (1 - omega) lambda + omega BR(lambda)`` (1: plain iteration).
+        omega of ``lambda <- (1 - omega) lambda + omega BR(lambda)``, dimensionless, in
+        (0, 1] (1: plain iteration).
     history : ndarray, shape (iterations + 1, 2)
         The iterates, starting point first.
     lambda_one_agent : float
-        The own agent's one-agent optimum (the partner's uncoupled error as haptic bias).
+        The own agent's one-agent optimum lambda, dimensionless (the partner's uncoupled
+        error as haptic bias).
     lambda_partner_one_agent : float
-        The partner's one-agent optimum, in its own frame.
+        The partner's one-agent optimum lambda, dimensionless, in its own frame.
     steady_error_self_deg, steady_error_partner_deg : float
         Stationary mean errors of the two agents at the fixed point (common frame), deg.
     dyad : Dyad
@@ -954,8 +957,8 @@ def fixed_point(
     start : (float, float), optional
         Starting lambdas; default both members' one-agent optima.
     fix_partner : float, optional
-        Hold the partner's lambda at this value: the result is the own agent's best
-        response to it (one round; ``converged`` is True after it).
+        Hold the partner's lambda at this value (dimensionless): the result is the own
+        agent's best response to it (one round; ``converged`` is True after it).
     relaxation : float
         omega in (0, 1]; below 1 it damps oscillating iterations.
     tol : float

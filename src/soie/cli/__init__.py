@@ -20,6 +20,18 @@ class ArgumentParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr and exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
+        """Write ``message`` and a pointer to ``--help`` as one line on stderr; exit 2.
+
+        Parameters
+        ----------
+        message : str
+            The usage error.
+
+        Raises
+        ------
+        SystemExit
+            Always, with status 2.
+        """
         sys.stderr.write(f"soie: error: {message} (see `{self.prog} --help`)\n")
         raise SystemExit(2)
 

@@ -288,7 +288,8 @@ class ImpedanceController:
         Raises
         ------
         InputError
-            If the controller was built with fixed :class:`Gains`, not a schedule.
+            If the controller was built with fixed :class:`~soie.control.schedule.Gains`,
+            not a schedule.
         """
         if self._schedule is None:
             raise InputError("this controller has fixed gains: build it with a GainSchedule")

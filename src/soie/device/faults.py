@@ -96,7 +96,7 @@ _COUNTS = ("forwarded", "dropped", "corrupted", "duplicated", "delayed", "blacko
 class FaultProxy:
     """A UDP proxy on loopback that injects faults (see the module docstring).
 
-    The controller sends to :attr:`address`; the proxy forwards to ``upstream`` (the
+    The controller sends to ``address``; the proxy forwards to ``upstream`` (the
     device) from a socket of its own and sends the device's replies back to the
     controller's address.
 
@@ -391,7 +391,7 @@ class LoopbackRig:
     Notes
     -----
     A context manager: the child (``python -c``, the same interpreter) starts on entry and
-    is stopped, then killed if it does not stop, on exit. :attr:`address` is where the
+    is stopped, then killed if it does not stop, on exit. ``address`` is where the
     controller sends.
     """
 
@@ -583,11 +583,12 @@ def fault_report(
     -------
     dict
         ``rates``; ``proxy`` (per direction: forwarded, dropped, corrupted, duplicated,
-        delayed); ``controller_link`` (the controller side's :class:`LinkStats` summed
-        over the trials); ``server`` (the device side's counters); ``watchdog_trips``;
-        ``trials``, ``trials_marked``; ``samples_recorded``, ``samples_invalid``,
-        ``recorded_mismatches`` and ``invalid_with_values`` (both 0 when nothing was
-        recorded wrong); ``store`` (the store's status: duplicates, corrupt, ...).
+        delayed); ``controller_link`` (the controller side's
+        :class:`~soie.device.udp.LinkStats` summed over the trials); ``server`` (the device
+        side's counters); ``watchdog_trips``; ``trials``, ``trials_marked``;
+        ``samples_recorded``, ``samples_invalid``, ``recorded_mismatches`` and
+        ``invalid_with_values`` (both 0 when nothing was recorded wrong); ``store`` (the
+        store's status: duplicates, corrupt, ...).
     """
     from soie.data.store import SessionStore
     from soie.device.udp import UdpDevice

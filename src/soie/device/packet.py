@@ -89,7 +89,7 @@ class Packet:
     Attributes
     ----------
     kind : int
-        :data:`KIND_STATE` or :data:`KIND_COMMAND`.
+        :data:`~soie.device.packet.KIND_STATE` or :data:`~soie.device.packet.KIND_COMMAND`.
     seq : int
         Sender's sequence number, 0 .. 2**32 - 1.
     ack : int

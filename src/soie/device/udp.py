@@ -518,7 +518,7 @@ class SimHi5Server:
     host : str
         Address to listen on. ``127.0.0.1``.
     port : int
-        UDP port; 0 picks a free one (see :attr:`address`).
+        UDP port; 0 picks a free one (see ``address``).
     hi5 : Hi5Params, optional
         The handle (paper defaults).
     target : TargetSpec

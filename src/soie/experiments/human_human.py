@@ -578,7 +578,7 @@ def fit_human(
     seed : int
         Seed of the swarm.
     n_particles, n_iter : int
-        Swarm size and iterations (:func:`soie.fit.particle_swarm`).
+        Swarm size and iterations (:func:`soie.fit.pso.particle_swarm`).
     bounds : FitBounds, optional
     wrist, cost : optional
         The model (defaults as :func:`predict_human_human`).

@@ -235,7 +235,8 @@ class TrialBatch:
     Attributes
     ----------
     trials : pandas.DataFrame
-        One row per trial (the :class:`TrialSpec` fields plus the measures).
+        One row per trial (the :class:`~soie.experiments.protocol.TrialSpec` fields plus
+        the measures).
     samples : pandas.DataFrame
         100 Hz samples of the kept trials: ``participant``, ``index``, ``time_s``,
         ``target_deg``, ``human_deg``, ``robot_deg``, ``prediction_deg``,
@@ -522,7 +523,7 @@ class SimulatedParticipant:
     human : SimulatedHuman
     settings : HumanRobotSettings, optional
     countdown_failure : float
-        Chance that the cursor leaves the centre during a countdown. 0.02.
+        Probability, in [0, 1), that the cursor leaves the centre during a countdown. 0.02.
     """
 
     batch_trials = True

@@ -246,7 +246,7 @@ def summarise(trials: pd.DataFrame) -> dict[str, Any]:
     ----------
     trials : pandas.DataFrame
         One row per trial with ``controller``, ``bias_1_deg``, ``bias_2_deg`` and the
-        columns of :func:`trial_measures` (:attr:`RobotRobotResult.trials`).
+        columns of :func:`trial_measures` (the ``trials`` of :class:`RobotRobotResult`).
 
     Returns
     -------
@@ -579,8 +579,8 @@ def effort_figure(trials: pd.DataFrame) -> Any:
     Parameters
     ----------
     trials : pandas.DataFrame
-        The trial table (:attr:`RobotRobotResult.trials`): ``controller``, the biases and
-        ``effort_rms_Nm`` (Nm).
+        The trial table (the ``trials`` of :class:`RobotRobotResult`): ``controller``,
+        the biases and ``effort_rms_Nm`` (Nm).
 
     Returns
     -------
@@ -616,9 +616,9 @@ def decoded_figure(
     Parameters
     ----------
     trials : pandas.DataFrame
-        The trial table (:attr:`RobotRobotResult.trials`).
+        The trial table (the ``trials`` of :class:`RobotRobotResult`).
     timeseries : pandas.DataFrame
-        The long-format samples (:attr:`RobotRobotResult.timeseries`).
+        The long-format samples (the ``timeseries`` of :class:`RobotRobotResult`).
     condition : (float, float)
         Biases (b1, b2) of the condition shown, deg.
 
@@ -654,8 +654,8 @@ def error_difference_figure(trials: pd.DataFrame, summary: dict[str, Any]) -> An
     Parameters
     ----------
     trials : pandas.DataFrame
-        The trial table (:attr:`RobotRobotResult.trials`): ``controller``, the biases and
-        ``error_rms_deg`` (deg).
+        The trial table (the ``trials`` of :class:`RobotRobotResult`): ``controller``,
+        the biases and ``error_rms_deg`` (deg).
     summary : dict
         :func:`summarise` of ``trials``: its ``error_diff_vs_noise_diff_r``, ``_slope``
         and ``_intercept`` give the legend's r and the fitted lines.
@@ -697,7 +697,7 @@ def prediction_figure(trials: pd.DataFrame) -> Any:
     Parameters
     ----------
     trials : pandas.DataFrame
-        The trial table (:attr:`RobotRobotResult.trials`): ``controller``,
+        The trial table (the ``trials`` of :class:`RobotRobotResult`): ``controller``,
         ``bias_i_deg`` and ``prediction_rms_deg_i`` (deg) of each robot i = 1, 2.
 
     Returns

@@ -41,7 +41,7 @@ class SwarmResult:
     x : ndarray, shape (d,)
         Best position found (within the bounds).
     fun : float
-        Objective value at `x`.
+        Objective value at `x`, in the units of the objective.
     n_iter : int
         Number of swarm iterations carried out (0 means only the initial swarm was evaluated).
     n_evals : int
@@ -141,8 +141,9 @@ def particle_swarm(
         ``w``, ``c1``, ``c2`` above (finite, >= 0).
     velocity_clamp : float or None, default 0.5
         Each velocity component is clamped to ``+-velocity_clamp * (upper - lower)`` of its
-        dimension; None disables the clamp. Initial velocities are drawn uniformly in the
-        same range (in ``+-(upper - lower)`` when the clamp is disabled).
+        dimension (a fraction of the search range, dimensionless); None disables the
+        clamp. Initial velocities are drawn uniformly in the same range (in
+        ``+-(upper - lower)`` when the clamp is disabled).
     seed : int, numpy.random.Generator or None
         Source of randomness, passed to :func:`numpy.random.default_rng`. The same integer
         seed gives bit-identical results; a Generator is advanced in place.

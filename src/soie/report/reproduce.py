@@ -381,7 +381,8 @@ def reproduce(
     seed : int
         Seed of every random stream.
     parts : tuple of str, optional
-        A subset of :data:`PARTS` (all by default).
+        A subset of the part names ``"map"``, ``"robot_robot"``, ``"human_human"`` and
+        ``"human_robot"`` (the keys of ``PARTS``; all by default).
     progress : bool
         Show rich progress bars on stderr.
 

@@ -136,7 +136,7 @@ class HumanHyper:
     noisy_bias_deg : float
         Own sensing bias with noisy visual feedback, deg. Table I: 3.67.
     effort_weight : float
-        Effort weight R, > 0. Table I: 4.02.
+        Effort weight R, the weight of lambda^2 per step (dimensionless), > 0. Table I: 4.02.
     """
 
     sharp_bias_deg: float = 2.56
@@ -275,12 +275,12 @@ class LearningCurve:
     extra_cocontraction_Nm : float
         Cocontraction above the SOIE optimum in the first trial of a condition, Nm. 0.8.
     tau_trials : float
-        Decay constant of that extra cocontraction, trials. 1.0: learning is over by
+        Decay constant of that extra cocontraction, in units of trials. 1.0: learning is over by
         the fifth trial of a block (the paper's LME found the last four trials flat).
     initial_lag_s : float
         Visuomotor lag in the first solo trial, s. 0.15 (decays to the wrist's ``lag_s``).
     solo_tau_trials : float
-        Decay constant of the lag over the solo trials, trials. 2.5.
+        Decay constant of the lag over the solo trials, in units of trials. 2.5.
     trial_variability : float
         Trial-to-trial variability of the cocontraction: each trial's is multiplied by
         ``exp(trial_variability z)``, ``z ~ N(0, 1)`` drawn for that trial. 0.2.
@@ -335,7 +335,9 @@ class HumanPopulation:
     effort_weight_spread, bias_spread, relaxed_spread, gain_spread, motor_noise_spread,
     lag_spread, learning_spread : float
         Spreads of R, both sensing biases (one common factor), K_0 and D_0 (one factor),
-        kappa, sigma_0, the final lag, and the extra cocontraction and tau.
+        kappa, sigma_0, the final lag, and the extra cocontraction and tau: each
+        participant's value is the typical one times ``exp(spread z)``, ``z ~ N(0, 1)``, so
+        a spread is the std of the log of that factor (dimensionless).
     emg_gain_Nm_per_mV, emg_offset_Nm : float
         Typical calibration a (Nm/mV) and b (Nm) of each muscle. 20, 0.3.
     emg_spread : float
@@ -344,7 +346,8 @@ class HumanPopulation:
         EMG std per unit activation and electrode noise std, mV (see
         :func:`soie.analysis.emg.synthetic_emg`). 1.0, 0.005.
     hold_accuracy : float
-        Relative std of the torque a participant produces in a calibration hold. 0.03.
+        Relative std of the torque a participant produces in a calibration hold, a
+        fraction of the requested torque (dimensionless). 0.03.
     centre_time_s : float
         Typical time to bring the cursor back to the centre after the rest, s. 1.5.
     break_probability : float
@@ -407,7 +410,8 @@ class SimulatedHuman:
     emg_noise_gain_mV, emg_baseline_mV : float
         EMG synthesis settings, mV.
     hold_accuracy : float
-        Relative std of a calibration hold's torque.
+        Relative std of a calibration hold's torque, a fraction of the requested torque
+        (dimensionless).
     centre_time_s, break_probability, break_range_s
         Start-gating behaviour (see :meth:`time_to_centre_s`).
     """
@@ -467,11 +471,12 @@ class SimulatedHuman:
         Parameters
         ----------
         lambda_star : array_like
-            lambda* of the condition.
+            lambda* of the condition, dimensionless; broadcast together with
+            ``trial_in_block`` and ``variation``.
         trial_in_block : array_like
             j, 0-based.
         variation : array_like
-            z, the trial's standard normal draw (0: none).
+            z, the trial's standard normal draw, dimensionless (0: none); same broadcast.
         """
         c = cocontraction_from_lambda(lambda_star, gain_per_rad=self.wrist.stiffness_gain_per_rad)
         c = c + self.learning.extra_cocontraction(trial_in_block)
@@ -628,7 +633,8 @@ def soie_lambda(
     own_bias_deg, partner_bias_deg : array_like
         delta_nu and delta_mu, deg; broadcast together with ``effort_weight``.
     effort_weight : array_like
-        R, > 0.
+        R, the weight of lambda^2 per step (dimensionless), > 0; broadcast together with
+        the biases.
     wrist : WristParams, optional
         The SOIE agent (K_0, D_0, H, rho) and the noise stds.
     cost : CostParams, optional
