@@ -27,11 +27,12 @@ follows the target.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -43,7 +44,7 @@ from soie.control.schedule import GainSchedule
 from soie.impedance_map import ImpedanceMap
 from soie.impedance_map import impedance_map as compute_impedance_map
 
-__all__ = ["DEVICES", "Device", "RTResult", "open_device", "run_loop", "run_rt"]
+__all__ = ["DEVICES", "Device", "RTResult", "open_device", "realtime_policy", "run_loop", "run_rt"]
 
 #: Device names :func:`open_device` knows.
 DEVICES: tuple[str, ...] = ("sim",)
@@ -175,8 +176,9 @@ def run_loop(
     write = device.write
     gc.collect()
     gc.disable()
-    previous = _enter_realtime() if realtime else None
-    try:
+    with contextlib.ExitStack() as stack:
+        stack.callback(gc.enable)
+        granted = stack.enter_context(realtime_policy(realtime))
         start = clock()
         prev = start
         k = 0
@@ -203,10 +205,6 @@ def run_loop(
                 skip = min(overdue // period_ns, n - k)
                 k += skip
                 missed += skip
-    finally:
-        if previous is not None:
-            _leave_realtime(previous)
-        gc.enable()
     s = np.asarray(starts[:cycles], dtype=np.int64)
     compute = (np.asarray(ends[:cycles], dtype=np.int64) - s) * 1e-3
     late = np.asarray(lateness[:cycles], dtype=np.int64) * 1e-3
@@ -225,7 +223,7 @@ def run_loop(
         compute_max_us=float(np.max(compute)),
         lateness_p99_us=float(np.percentile(late, 99)),
         watchdog_trips=int(controller.watchdog.trips),
-        realtime=previous is not None,
+        realtime=granted,
         seconds=float(seconds),
         period_s=float(period_s),
     )
@@ -249,6 +247,28 @@ def _leave_realtime(previous: tuple[int, Any]) -> None:
         os.sched_setscheduler(0, previous[0], previous[1])
     except OSError:  # pragma: no cover - restoring our own policy is always allowed
         pass
+
+
+@contextlib.contextmanager
+def realtime_policy(enabled: bool = True) -> Iterator[bool]:
+    """Run the block under SCHED_FIFO when ``enabled`` and allowed; restore it after.
+
+    Parameters
+    ----------
+    enabled : bool
+        Ask for the real-time policy; with False the block runs unchanged.
+
+    Yields
+    ------
+    bool
+        Whether the real-time policy was granted.
+    """
+    previous = _enter_realtime() if enabled else None
+    try:
+        yield previous is not None
+    finally:
+        if previous is not None:
+            _leave_realtime(previous)
 
 
 def open_device(name: str, *, seed: int = 0, own_bias_deg: float = 0.0) -> Device:

@@ -244,14 +244,10 @@ class FaultProxy:
         seconds : float, optional
             How long to run, s (at most ``max_seconds``).
         """
-        from soie.rt import _enter_realtime, _leave_realtime
+        from soie.rt import realtime_policy
 
-        previous = _enter_realtime() if self.realtime else None
-        try:
+        with realtime_policy(self.realtime):
             self._forward(seconds)
-        finally:
-            if previous is not None:
-                _leave_realtime(previous)
 
     def _forward(self, seconds: float | None) -> None:
         limit = self.max_seconds if seconds is None else min(float(seconds), self.max_seconds)

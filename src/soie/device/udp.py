@@ -722,14 +722,10 @@ class SimHi5Server:
         seconds : float, optional
             How long to serve, s (at most ``max_seconds``).
         """
-        from soie.rt import _enter_realtime, _leave_realtime
+        from soie.rt import realtime_policy
 
-        previous = _enter_realtime() if self.realtime else None
-        try:
+        with realtime_policy(self.realtime):
             self._serve(seconds)
-        finally:
-            if previous is not None:
-                _leave_realtime(previous)
 
     def _serve(self, seconds: float | None) -> None:
         limit = self.max_seconds if seconds is None else min(float(seconds), self.max_seconds)
