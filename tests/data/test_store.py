@@ -50,7 +50,7 @@ def test_a_trial_is_never_recorded_twice(tmp_path) -> None:
 def test_resume_with_other_settings_is_refused(tmp_path) -> None:
     st = SessionStore(tmp_path)
     st.open_session("s", protocol="demo", participant="s", seed=0, planned=PLAN)
-    with pytest.raises(InputError, match="other settings"):
+    with pytest.raises(InputError, match=r"other settings \(seed: 0 -> 1\)"):
         st.open_session("s", protocol="demo", participant="s", seed=1, planned=PLAN)
     with pytest.raises(InputError, match="another trial plan"):
         st.open_session("s", protocol="demo", participant="s", seed=0, planned=PLAN[:2])

@@ -71,6 +71,21 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _differences(
+    stored: dict[str, Any], given: dict[str, Any], stored_settings: Any, given_settings: Any
+) -> str:
+    """'name: stored -> given' for every field and setting that differs, or ''."""
+    given_settings = json.loads(json.dumps(given_settings, sort_keys=True))
+    out = [f"{k}: {stored[k]!r} -> {given[k]!r}" for k in stored if stored[k] != given[k]]
+    keys = sorted(set(stored_settings) | set(given_settings))
+    out += [
+        f"{k}: {stored_settings.get(k)!r} -> {given_settings.get(k)!r}"
+        for k in keys
+        if stored_settings.get(k) != given_settings.get(k)
+    ]
+    return "; ".join(out)
+
+
 @dataclass(frozen=True)
 class SessionStatus:
     """What a store holds for one session.
@@ -198,16 +213,16 @@ class SessionStore:
                 (session_id,),
             ).fetchone()
             if row is not None:
-                if (row[0], row[1], int(row[2]), row[3]) != (
-                    protocol,
-                    participant,
-                    seed,
-                    settings_json,
-                ):
+                differ = _differences(
+                    {"protocol": row[0], "participant": row[1], "seed": int(row[2])},
+                    {"protocol": protocol, "participant": participant, "seed": int(seed)},
+                    json.loads(row[3]),
+                    settings or {},
+                )
+                if differ:
                     raise InputError(
-                        f"session {session_id} exists with other settings "
-                        f"(protocol {row[0]}, seed {row[2]}): resume with the same command "
-                        "or use a new --store"
+                        f"session {session_id} exists with other settings ({differ}): "
+                        "resume with the same command or use a new --store"
                     )
                 stored = [
                     r[0]
