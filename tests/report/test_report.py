@@ -53,7 +53,7 @@ def test_report_is_self_contained_with_the_side_by_side_table(report_dir: Path) 
     assert "version of numpy" in page and "seed" in page
     summary = json.loads((report_dir / "summary.json").read_text())
     assert summary["map"]["stiffness_Nm_per_rad"]["SN"] == pytest.approx(30.79, rel=5e-3)
-    for part in ("robot_robot", "human_human", "human_robot"):
+    for part in ("robot_robot", "human_human", "human_robot", "beyond"):
         assert part in summary
     assert "seconds" in summary
     assert (report_dir / "results.md").read_text().startswith("# Paper and soie")

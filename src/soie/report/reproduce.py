@@ -335,6 +335,61 @@ def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, s)
 
 
+def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
+    from soie._io import write_figure
+    from soie.beyond import Dyad, fixed_point, optimal_schedule
+    from soie.beyond.figures import schedule_figure
+    from soie.model import DEG_PER_RAD
+    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
+
+    paper_k = PAPER["soie_stiffness_Nm_per_rad"]
+    rows = []
+    summary: dict[str, Any] = {"two_agent_stiffness_Nm_per_rad": {}, "schedule": {}}
+    for c in ("NS", "NN"):
+        nu, mu = HUMAN_ROBOT_CONDITIONS[c]
+        params = paper_defaults().with_(own_bias_deg=nu, partner_bias_deg=mu)
+        fp = fixed_point(Dyad.from_params(params, partner_motor_std_Nm=0.2))
+        k2 = fp.lambda_self * DEG_PER_RAD
+        k1 = fp.lambda_one_agent * DEG_PER_RAD
+        summary["two_agent_stiffness_Nm_per_rad"][c] = k2
+        rows.append(
+            Comparison(
+                f"robot stiffness {c}, two-agent fixed point (Nm/rad)",
+                _fmt(paper_k[c], 2),
+                f"{_fmt(k2, 2)} (one-agent {_fmt(k1, 2)}; {fp.status}, {fp.iterations} rounds)",
+                "moves away from the paper"
+                if abs(k2 - paper_k[c]) > abs(k1 - paper_k[c])
+                else "moves towards the paper",
+            )
+        )
+    params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
+    sched = optimal_schedule(params, n_knots=20 if quick else 30, initial_error_deg=5.0)
+    saving = 1.0 - sched.cost_time_varying / sched.cost_constant
+    summary["schedule"] = {"NS_initial_error_5deg": sched.to_dict()}
+    rows.append(
+        Comparison(
+            "time-varying lambda(t), NS with a 5 deg initial error: cost",
+            "(the paper proposes it; not computed)",
+            f"{sched.cost_time_varying:.1f} vs constant {sched.cost_constant:.1f}",
+            f"{100 * saving:.0f} % lower, almost all in the first second",
+        )
+    )
+    fig = write_figure(schedule_figure(sched), out / "schedule_NS.png")
+    section = ReportSection(
+        title="Beyond the paper: two agents, impedance in time",
+        comparisons=rows,
+        figures=[fig],
+        params={"partner motor noise (Nm)": 0.2, "knots": 20 if quick else 30},
+        text=(
+            "Both agents modelled: the partner's haptic noise is its closed-loop error, which "
+            "the spring pulls below its sensing bias, so the robot's best response is lower "
+            "than the one-agent optimum. lambda(t) on a knot grid, optimised over the exact "
+            "moments with an adjoint gradient, starting from the constant optimum."
+        ),
+    )
+    return _Part(section, summary)
+
+
 # ---------------------------------------------------------------------------- the driver
 
 
@@ -359,6 +414,7 @@ PARTS: dict[str, tuple[str, Callable[[Path, int, bool], _Part]]] = {
     "robot_robot": ("robot-robot experiment", _part_robot_robot),
     "human_human": ("human-human prediction", _part_human_human),
     "human_robot": ("human-robot experiment", _part_human_robot),
+    "beyond": ("beyond the paper", _part_beyond),
 }
 
 
