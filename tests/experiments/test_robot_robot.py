@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -138,9 +137,11 @@ def test_bad_input() -> None:
 
 
 @pytest.mark.slow
-def test_full_run_within_ten_seconds() -> None:
-    t = time.perf_counter()
+def test_full_run_has_every_condition_once_per_controller() -> None:
+    # Its speed (<= 10 s) is a benchmark: `soie bench --suite sim`, robot_robot_192_s.
     r = run_robot_robot(seed=0)
-    wall = time.perf_counter() - t
     assert r.summary["trials"] == 192
-    assert wall <= 10.0  # the contract; about 1 s on a 2-core machine
+    counts = r.trials.groupby(["controller", "bias_1_deg", "bias_2_deg"]).size()
+    assert len(counts) == 192 and (counts == 1).all()
+    eff = r.summary["effort_rms_Nm"]
+    assert eff["low"] < eff["soie"] < eff["high"]
