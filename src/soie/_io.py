@@ -18,6 +18,8 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "jsonable",
+    "pyplot",
     "write_figure",
     "write_frame",
 ]
@@ -78,21 +80,21 @@ def atomic_write_text(target: str | os.PathLike[str], text: str) -> Path:
 
 def atomic_write_json(target: str | os.PathLike[str], obj: Any) -> Path:
     """Write ``obj`` as indented JSON (NaN written as null) atomically."""
-    return atomic_write_text(target, json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
+    return atomic_write_text(target, json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n")
 
 
-def _jsonable(obj: Any) -> Any:
+def jsonable(obj: Any) -> Any:
     """Plain-Python copy of ``obj`` for JSON: numpy scalars and arrays, NaN/inf as None."""
     import math
 
     import numpy as np
 
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return [_jsonable(v) for v in obj.tolist()]
+        return [jsonable(v) for v in obj.tolist()]
     if isinstance(obj, np.bool_):
         return bool(obj)
     if isinstance(obj, np.integer):
@@ -125,3 +127,17 @@ def write_figure(fig: Any, target: str | os.PathLike[str], *, dpi: int = 120) ->
         fig.savefig(tmp, format=target.suffix.lstrip(".") or "png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return target
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend unless a backend was chosen already.
+
+    Imported on first use, so the library loads without a display and without matplotlib's
+    import cost.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt

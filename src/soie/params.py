@@ -7,11 +7,10 @@ converted once in :mod:`soie.model`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
 
 from soie._errors import InputError
+from soie._validate import check_fields, nonneg, positive
 
 __all__ = [
     "HUMAN_ROBOT_CONDITIONS",
@@ -21,38 +20,6 @@ __all__ = [
     "SOIEParams",
     "paper_defaults",
 ]
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InputError(f"{name} must be finite, got {value!r}: give a real number")
-    return v
-
-
-def _nonneg(name: str, value: float) -> float:
-    v = _finite(name, value)
-    if v < 0:
-        raise InputError(
-            f"{name} must be >= 0, got {v:g}: a standard deviation or weight is never negative"
-        )
-    return v
-
-
-def _positive(name: str, value: float) -> float:
-    v = _finite(name, value)
-    if v <= 0:
-        raise InputError(f"{name} must be > 0, got {v:g}")
-    return v
-
-
-def _check_all(obj: Any, rules: dict[str, Any]) -> None:
-    for f in fields(obj):
-        rule = rules.get(f.name, _finite)
-        object.__setattr__(obj, f.name, rule(f.name, getattr(obj, f.name)))
 
 
 @dataclass(frozen=True)
@@ -85,15 +52,15 @@ class AgentParams:
     rho_s: float = 0.01
 
     def __post_init__(self) -> None:
-        _check_all(
+        check_fields(
             self,
             {
-                "inertia_kgm2": _positive,
-                "stiffness_Nm_per_rad": _nonneg,
-                "damping_Nms_per_rad": _nonneg,
-                "coupling_stiffness_Nm_per_rad": _nonneg,
-                "coupling_damping_Nms_per_rad": _nonneg,
-                "rho_s": _nonneg,
+                "inertia_kgm2": positive,
+                "stiffness_Nm_per_rad": nonneg,
+                "damping_Nms_per_rad": nonneg,
+                "coupling_stiffness_Nm_per_rad": nonneg,
+                "coupling_damping_Nms_per_rad": nonneg,
+                "rho_s": nonneg,
             },
         )
 
@@ -123,12 +90,12 @@ class NoiseParams:
     motor_std_Nm: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_all(
+        check_fields(
             self,
             {
-                "own_std_deg": _nonneg,
-                "partner_std_deg": _nonneg,
-                "motor_std_Nm": _nonneg,
+                "own_std_deg": nonneg,
+                "partner_std_deg": nonneg,
+                "motor_std_Nm": nonneg,
             },
         )
 
@@ -166,18 +133,18 @@ class CostParams:
     lambda_max: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_all(
+        check_fields(
             self,
             {
-                "q_position": _nonneg,
-                "q_velocity": _nonneg,
-                "q_terminal_position": _nonneg,
-                "q_terminal_velocity": _nonneg,
-                "effort_weight": _nonneg,
-                "horizon_s": _positive,
-                "dt_s": _positive,
-                "lambda_min": _nonneg,
-                "lambda_max": _positive,
+                "q_position": nonneg,
+                "q_velocity": nonneg,
+                "q_terminal_position": nonneg,
+                "q_terminal_velocity": nonneg,
+                "effort_weight": nonneg,
+                "horizon_s": positive,
+                "dt_s": positive,
+                "lambda_min": nonneg,
+                "lambda_max": positive,
             },
         )
         if self.lambda_min >= self.lambda_max:

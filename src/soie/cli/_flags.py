@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 from soie._errors import InputError
-from soie._io import _jsonable
+from soie._io import jsonable
 from soie.params import AgentParams, CostParams, NoiseParams, SOIEParams
 
 __all__ = [
@@ -215,7 +215,7 @@ def params_from_args(args: argparse.Namespace) -> SOIEParams:
 def print_json(obj: Any) -> None:
     """One JSON object on one line of stdout (NaN and inf as null)."""
     try:
-        text = json.dumps(_jsonable(obj), allow_nan=False)
-    except ValueError as exc:  # pragma: no cover - _jsonable removes non-finite floats
+        text = json.dumps(jsonable(obj), allow_nan=False)
+    except ValueError as exc:  # pragma: no cover - jsonable removes non-finite floats
         raise InputError(f"result is not representable as JSON: {exc}") from None
     sys.stdout.write(text + "\n")
