@@ -3,16 +3,21 @@
 Hypothesis draws arbitrary floats (NaN, infinities, negatives, huge and tiny values) for
 the parameter objects, and arbitrary flag values for ``soie optimize`` and
 ``soie session``. The contract (README): a bad value ends with one line on stderr and exit
-status 2, never a traceback; a good one gives a valid result. Example counts are modest
-(60) and the optimisation horizon short (--horizon 0.1 --dt 0.01) to keep this fast.
+status 2, never a traceback and never a warning; a good one gives a valid result. The
+commands run in a subprocess, as a user runs them, so that a RuntimeWarning reaching
+stderr (an overflow giving a fake optimum) fails the test. Example counts are modest (60
+for the objects, 25 for the commands) and the optimisation horizon short
+(--horizon 0.1 --dt 0.01) to keep this fast.
 """
 
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import math
+import os
+import subprocess
+import sys
 from dataclasses import fields
 from typing import Any
 
@@ -21,20 +26,23 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from soie._errors import InputError
-from soie.cli import main
-from soie.params import AgentParams, CostParams, NoiseParams
+from soie.params import RANGES, AgentParams, CostParams, NoiseParams
 
 SETTINGS = settings(
     max_examples=60,
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
+#: A subprocess costs about half a second (the imports), so the commands get fewer examples.
+COMMAND_SETTINGS = settings(SETTINGS, max_examples=25)
 
 #: Any float, with the awkward ones made likely.
 ANY_FLOAT = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0.0, -0.0, -1.0, 1e-300, 1e300, math.nan, math.inf, -math.inf]),
     st.floats(min_value=-10.0, max_value=10.0),
+    # The edges of the physical ranges, where overflow would start if the bounds were loose.
+    st.sampled_from(sorted({b for r in RANGES.values() for b in r} | {1e150, -1e150, 181.0})),
 )
 
 
@@ -88,14 +96,17 @@ def test_cost_params_construct_valid_or_refuse(values: dict[str, float]) -> None
 
 
 def _run(argv: list[str]) -> tuple[int, str, str]:
-    """``soie.cli.main`` with stdout and stderr captured; argparse's exit taken as its code."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = main(argv)
-        except SystemExit as exc:  # argparse refuses a flag value this way
-            rc = exc.code if isinstance(exc.code, int) else 2
-    return int(rc), out.getvalue(), err.getvalue()
+    """``soie ARGV`` in a fresh interpreter; its exit status, stdout and stderr."""
+    env = dict(os.environ, PYTHONWARNINGS="default")  # every warning shown, as a user sees it
+    proc = subprocess.run(
+        [sys.executable, "-m", "soie", *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
+    return proc.returncode, proc.stdout, proc.stderr
 
 
 def _text(x: float) -> str:
@@ -136,7 +147,7 @@ def _assert_contract(rc: int, out: str, err: str) -> dict[str, Any] | None:
     return json.loads(lines[0])
 
 
-@SETTINGS
+@COMMAND_SETTINGS
 @given(
     chosen=st.dictionaries(st.sampled_from(OPTIMIZE_FLAGS), FLAG_VALUE, max_size=5),
     horizon=st.sampled_from(["0.1", "0.1", "0.1", "0.05", "0.13", "-0.1", "nan"]),
@@ -155,7 +166,7 @@ def test_optimize_works_or_exits_2_with_one_line(
         assert d["stiffness_Nm_per_rad"] == pytest.approx(d["lambda"] * 180.0 / math.pi)
 
 
-@SETTINGS
+@COMMAND_SETTINGS
 @given(
     speed=FLAG_VALUE,
     trials=st.one_of(st.integers(-3, 100).map(str), st.sampled_from(["x", "", "1.5"])),
@@ -187,3 +198,41 @@ def test_session_flags_are_validated_before_anything_runs(
     rc, out, err = _run(argv)
     # Never 0: either a flag is refused, or the device does not answer (also exit 2).
     assert rc == 2 and _assert_contract(rc, out, err) is None
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"),
+    [
+        ("--partner-bias", "1e200"),
+        ("--own-bias", "1e308"),
+        ("--own-std", "1e200"),
+        ("--motor-std", "1e200"),
+        ("--inertia", "1e-300"),
+        ("--coupling-stiffness", "1e300"),
+    ],
+)
+def test_values_past_the_physical_range_are_refused_not_optimised(flag: str, value: str) -> None:
+    # Before the ranges, these exited 0 with lambda = 0 and cost null after a screen of
+    # overflow warnings: a fake optimum.
+    rc, out, err = _run(["optimize", f"{flag}={value}", "--json"])
+    assert rc == 2 and out == ""
+    assert len(err.splitlines()) == 1 and "must be in [" in err, err
+
+
+def test_the_range_edges_are_accepted_without_warnings() -> None:
+    edges = [
+        "--own-bias=180",
+        "--partner-bias=-180",
+        "--own-std=180",
+        "--partner-std=180",
+        "--motor-std=1000",
+        "--inertia=1e-05",
+        "--coupling-stiffness=100000",
+        "--stiffness=100000",
+        "--damping=10000",
+        "--rho=10",
+    ]
+    rc, out, err = _run(["optimize", *edges, "--json"])
+    assert (rc, err) == (0, "")
+    d = json.loads(out)
+    assert math.isfinite(d["cost"]) and 0.0 <= d["lambda"] <= 1.0

@@ -33,24 +33,40 @@ def dask_address():
         cluster.close()
 
 
-def test_exact_map_identical_across_executors(dask_address: str) -> None:
+# The process-pool checks need nothing optional; only the dask ones skip without dask.
+
+
+def test_exact_map_identical_in_process_and_on_two_processes() -> None:
     one = impedance_map(B, B)
     two = impedance_map(B, B, workers=2)
+    assert one.lambda_.tobytes() == two.lambda_.tobytes()
+    assert one.cost.tobytes() == two.cost.tobytes()
+
+
+def test_exact_map_identical_on_dask(dask_address: str) -> None:
+    one = impedance_map(B, B)
     dask = impedance_map(B, B, scheduler=dask_address)
-    assert one.lambda_.tobytes() == two.lambda_.tobytes() == dask.lambda_.tobytes()
-    assert one.cost.tobytes() == two.cost.tobytes() == dask.cost.tobytes()
+    assert one.lambda_.tobytes() == dask.lambda_.tobytes()
+    assert one.cost.tobytes() == dask.cost.tobytes()
 
 
-def test_monte_carlo_identical_across_executors(dask_address: str) -> None:
+def _mc(**executor: object):
     ag = LinearAgent.from_params(P.agent)
     nz = NoiseModel.create(own_bias_deg=7.01, partner_bias_deg=2.56)
     lam = np.linspace(0.05, 0.5, 4)
-    kw = dict(n_paths=300, seed=11, block_paths=100)
-    one = monte_carlo(ag, nz, P.cost, lam, **kw)
-    two = monte_carlo(ag, nz, P.cost, lam, workers=2, **kw)
-    dask = monte_carlo(ag, nz, P.cost, lam, scheduler=dask_address, **kw)
-    assert one.cost.tobytes() == two.cost.tobytes() == dask.cost.tobytes()
-    assert one.cost_se.tobytes() == two.cost_se.tobytes() == dask.cost_se.tobytes()
+    return monte_carlo(ag, nz, P.cost, lam, n_paths=300, seed=11, block_paths=100, **executor)
+
+
+def test_monte_carlo_identical_in_process_and_on_two_processes() -> None:
+    one, two = _mc(), _mc(workers=2)
+    assert one.cost.tobytes() == two.cost.tobytes()
+    assert one.cost_se.tobytes() == two.cost_se.tobytes()
+
+
+def test_monte_carlo_identical_on_dask(dask_address: str) -> None:
+    one, dask = _mc(), _mc(scheduler=dask_address)
+    assert one.cost.tobytes() == dask.cost.tobytes()
+    assert one.cost_se.tobytes() == dask.cost_se.tobytes()
 
 
 def test_monte_carlo_map_identical_with_workers() -> None:

@@ -55,3 +55,22 @@ def test_parameters_are_frozen() -> None:
     p = paper_defaults()
     with pytest.raises(AttributeError):
         p.noise.own_bias_deg = 3.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("cls", "field", "bad", "good"),
+    [
+        (NoiseParams, "own_bias_deg", 180.5, -180.0),
+        (NoiseParams, "partner_bias_deg", -1e200, 180.0),
+        (NoiseParams, "own_std_deg", 181.0, 180.0),
+        (NoiseParams, "motor_std_Nm", 1e200, 1e3),
+        (AgentParams, "inertia_kgm2", 1e-300, 1e-5),
+        (AgentParams, "coupling_stiffness_Nm_per_rad", 1e300, 1e5),
+        (CostParams, "lambda_max", 1e9, 100.0),
+        (CostParams, "effort_weight", 1e300, 1e12),
+    ],
+)
+def test_parameters_keep_their_physical_range(cls, field, bad, good) -> None:
+    with pytest.raises(InputError, match=rf"{field} must be in \["):
+        cls(**{field: bad})
+    assert getattr(cls(**{field: good}), field) == good

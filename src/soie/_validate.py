@@ -13,7 +13,7 @@ from typing import Any
 
 from soie._errors import InputError
 
-__all__ = ["at_least", "check_fields", "finite", "nonneg", "positive"]
+__all__ = ["at_least", "check_fields", "finite", "in_range", "nonneg", "positive", "ranged"]
 
 #: A check: ``(field name, value) -> the value as a float``, or raise InputError.
 Check = Callable[[str, Any], float]
@@ -113,6 +113,56 @@ def positive(name: str, value: Any) -> float:
     if v <= 0:
         raise InputError(f"{name} must be > 0, got {v:g}")
     return v
+
+
+def in_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a finite float in ``[low, high]``, or InputError naming the range.
+
+    The parameter objects bound every physical quantity: past the bound the model is no
+    longer a description of a wrist or a robot, and far past it the moment equations
+    overflow into a fake optimum.
+
+    Parameters
+    ----------
+    name : str
+        The field's name, for the message.
+    value : Any
+        The value to check.
+    low, high : float
+        The closed range, in the field's units.
+    unit : str
+        The unit, for the message.
+
+    Returns
+    -------
+    float
+        ``float(value)``.
+    """
+    v = finite(name, value)
+    if not low <= v <= high:
+        u = f" {unit}" if unit else ""
+        raise InputError(
+            f"{name} must be in [{low:g}, {high:g}]{u}, got {v:g}: give a physical value"
+        )
+    return v
+
+
+def ranged(low: float, high: float, unit: str = "") -> Check:
+    """A check for :func:`check_fields` that keeps a field in ``[low, high]``.
+
+    Parameters
+    ----------
+    low, high : float
+        The closed range, in the field's units.
+    unit : str
+        The unit, for the message.
+
+    Returns
+    -------
+    callable
+        ``(name, value) -> float``.
+    """
+    return lambda name, value: in_range(name, value, low, high, unit)
 
 
 def check_fields(

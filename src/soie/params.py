@@ -10,16 +10,46 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, replace
 
 from soie._errors import InputError
-from soie._validate import check_fields, nonneg, positive
+from soie._validate import check_fields, positive, ranged
 
 __all__ = [
     "HUMAN_ROBOT_CONDITIONS",
+    "RANGES",
     "AgentParams",
     "CostParams",
     "NoiseParams",
     "SOIEParams",
     "paper_defaults",
 ]
+
+
+#: The physical ranges every parameter object enforces, (low, high) in the field's units.
+#: An angle (a bias, or a sensing std) is within half a turn; the plant and the connection
+#: stay within what a wrist, a handle or a robot joint can be. Far outside, the moment
+#: equations overflow, and a "lambda = 0" from them would be a fake optimum.
+RANGES: dict[str, tuple[float, float]] = {
+    "bias_deg": (-180.0, 180.0),
+    "std_deg": (0.0, 180.0),
+    "motor_std_Nm": (0.0, 1e3),
+    "inertia_kgm2": (1e-5, 1e3),
+    "stiffness_Nm_per_rad": (0.0, 1e5),
+    "damping_Nms_per_rad": (0.0, 1e4),
+    "rho_s": (0.0, 10.0),
+    "weight": (0.0, 1e12),
+    "horizon_s": (0.0, 3600.0),
+    "lambda_Nm_per_deg": (0.0, 100.0),
+}
+
+_ANGLE = ranged(*RANGES["bias_deg"], "deg")
+_STD = ranged(*RANGES["std_deg"], "deg")
+_STIFF = ranged(*RANGES["stiffness_Nm_per_rad"], "Nm/rad")
+_DAMP = ranged(*RANGES["damping_Nms_per_rad"], "Nm s/rad")
+_WEIGHT = ranged(*RANGES["weight"])
+_LAMBDA = ranged(*RANGES["lambda_Nm_per_deg"], "Nm/deg")
+
+
+def _HORIZON(name: str, value: float) -> float:
+    return ranged(*RANGES["horizon_s"], "s")(name, positive(name, value))
 
 
 @dataclass(frozen=True)
@@ -55,12 +85,12 @@ class AgentParams:
         check_fields(
             self,
             {
-                "inertia_kgm2": positive,
-                "stiffness_Nm_per_rad": nonneg,
-                "damping_Nms_per_rad": nonneg,
-                "coupling_stiffness_Nm_per_rad": nonneg,
-                "coupling_damping_Nms_per_rad": nonneg,
-                "rho_s": nonneg,
+                "inertia_kgm2": ranged(*RANGES["inertia_kgm2"], "kg m^2"),
+                "stiffness_Nm_per_rad": _STIFF,
+                "damping_Nms_per_rad": _DAMP,
+                "coupling_stiffness_Nm_per_rad": _STIFF,
+                "coupling_damping_Nms_per_rad": _DAMP,
+                "rho_s": ranged(*RANGES["rho_s"], "s"),
             },
         )
 
@@ -93,9 +123,11 @@ class NoiseParams:
         check_fields(
             self,
             {
-                "own_std_deg": nonneg,
-                "partner_std_deg": nonneg,
-                "motor_std_Nm": nonneg,
+                "own_bias_deg": _ANGLE,
+                "partner_bias_deg": _ANGLE,
+                "own_std_deg": _STD,
+                "partner_std_deg": _STD,
+                "motor_std_Nm": ranged(*RANGES["motor_std_Nm"], "Nm"),
             },
         )
 
@@ -136,15 +168,15 @@ class CostParams:
         check_fields(
             self,
             {
-                "q_position": nonneg,
-                "q_velocity": nonneg,
-                "q_terminal_position": nonneg,
-                "q_terminal_velocity": nonneg,
-                "effort_weight": nonneg,
-                "horizon_s": positive,
+                "q_position": _WEIGHT,
+                "q_velocity": _WEIGHT,
+                "q_terminal_position": _WEIGHT,
+                "q_terminal_velocity": _WEIGHT,
+                "effort_weight": _WEIGHT,
+                "horizon_s": _HORIZON,
                 "dt_s": positive,
-                "lambda_min": nonneg,
-                "lambda_max": positive,
+                "lambda_min": _LAMBDA,
+                "lambda_max": _LAMBDA,
             },
         )
         if self.lambda_min >= self.lambda_max:
