@@ -1,14 +1,13 @@
 """Tests of the Aligned Rank Transform ANOVA against ARTool's reference data.
 
-Reference data: ``<repo>/../shared/reference/artool`` (or ``$SOIE_SHARED_DIR/reference/artool``),
-the example data sets of the R package ARTool with their ``.art`` alignments and the ANOVA
-tables ARTool's own tests expect (see that folder's README.md).
+Reference data: ``tests/data/artool`` (see its README.md): the example data sets of the R
+package ARTool (Higgins et al. 1990, Elkin et al. 2021) with the aligned responses and ranks
+ARTool publishes for them, and the ANOVA tables ARTool's own tests expect (below).
 """
 
 from __future__ import annotations
 
 import itertools
-import os
 from decimal import Decimal
 from pathlib import Path
 
@@ -22,27 +21,21 @@ from statsmodels.stats.anova import AnovaRM, anova_lm
 from soie._errors import InputError
 from soie.analysis.art import art_align_rank, art_anova, factorial_anova
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+#: The reference tables, carried with the tests (no file outside the repository is read).
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "artool"
 
 
-def _reference_dir() -> Path:
-    candidates = []
-    env = os.environ.get("SOIE_SHARED_DIR")
-    if env:
-        candidates.append(Path(env) / "reference" / "artool")
-    candidates.append(REPO_ROOT.parent / "shared" / "reference" / "artool")
-    for path in candidates:
-        if (path / "HigginsABC.csv").is_file():
-            return path
-    pytest.fail(
-        "ARTool reference data not found; looked in "
-        + ", ".join(str(p) for p in candidates)
-        + ". Set SOIE_SHARED_DIR to the folder that holds reference/artool."
-    )
+def _art(name: str) -> pd.DataFrame:
+    """``<name>.art.csv``: the data set with ARTool's aligned responses and ranks."""
+    return pd.read_csv(REFERENCE / f"{name}.art.csv")
 
 
-def _read(ref: Path, name: str) -> pd.DataFrame:
-    return pd.read_csv(ref / name)
+def _data(name: str) -> pd.DataFrame:
+    """The data set `name`: ``ElkinABC.csv``, or the data columns of ``<name>.art.csv``."""
+    if name == "ElkinABC":
+        return pd.read_csv(REFERENCE / "ElkinABC.csv")
+    art = _art(name)
+    return art.loc[:, [c for c in art.columns if not c.startswith(("aligned.", "ART."))]]
 
 
 def _half_unit(printed: str) -> float:
@@ -90,9 +83,9 @@ EXPECTED = {
 }
 
 
-def _art_anova(ref: Path, name: str, strata: str = "pooled") -> pd.DataFrame:
+def _art_anova(name: str, strata: str = "pooled") -> pd.DataFrame:
     dv, _, between, within, subject = DESIGNS[name]
-    data = _read(ref, f"{name}.csv")
+    data = _data(name)
     return art_anova(data, dv, within, between, subject, strata=strata)
 
 
@@ -103,9 +96,8 @@ def _art_anova(ref: Path, name: str, strata: str = "pooled") -> pd.DataFrame:
 
 @pytest.mark.parametrize("name", list(DESIGNS))
 def test_alignment_and_ranks_match_artool(name: str) -> None:
-    ref = _reference_dir()
     dv, factors, *_ = DESIGNS[name]
-    art = _read(ref, f"{name}.art.csv")
+    art = _art(name)
     ours = art_align_rank(art[[dv, *factors]], dv, factors)
     prefix = f"{dv}..for."
     aligned_cols = [c for c in art.columns if c.startswith(f"aligned.{prefix}")]
@@ -139,9 +131,8 @@ def test_align_rank_column_names_and_index() -> None:
 
 @pytest.mark.parametrize("name", list(DESIGNS))
 def test_aligned_columns_sum_to_zero(name: str) -> None:
-    ref = _reference_dir()
     dv, factors, *_ = DESIGNS[name]
-    data = _read(ref, f"{name}.csv")
+    data = _data(name)
     out = art_align_rank(data, dv, factors)
     scale = np.abs(data[dv]).sum()
     for col in [c for c in out.columns if c.startswith("aligned_")]:
@@ -151,9 +142,8 @@ def test_aligned_columns_sum_to_zero(name: str) -> None:
 
 @pytest.mark.parametrize("name", list(DESIGNS))
 def test_anova_of_aligned_response_removes_other_effects(name: str) -> None:
-    ref = _reference_dir()
     dv, factors, between, within, subject = DESIGNS[name]
-    data = _read(ref, f"{name}.csv")
+    data = _data(name)
     aligned = art_align_rank(data, dv, factors)
     for col in [c for c in aligned.columns if c.startswith("aligned_")]:
         term = col.removeprefix("aligned_")
@@ -173,8 +163,7 @@ def test_anova_of_aligned_response_removes_other_effects(name: str) -> None:
 
 @pytest.mark.parametrize("name", list(EXPECTED))
 def test_art_anova_matches_artool(name: str) -> None:
-    ref = _reference_dir()
-    table = _art_anova(ref, name)
+    table = _art_anova(name)
     expected = EXPECTED[name]
     assert list(table.columns) == ["term", "F", "df1", "df2", "p_val", "error"]
     assert list(table["term"]) == [row[0] for row in expected]
@@ -191,11 +180,10 @@ def test_art_anova_matches_artool(name: str) -> None:
 
 
 def test_term_order_is_between_then_within_like_r() -> None:
-    ref = _reference_dir()
-    data = _read(ref, "HigginsABC.csv")
+    data = _data("HigginsABC")
     table = art_anova(data, "Y", within=["C"], between=["B", "A"], subject="Subject")
     assert list(table["term"]) == ["B", "A", "C", "B:A", "B:C", "A:C", "B:A:C"]
-    default = _art_anova(ref, "HigginsABC").set_index("term")
+    default = _art_anova("HigginsABC").set_index("term")
     # Renaming the order of factors changes labels only, not the tests.
     for term, row in table.set_index("term").iterrows():
         key = ":".join(sorted(str(term).split(":"), key="ABC".index))
@@ -204,20 +192,18 @@ def test_term_order_is_between_then_within_like_r() -> None:
 
 @pytest.mark.parametrize("name", ["HigginsABC", "Higgins1990Table5"])
 def test_separate_equals_pooled_with_one_within_factor(name: str) -> None:
-    ref = _reference_dir()
     # With one within factor and one observation per subject and level, Error(S/W) has a
     # single within stratum S:W, which is the pooled within stratum of Error(S).
-    pooled = _art_anova(ref, name)
-    separate = _art_anova(ref, name, strata="separate")
+    pooled = _art_anova(name)
+    separate = _art_anova(name, strata="separate")
     # Two different computations (subject dummies vs per-subject contrasts): round-off only.
     np.testing.assert_allclose(separate["F"], pooled["F"], rtol=1e-9)
     np.testing.assert_array_equal(separate["df2"], pooled["df2"])
 
 
 def test_separate_strata_match_statsmodels_anovarm() -> None:
-    ref = _reference_dir()
     # AnovaRM rejects a factor called "C" and returns nothing for one-letter names: rename.
-    data = _read(ref, "ElkinABC.csv").rename(columns={"S": "subj", "A": "fa", "B": "fb", "C": "fc"})
+    data = _data("ElkinABC").rename(columns={"S": "subj", "A": "fa", "B": "fb", "C": "fc"})
     ours = factorial_anova(data, "Y", within=["fa", "fb", "fc"], subject="subj", strata="separate")
     theirs = AnovaRM(data, "Y", "subj", within=["fa", "fb", "fc"]).fit().anova_table
     assert list(ours["term"]) == list(theirs.index)
@@ -284,9 +270,8 @@ def test_separate_strata_with_a_between_factor_match_difference_scores() -> None
 
 
 def test_pooled_within_terms_match_statsmodels_ols() -> None:
-    ref = _reference_dir()
     # Error(S) within stratum = OLS with subject dummies; between-free design, Type III.
-    data = _read(ref, "ElkinABC.csv").rename(columns={"A": "fa", "B": "fb", "C": "fc"})
+    data = _data("ElkinABC").rename(columns={"A": "fa", "B": "fb", "C": "fc"})
     ours = factorial_anova(data, "Y", within=["fa", "fb", "fc"], subject="S").set_index("term")
     fit = smf.ols("Y ~ C(S, Sum) + C(fa, Sum) * C(fb, Sum) * C(fc, Sum)", data).fit()
     theirs = anova_lm(fit, typ=3)
@@ -298,9 +283,8 @@ def test_pooled_within_terms_match_statsmodels_ols() -> None:
 
 
 def test_unbalanced_linear_model_is_type_iii() -> None:
-    ref = _reference_dir()
     # Drop rows so cells are unequal (Type I and Type III differ), keep every cell.
-    data = _read(ref, "Higgins1990Table1.csv").drop(index=[0, 1, 5, 13, 30]).reset_index(drop=True)
+    data = _data("Higgins1990Table1").drop(index=[0, 1, 5, 13, 30]).reset_index(drop=True)
     ours = factorial_anova(data, "Response", between=["Row", "Column"]).set_index("term")
     fit = smf.ols("Response ~ C(Row, Sum) * C(Column, Sum)", data).fit()
     theirs = anova_lm(fit, typ=3)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
 
 from soie._errors import InputError
 from soie.analysis.metrics import (
-    decode_target,
     pearson_r,
     rms,
     rms_error,
@@ -55,6 +56,54 @@ def test_rms_error_is_plain_mean_not_trapezoid() -> None:
     # Trapezoid weights would halve the end samples: sqrt((0.5*4 + 0 + 0.5*0)/2) = 1.
     e = np.array([2.0, 0.0, 0.0])
     assert rms_error(e, np.zeros(3)) == pytest.approx(np.sqrt(4 / 3), rel=1e-15)
+
+
+def _old_rms(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """The formula before NaN samples were omitted: ``sqrt(mean(x**2))``."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+@pytest.mark.parametrize("shape", [(1,), (7,), (1000,), (3, 257), (4, 5, 6), (64, 1001)])
+def test_rms_without_nan_is_bit_for_bit_the_plain_formula(shape) -> None:
+    rng = np.random.default_rng(sum(shape))
+    x = rng.normal(0.0, 10.0, shape) * rng.uniform(0.0, 3.0, shape)
+    for axis in range(-len(shape), len(shape)):
+        assert np.array_equal(rms(x, axis=axis), _old_rms(x, axis=axis))
+        assert np.array_equal(rms(x.T, axis=axis), _old_rms(x.T, axis=axis))
+    if len(shape) > 1:  # a strided view, as the callers pass (one robot of a stack)
+        v = x[..., ::2]
+        assert np.array_equal(rms(v, axis=0), _old_rms(v, axis=0))
+        assert np.array_equal(rms(v), _old_rms(v))
+    y = rng.normal(0.0, 1.0, shape)
+    assert np.array_equal(rms_error(x, y), _old_rms(x - y))
+
+
+def test_rms_omits_nan_samples() -> None:
+    x = np.array([3.0, np.nan, -4.0, np.nan])
+    assert rms(x) == pytest.approx(np.sqrt(25 / 2), rel=1e-15)
+    stack = np.array([[1.0, np.nan, 1.0], [2.0, 2.0, 2.0]])
+    np.testing.assert_array_equal(rms(stack), [1.0, 2.0])
+    # a row without NaN gives the plain formula's bits even beside rows with NaN
+    rng = np.random.default_rng(7)
+    z = rng.normal(size=(3, 101))
+    z[0, 5] = np.nan
+    assert np.array_equal(rms(z)[1:], _old_rms(z[1:]))
+
+
+def test_rms_all_nan_gives_nan_without_warning() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(rms(np.full(4, np.nan)))
+        got = rms(np.array([[np.nan, np.nan], [1.0, np.nan]]))
+    assert np.isnan(got[0]) and got[1] == 1.0
+
+
+def test_rms_error_omits_samples_where_either_input_is_nan() -> None:
+    target = np.array([0.0, 1.0, np.nan, 3.0])
+    actual = np.array([1.0, np.nan, 5.0, 3.0])
+    # valid samples 0 and 3: errors (-1, 0), mean of squares 1/2.
+    assert rms_error(target, actual) == pytest.approx(np.sqrt(1 / 2), rel=1e-15)
+    assert np.isnan(rms_error([np.nan, 1.0], [0.0, np.nan]))
 
 
 def test_scalar_input_rejected() -> None:
@@ -211,24 +260,3 @@ def test_delay_bad_input(kwargs, match) -> None:
 def test_delay_too_short() -> None:
     with pytest.raises(InputError, match="at least 3 samples"):
         xcorr_delay([1.0, 2.0], [1.0, 2.0], DT)
-
-
-# ---------------------------------------------------------------- decode_target
-
-
-def test_decode_target_hand_values() -> None:
-    eta = np.array([0.1, 0.2, 0.3])  # rad
-    tau = np.array([1.0, -2.0, 0.0])  # Nm
-    got = decode_target(eta, tau, 20.0)  # Nm/rad
-    np.testing.assert_allclose(got, [0.15, 0.1, 0.3], rtol=1e-15)
-
-
-def test_decode_target_gain_schedule_broadcasts() -> None:
-    got = decode_target(np.zeros(3), np.array([1.0, 1.0, 1.0]), np.array([1.0, 2.0, 4.0]))
-    np.testing.assert_allclose(got, [1.0, 0.5, 0.25])
-
-
-@pytest.mark.parametrize("bad", [0.0, -1.0, np.nan, np.inf, [1.0, 0.0]])
-def test_decode_target_requires_positive_stiffness(bad) -> None:
-    with pytest.raises(InputError, match=r"stiffness must be finite and > 0"):
-        decode_target(np.zeros(2), np.ones(2), bad)

@@ -50,6 +50,7 @@ from scipy import linalg as sla
 from scipy import stats
 
 from soie._errors import InputError
+from soie.analysis._common import as_names
 
 __all__ = ["art_align_rank", "art_anova", "factorial_anova"]
 
@@ -66,17 +67,6 @@ Term = tuple[str, ...]
 # --------------------------------------------------------------------------------------------
 # input handling
 # --------------------------------------------------------------------------------------------
-
-
-def _as_names(value: str | Sequence[str], what: str) -> list[str]:
-    """Turn a column name or a sequence of names into a list, checking the type."""
-    if isinstance(value, str):
-        return [value]
-    names = list(value)
-    for name in names:
-        if not isinstance(name, str):
-            raise InputError(f"{what} must be column names (strings); got {name!r}")
-    return names
 
 
 def _check_columns(data: pd.DataFrame, dv: str, factors: list[str], extra: list[str]) -> None:
@@ -247,7 +237,7 @@ def art_align_rank(data: pd.DataFrame, dv: str, factors: str | Sequence[str]) ->
     ``y`` over the rows sharing the row's levels of the factors in ``S`` (``m_{}`` is the grand
     mean). Every aligned column sums to zero.
     """
-    names = _as_names(factors, "factors")
+    names = as_names(factors, "factors")
     _check_columns(data, dv, names, [])
     fac = _Factors.from_data(data, names)
     y = pd.to_numeric(data[dv]).to_numpy(dtype=float)
@@ -376,8 +366,8 @@ def _design(
     subject: str | None,
     strata: str,
 ) -> _Design:
-    within_names = _as_names(within, "within")
-    between_names = _as_names(between, "between")
+    within_names = as_names(within, "within")
+    between_names = as_names(between, "between")
     if strata not in _STRATA:
         raise InputError(f"strata must be one of {list(_STRATA)}; got {strata!r}")
     if subject is not None and not isinstance(subject, str):

@@ -1,14 +1,18 @@
-"""Trial measures: RMS error and effort, SNR, correlation, delay, decoded target.
+"""Trial measures: RMS error and effort, SNR, correlation, delay.
 
 Every function works on uniformly sampled data along one axis (the last, by default) and
 broadcasts over the others, so a stack of trials, shape (n_trials, n_samples), gives one
 value per trial. Integrals over a trial, ``(1/T) int_0^T ... dt``, are taken as the plain
 mean of the samples (rectangle rule on a uniform grid, no trapezoid end correction): for
 the paper's 100 Hz recordings the two differ by one half-sample weight at each end.
+
+:func:`rms` and :func:`rms_error` omit NaN samples (invalid device samples), so a device
+session and a simulation define the error and the effort with the same function.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
 import numpy as np
@@ -18,7 +22,6 @@ from scipy import signal as sps
 from soie._errors import InputError
 
 __all__ = [
-    "decode_target",
     "pearson_r",
     "rms",
     "rms_error",
@@ -41,11 +44,16 @@ def _maybe_scalar(a: FloatArray) -> FloatArray | float:
 
 
 def rms(x: ArrayLike, axis: int = -1) -> FloatArray | float:
-    r"""Root mean square, ``sqrt(mean(x**2))`` along `axis`.
+    r"""Root mean square, ``sqrt(nanmean(x**2))`` along `axis`: NaN samples are omitted.
 
     For uniformly sampled data this is the discrete form of
     :math:`(\frac{1}{T}\int_0^T x(t)^2 dt)^{1/2}`; the mean is plain, not trapezoidal.
     Applied to the interaction torque it is the paper's *effort* (eq. e:effort).
+
+    NaN samples (invalid device samples) are left out of the mean, which is then taken over
+    the remaining samples; a series with no valid sample gives NaN (without a warning).
+    Without NaN the result is bit for bit ``sqrt(mean(x**2))``. Infinite samples are kept
+    (they give ``inf``).
 
     Parameters
     ----------
@@ -60,15 +68,20 @@ def rms(x: ArrayLike, axis: int = -1) -> FloatArray | float:
         RMS in the unit of `x`. The mean is not removed: a sine of amplitude A gives
         ``A / sqrt(2)`` over whole periods, a constant c gives ``|c|``.
     """
-    a = _float(x, "x")
-    return _maybe_scalar(np.sqrt(np.mean(np.square(a), axis=axis)))
+    sq = np.square(_float(x, "x"))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Mean of empty slice", RuntimeWarning)  # all NaN
+        ms = np.nanmean(sq, axis=axis)
+    return _maybe_scalar(np.sqrt(ms))
 
 
 def rms_error(target: ArrayLike, actual: ArrayLike, axis: int = -1) -> FloatArray | float:
-    r"""Tracking error, eq. e:error: ``sqrt(mean((target - actual)**2))`` along `axis`.
+    r"""Tracking error, eq. e:error: ``sqrt(nanmean((target - actual)**2))`` along `axis`.
 
     The discrete form of :math:`(\frac{1}{T}\int_0^T [q^*(t) - q(t)]^2 dt)^{1/2}` for
     uniformly sampled data, as a plain mean over the trial's samples (no trapezoid rule).
+    A sample where either input is NaN (an invalid device sample) is omitted, as in
+    :func:`rms`; a trial with no valid sample gives NaN.
 
     Parameters
     ----------
@@ -295,48 +308,3 @@ def _overlap_pearson(
     den = np.sqrt(np.clip(var_r, 0.0, None) * np.clip(var_d, 0.0, None))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, cov / den, 0.0)
-
-
-def decode_target(
-    sensed_target: ArrayLike, torque: ArrayLike, stiffness: ArrayLike
-) -> FloatArray | float:
-    """Target prediction from own sensing plus interaction torque (SPEC §4, e:prediction).
-
-    ``eta_hat = eta_tilde + tau / L``: the agent's sensed target `sensed_target`
-    (``eta_tilde``) plus the interaction torque `torque` (``tau``) divided by the
-    stiffness `stiffness` (``L``, the position gain of the impedance controller). The
-    ratio ``tau / L`` is the angle by which the partner's pull would displace the agent's
-    own spring, i.e. the partner's correction of the target expressed as an angle. The
-    function only evaluates the formula: which stiffness and torque sign convention to use
-    is the caller's (the one of the controller that produced the data).
-
-    Parameters
-    ----------
-    sensed_target : array_like, shape (..., n_samples)
-        Sensed target (rad, or deg: any angle unit).
-    torque : array_like, shape (..., n_samples)
-        Interaction torque (Nm), broadcast against `sensed_target`.
-    stiffness : array_like
-        Stiffness ``L`` (Nm per the angle unit of `sensed_target`, e.g. Nm/rad), > 0;
-        a scalar or an array broadcast against the others (a gain schedule).
-
-    Returns
-    -------
-    float or ndarray
-        Predicted target, in the angle unit of `sensed_target`.
-
-    Raises
-    ------
-    InputError
-        If any stiffness is not finite and > 0 (zero stiffness decodes nothing).
-    """
-    eta = np.asarray(sensed_target, dtype=float)
-    tau = np.asarray(torque, dtype=float)
-    lam = np.asarray(stiffness, dtype=float)
-    bad = ~(np.isfinite(lam) & (lam > 0))
-    if np.any(bad):
-        raise InputError(
-            "stiffness must be finite and > 0 everywhere to decode the target from torque; "
-            f"got {lam[bad].flat[0]!r}"
-        )
-    return _maybe_scalar(np.asarray(eta + tau / lam, dtype=float))

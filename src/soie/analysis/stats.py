@@ -25,6 +25,7 @@ from statsmodels.regression.mixed_linear_model import MixedLM
 from statsmodels.stats.multitest import multipletests
 
 from soie._errors import InputError
+from soie.analysis._common import as_names
 
 __all__ = [
     "friedman",
@@ -38,16 +39,6 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------------
-
-
-def _names(value: str | Sequence[str], what: str) -> list[str]:
-    if isinstance(value, str):
-        return [value]
-    names = list(value)
-    for name in names:
-        if not isinstance(name, str):
-            raise InputError(f"{what} must be column names (strings); got {name!r}")
-    return names
 
 
 def _check(data: pd.DataFrame, dv: str, columns: Sequence[str]) -> pd.Series:
@@ -143,7 +134,7 @@ def shapiro_by(
     InputError
         Missing columns or values, or a group with fewer than 3 observations.
     """
-    by_cols = _names(by, "by")
+    by_cols = as_names(by, "by")
     _check(data, dv, by_cols)
     if not 0.0 < alpha < 1.0:
         raise InputError(f"alpha must be in (0, 1); got {alpha!r}")
@@ -197,7 +188,7 @@ def friedman(
         Missing columns or values, an incomplete block, or fewer than 3 conditions (use
         :func:`paired_wilcoxon` for two) or fewer than 2 subjects.
     """
-    cond = _names(within, "within")
+    cond = as_names(within, "within")
     _check(data, dv, [*cond, subject])
     table = _wide(data, dv, cond, subject, "")
     n, k = table.shape
@@ -274,7 +265,7 @@ def paired_wilcoxon(
         Missing columns or values, a pair level that does not occur, an incomplete pairing,
         an unknown ``family`` or ``correction``.
     """
-    by_cols = _names(by, "by")
+    by_cols = as_names(by, "by")
     _check(data, dv, [factor, subject, *by_cols])
     if family not in ("by", "all"):
         raise InputError(f"family must be 'by' or 'all'; got {family!r}")
@@ -479,7 +470,7 @@ def last_trials_slope(
     InputError
         Missing columns or values, a non-numeric ``trial``, or ``last < 2``.
     """
-    group_cols = _names(group, "group")
+    group_cols = as_names(group, "group")
     _check(data, dv, [trial, subject, *group_cols])
     if not isinstance(last, int | np.integer) or isinstance(last, bool) or last < 2:
         raise InputError(f"last must be an integer >= 2 (a slope needs two trials); got {last!r}")
