@@ -444,7 +444,8 @@ class DeviceParticipant:
 
 def _sim_participant(human: Any, settings: HumanRobotSettings) -> Any:
     """A simulated participant that also returns each trial's samples."""
-    from soie.experiments.human_robot import SimulatedParticipant, simulate_trials
+    from soie.experiments.human_robot_sim import simulate_trials
+    from soie.experiments.participant import SimulatedParticipant
 
     class _Recorded(SimulatedParticipant):
         def run_trial(self, spec: TrialSpec) -> TrialOutcome:
@@ -610,7 +611,7 @@ def plan_session(
     -------
     SessionPlan
     """
-    from soie.experiments.human_robot import HumanRobotSettings, _gains_dict, robot_gains
+    from soie.experiments.human_robot import HumanRobotSettings, gains_dict, robot_gains
 
     sid = session_id(protocol, participant_id)
     if isinstance(cohort, bool) or not isinstance(cohort, int) or cohort < 1:
@@ -637,7 +638,7 @@ def plan_session(
         base, target=replace(base.target, duration_s=pspec.trial_s), samples="all", chunk_trials=1
     )
     schedule = cohort_schedule(cohort, seed=seed, spec=pspec)
-    specs = trial_specs(schedule, _gains_dict(robot_gains(settings)), participant=number)
+    specs = trial_specs(schedule, gains_dict(robot_gains(settings)), participant=number)
     if trials is not None:
         specs = specs[:trials]
     first = schedule.loc[schedule["participant"] == number, "first_controller"].iloc[0]

@@ -155,6 +155,7 @@ def _report_human(summary: dict[str, Any], args: argparse.Namespace) -> int:
 
 def _human_robot(args: argparse.Namespace) -> int:
     from soie.experiments.human_robot import HumanRobotSettings, run_human_robot
+    from soie.figures.fig4_human_robot import figures
 
     if args.participants < 2:
         raise InputError(
@@ -169,7 +170,7 @@ def _human_robot(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
     )
-    result.save(args.out)
+    result.save(args.out, figures=figures(result))
     s = result.summary
     if args.json:
         print_json(s)

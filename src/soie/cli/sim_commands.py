@@ -73,12 +73,13 @@ def register(subparsers: Any) -> None:
 def robot_robot_command(args: argparse.Namespace) -> int:
     """Handler of ``soie robot-robot``."""
     from soie.experiments.robot_robot import run_robot_robot
+    from soie.figures.fig2_robot_robot import figures
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file: give a folder")
     result = run_robot_robot(seed=args.seed, quick=args.quick)
-    result.save(out)
+    result.save(out, figures=figures(result))
     s = result.summary
     if args.json:
         print_json(s)

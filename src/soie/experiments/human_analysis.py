@@ -244,19 +244,6 @@ class HumanRobotAnalysis:
         w = self.wilcoxon[self.wilcoxon["measure"] == measure]
         return {str(c): float(p) for c, p in zip(w["condition"], w["p_corr"], strict=True)}
 
-    def art_list(self, measure: str = "J_h", strata: str = "separate") -> list[dict[str, Any]]:
-        """The ART ANOVA of ``measure`` as a list of {term, F, df1, df2, p_val}.
-
-        Parameters
-        ----------
-        measure : str
-            One of the analysed measures.
-        strata : {"separate", "pooled"}
-            Which error strata.
-        """
-        table = (self.art_separate if strata == "separate" else self.art_pooled)[measure]
-        return _art_rows(table)
-
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready statistics."""
         flat = self.learning.groupby("measure")["flat"].mean()

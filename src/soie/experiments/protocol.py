@@ -22,7 +22,7 @@ participants of the cohort):
   only "random order").
 
 The participant (or device) side is the :class:`Participant` protocol: a simulated
-participant (:class:`soie.experiments.human_robot.SimulatedParticipant`) implements it now,
+participant (:class:`soie.experiments.participant.SimulatedParticipant`) implements it now,
 and a real set-up can implement the same five members later. :func:`run_session` drives it.
 """
 

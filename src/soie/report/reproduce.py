@@ -1,9 +1,10 @@
 """``soie reproduce``: the SOIE map and the paper's three experiments, one report.
 
 Each part runs through the library's public functions, writes its own folder, and
-contributes a :class:`~soie.report.html.ReportSection` with the paper's values beside
-soie's. The page ``report.html``, a machine-readable ``summary.json`` and a Markdown
-``results.md`` (included by the documentation) are written at the end, atomically.
+contributes a :class:`~soie.report.html.ReportSection` with the paper's values
+(:mod:`soie.paper`) beside soie's. The page ``report.html``, a machine-readable
+``summary.json`` and a Markdown ``results.md`` (included by the documentation) are written
+at the end, atomically.
 """
 
 from __future__ import annotations
@@ -19,26 +20,31 @@ from typing import Any
 
 import numpy as np
 
+from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, atomic_write_text
 from soie.report.html import Comparison, ReportSection, render_report
 
 __all__ = ["PAPER", "ReproduceResult", "reproduce"]
 
-#: The paper's reported values that the report compares with.
+#: The paper's reported values that the report compares with (from :mod:`soie.paper`), as
+#: ``summary.json`` carries them under ``"paper"``.
 PAPER: dict[str, Any] = {
-    "soie_stiffness_Nm_per_rad": {"SN": 40.93, "SS": 29.12, "NS": 8.74, "NN": 11.20},
+    "soie_stiffness_Nm_per_rad": paper.values("human_robot.soie_stiffness_Nm_per_rad"),
     "robot_robot": {
-        "pearson_r": {"soie": 0.89, "high": 0.14, "low": 0.53},
-        "snr_db": {"soie": 6.99, "high": -2.76, "low": -0.57},
-        "delay_s": {"soie": 0.24, "high": 0.56, "low": 0.64},
-        "error_diff_vs_noise_diff_r": {"low": 0.958, "high": 0.956},
+        name: paper.values(f"robot_robot.{name}")
+        for name in ("pearson_r", "snr_db", "delay_s", "error_diff_vs_noise_diff_r")
     },
     "human_robot": {
-        "robot_error_reduction_deg": {"NS": 2.08, "NN": 1.52},
-        "human_cost_p": {"NS": 0.024, "NN": 0.019},
+        name: paper.values(f"human_robot.{name}")
+        for name in ("robot_error_reduction_deg", "human_cost_p")
     },
 }
+
+
+def _stiffness_order(stiffness: dict[str, Any]) -> list[str]:
+    """Condition names from the stiffest to the softest."""
+    return sorted(stiffness, key=lambda c: -stiffness[c])
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -99,13 +105,14 @@ def _part_map(out: Path, seed: int, quick: bool) -> _Part:
         )
         for c, r in hr.items()
     ]
-    order = sorted(hr, key=lambda c: -hr[c].stiffness_Nm_per_rad)
+    order = _stiffness_order({c: r.stiffness_Nm_per_rad for c, r in hr.items()})
+    paper_order = _stiffness_order(paper_k)
     rows.append(
         Comparison(
             "stiffness ordering",
-            "SN > SS > NN > NS",
+            " > ".join(paper_order),
             " > ".join(order),
-            "same" if order == ["SN", "SS", "NN", "NS"] else "differs",
+            "same" if order == paper_order else "differs",
         )
     )
     rows.append(
@@ -149,9 +156,10 @@ def _flat(params: Any) -> dict[str, Any]:
 
 def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
     from soie.experiments.robot_robot import run_robot_robot
+    from soie.figures.fig2_robot_robot import figures
 
     r = run_robot_robot(seed=seed, quick=quick)
-    paths = r.save(out)
+    paths = r.save(out, figures=figures(r))
     s = r.summary
     paper = PAPER["robot_robot"]
     rows = []
@@ -279,23 +287,24 @@ def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
 
 def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
     from soie.experiments.human_robot import run_human_robot
+    from soie.figures.fig4_human_robot import figures
 
     r = run_human_robot(seed=seed, quick=quick)
-    paths = r.save(out)
+    paths = r.save(out, figures=figures(r))
     s = r.summary
     paper = PAPER["human_robot"]
     red = s["robot_error_reduction_deg"]
     dj = s["human_cost_difference"]
     wj = s["wilcoxon"].get("J_h", {})
     wr = s["wilcoxon"].get("robot_error_deg", {})
-    k = s["stiffness_Nm_per_rad"]
-    order = sorted(k, key=lambda c: -k[c])
+    order = _stiffness_order(s["stiffness_Nm_per_rad"])
+    paper_order = _stiffness_order(PAPER["soie_stiffness_Nm_per_rad"])
     rows = [
         Comparison(
             "robot stiffness ordering with SOIE",
-            "SN > SS > NN > NS",
+            " > ".join(paper_order),
             " > ".join(order),
-            "same" if order == ["SN", "SS", "NN", "NS"] else "differs",
+            "same" if order == paper_order else "differs",
         ),
     ]
     for c in ("NS", "NN"):
