@@ -323,7 +323,7 @@ def statement(key: str) -> str:
     Returns
     -------
     str
-        The :attr:`PaperStatement.text`.
+        The ``text`` of the :class:`PaperStatement`.
 
     Raises
     ------

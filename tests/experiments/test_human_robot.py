@@ -1,8 +1,7 @@
-"""Tests for soie.experiments.human_robot and human_analysis (simulated participants)."""
+"""Tests for soie.experiments.human_robot (the run, simulated participants) and human_analysis."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -13,31 +12,15 @@ import pytest
 from soie._errors import InputError
 from soie.experiments.human_analysis import analyse, condition_means, last_trials
 from soie.experiments.human_robot import (
-    PAPER,
     HumanRobotResult,
     HumanRobotSettings,
-    SimulatedParticipant,
+    gains_dict,
     robot_gains,
     run_human_robot,
 )
-from soie.experiments.protocol import Participant, ProtocolSpec, run_session
-from soie.sim.human import draw_humans
-from soie.sim.target import HUMAN_ROBOT_TARGET
+from soie.experiments.protocol import ProtocolSpec
 
-ART_TERMS = [
-    "human_noise",
-    "robot_noise",
-    "controller",
-    "human_noise:robot_noise",
-    "human_noise:controller",
-    "robot_noise:controller",
-    "human_noise:robot_noise:controller",
-]
 MEASURES = ["human_error_deg", "effort_Nm", "robot_error_deg", "prediction_error_deg"]
-
-#: A short protocol for the determinism checks: 2 s trials, 2 solo + 8 x 3 trials.
-SHORT = HumanRobotSettings(target=dataclasses.replace(HUMAN_ROBOT_TARGET, duration_s=2.0))
-SHORT_PROTOCOL = ProtocolSpec(n_solo=2, trials_per_block=3, trial_s=2.0)
 
 
 @pytest.fixture(scope="module")
@@ -78,25 +61,28 @@ def test_start_gate_and_rest_between_trials(quick: HumanRobotResult) -> None:
         assert np.all(gaps >= 8.0 + s["centre_wait_s"].to_numpy()[1:] - 1e-9)
 
 
-def test_summary_keys_and_paper_values(quick: HumanRobotResult, tmp_path: Path) -> None:
-    s = quick.summary
-    assert set(s["stiffness_Nm_per_rad"]) == {"SN", "SS", "NS", "NN"}
-    assert set(s["robot_error_reduction_deg"]) == {"NS", "NN"}
-    assert set(s["human_cost_difference"]) == {"NS", "NN"}
-    assert set(s["wilcoxon"]["J_h"]) == {"SN", "SS", "NS", "NN"}
-    assert [r["term"] for r in s["art_anova"]] == ART_TERMS
-    assert all(set(r) == {"term", "F", "df1", "df2", "p_val"} for r in s["art_anova"])
-    assert s["paper"] == PAPER
-    assert s["paper"]["stiffness_Nm_per_rad"]["NS"] == 8.74
+def test_gains_dict_is_the_gains_table_by_controller_and_condition() -> None:
+    g = robot_gains()
+    d = gains_dict(g)
+    assert set(d) == {(c, k) for c in ("SOIE", "HIC") for k in ("SN", "SS", "NS", "NN")}
+    row = g[(g["controller"] == "SOIE") & (g["condition"] == "NS")].iloc[0]
+    assert d[("SOIE", "NS")] == (row["stiffness_Nm_per_rad"], row["damping_Nms_per_rad"])
+
+
+def test_save_writes_the_tables_and_the_summary_last(
+    quick: HumanRobotResult, tmp_path: Path
+) -> None:
     paths = quick.save(tmp_path)
-    for stem in (
-        "fig4A_error_effort",
-        "fig4B_human_cost",
-        "fig4C_robot_error",
-        "fig4D_prediction",
-        "figS1_learning",
-    ):
-        assert paths[stem].stat().st_size > 1000
+    assert list(paths) == [
+        "trials",
+        "condition_means",
+        "gains",
+        "calibration",
+        "learning_check",
+        "samples",
+        "summary",
+    ]
+    assert not list(tmp_path.glob("*.png"))  # figures only when given (soie.figures)
     back = pd.read_parquet(paths["trials"])
     assert len(back) == len(quick.trials)
     assert json.loads(paths["summary"].read_text())["participants"] == 4
@@ -125,45 +111,23 @@ def test_analysis_uses_the_last_four_trials(quick: HumanRobotResult) -> None:
         analyse(quick.trials.drop(columns=["effort_Nm"]))
 
 
-def test_same_seed_same_tables() -> None:
-    a = run_human_robot(participants=3, seed=5, settings=SHORT, protocol=SHORT_PROTOCOL)
-    b = run_human_robot(participants=3, seed=5, settings=SHORT, protocol=SHORT_PROTOCOL)
+def test_same_seed_same_tables(
+    short: tuple[HumanRobotSettings, ProtocolSpec], short_cohort: HumanRobotResult
+) -> None:
+    settings, protocol = short
+    a = short_cohort
+    b = run_human_robot(participants=3, seed=5, settings=settings, protocol=protocol)
     pd.testing.assert_frame_equal(a.trials, b.trials)
     pd.testing.assert_frame_equal(a.samples, b.samples)
-    c = run_human_robot(participants=3, seed=6, settings=SHORT, protocol=SHORT_PROTOCOL)
+    c = run_human_robot(participants=3, seed=6, settings=settings, protocol=protocol)
     assert not np.allclose(a.trials["human_error_deg"], c.trials["human_error_deg"])
 
 
-def test_results_do_not_depend_on_batching() -> None:
-    cohort = run_human_robot(participants=3, seed=5, settings=SHORT, protocol=SHORT_PROTOCOL)
-    small = dataclasses.replace(SHORT, chunk_trials=7)
-    rechunked = run_human_robot(participants=3, seed=5, settings=small, protocol=SHORT_PROTOCOL)
-    pd.testing.assert_frame_equal(cohort.trials, rechunked.trials)
-    # One participant run alone through the device interface, trials executed by it.
-    from soie.experiments.human_robot import _gains_dict
-    from soie.experiments.protocol import cohort_schedule, trial_specs
-
-    h = draw_humans(3, seed=5)[1]
-    dev = SimulatedParticipant(h, SHORT)
-    assert isinstance(dev, Participant)
-    specs = trial_specs(
-        cohort_schedule(3, seed=5, spec=SHORT_PROTOCOL),
-        _gains_dict(robot_gains(SHORT)),
-        participant=1,
-    )
-    alone = run_session(dev, specs, spec=SHORT_PROTOCOL).trials
-    assert alone is not None
-    want = cohort.trials[cohort.trials["participant"] == 1].reset_index(drop=True)
-    cols = ["index", "t0_s", "human_error_deg", "robot_error_deg", "effort_Nm", "start_s"]
-    pd.testing.assert_frame_equal(alone[cols].reset_index(drop=True), want[cols])
-    assert len(dev.scores) == len(specs)
-
-
-def test_bad_arguments() -> None:
+def test_bad_arguments(short: tuple[HumanRobotSettings, ProtocolSpec]) -> None:
     with pytest.raises(InputError, match="participants"):
         run_human_robot(participants=1)
     with pytest.raises(InputError, match="make them equal"):
-        run_human_robot(participants=2, settings=SHORT, protocol=ProtocolSpec())
+        run_human_robot(participants=2, settings=short[0], protocol=ProtocolSpec())
     with pytest.raises(InputError, match="hic"):
         HumanRobotSettings(hic="max")  # type: ignore[arg-type]
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from soie import paper
 from soie._errors import InputError
 from soie.cli import sim_commands
 from soie.experiments import run_robot_robot
@@ -59,6 +60,8 @@ def test_summary_keys(quick: RobotRobotResult) -> None:
     assert set(s["ttest"]["effort_rms_Nm"]) == {"soie_vs_low", "soie_vs_high"}
     assert set(s["error_diff_vs_noise_diff_r"]) == {"low", "high"}
     assert s["paper"] == PAPER_VALUES
+    assert s["paper"]["pearson_r"] == paper.values("robot_robot.pearson_r")
+    assert s["paper"]["ttest"] == paper.statement("robot_robot.ttest")
 
 
 def test_measures_directions(quick: RobotRobotResult) -> None:

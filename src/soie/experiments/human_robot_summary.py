@@ -73,7 +73,8 @@ def summarise(
     dict
         JSON-ready: the robot's stiffness per condition (Nm/rad), the paired differences
         SOIE vs HIC of the robot error (deg, HIC - SOIE), of J_h, of the human error (deg)
-        and of the effort (Nm, SOIE - HIC), the statistics of :meth:`HumanRobotAnalysis.to_dict`,
+        and of the effort (Nm, SOIE - HIC), the statistics of
+        :meth:`~soie.experiments.human_analysis.HumanRobotAnalysis.to_dict`,
         the condition means, the calibration's mean absolute relative error, counts, and
         :data:`PAPER` under ``"paper"``.
     """

@@ -1,0 +1,35 @@
+"""soie.report.reproduce compares with the paper's values of soie.paper."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from soie import paper
+from soie.report.reproduce import PAPER, reproduce
+
+
+def test_paper_block_is_soie_paper_in_the_report_layout() -> None:
+    assert PAPER == {
+        "soie_stiffness_Nm_per_rad": {"SN": 40.93, "SS": 29.12, "NS": 8.74, "NN": 11.20},
+        "robot_robot": {
+            "pearson_r": paper.values("robot_robot.pearson_r"),
+            "snr_db": paper.values("robot_robot.snr_db"),
+            "delay_s": paper.values("robot_robot.delay_s"),
+            "error_diff_vs_noise_diff_r": {"low": 0.958, "high": 0.956},
+        },
+        "human_robot": {
+            "robot_error_reduction_deg": {"NS": 2.08, "NN": 1.52},
+            "human_cost_p": paper.values("human_robot.human_cost_p"),
+        },
+    }
+
+
+def test_map_part_sets_the_paper_beside_soie(tmp_path: Path) -> None:
+    reproduce(tmp_path, quick=True, parts=("map",), progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["paper"] == PAPER
+    md = (tmp_path / "results.md").read_text()
+    # The paper's column: its stiffness (2 decimals) and the ordering they give.
+    assert "| SOIE stiffness NN (Nm/rad) | 11.20 |" in md
+    assert "| stiffness ordering | SN > SS > NN > NS | SN > SS > NN > NS | same |" in md
