@@ -874,7 +874,7 @@ class _trial_source:
     def __enter__(self) -> Any:
         plan = self.plan
         if plan.device_kind == "sim":
-            from soie.sim.human import draw_humans
+            from soie.sim.population import draw_humans
 
             human = draw_humans(plan.participant + 1, seed=plan.seed)[plan.participant]
             return _sim_participant(human, plan.settings)

@@ -1,4 +1,4 @@
-"""Tests for soie.experiments.human_human: Fig. 3 prediction, synthetic data, the fit."""
+"""Tests for soie.experiments.human_human: Fig. 3 prediction, synthetic data, the fit, the run."""
 
 from __future__ import annotations
 
@@ -9,19 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from soie._errors import InputError
 from soie.data import dataset_path, read_dataset
+from soie.experiments.human_data import CONDITIONS, DATA_COLUMNS, noise_pattern
 from soie.experiments.human_human import (
-    CONDITIONS,
-    DATA_COLUMNS,
-    _predict_batch,
     fit_human,
     make_synthetic_dataset,
-    noise_pattern,
+    predict_conditions,
     predict_human_human,
-    read_human_data,
     run_human_human,
-    validate_human_data,
 )
 from soie.params import CostParams
 from soie.sim.human import HumanHyper, WristParams, cocontraction_from_lambda
@@ -71,7 +66,7 @@ def test_hyper_parameters_are_identifiable() -> None:
     x0 = TRUTH.as_array()
 
     def f(x: np.ndarray) -> np.ndarray:
-        lam, err = _predict_batch(x[:1], x[1:2], x[2:3], CONDITIONS, w, c)
+        lam, err = predict_conditions(x[:1], x[1:2], x[2:3], CONDITIONS, wrist=w, cost=c)
         return np.concatenate([cocontraction_from_lambda(lam[0]), err[0]])
 
     jac = np.column_stack([(f(x0 + h) - f(x0 - h)) / 2e-4 for h in 1e-4 * np.eye(3)])
@@ -110,47 +105,6 @@ def test_fit_on_a_subset_of_conditions(shipped: pd.DataFrame) -> None:
     )
     assert list(fit.prediction["condition"]) == ["SN", "SS", "NN"]
     assert np.isfinite(fit.objective)
-
-
-def _write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "data.csv"
-    p.write_text(text)
-    return p
-
-
-def test_bad_data_gives_clear_errors(tmp_path: Path, shipped: pd.DataFrame) -> None:
-    with pytest.raises(InputError, match="lacks column"):
-        validate_human_data(shipped.drop(columns=["error_sd_deg"]))
-    bad = shipped.copy()
-    bad.loc[0, "condition"] = "XY"
-    with pytest.raises(InputError, match=r"unknown condition.*'XY'"):
-        validate_human_data(bad)
-    dup = pd.concat([shipped, shipped.iloc[:1]])
-    with pytest.raises(InputError, match="more than once"):
-        validate_human_data(dup)
-    neg = shipped.copy()
-    neg.loc[1, "error_mean_deg"] = -1.0
-    with pytest.raises(InputError, match="negative"):
-        validate_human_data(neg)
-    with pytest.raises(InputError, match="one condition"):
-        validate_human_data(shipped.iloc[:1])
-    with pytest.raises(InputError, match="not a finite number"):
-        read_human_data(
-            _write(
-                tmp_path,
-                "condition,cocontraction_mean_Nm,cocontraction_sd_Nm,"
-                "error_mean_deg,error_sd_deg\nSN,abc,1,1,1\nSS,1,1,1,1\n",
-            )
-        )
-    with pytest.raises(InputError, match="not a readable CSV"):
-        read_human_data(_write(tmp_path, 'a,b\n"unterminated\n1,2,3,4\n'))
-    with pytest.raises(InputError, match="does not exist"):
-        read_human_data(tmp_path / "missing.csv")
-
-
-def test_lower_case_conditions_are_accepted(shipped: pd.DataFrame) -> None:
-    low = shipped.assign(condition=shipped["condition"].str.lower())
-    assert list(validate_human_data(low)["condition"]) == list(CONDITIONS)
 
 
 def test_run_human_human_is_deterministic_and_saves(tmp_path: Path) -> None:

@@ -21,7 +21,7 @@ from soie.experiments.human_robot import (
     run_human_robot,
 )
 from soie.experiments.protocol import Participant, ProtocolSpec, run_session
-from soie.sim.human import draw_humans
+from soie.sim.population import draw_humans
 from soie.sim.target import HUMAN_ROBOT_TARGET
 
 ART_TERMS = [

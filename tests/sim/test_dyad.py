@@ -56,7 +56,7 @@ def test_noise_free_exact_feedforward_tracks_the_target() -> None:
     assert dec_err < 5e-3
 
 
-def test_spring_torques_equal_and_opposite() -> None:
+def test_interaction_torques_equal_and_opposite() -> None:
     rng = [np.random.default_rng(i) for i in range(4)]
     nu = draw_sensing_noise(rng, 2000, [[0.0, 7.0]], 0.05)
     r = simulate_dyad(ROBOT_ROBOT_TARGET.at(T0), K_PAIRS, 0.01 * K_PAIRS, nu, duration_s=2.0)

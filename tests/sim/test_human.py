@@ -1,33 +1,26 @@
-"""Tests for soie.sim.human: SOIE impedance choice, wrist mechanics, EMG and calibration."""
+"""Tests for soie.sim.human: the wrist, its SOIE impedance choice and its learning."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from soie._errors import InputError
-from soie.analysis.emg import CalibrationProtocol, expected_envelope
 from soie.control.controller import impedance_torque
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import propagate
 from soie.optimize import optimal_impedance
 from soie.params import CostParams, NoiseParams, SOIEParams
 from soie.sim.human import (
-    HumanPopulation,
+    HumanHyper,
     LearningCurve,
     WristParams,
-    calibration_recording,
     cocontraction_from_lambda,
-    draw_humans,
     dyad_reference_noise_rad,
     effective_partner_bias_deg,
-    emg_activation,
-    fit_muscle_calibration,
     lambda_from_cocontraction,
-    muscle_torques,
     predicted_error_deg,
     soie_lambda,
 )
@@ -83,83 +76,6 @@ def test_effective_partner_bias() -> None:
     assert float(effective_partner_bias_deg(0.0, 30.0)) == pytest.approx(0.5)
 
 
-def test_muscle_torques_split() -> None:
-    u = np.array([-2.0, 0.0, 1.5])
-    f, e = muscle_torques(u, 0.7)
-    np.testing.assert_allclose(f - e, u)
-    np.testing.assert_allclose(np.minimum(f, e), 0.7)
-    with pytest.raises(InputError, match="cocontraction"):
-        muscle_torques(u, -1.0)
-
-
-def test_emg_activation_inverts_expected_envelope() -> None:
-    h = draw_humans(1, seed=3)[0]
-    tau = np.array([0.0, 0.5, 1.0, 4.0])
-    act = emg_activation(
-        tau, h.flexor, noise_gain_mV=h.emg_noise_gain_mV, baseline_mV=h.emg_baseline_mV
-    )
-    env = expected_envelope(act, noise_gain=h.emg_noise_gain_mV, baseline_mV=h.emg_baseline_mV)
-    floor = math.sqrt(2 / math.pi) * h.emg_baseline_mV
-    want = np.maximum((tau - h.flexor.b) / h.flexor.a, floor)
-    np.testing.assert_allclose(env, want, rtol=1e-12)
-
-
-def test_calibration_recovers_a_b_with_long_holds() -> None:
-    h = dataclasses.replace(draw_humans(1, seed=11)[0], hold_accuracy=0.0)
-    proto = CalibrationProtocol(hold_s=120.0)
-    for k in range(3):
-        f, e = fit_muscle_calibration(
-            calibration_recording(h, np.random.default_rng(k), protocol=proto)
-        )
-        # 118 s of 100 Hz envelope per hold: the mean rectified EMG has relative s.e.
-        # sqrt(pi/2 - 1)/sqrt(11 800) = 0.7 % per level; through the 4-point line that is
-        # about 2 % on a and 0.02 Nm on b. 6 % and 0.08 Nm are three s.e. or more.
-        assert f.a == pytest.approx(h.flexor.a, rel=0.06)
-        assert e.a == pytest.approx(h.extensor.a, rel=0.06)
-        assert f.b == pytest.approx(h.flexor.b, abs=0.08)
-        assert e.b == pytest.approx(h.extensor.b, abs=0.08)
-
-
-def test_calibration_with_paper_protocol_is_unbiased() -> None:
-    humans = draw_humans(30, seed=5)
-    ratio, diff = [], []
-    for h in humans:
-        f, e = fit_muscle_calibration(calibration_recording(h))
-        ratio += [f.a / h.flexor.a, e.a / h.extensor.a]
-        diff += [f.b - h.flexor.b, e.b - h.extensor.b]
-    # One calibration (2 s holds, 3 % torque error) gives a within about 8 % (s.d.) and b
-    # within 0.14 Nm; over 60 muscles the means have s.e. 1.1 % and 0.018 Nm, so 4 % and
-    # 0.07 Nm are about four s.e.
-    assert np.mean(ratio) == pytest.approx(1.0, abs=0.04)
-    assert abs(np.mean(diff)) < 0.07
-    assert np.all(np.isfinite(ratio))
-
-
-def test_participants_do_not_depend_on_cohort_size() -> None:
-    a = draw_humans(3, seed=9)
-    b = draw_humans(7, seed=9)
-    assert a[2] == b[2]
-    assert a[0] != a[1]
-    assert draw_humans(2, seed=9) == draw_humans(2, seed=9)
-
-
-def test_no_spread_gives_typical_participant() -> None:
-    pop = HumanPopulation(
-        effort_weight_spread=0.0,
-        bias_spread=0.0,
-        relaxed_spread=0.0,
-        gain_spread=0.0,
-        motor_noise_spread=0.0,
-        lag_spread=0.0,
-        learning_spread=0.0,
-        emg_spread=0.0,
-    )
-    h = draw_humans(2, seed=0, population=pop)
-    assert h[0].hyper == pop.hyper
-    assert h[0].wrist == pop.wrist
-    assert h[0].flexor.a == pytest.approx(20.0)
-
-
 def test_reference_noise_reproduces_the_wrist_law() -> None:
     rng = np.random.default_rng(0)
     n = 7
@@ -205,3 +121,18 @@ def test_soie_lambda_rejects_bad_effort_weight() -> None:
         soie_lambda(1.0, 1.0, 0.0)
     with pytest.raises(InputError, match="stiffness_gain_per_rad"):
         WristParams(stiffness_gain_per_rad=0.0)
+
+
+def test_parameter_objects_check_their_numbers() -> None:
+    with pytest.raises(InputError, match="effort_weight must be > 0"):
+        HumanHyper(effort_weight=0.0)
+    with pytest.raises(InputError, match="sharp_bias_deg must be >= 0"):
+        HumanHyper(sharp_bias_deg=-1.0)
+    with pytest.raises(InputError, match="lag_s must be finite"):
+        WristParams(lag_s=float("nan"))
+    with pytest.raises(InputError, match="tau_trials must be > 0"):
+        LearningCurve(tau_trials=0.0)
+    with pytest.raises(InputError, match="gain_per_rad must be > 0"):
+        cocontraction_from_lambda(1.0, gain_per_rad=0.0)
+    # Integers become floats.
+    assert isinstance(WristParams(inertia_kgm2=1).inertia_kgm2, float)

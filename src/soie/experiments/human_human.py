@@ -24,6 +24,10 @@ The data of Börner et al. are not public. :func:`make_synthetic_dataset` makes 
 ``soie/data/synthetic_human_human.csv`` and labelled synthetic in its file name, its
 ``source`` column, the docs and the figure titles. Any CSV with the same columns can be
 fitted instead (``soie fit-human --data FILE``; format in ``docs/human_data.md``).
+
+The conditions and the data tables (reading, checking) are :mod:`soie.experiments.human_data`;
+the swarm over the hyper-parameters and its search box are :mod:`soie.fit.human_human`; Fig. 3
+is drawn by :mod:`soie.figures.fig3_human_human`.
 """
 
 from __future__ import annotations
@@ -39,48 +43,41 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
-from soie.fit import SwarmResult, particle_swarm
+from soie.experiments.human_data import (
+    CONDITIONS,
+    check_conditions,
+    condition_biases,
+    is_synthetic,
+    noise_pattern,
+    read_human_data,
+    validate_human_data,
+)
+from soie.figures.fig3_human_human import figure as fig3
+from soie.fit.human_human import FitBounds, fit_hyper
+from soie.fit.pso import SwarmResult
 from soie.model import DEG_PER_RAD
 from soie.params import CostParams
 from soie.sim.human import (
     HumanHyper,
-    HumanPopulation,
     WristParams,
     cocontraction_from_lambda,
     predicted_error_deg,
     soie_lambda,
 )
+from soie.sim.population import HumanPopulation
 
 __all__ = [
-    "CONDITIONS",
-    "DATA_COLUMNS",
-    "FitBounds",
+    "SYNTHETIC_SOURCE",
     "HumanFit",
     "HumanHumanResult",
-    "condition_biases",
     "fit_human",
-    "is_synthetic",
     "make_synthetic_dataset",
-    "noise_pattern",
+    "predict_conditions",
     "predict_human_human",
-    "read_human_data",
     "run_human_human",
-    "validate_human_data",
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: The human-human conditions, self-partner: S sharp, N noisy visual feedback.
-CONDITIONS: tuple[str, ...] = ("SN", "SS", "NS", "NN")
-
-#: Required columns of a human-human data CSV (units in the names).
-DATA_COLUMNS: tuple[str, ...] = (
-    "condition",
-    "cocontraction_mean_Nm",
-    "cocontraction_sd_Nm",
-    "error_mean_deg",
-    "error_sd_deg",
-)
 
 #: The label of the shipped data set; it is in every row's ``source``.
 SYNTHETIC_SOURCE = (
@@ -89,43 +86,49 @@ SYNTHETIC_SOURCE = (
 )
 
 
-def condition_biases(
-    condition: str, sharp_bias_deg: float, noisy_bias_deg: float
-) -> tuple[float, float]:
-    """(own, partner) bias of a human-human condition, deg.
-
-    Parameters
-    ----------
-    condition : str
-        ``"SN"``, ``"SS"``, ``"NS"`` or ``"NN"`` (self-partner).
-    sharp_bias_deg, noisy_bias_deg : float
-        The two sensing biases, deg.
-    """
-    c = str(condition).strip().upper()
-    if c not in CONDITIONS:
-        raise InputError(f"unknown condition {condition!r}: use one of {', '.join(CONDITIONS)}")
-    pick = {"S": sharp_bias_deg, "N": noisy_bias_deg}
-    return pick[c[0]], pick[c[1]]
-
-
 def _masks(conditions: tuple[str, ...]) -> tuple[FloatArray, FloatArray]:
     own_noisy = np.array([c[0] == "N" for c in conditions], dtype=float)
     partner_noisy = np.array([c[1] == "N" for c in conditions], dtype=float)
     return own_noisy, partner_noisy
 
 
-def _predict_batch(
-    sharp: FloatArray,
-    noisy: FloatArray,
-    effort_weight: FloatArray,
+def predict_conditions(
+    sharp_bias_deg: ArrayLike,
+    noisy_bias_deg: ArrayLike,
+    effort_weight: ArrayLike,
     conditions: tuple[str, ...],
+    *,
     wrist: WristParams,
     cost: CostParams,
 ) -> tuple[FloatArray, FloatArray]:
-    """lambda* and error for P hyper-parameter sets x C conditions; both (P, C)."""
+    """lambda* and predicted error of P hyper-parameter sets in C conditions, batched.
+
+    Condition XY gives the own bias of feedback X and the haptic bias of feedback Y
+    (:func:`condition_biases`); all P x C impedance choices are one batched SOIE optimisation
+    (:func:`soie.sim.human.soie_lambda`).
+
+    Parameters
+    ----------
+    sharp_bias_deg, noisy_bias_deg : array_like, shape (P,)
+        The sensing biases of each set, deg.
+    effort_weight : array_like, shape (P,)
+        R of each set (dimensionless), > 0.
+    conditions : tuple of str
+        Upper-case conditions of :data:`~soie.experiments.human_data.CONDITIONS`.
+    wrist : WristParams
+        The human SOIE agent.
+    cost : CostParams
+        The cost (Q, horizon).
+
+    Returns
+    -------
+    lam, error_deg : ndarray, shape (P, C)
+        lambda* (dimensionless) and the RMS error over the horizon
+        (:func:`soie.sim.human.predicted_error_deg`), deg.
+    """
     own_n, par_n = _masks(conditions)
-    s = np.asarray(sharp, dtype=float)[:, None]
-    n = np.asarray(noisy, dtype=float)[:, None]
+    s = np.asarray(sharp_bias_deg, dtype=float)[:, None]
+    n = np.asarray(noisy_bias_deg, dtype=float)[:, None]
     own = s + (n - s) * own_n
     partner = s + (n - s) * par_n
     r = np.broadcast_to(np.asarray(effort_weight, dtype=float)[:, None], own.shape)
@@ -163,14 +166,14 @@ def predict_human_human(
     h = HumanHyper() if hyper is None else hyper
     w = WristParams() if wrist is None else wrist
     c = CostParams() if cost is None else cost
-    conds = _check_conditions(conditions)
-    lam, err = _predict_batch(
+    conds = check_conditions(conditions)
+    lam, err = predict_conditions(
         np.array([h.sharp_bias_deg]),
         np.array([h.noisy_bias_deg]),
         np.array([h.effort_weight]),
         conds,
-        w,
-        c,
+        wrist=w,
+        cost=c,
     )
     own = [condition_biases(k, h.sharp_bias_deg, h.noisy_bias_deg) for k in conds]
     return pd.DataFrame(
@@ -188,157 +191,6 @@ def predict_human_human(
     )
 
 
-def _check_conditions(conditions: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    out = []
-    for c in conditions:
-        k = str(c).strip().upper()
-        if k not in CONDITIONS:
-            raise InputError(f"unknown condition {c!r}: use one of {', '.join(CONDITIONS)}")
-        out.append(k)
-    if len(set(out)) != len(out):
-        raise InputError("each condition may appear only once")
-    return tuple(out)
-
-
-def noise_pattern(table: pd.DataFrame, column: str = "cocontraction_Nm") -> dict[str, Any]:
-    """The Fig. 3 pattern of a per-condition table (all four conditions needed).
-
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        With ``condition`` and ``column``.
-    column : str
-        The measure.
-
-    Returns
-    -------
-    dict
-        ``own_noise_effect`` = mean over own-sharp conditions minus mean over own-noisy
-        ones (positive: ``column`` falls with own noise), ``partner_noise_effect`` = mean
-        over partner-noisy minus partner-sharp (positive: rises with the partner's noise),
-        ``falls_with_own_noise``, ``rises_with_partner_noise``, ``own_effect_larger``
-        (|own| > |partner|), and ``ordering`` (conditions from highest to lowest).
-    """
-    v = dict(zip(table["condition"], table[column], strict=True))
-    if set(v) != set(CONDITIONS):
-        raise InputError(f"the pattern needs all four conditions {CONDITIONS}")
-    own = 0.5 * (v["SN"] + v["SS"]) - 0.5 * (v["NS"] + v["NN"])
-    partner = 0.5 * (v["SN"] + v["NN"]) - 0.5 * (v["SS"] + v["NS"])
-    return {
-        "column": column,
-        "own_noise_effect": float(own),
-        "partner_noise_effect": float(partner),
-        "falls_with_own_noise": bool(own > 0),
-        "rises_with_partner_noise": bool(partner > 0),
-        "own_effect_larger": bool(abs(own) > abs(partner)),
-        "ordering": " > ".join(sorted(v, key=lambda k: -v[k])),
-    }
-
-
-# ------------------------------------------------------------------------------ data
-
-
-def validate_human_data(data: pd.DataFrame, *, where: str = "the data") -> pd.DataFrame:
-    """Check a human-human data table and return it cleaned (conditions upper-case).
-
-    Required columns: :data:`DATA_COLUMNS`; optional ``n`` and ``source``; others are kept
-    and ignored. Every condition must be one of SN, SS, NS, NN, at most once; at least two
-    conditions; every number finite, means and sds >= 0.
-
-    Parameters
-    ----------
-    data : pandas.DataFrame
-        The table.
-    where : str
-        How to name it in error messages (a file name).
-
-    Raises
-    ------
-    InputError
-        Naming the file (``where``), the column or the condition to fix.
-    """
-    if not isinstance(data, pd.DataFrame):
-        raise InputError(f"{where} must be a table (pandas DataFrame)")
-    cols = {str(c).strip(): c for c in data.columns}
-    missing = [c for c in DATA_COLUMNS if c not in cols]
-    if missing:
-        raise InputError(
-            f"{where} lacks column(s) {', '.join(missing)}: it needs "
-            f"{', '.join(DATA_COLUMNS)} (see docs/human_data.md)"
-        )
-    df = data.rename(columns={v: k for k, v in cols.items()}).copy()
-    if len(df) == 0:
-        raise InputError(f"{where} has no rows: give one row per condition (SN, SS, NS, NN)")
-    conds = df["condition"].astype(str).str.strip().str.upper()
-    unknown = sorted(set(conds) - set(CONDITIONS))
-    if unknown:
-        raise InputError(
-            f"{where} has unknown condition(s) {', '.join(map(repr, unknown))}: use SN, SS, NS, NN "
-            "(self-partner, S sharp, N noisy)"
-        )
-    dup = sorted(conds[conds.duplicated()].unique())
-    if dup:
-        raise InputError(
-            f"{where} has condition(s) {', '.join(dup)} more than once: give one row each"
-        )
-    if conds.nunique() < 2:
-        raise InputError(
-            f"{where} has one condition; the fit of three hyper-parameters needs at least two"
-        )
-    df["condition"] = conds
-    for c in DATA_COLUMNS[1:]:
-        v = pd.to_numeric(df[c], errors="coerce")
-        bad = v.isna() | ~np.isfinite(v.to_numpy(dtype=float, na_value=np.nan))
-        if bad.any():
-            row = df.loc[bad, "condition"].iloc[0]
-            raise InputError(f"{where}: column {c} of condition {row} is not a finite number")
-        if (v < 0).any():
-            row = df.loc[v < 0, "condition"].iloc[0]
-            raise InputError(
-                f"{where}: column {c} of condition {row} is negative; give a value >= 0"
-            )
-        df[c] = v.astype(float)
-    order = {k: i for i, k in enumerate(CONDITIONS)}
-    return df.sort_values("condition", key=lambda s: s.map(order)).reset_index(drop=True)
-
-
-def read_human_data(path: str | Path) -> pd.DataFrame:
-    """Read and validate a human-human data CSV (:func:`validate_human_data`).
-
-    Parameters
-    ----------
-    path : str or Path
-        The CSV file.
-
-    Raises
-    ------
-    InputError
-        When the file is missing, not a readable CSV, or fails validation.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"data file {str(p)!r} does not exist: give the path of a CSV")
-    try:
-        df = pd.read_csv(p)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise InputError(f"{p} is not a readable CSV ({first}): see docs/human_data.md") from None
-    return validate_human_data(df, where=str(p))
-
-
-def is_synthetic(data: pd.DataFrame) -> bool:
-    """True when a ``source`` column says the data are synthetic.
-
-    Parameters
-    ----------
-    data : pandas.DataFrame
-        A data table.
-    """
-    if "source" not in data.columns:
-        return False
-    return bool(data["source"].astype(str).str.contains("synthetic", case=False).any())
-
-
 def make_synthetic_dataset(
     seed: int = 0,
     *,
@@ -354,7 +206,7 @@ def make_synthetic_dataset(
     significant digits), so a fit can recover ``hyper``. The **sds** are the spread of
     the individual predictions of ``2 n_pairs`` simulated participants: participant i of a
     pair has a sensing-bias factor ``b_i`` and an effort weight ``R_i`` (log-normal spreads
-    of :class:`soie.sim.human.HumanPopulation`), its own bias is ``b_i`` times the
+    of :class:`soie.sim.population.HumanPopulation`), its own bias is ``b_i`` times the
     hyper-parameter of its own feedback and its haptic bias ``b_j`` times that of the
     partner's feedback.
 
@@ -372,7 +224,8 @@ def make_synthetic_dataset(
     Returns
     -------
     pandas.DataFrame
-        Columns :data:`DATA_COLUMNS`, ``n`` and ``source`` (which says SYNTHETIC).
+        Columns :data:`~soie.experiments.human_data.DATA_COLUMNS`, ``n`` and ``source``
+        (which says SYNTHETIC).
     """
     h = HumanHyper() if hyper is None else hyper
     pop = HumanPopulation() if population is None else population
@@ -412,63 +265,6 @@ def make_synthetic_dataset(
 
 
 # ------------------------------------------------------------------------------ the fit
-
-
-@dataclass(frozen=True)
-class FitBounds:
-    """Search box of the hyper-parameter fit.
-
-    Attributes
-    ----------
-    sharp_bias_deg, noisy_bias_deg : (float, float)
-        Sensing biases, deg.
-    effort_weight : (float, float)
-        R; searched on a log10 scale.
-    """
-
-    sharp_bias_deg: tuple[float, float] = (0.05, 10.0)
-    noisy_bias_deg: tuple[float, float] = (0.05, 10.0)
-    effort_weight: tuple[float, float] = (0.1, 100.0)
-
-    def __post_init__(self) -> None:
-        for name in ("sharp_bias_deg", "noisy_bias_deg", "effort_weight"):
-            lo, hi = (float(v) for v in getattr(self, name))
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-                raise InputError(
-                    f"bounds of {name} must be 0 < low < high, got {getattr(self, name)!r}"
-                )
-
-    def box(self) -> tuple[FloatArray, FloatArray]:
-        """Corners of the search box in the search coordinates of :func:`fit_human`.
-
-        ``(log10(d_s / sqrt(R)), log10(d_n / sqrt(R)), log10 R)`` over every bias and R
-        of the bounds.
-        """
-        r_lo, r_hi = self.effort_weight
-        lo = [
-            math.log10(self.sharp_bias_deg[0] / math.sqrt(r_hi)),
-            math.log10(self.noisy_bias_deg[0] / math.sqrt(r_hi)),
-            math.log10(r_lo),
-        ]
-        hi = [
-            math.log10(self.sharp_bias_deg[1] / math.sqrt(r_lo)),
-            math.log10(self.noisy_bias_deg[1] / math.sqrt(r_lo)),
-            math.log10(r_hi),
-        ]
-        return np.array(lo), np.array(hi)
-
-    def to_hyper(self, x: FloatArray) -> FloatArray:
-        """Search coordinates to (sharp bias, noisy bias, R), clipped to the bounds.
-
-        Parameters
-        ----------
-        x : ndarray, shape (..., 3)
-            Search coordinates.
-        """
-        r = np.clip(10.0 ** x[..., 2], *self.effort_weight)
-        s = np.clip(10.0 ** x[..., 0] * np.sqrt(r), *self.sharp_bias_deg)
-        n = np.clip(10.0 ** x[..., 1] * np.sqrt(r), *self.noisy_bias_deg)
-        return np.stack([s, n, r], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -555,35 +351,25 @@ def fit_human(
     The objective is the mean over conditions and the two measures of the squared
     residual ``(model - data mean) / scale``, the scale of a measure being the RMS of its
     sds over conditions (the typical participant spread; the mean of its means when every
-    sd is 0). Every particle's conditions are one batched SOIE optimisation.
-
-    Search coordinates: ``(log10(d_s / sqrt(R)), log10(d_n / sqrt(R)), log10 R)``, mapped
-    back and clipped to ``bounds``. lambda* depends on the biases essentially through
-    ``d / sqrt(R)`` (exactly so but for the fixed 0.05 deg stds: the scaling identity of
-    :func:`soie.sim.human.soie_lambda`), while the error scales with ``d`` itself; these
-    coordinates put the two well-determined ratios on two axes and the weakly determined
-    overall scale on the third, which a swarm searches far better than the raw
-    parameters (where the valley is curved and the swarm stalls).
-
-    With ``polish`` (default) the swarm's best point is refined by bounded least squares
-    (:func:`scipy.optimize.least_squares`) and kept if it is better: along the weak
-    direction a swarm of a few dozen particles stops a few per cent short; the polish
-    reaches the minimum to the precision of lambda*. ``polish=False`` gives the swarm
-    alone, as in the paper.
+    sd is 0). Every particle's conditions are one batched SOIE optimisation. The swarm, its
+    search coordinates and the least-squares polish are :func:`soie.fit.human_human.fit_hyper`'s.
 
     Parameters
     ----------
     data : pandas.DataFrame
-        Columns :data:`DATA_COLUMNS` (see :func:`validate_human_data`).
+        Columns :data:`~soie.experiments.human_data.DATA_COLUMNS` (see
+        :func:`~soie.experiments.human_data.validate_human_data`).
     seed : int
         Seed of the swarm.
     n_particles, n_iter : int
         Swarm size and iterations (:func:`soie.fit.pso.particle_swarm`).
     bounds : FitBounds, optional
+        The search box.
     wrist, cost : optional
         The model (defaults as :func:`predict_human_human`).
     polish : bool
-        Refine the swarm's best point by least squares.
+        Refine the swarm's best point by least squares; False gives the swarm alone, as in
+        the paper.
 
     Returns
     -------
@@ -592,7 +378,6 @@ def fit_human(
     df = validate_human_data(data)
     w = WristParams() if wrist is None else wrist
     c = CostParams() if cost is None else cost
-    b = FitBounds() if bounds is None else bounds
     conds = tuple(df["condition"])
     coc_mean = df["cocontraction_mean_Nm"].to_numpy(dtype=float)
     err_mean = df["error_mean_deg"].to_numpy(dtype=float)
@@ -600,60 +385,31 @@ def fit_human(
     s_err = _scale(err_mean, df["error_sd_deg"].to_numpy(dtype=float))
     kappa = w.stiffness_gain_per_rad
 
-    def residuals(x: FloatArray) -> FloatArray:
-        """Scaled residuals, shape (P, 2 C), for positions x of shape (P, 3)."""
-        h = b.to_hyper(x)
-        lam, err = _predict_batch(h[:, 0], h[:, 1], h[:, 2], conds, w, c)
+    def residuals(h: FloatArray) -> FloatArray:
+        """Scaled residuals, shape (P, 2 C), for hyper-parameter sets h of shape (P, 3)."""
+        lam, err = predict_conditions(h[:, 0], h[:, 1], h[:, 2], conds, wrist=w, cost=c)
         coc = cocontraction_from_lambda(lam, gain_per_rad=kappa)
         return np.concatenate([(coc - coc_mean) / s_coc, (err - err_mean) / s_err], axis=1)
 
-    def objective(x: FloatArray) -> FloatArray:
-        return np.asarray(np.mean(residuals(x) ** 2, axis=1))
-
-    lo, hi = b.box()
-    res = particle_swarm(
-        objective,
-        lo,
-        hi,
+    found = fit_hyper(
+        residuals,
+        bounds=bounds,
+        seed=seed,
         n_particles=n_particles,
         n_iter=n_iter,
-        seed=seed,
-        vectorized=True,
-        patience=20,
+        polish=polish,
     )
-    x_best = np.asarray(res.x, dtype=float)
-    f_best = float(res.fun)
-    polished = False
-    if polish:
-        # Bounded least squares from the swarm's best point (trust-region reflective).
-        from scipy.optimize import least_squares
-
-        ls = least_squares(
-            lambda x: residuals(x[None, :])[0] / math.sqrt(2 * len(conds)),
-            np.clip(x_best, lo, hi),
-            bounds=(lo, hi),
-            diff_step=1e-5,
-        )
-        f_ls = float(objective(ls.x[None, :])[0])
-        if f_ls <= f_best:
-            x_best, f_best, polished = np.asarray(ls.x, dtype=float), f_ls, True
-    h_best = b.to_hyper(x_best)
-    hyper = HumanHyper(
-        sharp_bias_deg=float(h_best[0]),
-        noisy_bias_deg=float(h_best[1]),
-        effort_weight=float(h_best[2]),
-    )
-    pred = predict_human_human(hyper, wrist=w, cost=c, conditions=conds)
+    pred = predict_human_human(found.hyper, wrist=w, cost=c, conditions=conds)
     return HumanFit(
-        hyper=hyper,
-        objective=f_best,
+        hyper=found.hyper,
+        objective=found.objective,
         prediction=pred,
         data=df,
         scales={"cocontraction_Nm": s_coc, "error_deg": s_err},
-        swarm=res,
+        swarm=found.swarm,
         seed=int(seed),
-        polished=polished,
-        bounds=b,
+        polished=found.polished,
+        bounds=found.bounds,
     )
 
 
@@ -739,62 +495,11 @@ class HumanHumanResult:
         return out
 
     def figure(self) -> Any:
-        """Fig. 3: tracking error (A) and cocontraction (B) per condition, model vs data."""
-        import matplotlib
+        """Fig. 3: tracking error (A) and cocontraction (B) per condition, model vs data.
 
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
-        data = self.fit.data.set_index("condition")
-        fitted = self.fit.prediction.set_index("condition")
-        pred = self.prediction.set_index("condition")
-        conds = [c for c in CONDITIONS if c in data.index]
-        x = np.arange(len(conds))
-        fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
-        label = "SYNTHETIC data (made by the model)" if self.synthetic else "data"
-        for ax, (mean, sd, model, unit, title) in zip(
-            axes,
-            (
-                ("error_mean_deg", "error_sd_deg", "error_deg", "deg", "A  tracking error"),
-                (
-                    "cocontraction_mean_Nm",
-                    "cocontraction_sd_Nm",
-                    "cocontraction_Nm",
-                    "Nm",
-                    "B  cocontraction",
-                ),
-            ),
-            strict=True,
-        ):
-            ax.errorbar(
-                x,
-                data.loc[conds, mean],
-                yerr=data.loc[conds, sd],
-                fmt="none",
-                ecolor="0.4",
-                elinewidth=6,
-                alpha=0.5,
-                label=f"{label}: mean ± sd",
-            )
-            ax.plot(x, fitted.loc[conds, model], "x", color="C3", ms=9, mew=2, label="SOIE, fitted")
-            ax.plot(
-                x,
-                pred.loc[conds, model],
-                "o",
-                mfc="none",
-                color="C0",
-                ms=7,
-                label="SOIE, Table I hyper-parameters",
-            )
-            ax.set_xticks(x, conds)
-            ax.set_xlabel("condition (self-partner)")
-            ax.set_ylabel(f"{model.split('_')[0]} ({unit})")
-            ax.set_title(title, loc="left")
-        axes[1].legend(fontsize=7, loc="best")
-        suffix = " — fitted to SYNTHETIC data" if self.synthetic else ""
-        fig.suptitle(f"Human-human interaction (Fig. 3){suffix}", fontsize=10)
-        fig.tight_layout()
-        return fig
+        :func:`soie.figures.fig3_human_human.figure` of this result's tables.
+        """
+        return fig3(self.fit.data, self.fit.prediction, self.prediction, synthetic=self.synthetic)
 
     def save(self, out_dir: str | Path) -> dict[str, Path]:
         """Write ``prediction.csv``, ``fit_prediction.csv``, the figure, ``summary.json``.

@@ -65,18 +65,15 @@ from soie.optimize import optimal_impedance
 from soie.parallel import check_executor, parallel_map
 from soie.params import HUMAN_ROBOT_CONDITIONS, SOIEParams, paper_defaults
 from soie.sim.dyad import DyadParams, simulate_dyad
-from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
-from soie.sim.human import (
-    SimulatedHuman,
+from soie.sim.emg import (
     calibration_recording,
-    draw_humans,
-    dyad_reference_noise_rad,
-    effective_partner_bias_deg,
     fit_muscle_calibration,
     muscle_torques,
-    soie_lambda,
     synthetic_muscle_emg,
 )
+from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
+from soie.sim.human import dyad_reference_noise_rad, effective_partner_bias_deg, soie_lambda
+from soie.sim.population import SimulatedHuman, draw_humans
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
 from soie.sim.visual import DotCloud, SharpDisk
 

@@ -381,7 +381,7 @@ class CalibrationResult:
     duration_s : float
         Time the calibration took, s.
     recording : object
-        The raw recording (device-specific; :class:`soie.sim.human.CalibrationRecording`
+        The raw recording (device-specific; :class:`soie.sim.emg.CalibrationRecording`
         for a simulated participant), or None.
     """
 

@@ -15,7 +15,6 @@ References
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -23,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
+from soie._validate import nonneg
 
 __all__ = ["SwarmResult", "particle_swarm"]
 
@@ -86,13 +86,6 @@ def _check_positive_int(name: str, value: int, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
-
-
-def _check_nonneg(name: str, value: float) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v < 0:
-        raise InputError(f"{name} must be a finite number >= 0, got {value!r}")
-    return v
 
 
 def particle_swarm(
@@ -185,16 +178,16 @@ def particle_swarm(
     n = _check_positive_int("n_particles", n_particles, 1)
     n_max = _check_positive_int("n_iter", n_iter, 0)
     patience = _check_positive_int("patience", patience, 1)
-    w = _check_nonneg("inertia", inertia)
-    c1 = _check_nonneg("cognitive", cognitive)
-    c2 = _check_nonneg("social", social)
-    tol = _check_nonneg("tol", tol)
+    w = nonneg("inertia", inertia)
+    c1 = nonneg("cognitive", cognitive)
+    c2 = nonneg("social", social)
+    tol = nonneg("tol", tol)
     span = hi - lo
     if velocity_clamp is None:
         vmax = None
         v0 = span
     else:
-        clamp = _check_nonneg("velocity_clamp", velocity_clamp)
+        clamp = nonneg("velocity_clamp", velocity_clamp)
         if clamp == 0:
             raise InputError("velocity_clamp must be > 0 (or None for no clamp), got 0")
         vmax = clamp * span

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
+from soie._validate import check_fields, nonneg
 from soie.control.controller import PlantModel, decoded_target, impedance_torque
 from soie.control.safety import BatchWatchdog, SafetyLimits
 from soie.model import DEG_PER_RAD
@@ -78,10 +79,7 @@ class DyadParams:
     initial: Literal["target", "rest"] = "target"
 
     def __post_init__(self) -> None:
-        k = float(self.spring_Nm_per_rad)
-        if not (np.isfinite(k) and k >= 0):
-            raise InputError(f"spring stiffness must be finite and >= 0, got {k!r}")
-        object.__setattr__(self, "spring_Nm_per_rad", k)
+        check_fields(self, {"spring_Nm_per_rad": nonneg}, default=None)
         if self.initial not in ("target", "rest"):
             raise InputError(f"initial must be 'target' or 'rest', got {self.initial!r}")
 
@@ -168,21 +166,6 @@ class DyadPlant:
             The state after the step.
         """
         return np.asarray(x @ self.Phi.T + u @ self.Gamma.T)
-
-    def spring_torques(self, x: FloatArray) -> FloatArray:
-        """Spring torques ``[tau_1, tau_2] = [k (q_2 - q_1), k (q_1 - q_2)]``.
-
-        Parameters
-        ----------
-        x : ndarray, shape (..., 4)
-            State ``[q_1, q_2, qdot_1, qdot_2]`` (rad, rad/s).
-
-        Returns
-        -------
-        ndarray, shape (..., 2)
-            Torques on handles 1 and 2, Nm.
-        """
-        return np.asarray(x @ self.torque_map)
 
     def energy(self, x: FloatArray) -> FloatArray:
         """Kinetic plus spring energy (hands' springs excluded).

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from soie._errors import InputError
+from soie._validate import check_fields, finite, nonneg, positive
 from soie.control.controller import Sensors
 from soie.model import DEG_PER_RAD
 from soie.sim.target import ROBOT_ROBOT_TARGET, MultisineTarget
@@ -77,11 +78,7 @@ class RelaxedHand:
     damping_Nms_per_rad: float = 0.064
 
     def __post_init__(self) -> None:
-        for name in ("stiffness_Nm_per_rad", "damping_Nms_per_rad"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v >= 0):
-                raise InputError(f"hand {name} must be finite and >= 0, got {v!r}")
-            object.__setattr__(self, name, v)
+        check_fields(self, default=nonneg)
 
 
 @dataclass(frozen=True)
@@ -118,19 +115,13 @@ class Hi5Params:
     hand: RelaxedHand | None = field(default=None)
 
     def __post_init__(self) -> None:
-        for name, strict in (
-            ("inertia_kgm2", True),
-            ("motor_max_torque_Nm", True),
-            ("torque_sensor_range_Nm", True),
-            ("torque_noise_std_Nm", False),
-            ("encoder_resolution_rad", False),
-            ("control_period_s", True),
-            ("record_period_s", True),
-        ):
-            v = float(getattr(self, name))
-            if not math.isfinite(v) or v < 0 or (strict and v == 0):
-                raise InputError(f"Hi5 {name} must be finite and {'>' if strict else '>='} 0")
-            object.__setattr__(self, name, v)
+        # Every number is > 0 but the two sensor imperfections, which may be 0 (none).
+        check_fields(
+            self,
+            {"torque_noise_std_Nm": nonneg, "encoder_resolution_rad": nonneg},
+            default=positive,
+            numbers_only=True,
+        )
         if self.hand is not None and not isinstance(self.hand, RelaxedHand):
             raise InputError("Hi5 hand must be a RelaxedHand or None")
 
@@ -255,14 +246,10 @@ class SimDevice:
         self.target = ROBOT_ROBOT_TARGET.at(0.0) if target is None else target
         if np.ndim(self.target.t0_s) != 0:
             raise InputError("SimDevice drives one handle: give a target with a scalar t0")
-        if not (math.isfinite(spring_Nm_per_rad) and spring_Nm_per_rad >= 0):
-            raise InputError("spring stiffness must be finite and >= 0")
-        if not (math.isfinite(own_std_deg) and own_std_deg >= 0):
-            raise InputError("own_std_deg must be finite and >= 0")
         self.rng = np.random.default_rng(0) if rng is None else rng
-        self.spring = float(spring_Nm_per_rad)
-        self._bias = float(own_bias_deg) / DEG_PER_RAD
-        self._std = float(own_std_deg) / DEG_PER_RAD
+        self.spring = nonneg("spring_Nm_per_rad", spring_Nm_per_rad)
+        self._bias = finite("own_bias_deg", own_bias_deg) / DEG_PER_RAD
+        self._std = nonneg("own_std_deg", own_std_deg) / DEG_PER_RAD
         self.dt = self.hi5.control_period_s
         i = self.hi5.inertia_kgm2
         kh = self.hi5.hand_stiffness_Nm_per_rad

@@ -4,7 +4,9 @@ The paper models a human like the robot ("the human control can be modelled simi
 the wrist tracks its perceived target with a viscoelastic feedback whose gain
 ``L = lambda [1 Nm/deg, rho Nm s/deg]`` it sets by *cocontracting* its flexor and extensor,
 and lambda is the SOIE optimum for its own sensing noise and the haptic noise from its
-partner (Methods, "Optimal impedance computation"). This module holds that human:
+partner (Methods, "Optimal impedance computation"). This module holds that wrist and its
+choice of impedance; :mod:`soie.sim.population` draws individual participants around it and
+:mod:`soie.sim.emg` makes their muscles' EMG.
 
 Mechanics (SI units; positive angle and torque = flexion)
     ``I qddot = psi - K_w(c) (q - eta_hat) - D_w(c) (qdot - eta_hat_dot) + zeta + tau``
@@ -37,89 +39,36 @@ Noise and learning
     solo trials (0.15 s to 0.03 s). In each new condition the wrist starts with extra
     cocontraction that decays over the trials, ``c_j = c* + c_extra exp(-j / tau)``
     (``tau`` 1 trial), so that early trials differ and the last four are flat, and
-    varies from trial to trial by a log-normal factor (log-sd 0.2).
-
-Individual variation
-    :func:`draw_humans` draws each participant's parameters (effort weight, sensing
-    biases, relaxed wrist, kappa, motor noise, lag, learning, EMG gains) from log-normal
-    spreads around the defaults, from that participant's own seed stream
-    (``SeedSequence(seed).spawn``), so a participant does not depend on how many others
-    are drawn or how trials are batched.
-
-EMG
-    Each muscle's torque is ``tau_f = c + max(u, 0)``, ``tau_e = c + max(-u, 0)`` for the
-    net active torque ``u``; its EMG is amplitude-modulated Gaussian noise
-    (:func:`soie.analysis.emg.synthetic_emg`) whose expected envelope is
-    ``(tau - b) / a`` (floored at the electrode noise), so that the calibration regression
-    ``tau = a u + b`` of eq. eq:regression holds with the participant's true ``a, b > 0``.
+    varies from trial to trial by a log-normal factor (log-sd 0.2) (:class:`LearningCurve`).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, replace
-from typing import Literal
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie.analysis.emg import (
-    Calibration,
-    CalibrationProtocol,
-    calibration_protocol,
-    envelope,
-    fit_calibration,
-    hold_levels,
-    synthetic_emg,
-)
+from soie._validate import check_fields, nonneg, positive
 from soie.cost import exact_cost
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.optimize import optimize_conditions
 from soie.params import AgentParams, CostParams
 
 __all__ = [
-    "CalibrationRecording",
     "HumanHyper",
-    "HumanPopulation",
     "LearningCurve",
-    "SimulatedHuman",
     "WristParams",
-    "calibration_recording",
     "cocontraction_from_lambda",
-    "draw_humans",
     "dyad_reference_noise_rad",
     "effective_partner_bias_deg",
-    "emg_activation",
-    "fit_muscle_calibration",
     "lambda_from_cocontraction",
-    "muscle_torques",
     "predicted_error_deg",
     "soie_lambda",
-    "synthetic_muscle_emg",
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: Mean of |X| for X ~ N(0, 1): the rectified mean of unit Gaussian EMG.
-_MEAN_ABS_NORMAL = math.sqrt(2.0 / math.pi)
-
-
-def _finite(name: str, value: float, *, low: float = 0.0, strict: bool = False) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v < low or (strict and v == low):
-        op = ">" if strict else ">="
-        raise InputError(f"{name} must be a finite number {op} {low:g}, got {value!r}")
-    return v
-
-
-def _check_fields(obj: object, strict: tuple[str, ...] = ()) -> None:
-    from dataclasses import fields
-
-    for f in fields(obj):  # type: ignore[arg-type]
-        v = getattr(obj, f.name)
-        if isinstance(v, float | int) and not isinstance(v, bool):
-            object.__setattr__(obj, f.name, _finite(f.name, v, strict=f.name in strict))
 
 
 # ------------------------------------------------------------------------------ parameters
@@ -144,7 +93,7 @@ class HumanHyper:
     effort_weight: float = 4.02
 
     def __post_init__(self) -> None:
-        _check_fields(self, strict=("effort_weight",))
+        check_fields(self, {"effort_weight": positive}, default=nonneg, numbers_only=True)
 
     def own_bias_deg(self, noisy: bool) -> float:
         """delta_nu for noisy or sharp visual feedback, deg.
@@ -210,16 +159,14 @@ class WristParams:
     max_cocontraction_Nm: float = 6.0
 
     def __post_init__(self) -> None:
-        _check_fields(
-            self,
-            strict=(
-                "inertia_kgm2",
-                "relaxed_stiffness_Nm_per_rad",
-                "stiffness_gain_per_rad",
-                "motor_noise_hold_s",
-                "max_cocontraction_Nm",
-            ),
+        strict = (
+            "inertia_kgm2",
+            "relaxed_stiffness_Nm_per_rad",
+            "stiffness_gain_per_rad",
+            "motor_noise_hold_s",
+            "max_cocontraction_Nm",
         )
+        check_fields(self, dict.fromkeys(strict, positive), default=nonneg, numbers_only=True)
 
     def agent(self) -> AgentParams:
         """The SOIE agent of this wrist: K = K_0, D = D_0, H = [H_k, 0]."""
@@ -293,7 +240,8 @@ class LearningCurve:
     trial_variability: float = 0.2
 
     def __post_init__(self) -> None:
-        _check_fields(self, strict=("tau_trials", "solo_tau_trials"))
+        strict = ("tau_trials", "solo_tau_trials")
+        check_fields(self, dict.fromkeys(strict, positive), default=nonneg, numbers_only=True)
 
     def extra_cocontraction(self, trial_in_block: ArrayLike) -> FloatArray:
         """``c_extra exp(-j / tau)`` for trial j of a condition, Nm.
@@ -320,251 +268,6 @@ class LearningCurve:
         return final_lag_s + (self.initial_lag_s - final_lag_s) * np.exp(-j / self.solo_tau_trials)
 
 
-@dataclass(frozen=True)
-class HumanPopulation:
-    """Typical values and log-normal spreads of simulated participants.
-
-    Each ``*_spread`` is the standard deviation of ``log`` of the parameter's factor
-    around the typical value of ``hyper``, ``wrist`` or ``learning`` (0 gives identical
-    participants).
-
-    Attributes
-    ----------
-    hyper, wrist, learning : HumanHyper, WristParams, LearningCurve
-        Typical values.
-    effort_weight_spread, bias_spread, relaxed_spread, gain_spread, motor_noise_spread,
-    lag_spread, learning_spread : float
-        Spreads of R, both sensing biases (one common factor), K_0 and D_0 (one factor),
-        kappa, sigma_0, the final lag, and the extra cocontraction and tau: each
-        participant's value is the typical one times ``exp(spread z)``, ``z ~ N(0, 1)``, so
-        a spread is the std of the log of that factor (dimensionless).
-    emg_gain_Nm_per_mV, emg_offset_Nm : float
-        Typical calibration a (Nm/mV) and b (Nm) of each muscle. 20, 0.3.
-    emg_spread : float
-        Spread of a and b (independent per muscle). 0.3.
-    emg_noise_gain_mV, emg_baseline_mV : float
-        EMG std per unit activation and electrode noise std, mV (see
-        :func:`soie.analysis.emg.synthetic_emg`). 1.0, 0.005.
-    hold_accuracy : float
-        Relative std of the torque a participant produces in a calibration hold, a
-        fraction of the requested torque (dimensionless). 0.03.
-    centre_time_s : float
-        Typical time to bring the cursor back to the centre after the rest, s. 1.5.
-    break_probability : float
-        Chance, before a trial, that the participant takes a break instead. 0.03.
-    break_range_s : tuple of float
-        A break lasts a uniform time in this range, s. (10, 40).
-    """
-
-    hyper: HumanHyper = field(default_factory=HumanHyper)
-    wrist: WristParams = field(default_factory=WristParams)
-    learning: LearningCurve = field(default_factory=LearningCurve)
-    effort_weight_spread: float = 0.25
-    bias_spread: float = 0.10
-    relaxed_spread: float = 0.20
-    gain_spread: float = 0.15
-    motor_noise_spread: float = 0.30
-    lag_spread: float = 0.30
-    learning_spread: float = 0.30
-    emg_gain_Nm_per_mV: float = 20.0
-    emg_offset_Nm: float = 0.3
-    emg_spread: float = 0.30
-    emg_noise_gain_mV: float = 1.0
-    emg_baseline_mV: float = 0.005
-    hold_accuracy: float = 0.03
-    centre_time_s: float = 1.5
-    break_probability: float = 0.03
-    break_range_s: tuple[float, float] = (10.0, 40.0)
-
-    def __post_init__(self) -> None:
-        _check_fields(self, strict=("emg_gain_Nm_per_mV", "emg_offset_Nm", "emg_noise_gain_mV"))
-        if not 0.0 <= self.break_probability <= 1.0:
-            raise InputError(f"break_probability must be in [0, 1], got {self.break_probability!r}")
-        lo, hi = (float(v) for v in self.break_range_s)
-        if not (0 <= lo <= hi and math.isfinite(hi)):
-            raise InputError(
-                "break_range_s must be (low, high) with 0 <= low <= high, "
-                f"got {self.break_range_s!r}"
-            )
-
-
-@dataclass(frozen=True)
-class SimulatedHuman:
-    """One simulated participant.
-
-    Attributes
-    ----------
-    participant : int
-        Index in the cohort, 0-based.
-    seed : int
-        Root seed of the cohort; every random stream of this participant is
-        ``SeedSequence(seed, spawn_key=(participant, stream, ...))``.
-    hyper : HumanHyper
-        This participant's sensing biases and effort weight.
-    wrist : WristParams
-        This participant's wrist.
-    learning : LearningCurve
-        This participant's learning.
-    flexor, extensor : soie.analysis.emg.Calibration
-        The true ``tau = a u + b`` of each muscle (Nm from mV of envelope).
-    emg_noise_gain_mV, emg_baseline_mV : float
-        EMG synthesis settings, mV.
-    hold_accuracy : float
-        Relative std of a calibration hold's torque, a fraction of the requested torque
-        (dimensionless).
-    centre_time_s, break_probability, break_range_s
-        Start-gating behaviour (see :meth:`time_to_centre_s`).
-    """
-
-    participant: int
-    seed: int
-    hyper: HumanHyper
-    wrist: WristParams
-    learning: LearningCurve
-    flexor: Calibration
-    extensor: Calibration
-    emg_noise_gain_mV: float = 1.0
-    emg_baseline_mV: float = 0.005
-    hold_accuracy: float = 0.03
-    centre_time_s: float = 1.5
-    break_probability: float = 0.03
-    break_range_s: tuple[float, float] = (10.0, 40.0)
-
-    def rng(self, stream: int, *index: int) -> np.random.Generator:
-        """The generator of one random stream of this participant.
-
-        Further positional integers extend the key: the trial's index for streams 2, 3.
-
-        Parameters
-        ----------
-        stream : int
-            0 calibration, 1 start gating, 2 a trial's noise, 3 a trial's EMG.
-        """
-        key = (int(self.participant), int(stream), *(int(i) for i in index))
-        return np.random.default_rng(np.random.SeedSequence(int(self.seed), spawn_key=key))
-
-    def time_to_centre_s(self, rng: np.random.Generator) -> float:
-        """Seconds after the rest until the cursor is at the centre (a break sometimes).
-
-        ``centre_time_s`` times a log-normal factor (log-sd 0.3), plus, with probability
-        ``break_probability``, a break uniform in ``break_range_s``.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            The gating stream.
-        """
-        t = self.centre_time_s * math.exp(0.3 * float(rng.standard_normal()))
-        if float(rng.random()) < self.break_probability:
-            lo, hi = self.break_range_s
-            t += float(rng.uniform(lo, hi))
-        return t
-
-    def cocontraction_Nm(
-        self, lambda_star: ArrayLike, trial_in_block: ArrayLike, variation: ArrayLike = 0.0
-    ) -> FloatArray:
-        """Cocontraction of trial j of a condition whose SOIE optimum is ``lambda_star``, Nm.
-
-        ``(c* + c_extra exp(-j / tau)) exp(trial_variability z)`` for the trial's standard
-        normal draw ``z = variation``, clipped to ``[0, max_cocontraction_Nm]``.
-
-        Parameters
-        ----------
-        lambda_star : array_like
-            lambda* of the condition, dimensionless; broadcast together with
-            ``trial_in_block`` and ``variation``.
-        trial_in_block : array_like
-            j, 0-based.
-        variation : array_like
-            z, the trial's standard normal draw, dimensionless (0: none); same broadcast.
-        """
-        c = cocontraction_from_lambda(lambda_star, gain_per_rad=self.wrist.stiffness_gain_per_rad)
-        c = c + self.learning.extra_cocontraction(trial_in_block)
-        c = c * np.exp(self.learning.trial_variability * np.asarray(variation, dtype=float))
-        return np.clip(c, 0.0, self.wrist.max_cocontraction_Nm)
-
-
-def draw_humans(
-    n: int, *, seed: int = 0, population: HumanPopulation | None = None
-) -> list[SimulatedHuman]:
-    """Draw ``n`` simulated participants.
-
-    Participant i draws from ``SeedSequence(seed).spawn(n)[i]`` only, so participant i is
-    the same whatever ``n`` (>= i + 1).
-
-    Parameters
-    ----------
-    n : int
-        Number of participants, >= 0.
-    seed : int
-        Root seed, >= 0.
-    population : HumanPopulation, optional
-        Typical values and spreads.
-
-    Returns
-    -------
-    list of SimulatedHuman
-    """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-        raise InputError(f"number of participants must be an integer >= 0, got {n!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
-    pop = HumanPopulation() if population is None else population
-    out = []
-    for i, child in enumerate(np.random.SeedSequence(int(seed)).spawn(int(n))):
-        g = np.random.default_rng(child)
-
-        def factor(spread: float, gen: np.random.Generator = g) -> float:
-            return math.exp(spread * float(gen.standard_normal()))
-
-        r = factor(pop.effort_weight_spread)
-        b = factor(pop.bias_spread)
-        k0 = factor(pop.relaxed_spread)
-        kap = factor(pop.gain_spread)
-        mot = factor(pop.motor_noise_spread)
-        lag = factor(pop.lag_spread)
-        lc = factor(pop.learning_spread)
-        lt = factor(pop.learning_spread)
-        a_f, b_f, a_e, b_e = (factor(pop.emg_spread) for _ in range(4))
-        hyper = HumanHyper(
-            sharp_bias_deg=pop.hyper.sharp_bias_deg * b,
-            noisy_bias_deg=pop.hyper.noisy_bias_deg * b,
-            effort_weight=pop.hyper.effort_weight * r,
-        )
-        w = pop.wrist
-        wrist = replace(
-            w,
-            relaxed_stiffness_Nm_per_rad=w.relaxed_stiffness_Nm_per_rad * k0,
-            relaxed_damping_Nms_per_rad=w.relaxed_damping_Nms_per_rad * k0,
-            stiffness_gain_per_rad=w.stiffness_gain_per_rad * kap,
-            motor_noise_std_Nm=w.motor_noise_std_Nm * mot,
-            lag_s=w.lag_s * lag,
-        )
-        learning = replace(
-            pop.learning,
-            extra_cocontraction_Nm=pop.learning.extra_cocontraction_Nm * lc,
-            tau_trials=pop.learning.tau_trials * lt,
-        )
-        out.append(
-            SimulatedHuman(
-                participant=i,
-                seed=int(seed),
-                hyper=hyper,
-                wrist=wrist,
-                learning=learning,
-                flexor=Calibration(a=pop.emg_gain_Nm_per_mV * a_f, b=pop.emg_offset_Nm * b_f),
-                extensor=Calibration(a=pop.emg_gain_Nm_per_mV * a_e, b=pop.emg_offset_Nm * b_e),
-                emg_noise_gain_mV=pop.emg_noise_gain_mV,
-                emg_baseline_mV=pop.emg_baseline_mV,
-                hold_accuracy=pop.hold_accuracy,
-                centre_time_s=pop.centre_time_s,
-                break_probability=pop.break_probability,
-                break_range_s=(float(pop.break_range_s[0]), float(pop.break_range_s[1])),
-            )
-        )
-    return out
-
-
 # ------------------------------------------------------------------------------ SOIE choice
 
 
@@ -578,7 +281,7 @@ def cocontraction_from_lambda(lam: ArrayLike, *, gain_per_rad: float = 10.0) -> 
     gain_per_rad : float
         kappa, Nm/rad of stiffness per Nm of cocontraction. Default 10.
     """
-    k = _finite("gain_per_rad", gain_per_rad, strict=True)
+    k = positive("gain_per_rad", gain_per_rad)
     return np.asarray(lam, dtype=float) * DEG_PER_RAD / k
 
 
@@ -594,7 +297,7 @@ def lambda_from_cocontraction(
     gain_per_rad : float
         kappa, Nm/rad of stiffness per Nm of cocontraction. Default 10.
     """
-    k = _finite("gain_per_rad", gain_per_rad, strict=True)
+    k = positive("gain_per_rad", gain_per_rad)
     return np.asarray(cocontraction_Nm, dtype=float) * k / DEG_PER_RAD
 
 
@@ -745,13 +448,10 @@ def effective_partner_bias_deg(
     """
     d = np.asarray(robot_bias_deg, dtype=float)
     kr = np.asarray(robot_stiffness_Nm_per_rad, dtype=float)
-    k = _finite("spring_Nm_per_rad", spring_Nm_per_rad)
+    k = nonneg("spring_Nm_per_rad", spring_Nm_per_rad)
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(kr + k > 0, kr / (kr + k), 0.0)
     return np.asarray(floor_deg + np.abs(d) * share, dtype=float)
-
-
-# ------------------------------------------------------------------------------ the loop
 
 
 def dyad_reference_noise_rad(
@@ -805,198 +505,3 @@ def dyad_reference_noise_rad(
     dv = lagged_target_rad[..., 1] - target_rad[..., 1] + offset_velocity_deg_s / DEG_PER_RAD
     da = lagged_target_rad[..., 2] - target_rad[..., 2]
     return np.asarray(dp + (d * dv + inertia_kgm2 * da + motor_noise_Nm) / k, dtype=float)
-
-
-def muscle_torques(net_Nm: ArrayLike, cocontraction_Nm: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Flexor and extensor torque magnitudes for a net torque and a cocontraction, Nm.
-
-    ``tau_f = c + max(u, 0)``, ``tau_e = c + max(-u, 0)`` (flexion positive), so that
-    ``tau_f - tau_e = u`` and ``min(tau_f, tau_e) = c``.
-
-    Parameters
-    ----------
-    net_Nm : array_like
-        Net active wrist torque u, Nm.
-    cocontraction_Nm : array_like
-        c >= 0, Nm; broadcast against ``net_Nm``.
-
-    Returns
-    -------
-    tau_f, tau_e : ndarray
-        Magnitudes, Nm, >= 0.
-    """
-    u = np.asarray(net_Nm, dtype=float)
-    c = np.asarray(cocontraction_Nm, dtype=float)
-    if np.any(c < 0):
-        raise InputError("cocontraction must be >= 0")
-    return np.asarray(c + np.maximum(u, 0.0)), np.asarray(c + np.maximum(-u, 0.0))
-
-
-def emg_activation(
-    torque_Nm: ArrayLike,
-    calibration: Calibration,
-    *,
-    noise_gain_mV: float = 1.0,
-    baseline_mV: float = 0.005,
-) -> FloatArray:
-    """Activation whose expected EMG envelope is ``(tau - b) / a`` (at least the noise floor).
-
-    Inverts :func:`soie.analysis.emg.expected_envelope`:
-    ``sqrt(2/pi) sqrt((g x)^2 + s0^2) = max((tau - b) / a, sqrt(2/pi) s0)``.
-
-    Parameters
-    ----------
-    torque_Nm : array_like
-        Muscle torque magnitude, Nm.
-    calibration : Calibration
-        The muscle's true a (Nm/mV), b (Nm).
-    noise_gain_mV, baseline_mV : float
-        g and s0 of the EMG synthesis, mV.
-
-    Returns
-    -------
-    ndarray
-        Activation >= 0.
-    """
-    tau = np.asarray(torque_Nm, dtype=float)
-    floor = _MEAN_ABS_NORMAL * baseline_mV
-    env = np.maximum((tau - calibration.b) / calibration.a, floor)
-    sd2 = (env / _MEAN_ABS_NORMAL) ** 2 - baseline_mV**2
-    return np.asarray(np.sqrt(np.maximum(sd2, 0.0)) / noise_gain_mV)
-
-
-def synthetic_muscle_emg(
-    human: SimulatedHuman,
-    tau_flexor_Nm: ArrayLike,
-    tau_extensor_Nm: ArrayLike,
-    rng: np.random.Generator,
-    *,
-    fs_hz: float = 100.0,
-) -> tuple[FloatArray, FloatArray]:
-    """Flexor and extensor EMG of a participant for given muscle torques, mV.
-
-    Parameters
-    ----------
-    human : SimulatedHuman
-    tau_flexor_Nm, tau_extensor_Nm : array_like, shape (..., n_samples)
-        Muscle torque magnitudes, Nm.
-    rng : numpy.random.Generator
-        Draws the flexor's noise first, then the extensor's.
-    fs_hz : float
-        Sampling rate, Hz. 100 (the paper's EMG rate).
-
-    Returns
-    -------
-    emg_flexor, emg_extensor : ndarray, shape (..., n_samples)
-    """
-    g, s0 = human.emg_noise_gain_mV, human.emg_baseline_mV
-    act_f = emg_activation(tau_flexor_Nm, human.flexor, noise_gain_mV=g, baseline_mV=s0)
-    act_e = emg_activation(tau_extensor_Nm, human.extensor, noise_gain_mV=g, baseline_mV=s0)
-    return (
-        synthetic_emg(act_f, fs_hz, rng, noise_gain=g, baseline_mV=s0),
-        synthetic_emg(act_e, fs_hz, rng, noise_gain=g, baseline_mV=s0),
-    )
-
-
-@dataclass(frozen=True, eq=False)
-class CalibrationRecording:
-    """EMG of the isometric calibration (flexion then extension holds).
-
-    Attributes
-    ----------
-    time_s : ndarray, shape (n,)
-    emg_flexor_mV, emg_extensor_mV : ndarray, shape (n,)
-    flexion_Nm, extension_Nm : ndarray, shape (n,)
-        Requested torque magnitudes (0 at rest).
-    produced_flexion_Nm, produced_extension_Nm : ndarray, shape (n,)
-        The torques actually produced (the requested ones within the hold accuracy).
-    fs_hz : float
-    protocol : CalibrationProtocol
-    """
-
-    time_s: FloatArray
-    emg_flexor_mV: FloatArray
-    emg_extensor_mV: FloatArray
-    flexion_Nm: FloatArray
-    extension_Nm: FloatArray
-    produced_flexion_Nm: FloatArray
-    produced_extension_Nm: FloatArray
-    fs_hz: float
-    protocol: CalibrationProtocol
-
-
-def calibration_recording(
-    human: SimulatedHuman,
-    rng: np.random.Generator | None = None,
-    *,
-    protocol: CalibrationProtocol | None = None,
-    fs_hz: float = 100.0,
-) -> CalibrationRecording:
-    """Simulate a participant's calibration: EMG while holding 1, 2, 3, 4 Nm.
-
-    During each hold the participant produces the requested torque times ``1 + e``,
-    ``e ~ N(0, hold_accuracy^2)`` (one per hold), with the antagonist at rest.
-
-    Parameters
-    ----------
-    human : SimulatedHuman
-    rng : numpy.random.Generator, optional
-        Default: the participant's calibration stream.
-    protocol : CalibrationProtocol, optional
-        The paper's (:func:`soie.analysis.emg.calibration_protocol`) by default.
-    fs_hz : float
-        EMG rate, Hz. 100.
-    """
-    proto = calibration_protocol() if protocol is None else protocol
-    g = human.rng(0) if rng is None else rng
-    t, flex, ext = proto.target_torques(fs_hz)
-    segs = proto.segments()
-    prod = {"flexion": flex.copy(), "extension": ext.copy()}
-    for direction, start, stop in zip(
-        segs["direction"],
-        segs["start_s"].to_numpy(float),
-        segs["stop_s"].to_numpy(float),
-        strict=True,
-    ):
-        on = (t >= start) & (t < stop)
-        prod[str(direction)][on] *= 1.0 + human.hold_accuracy * float(g.standard_normal())
-    emg_f, emg_e = synthetic_muscle_emg(human, prod["flexion"], prod["extension"], g, fs_hz=fs_hz)
-    return CalibrationRecording(
-        time_s=t,
-        emg_flexor_mV=emg_f,
-        emg_extensor_mV=emg_e,
-        flexion_Nm=flex,
-        extension_Nm=ext,
-        produced_flexion_Nm=prod["flexion"],
-        produced_extension_Nm=prod["extension"],
-        fs_hz=float(fs_hz),
-        protocol=proto,
-    )
-
-
-def fit_muscle_calibration(recording: CalibrationRecording) -> tuple[Calibration, Calibration]:
-    """Fit ``tau = a u + b`` (a, b > 0) for the flexor and the extensor of a recording.
-
-    Envelope (:func:`soie.analysis.emg.envelope`), mean envelope per hold
-    (:func:`soie.analysis.emg.hold_levels`), bounded least squares against the requested
-    torques (:func:`soie.analysis.emg.fit_calibration`).
-
-    Parameters
-    ----------
-    recording : CalibrationRecording
-        From :func:`calibration_recording` (or a device).
-
-    Returns
-    -------
-    flexor, extensor : Calibration
-    """
-    out = []
-    pairs: tuple[tuple[FloatArray, Literal["flexion", "extension"]], ...] = (
-        (recording.emg_flexor_mV, "flexion"),
-        (recording.emg_extensor_mV, "extension"),
-    )
-    for emg, direction in pairs:
-        env = envelope(emg, recording.fs_hz)
-        levels, torques = hold_levels(env, recording.fs_hz, direction, recording.protocol)
-        out.append(fit_calibration(levels, torques))
-    return out[0], out[1]

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
+from soie._validate import check_fields, positive
 from soie.model import DEG_PER_RAD
 
 __all__ = [
@@ -54,10 +55,7 @@ class TargetSpec:
     t0_max_s: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("amplitude_deg", "alpha_rad_s", "beta_rad_s", "duration_s", "t0_max_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise InputError(f"target {name} must be a finite number > 0, got {v!r}")
+        check_fields(self, default=positive)
 
     def zeros(self) -> FloatArray:
         """The candidate start phases t0 (s): zeros of q* in [0, t0_max_s], increasing."""

@@ -34,70 +34,24 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
+from soie._validate import check_fields, nonneg, positive
 
 __all__ = [
     "CloudTrials",
     "DiskTrials",
     "DotCloud",
     "SharpDisk",
-    "VisualTrials",
     "cloud_offset_rms_deg",
     "draw_visual",
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _positive(name: str, value: float, *, strict: bool = True) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v < 0 or (strict and v == 0):
-        raise InputError(
-            f"{name} must be a finite number {'>' if strict else '>='} 0, got {value!r}"
-        )
-    return v
-
-
-class VisualTrials(Protocol):
-    """The perceived-target offset of a batch of trials (what :func:`draw_visual` returns)."""
-
-    @property
-    def n_trials(self) -> int:
-        """Number of trials."""
-        ...
-
-    def offset_deg(self, t_s: ArrayLike) -> FloatArray:
-        """Offset of the perceived target from the true target, deg.
-
-        Parameters
-        ----------
-        t_s : array_like
-            Trial times, s.
-
-        Returns
-        -------
-        ndarray, shape (*t.shape, n_trials)
-        """
-        ...
-
-    def offset_velocity_deg_s(self, t_s: ArrayLike) -> FloatArray:
-        """Time derivative of :meth:`offset_deg`, deg/s.
-
-        Parameters
-        ----------
-        t_s : array_like
-            Trial times, s.
-
-        Returns
-        -------
-        ndarray, shape (*t.shape, n_trials)
-        """
-        ...
 
 
 # ------------------------------------------------------------------------------ the disk
@@ -119,10 +73,7 @@ class SharpDisk:
     bias_std_deg: float = 0.5
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "diameter_mm", _positive("diameter_mm", self.diameter_mm))
-        object.__setattr__(
-            self, "bias_std_deg", _positive("bias_std_deg", self.bias_std_deg, strict=False)
-        )
+        check_fields(self, {"diameter_mm": positive, "bias_std_deg": nonneg})
 
     def draw(
         self, rng: np.random.Generator | Sequence[np.random.Generator], n_trials: int = 1
@@ -228,11 +179,10 @@ class DotCloud:
     def __post_init__(self) -> None:
         if isinstance(self.n_dots, bool) or not isinstance(self.n_dots, int) or self.n_dots < 1:
             raise InputError(f"n_dots must be an integer >= 1, got {self.n_dots!r}")
-        for name in ("vertical_std_mm", "angular_std_deg", "angular_velocity_std_deg_s"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name), strict=False))
-        object.__setattr__(
-            self, "replace_period_s", _positive("replace_period_s", self.replace_period_s)
+        rules = dict.fromkeys(
+            ("vertical_std_mm", "angular_std_deg", "angular_velocity_std_deg_s"), nonneg
         )
+        check_fields(self, {**rules, "replace_period_s": positive}, default=None)
 
     @property
     def lifetime_s(self) -> float:
@@ -247,7 +197,7 @@ class DotCloud:
         duration_s : float
             Trial length, s.
         """
-        d = _positive("duration_s", duration_s, strict=False)
+        d = nonneg("duration_s", duration_s)
         return self.n_dots + math.floor(d / self.replace_period_s + 1e-9) + 1
 
     def draw(
