@@ -18,11 +18,12 @@ hold, as a DAQ output does). Between samples the handles are linear time-invaria
     x[k+1] = Phi x[k] + Gamma w[k],   Phi = e^{A dt},   Gamma = int_0^dt e^{A s} ds B
 
 from one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] dt``
-(:func:`zoh_discretise`). This is unconditionally stable and has no truncation error:
-the only approximation is the hold itself, which is what the real controller does. An
-explicit Euler step of the same system would be unstable for an undamped spring
-(growth factor ``sqrt(1 + (omega dt)^2)`` per step); a semi-implicit step would be stable
-but O(dt) in phase.
+(:func:`zoh_discretise`: the step of the SOIE moments, :func:`soie.moments.discrete_step`).
+This is unconditionally stable and exact to rounding (the exponential's series is truncated
+below 1e-16 relative): the only approximation is the hold itself, which is what the real
+controller does. An explicit Euler step of the same system would be unstable for an
+undamped spring (growth factor ``sqrt(1 + (omega dt)^2)`` per step); a semi-implicit step
+would be stable but O(dt) in phase.
 
 Sensors
 -------
@@ -39,12 +40,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
 
 from soie._errors import InputError
 from soie._validate import check_fields, finite, nonneg, positive
 from soie.control.controller import Sensors
-from soie.model import DEG_PER_RAD
+from soie.model import DEG_PER_RAD, LinearAgent
+from soie.moments import discrete_step
 from soie.sim.target import ROBOT_ROBOT_TARGET, MultisineTarget
 
 __all__ = [
@@ -148,31 +149,36 @@ class Hi5Params:
 def zoh_discretise(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]:
     """Exact zero-order-hold discretisation of ``xdot = A x + B w``.
 
+    The plant is the open loop of :class:`soie.model.LinearAgent` (no connection, no gain),
+    stepped by the core's exact hold, :func:`soie.moments.discrete_step`: one matrix
+    exponential of ``[[A, B], [0, 0]] dt``, so the simulation and the SOIE moments share
+    one definition of the step.
+
     Parameters
     ----------
-    A : array_like, shape (n, n)
-        State matrix.
-    B : array_like, shape (n, m)
-        Input matrix.
+    A : array_like, shape (2n, 2n)
+        State matrix: positions then velocities.
+    B : array_like, shape (2n, n)
+        Input matrix, one input per joint.
     dt : float
         Hold period, s.
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
+    Phi : ndarray, shape (2n, 2n)
         ``e^{A dt}``.
-    Gamma : ndarray, shape (n, m)
+    Gamma : ndarray, shape (2n, n)
         ``int_0^dt e^{A s} ds B``, so that ``x[k+1] = Phi x[k] + Gamma w[k]`` exactly for
         ``w`` held over the step.
     """
     a = np.asarray(A, dtype=float)
     b = np.asarray(B, dtype=float)
-    n, m = a.shape[0], b.shape[1]
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = a
-    aug[:n, n:] = b
-    e = expm(aug * dt)
-    return e[:n, :n].copy(), e[:n, n:].copy()
+    n = b.shape[1]
+    if a.shape != (2 * n, 2 * n) or b.shape != (2 * n, n):
+        raise InputError(f"A and B must have shapes (2n, 2n) and (2n, n), got {a.shape}, {b.shape}")
+    open_loop = LinearAgent(A=a, B=b, H=np.zeros((n, 2 * n)), rho_s=0.0)
+    phi, gam = discrete_step(open_loop, np.zeros(n), dt)
+    return np.ascontiguousarray(phi), np.ascontiguousarray(gam)
 
 
 def sense_torque(
