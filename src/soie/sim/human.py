@@ -39,7 +39,7 @@ Noise and learning
     solo trials (0.15 s to 0.03 s). In each new condition the wrist starts with extra
     cocontraction that decays over the trials, ``c_j = c* + c_extra exp(-j / tau)``
     (``tau`` 1 trial), so that early trials differ and the last four are flat, and
-    varies from trial to trial by a log-normal factor (log-sd 0.2) (:class:`LearningCurve`).
+    varies from trial to trial by a log-normal factor (log-sd 0.2): :class:`LearningCurve`.
 """
 
 from __future__ import annotations
