@@ -104,8 +104,8 @@ def predict_conditions(
     """lambda* and predicted error of P hyper-parameter sets in C conditions, batched.
 
     Condition XY gives the own bias of feedback X and the haptic bias of feedback Y
-    (:func:`condition_biases`); all P x C impedance choices are one batched SOIE optimisation
-    (:func:`soie.sim.human.soie_lambda`).
+    (:func:`~soie.experiments.human_data.condition_biases`); all P x C impedance choices are one
+    batched SOIE optimisation (:func:`soie.sim.human.soie_lambda`).
 
     Parameters
     ----------
@@ -155,7 +155,7 @@ def predict_human_human(
     cost : CostParams, optional
         Paper defaults.
     conditions : tuple of str
-        A subset of :data:`CONDITIONS`.
+        A subset of :data:`~soie.experiments.human_data.CONDITIONS`.
 
     Returns
     -------
