@@ -16,7 +16,7 @@ from soie.experiments.protocol import (
     run_session,
     trial_specs,
 )
-from soie.sim.human import draw_humans
+from soie.sim.population import draw_humans
 
 
 def test_one_participant_alone_gives_its_cohort_trials(

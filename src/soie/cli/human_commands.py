@@ -102,17 +102,19 @@ def register(sub: Any) -> None:
 
 def _fit_human(args: argparse.Namespace) -> int:
     from soie.experiments.human_human import run_human_human
+    from soie.figures.fig3_human_human import result_figure
 
     result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
-    result.save(args.out)
+    result.save(args.out, figure=result_figure(result))
     return _report_human(result.summary, args)
 
 
 def _human_human(args: argparse.Namespace) -> int:
     from soie.experiments.human_human import run_human_human
+    from soie.figures.fig3_human_human import result_figure
 
     result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
-    result.save(args.out)
+    result.save(args.out, figure=result_figure(result))
     return _report_human(result.summary, args)
 
 

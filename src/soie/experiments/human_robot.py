@@ -56,7 +56,7 @@ from soie.model import DEG_PER_RAD
 from soie.optimize import optimal_impedance
 from soie.parallel import check_executor, parallel_map
 from soie.params import HUMAN_ROBOT_CONDITIONS
-from soie.sim.human import SimulatedHuman, draw_humans
+from soie.sim.population import SimulatedHuman, draw_humans
 
 __all__ = [
     "PARTICIPANTS_PER_TASK",

@@ -43,15 +43,10 @@ from soie.experiments.protocol import CalibrationResult, TrialSpec
 from soie.model import DEG_PER_RAD
 from soie.params import SOIEParams, paper_defaults
 from soie.sim.dyad import DyadParams, simulate_dyad
+from soie.sim.emg import muscle_torques, synthetic_muscle_emg
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
-from soie.sim.human import (
-    SimulatedHuman,
-    dyad_reference_noise_rad,
-    effective_partner_bias_deg,
-    muscle_torques,
-    soie_lambda,
-    synthetic_muscle_emg,
-)
+from soie.sim.human import dyad_reference_noise_rad, effective_partner_bias_deg, soie_lambda
+from soie.sim.population import SimulatedHuman
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
 from soie.sim.visual import DotCloud, SharpDisk
 

@@ -2,7 +2,7 @@
 
 :func:`soie.experiments.protocol.run_session` drives a participant through calibration,
 start gating and trials; :class:`SimulatedParticipant` answers with a simulated wrist
-(:class:`soie.sim.human.SimulatedHuman`) and runs its trials through
+(:class:`soie.sim.population.SimulatedHuman`) and runs its trials through
 :func:`soie.experiments.human_robot_sim.simulate_trials`. A device session drives a real
 participant through the same protocol.
 """
@@ -17,7 +17,8 @@ from soie._errors import InputError
 from soie.analysis.emg import CalibrationProtocol
 from soie.experiments.human_robot_sim import HumanRobotSettings, simulate_trials
 from soie.experiments.protocol import CalibrationResult, TrialSpec
-from soie.sim.human import SimulatedHuman, calibration_recording, fit_muscle_calibration
+from soie.sim.emg import calibration_recording, fit_muscle_calibration
+from soie.sim.population import SimulatedHuman
 
 __all__ = ["SimulatedParticipant"]
 

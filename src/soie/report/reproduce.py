@@ -235,9 +235,10 @@ def _figures(paths: dict[str, Path]) -> list[Path]:
 
 def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
     from soie.experiments.human_human import run_human_human
+    from soie.figures.fig3_human_human import result_figure
 
     r = run_human_human(seed=seed, quick=quick)
-    paths = r.save(out)
+    paths = r.save(out, figure=result_figure(r))
     s = r.summary
     pat = s["pattern"]
     fit = s["fit"]

@@ -18,11 +18,12 @@ hold, as a DAQ output does). Between samples the handles are linear time-invaria
     x[k+1] = Phi x[k] + Gamma w[k],   Phi = e^{A dt},   Gamma = int_0^dt e^{A s} ds B
 
 from one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] dt``
-(:func:`zoh_discretise`). This is unconditionally stable and has no truncation error:
-the only approximation is the hold itself, which is what the real controller does. An
-explicit Euler step of the same system would be unstable for an undamped spring
-(growth factor ``sqrt(1 + (omega dt)^2)`` per step); a semi-implicit step would be stable
-but O(dt) in phase.
+(:func:`zoh_discretise`: the step of the SOIE moments, :func:`soie.moments.discrete_step`).
+This is unconditionally stable and exact to rounding (the exponential's series is truncated
+below 1e-16 relative): the only approximation is the hold itself, which is what the real
+controller does. An explicit Euler step of the same system would be unstable for an
+undamped spring (growth factor ``sqrt(1 + (omega dt)^2)`` per step); a semi-implicit step
+would be stable but O(dt) in phase.
 
 Sensors
 -------
@@ -39,11 +40,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import expm
 
 from soie._errors import InputError
+from soie._validate import check_fields, finite, nonneg, positive
 from soie.control.controller import Sensors
-from soie.model import DEG_PER_RAD
+from soie.model import DEG_PER_RAD, LinearAgent
+from soie.moments import discrete_step
 from soie.sim.target import ROBOT_ROBOT_TARGET, MultisineTarget
 
 __all__ = [
@@ -77,11 +79,7 @@ class RelaxedHand:
     damping_Nms_per_rad: float = 0.064
 
     def __post_init__(self) -> None:
-        for name in ("stiffness_Nm_per_rad", "damping_Nms_per_rad"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v >= 0):
-                raise InputError(f"hand {name} must be finite and >= 0, got {v!r}")
-            object.__setattr__(self, name, v)
+        check_fields(self, default=nonneg)
 
 
 @dataclass(frozen=True)
@@ -118,19 +116,13 @@ class Hi5Params:
     hand: RelaxedHand | None = field(default=None)
 
     def __post_init__(self) -> None:
-        for name, strict in (
-            ("inertia_kgm2", True),
-            ("motor_max_torque_Nm", True),
-            ("torque_sensor_range_Nm", True),
-            ("torque_noise_std_Nm", False),
-            ("encoder_resolution_rad", False),
-            ("control_period_s", True),
-            ("record_period_s", True),
-        ):
-            v = float(getattr(self, name))
-            if not math.isfinite(v) or v < 0 or (strict and v == 0):
-                raise InputError(f"Hi5 {name} must be finite and {'>' if strict else '>='} 0")
-            object.__setattr__(self, name, v)
+        # Every number is > 0 but the two sensor imperfections, which may be 0 (none).
+        check_fields(
+            self,
+            {"torque_noise_std_Nm": nonneg, "encoder_resolution_rad": nonneg},
+            default=positive,
+            numbers_only=True,
+        )
         if self.hand is not None and not isinstance(self.hand, RelaxedHand):
             raise InputError("Hi5 hand must be a RelaxedHand or None")
 
@@ -157,31 +149,36 @@ class Hi5Params:
 def zoh_discretise(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]:
     """Exact zero-order-hold discretisation of ``xdot = A x + B w``.
 
+    The plant is the open loop of :class:`soie.model.LinearAgent` (no connection, no gain),
+    stepped by the core's exact hold, :func:`soie.moments.discrete_step`: one matrix
+    exponential of ``[[A, B], [0, 0]] dt``, so the simulation and the SOIE moments share
+    one definition of the step.
+
     Parameters
     ----------
-    A : array_like, shape (n, n)
-        State matrix.
-    B : array_like, shape (n, m)
-        Input matrix.
+    A : array_like, shape (2n, 2n)
+        State matrix: positions then velocities.
+    B : array_like, shape (2n, n)
+        Input matrix, one input per joint.
     dt : float
         Hold period, s.
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
+    Phi : ndarray, shape (2n, 2n)
         ``e^{A dt}``.
-    Gamma : ndarray, shape (n, m)
+    Gamma : ndarray, shape (2n, n)
         ``int_0^dt e^{A s} ds B``, so that ``x[k+1] = Phi x[k] + Gamma w[k]`` exactly for
         ``w`` held over the step.
     """
     a = np.asarray(A, dtype=float)
     b = np.asarray(B, dtype=float)
-    n, m = a.shape[0], b.shape[1]
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n] = a
-    aug[:n, n:] = b
-    e = expm(aug * dt)
-    return e[:n, :n].copy(), e[:n, n:].copy()
+    n = b.shape[1]
+    if a.shape != (2 * n, 2 * n) or b.shape != (2 * n, n):
+        raise InputError(f"A and B must have shapes (2n, 2n) and (2n, n), got {a.shape}, {b.shape}")
+    open_loop = LinearAgent(A=a, B=b, H=np.zeros((n, 2 * n)), rho_s=0.0)
+    phi, gam = discrete_step(open_loop, np.zeros(n), dt)
+    return np.ascontiguousarray(phi), np.ascontiguousarray(gam)
 
 
 def sense_torque(
@@ -255,14 +252,10 @@ class SimDevice:
         self.target = ROBOT_ROBOT_TARGET.at(0.0) if target is None else target
         if np.ndim(self.target.t0_s) != 0:
             raise InputError("SimDevice drives one handle: give a target with a scalar t0")
-        if not (math.isfinite(spring_Nm_per_rad) and spring_Nm_per_rad >= 0):
-            raise InputError("spring stiffness must be finite and >= 0")
-        if not (math.isfinite(own_std_deg) and own_std_deg >= 0):
-            raise InputError("own_std_deg must be finite and >= 0")
         self.rng = np.random.default_rng(0) if rng is None else rng
-        self.spring = float(spring_Nm_per_rad)
-        self._bias = float(own_bias_deg) / DEG_PER_RAD
-        self._std = float(own_std_deg) / DEG_PER_RAD
+        self.spring = nonneg("spring_Nm_per_rad", spring_Nm_per_rad)
+        self._bias = finite("own_bias_deg", own_bias_deg) / DEG_PER_RAD
+        self._std = nonneg("own_std_deg", own_std_deg) / DEG_PER_RAD
         self.dt = self.hi5.control_period_s
         i = self.hi5.inertia_kgm2
         kh = self.hi5.hand_stiffness_Nm_per_rad
