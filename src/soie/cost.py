@@ -19,7 +19,7 @@ from soie.model import LinearAgent, NoiseModel
 from soie.moments import discrete_step
 from soie.params import CostParams
 
-__all__ = ["cost_from_moments", "effort_term", "exact_cost", "weight_matrices"]
+__all__ = ["cost_from_moments", "effort_term", "exact_cost", "transition", "weight_matrices"]
 
 
 def weight_matrices(
@@ -103,10 +103,30 @@ def cost_from_moments(
     return np.asarray(run + term + effort_term(a, cost))
 
 
-def _transition(
+def transition(
     Phi: NDArray[np.float64], g: NDArray[np.float64], W: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """The (d^2 + d + 1)-square matrix T with y+ = T y, y = (vec M, m, 1), row-major vec."""
+    """The linear one-step map of the first and second moments, ``y+ = T y``.
+
+    With the step ``x+ = Phi x + w``, ``E[w] = g`` and ``Cov[w] = W``, the second moment
+    ``M = P + m m'`` and the mean m move together linearly: ``y = (vec M, m, 1)`` (row-major
+    vec) obeys ``y+ = T y``.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (*batch, d, d)
+        State transition of one step (d = 2n: positions in deg, velocities in deg/s).
+    g : ndarray, shape (*batch, d)
+        Mean of the held noise's contribution over the step, deg and deg/s.
+    W : ndarray, shape (*batch, d, d)
+        Its covariance, same units squared.
+
+    Returns
+    -------
+    ndarray, shape (*batch, d^2 + d + 1, d^2 + d + 1)
+        T; its blocks map those of y (the state's units squared, the state's units, 1)
+        onto each other.
+    """
     *batch, d, _ = Phi.shape
     k = d * d
     T = np.zeros((*batch, k + d + 1, k + d + 1))
@@ -181,7 +201,7 @@ def exact_cost(
     Phi = np.broadcast_to(Phi, (*batch, d, d))
     g = np.broadcast_to(g, (*batch, d))
     W = np.broadcast_to(W, (*batch, d, d))
-    T = _transition(Phi, g, W)
+    T = transition(Phi, g, W)
     TN, SN = _power_and_sum(T, cost.n_steps)
     m_init = np.zeros(d) if m0 is None else np.asarray(m0, dtype=float)
     P_init = np.zeros((d, d)) if P0 is None else np.asarray(P0, dtype=float)

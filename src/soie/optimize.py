@@ -19,7 +19,7 @@ from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.params import CostParams, SOIEParams
 
-__all__ = ["OptimalImpedance", "optimal_impedance", "optimize_conditions"]
+__all__ = ["BatchOptimum", "OptimalImpedance", "optimal_impedance", "optimize_conditions"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +70,25 @@ class OptimalImpedance:
 
 
 @dataclass(frozen=True, eq=False)
-class _BatchResult:
+class BatchOptimum:
+    """lambda* for a batch of C noise conditions, from :func:`optimize_conditions`.
+
+    Attributes
+    ----------
+    lam : ndarray, shape (C,)
+        lambda* of each condition, dimensionless.
+    cost : ndarray, shape (C,)
+        Jbar(lambda*), dimensionless.
+    se : ndarray, shape (C,)
+        Its standard error (0 for the exact method), same units.
+    at_bound : ndarray of bool, shape (C,)
+        lambda* is on lambda_min or lambda_max.
+    grid : ndarray, shape (G,)
+        The lambdas of the first grid, dimensionless.
+    grid_cost : ndarray, shape (C, G)
+        Jbar on that grid for each condition (inf where the estimate diverged).
+    """
+
     lam: NDArray[np.float64]
     cost: NDArray[np.float64]
     se: NDArray[np.float64]
@@ -88,7 +106,7 @@ def optimize_conditions(
     grid_points: int = 101,
     zoom_points: int = 21,
     zoom_levels: int = 2,
-) -> _BatchResult:
+) -> BatchOptimum:
     """lambda* for a batch of C noise conditions of a one-joint agent.
 
     Parameters
@@ -110,7 +128,7 @@ def optimize_conditions(
 
     Returns
     -------
-    result : object
+    BatchOptimum
         ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G);
         lambda dimensionless, the costs Jbar.
     """
@@ -194,7 +212,7 @@ def optimize_conditions(
         best_cost = np.where(take, vc[:, 0], best_cost)
     span = hi - lo
     at_bound = (best_lam <= lo + 1e-9 * span) | (best_lam >= hi - 1e-9 * span)
-    return _BatchResult(
+    return BatchOptimum(
         lam=best_lam, cost=best_cost, se=best_se, at_bound=at_bound, grid=grid, grid_cost=grid_cost
     )
 

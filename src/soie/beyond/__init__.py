@@ -1,24 +1,23 @@
 """Beyond the paper: two agents, time-varying impedance, n joints, online adaptation.
 
-- :mod:`soie.beyond.two_agent`: both agents modelled (4-D closed loop, exact moments), each
-  agent's best response to the other, iterated to a fixed point.
+- :mod:`soie.beyond.two_agent`: both agents modelled (the joint system of :mod:`soie.joint`),
+  each agent's best response to the other (batched in :mod:`soie.beyond.response`),
+  iterated to a fixed point.
 - :mod:`soie.beyond.schedule`: lambda(t) on a knot grid, optimised over the exact moment
   equations with a hand-derived adjoint gradient (L-BFGS-B).
 - :mod:`soie.beyond.multijoint`: lambda per joint for n joints with coupled inertia.
-- :mod:`soie.beyond.adapt`: online estimation of the noise condition and a rate-limited,
-  hysteretic gain schedule, run in the two-handle simulation.
-- :mod:`soie.beyond.figures`: one figure for each.
+- :mod:`soie.beyond.adapt`: the online estimation of the noise condition and the
+  rate-limited, hysteretic gain schedule of :mod:`soie.control.adaptive`, run in the
+  two-handle simulation.
+
+Their figures are in :mod:`soie.figures.beyond`. The joint model, the adaptive controller
+and its settings are re-exported here for convenience.
 """
 
 from __future__ import annotations
 
 from soie.beyond.adapt import (
     AdaptationResult,
-    AdaptationSettings,
-    AdaptiveController,
-    ImpedanceAdapter,
-    NoiseEstimate,
-    NoiseEstimator,
     adaptation_map,
     settling_time,
     simulate_adaptation,
@@ -34,17 +33,20 @@ from soie.beyond.schedule import (
     time_varying_cost,
 )
 from soie.beyond.two_agent import (
-    Dyad,
-    DyadMember,
     FixedPoint,
     FixedPointMap,
     best_response,
     fixed_point,
     fixed_point_map,
-    joint_system,
-    two_agent_costs,
-    two_agent_moments,
 )
+from soie.control.adaptive import (
+    AdaptationSettings,
+    AdaptiveController,
+    ImpedanceAdapter,
+    NoiseEstimate,
+    NoiseEstimator,
+)
+from soie.joint import Dyad, DyadMember, joint_system, two_agent_costs, two_agent_moments
 
 __all__ = [
     "AdaptationResult",

@@ -14,7 +14,7 @@ schedule this is exactly :func:`soie.cost.exact_cost` (tested).
 Gradient (hand-derived adjoint)
 -------------------------------
 In the augmented second moment ``y = (vec M, m, 1)``, ``M = P + m m'``, one step is linear,
-``y_{k+1} = T_k y_k`` (``soie.cost._transition`` of (Phi_k, g_k, W_k) with
+``y_{k+1} = T_k y_k`` (:func:`soie.cost.transition` of (Phi_k, g_k, W_k) with
 ``g_k = G_k E[s_k]``, ``W_k = G_k Var(s_k) G_k'``), and the error part of Jbar is
 ``sum_i c' y_i + c_T' y_N``. The adjoint ``a_i = dJ/dy_i`` runs backwards:
 ``a_N = c + c_T``, ``a_i = c + T_i' a_{i+1}``. With ``A = mat(a_{k+1})_M`` (symmetric) and
@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie.cost import _transition, exact_cost, weight_matrices
+from soie.cost import exact_cost, transition, weight_matrices
 from soie.methods import CostEstimate
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.moments import discrete_step, expm_batched
@@ -226,7 +226,7 @@ def _forward(
     s_cov = np.broadcast_to(s_cov, (N, 1, 1))
     g = np.einsum("kij,kj->ki", G, s_mean)
     W = G @ s_cov @ np.swapaxes(G, -1, -2)
-    T = _transition(Phi, g, W)
+    T = transition(Phi, g, W)
     Y = np.empty((N + 1, T.shape[-1]))
     Y[0] = y = y0
     for k in range(N):

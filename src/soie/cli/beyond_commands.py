@@ -272,9 +272,10 @@ def _two_agent(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from soie._io import atomic_write_json, write_figure
-    from soie.beyond.figures import fixed_point_map_figure
-    from soie.beyond.two_agent import Dyad, fixed_point, fixed_point_map
+    from soie.beyond.two_agent import fixed_point, fixed_point_map
+    from soie.figures.beyond import fixed_point_map_figure
     from soie.impedance_map import parse_range
+    from soie.joint import Dyad
 
     _exact_only(args, "two-agent")
     params = params_from_args(args)
@@ -337,8 +338,8 @@ def _two_agent(args: argparse.Namespace) -> int:
 
 def _schedule(args: argparse.Namespace) -> int:
     from soie._io import atomic_write_json, write_figure
-    from soie.beyond.figures import schedule_figure
     from soie.beyond.schedule import optimal_schedule
+    from soie.figures.beyond import schedule_figure
 
     _exact_only(args, "schedule")
     if not math.isfinite(args.initial_error):
@@ -376,8 +377,9 @@ def _schedule(args: argparse.Namespace) -> int:
 
 def _adapt(args: argparse.Namespace) -> int:
     from soie._io import atomic_write_json, write_figure
-    from soie.beyond.adapt import AdaptationSettings, simulate_adaptation
-    from soie.beyond.figures import adaptation_figure
+    from soie.beyond.adapt import simulate_adaptation
+    from soie.control.adaptive import AdaptationSettings
+    from soie.figures.beyond import adaptation_figure
 
     _exact_only(args, "adapt")
     params = params_from_args(args)

@@ -1,7 +1,14 @@
-"""Real-time impedance control: the controller, its gain schedule and its safety layer."""
+"""Real-time impedance control: the controller, its gain schedule, safety layer and adaptation."""
 
 from __future__ import annotations
 
+from soie.control.adaptive import (
+    AdaptationSettings,
+    AdaptiveController,
+    ImpedanceAdapter,
+    NoiseEstimate,
+    NoiseEstimator,
+)
 from soie.control.controller import (
     ImpedanceController,
     PlantModel,
@@ -13,11 +20,16 @@ from soie.control.safety import BatchWatchdog, SafetyLimits, Watchdog, saturate
 from soie.control.schedule import ControllerKind, Gains, GainSchedule
 
 __all__ = [
+    "AdaptationSettings",
+    "AdaptiveController",
     "BatchWatchdog",
     "ControllerKind",
     "GainSchedule",
     "Gains",
+    "ImpedanceAdapter",
     "ImpedanceController",
+    "NoiseEstimate",
+    "NoiseEstimator",
     "PlantModel",
     "SafetyLimits",
     "Sensors",

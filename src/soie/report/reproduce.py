@@ -338,7 +338,7 @@ def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
 def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
     from soie._io import write_figure
     from soie.beyond import Dyad, fixed_point, optimal_schedule
-    from soie.beyond.figures import schedule_figure
+    from soie.figures.beyond import schedule_figure
     from soie.model import DEG_PER_RAD
     from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
 

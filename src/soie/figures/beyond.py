@@ -11,21 +11,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from soie._io import pyplot
 from soie.beyond.adapt import AdaptationResult
 from soie.beyond.schedule import Schedule
 from soie.beyond.two_agent import FixedPointMap
 from soie.model import DEG_PER_RAD
 
 __all__ = ["adaptation_figure", "fixed_point_map_figure", "schedule_figure"]
-
-
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _edges(c: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -49,7 +41,7 @@ def fixed_point_map_figure(fm: FixedPointMap) -> Any:
     -------
     matplotlib.figure.Figure
     """
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.2), sharey=True)
     k2 = fm.lambda_self * DEG_PER_RAD
     k1 = fm.lambda_one_agent * DEG_PER_RAD
@@ -98,7 +90,7 @@ def schedule_figure(s: Schedule) -> Any:
     -------
     matplotlib.figure.Figure
     """
-    plt = _plt()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
     t = s.time_s
     ax1.plot(t, s.lambda_steps * DEG_PER_RAD, color="C0", label="time-varying λ(t)")
@@ -137,7 +129,7 @@ def adaptation_figure(r: AdaptationResult) -> Any:
     -------
     matplotlib.figure.Figure
     """
-    plt = _plt()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
     t = r.time_s
     k_off = r.lambda_offline * DEG_PER_RAD

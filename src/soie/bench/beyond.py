@@ -5,6 +5,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import numpy as np
+
+from soie.bench.timing import timed_median
+
 __all__ = ["bench_beyond"]
 
 
@@ -28,12 +32,10 @@ def bench_beyond(repeat: int | None = None) -> dict[str, Any]:
     dict
         The keys above (seconds, counts).
     """
-    import numpy as np
-
-    from soie.bench import timed_median
     from soie.beyond.adapt import adaptation_map, simulate_adaptation
     from soie.beyond.schedule import optimal_schedule, time_varying_cost
-    from soie.beyond.two_agent import Dyad, fixed_point
+    from soie.beyond.two_agent import fixed_point
+    from soie.joint import Dyad
     from soie.model import LinearAgent, NoiseModel
     from soie.params import paper_defaults
 

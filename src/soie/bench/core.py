@@ -1,0 +1,57 @@
+"""The SOIE core benchmark (``soie bench --suite core``): optimisation, map, Monte Carlo."""
+
+from __future__ import annotations
+
+import resource
+from typing import Any
+
+import numpy as np
+
+from soie.bench.timing import peak_traced_MiB, timed_median
+
+__all__ = ["bench_core"]
+
+
+def bench_core(repeat: int | None = None) -> dict[str, Any]:
+    """The SOIE core: one exact optimisation, the 8 x 8 map, the 500-path Monte Carlo.
+
+    Keys: ``optimize_exact_s``, ``map8x8_exact_s``, ``optimize_montecarlo500_s``,
+    ``montecarlo_over_exact`` (speed ratio), ``montecarlo500_peak_MiB`` (traced numpy and
+    Python allocations during one Monte Carlo optimisation), ``peak_rss_MiB`` (process).
+
+    Parameters
+    ----------
+    repeat : int, optional
+        Repetitions of each timing; by default 30 for the exact optimisation, 10 for the
+        map and 3 for the Monte Carlo (which is capped at 3).
+
+    Returns
+    -------
+    dict
+        The figures above, times in s, memory in MiB, with ``suite`` and ``grid_points``.
+    """
+    from soie.impedance_map import impedance_map
+    from soie.methods import MonteCarlo
+    from soie.optimize import optimal_impedance
+    from soie.params import paper_defaults
+
+    params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
+    biases = np.arange(8.0)
+    r_fast = 30 if repeat is None else repeat
+    r_slow = 3 if repeat is None else max(1, min(repeat, 3))
+    t_exact = timed_median(lambda: optimal_impedance(params), r_fast)
+    t_map = timed_median(lambda: impedance_map(biases, biases, params), max(3, r_fast // 3))
+    mc = MonteCarlo(n_paths=500, seed=0)
+    t_mc = timed_median(lambda: optimal_impedance(params, method=mc), r_slow)
+    peak_mc = peak_traced_MiB(lambda: optimal_impedance(params, method=mc))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    return {
+        "suite": "core",
+        "optimize_exact_s": t_exact,
+        "map8x8_exact_s": t_map,
+        "optimize_montecarlo500_s": t_mc,
+        "montecarlo_over_exact": t_mc / t_exact,
+        "montecarlo500_peak_MiB": peak_mc,
+        "peak_rss_MiB": rss,
+        "grid_points": 101,
+    }

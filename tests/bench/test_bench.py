@@ -1,0 +1,37 @@
+"""The benchmark package: its timers and the suite dispatch (the suites run in `soie bench`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from soie._errors import InputError
+from soie.bench import SUITES, run_suite
+from soie.bench.timing import peak_traced_MiB, timed_median
+
+
+def test_suites_by_name() -> None:
+    assert list(SUITES) == ["core", "sim", "beyond"]
+
+
+def test_timed_median_calls_once_more_than_it_times() -> None:
+    calls = []
+    t = timed_median(lambda: calls.append(1), 4)
+    assert len(calls) == 5  # one warm-up call
+    assert t >= 0.0
+    timed_median(lambda: calls.append(1), 0)  # at least one timed call
+    assert len(calls) == 7
+
+
+def test_peak_traced_memory_sees_a_numpy_allocation() -> None:
+    peak = peak_traced_MiB(lambda: np.ones(2**20))  # 8 MiB of float64
+    assert 7.9 < peak < 9.0
+
+
+@pytest.mark.parametrize(
+    ("name", "repeat", "message"),
+    [("gpu", None, "unknown benchmark suite"), ("core", 0, "--repeat must be >= 1")],
+)
+def test_bad_suite_or_repeat(name: str, repeat: int | None, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        run_suite(name, repeat=repeat)
