@@ -84,8 +84,8 @@ def test_map_writes_table_and_heatmap(capsys, tmp_path) -> None:
     ("argv", "match"),
     [
         (["optimize", "--own-std", "nan"], "own_std_deg must be finite"),
-        (["optimize", "--partner-std", "-1"], "partner_std_deg must be >= 0"),
-        (["optimize", "--inertia", "0"], "inertia_kgm2 must be > 0"),
+        (["optimize", "--partner-std", "-1"], "partner_std_deg must be"),
+        (["optimize", "--inertia", "0"], "inertia_kgm2 must be"),
         (["optimize", "--method", "euler"], "unknown method"),
         (["optimize", "--dt", "0.03"], "must divide the horizon"),
         (["optimize", "--seed", "-3"], "must be >= 0"),

@@ -19,16 +19,25 @@ from soie.model import LinearAgent, NoiseModel
 from soie.moments import propagate
 from soie.params import AgentParams, CostParams, paper_defaults
 
-# A partner this heavy does not move in 20 s: its acceleration per Nm is 1e-12 of the
-# robot's, so over the trial it drifts by ~1e-7 deg.
-FROZEN = AgentParams(inertia_kgm2=1e9)
 SHORT = CostParams(horizon_s=2.0)  # 200 steps: fast, and the transients are all inside
+
+
+def frozen_plant() -> AgentParams:
+    """A plant of inertia 1e9 kg m^2, which does not move in 20 s.
+
+    Its acceleration per Nm is 1e-12 of the robot's, so over a trial it drifts by ~1e-7 deg.
+    That is far past the physical range the parameter objects keep, on purpose: the limit
+    of an immovable partner is what the tests check, so the range check is stepped over.
+    """
+    plant = AgentParams()
+    object.__setattr__(plant, "inertia_kgm2", 1e9)
+    return plant
 
 
 def frozen_partner_dyad(own_bias: float, haptic_std: float, cost: CostParams = SHORT) -> Dyad:
     return Dyad(
         own=DyadMember(sensing_bias_deg=own_bias, cost=cost),
-        partner=DyadMember(agent=FROZEN, sensing_bias_deg=1.0, motor_std_Nm=0.3, cost=cost),
+        partner=DyadMember(agent=frozen_plant(), sensing_bias_deg=1.0, motor_std_Nm=0.3, cost=cost),
         haptic_std_deg=haptic_std,
     )
 
@@ -54,7 +63,7 @@ def test_frozen_partner_reduces_to_one_agent_exactly(
         partner_std_deg=haptic_std,
     )
     ref = exact_cost(agent, noise, SHORT, lam)
-    # The partner's residual motion is O(1e-7) deg (see FROZEN) against errors of O(1) deg.
+    # The partner's residual motion is O(1e-7) deg (see frozen_plant) against errors of O(1) deg.
     np.testing.assert_allclose(j_own, ref, rtol=1e-7)
 
 

@@ -12,15 +12,24 @@ from soie.optimize import optimal_impedance
 from soie.params import AgentParams, paper_defaults
 
 
+def frozen_plant() -> AgentParams:
+    """A plant of inertia 1e9 kg m^2, which does not move in 20 s.
+
+    Its acceleration per Nm is 1e-12 of the robot's, so over a trial it drifts by ~1e-7 deg.
+    That is far past the physical range the parameter objects keep, on purpose: the limit
+    of an immovable partner is what the tests check, so the range check is stepped over.
+    """
+    plant = AgentParams()
+    object.__setattr__(plant, "inertia_kgm2", 1e9)
+    return plant
+
+
 def test_frozen_partner_best_response_is_the_one_agent_optimum() -> None:
     # Same equivalence through the optimiser: the best response to a frozen partner whose
     # error is delta_mu is lambda* of optimal_impedance for (delta_nu, delta_mu).
-    # A partner this heavy does not move in 20 s: its acceleration per Nm is 1e-12 of the
-    # robot's, so over the trial it drifts by ~1e-7 deg.
-    frozen = AgentParams(inertia_kgm2=1e9)
     dyad = Dyad(
         own=DyadMember(sensing_bias_deg=7.01),
-        partner=DyadMember(agent=frozen, sensing_bias_deg=1.0, motor_std_Nm=0.3),
+        partner=DyadMember(agent=frozen_plant(), sensing_bias_deg=1.0, motor_std_Nm=0.3),
         haptic_std_deg=0.05,
     )
     m0 = np.array([0.0, 2.56, 0.0, 0.0])
