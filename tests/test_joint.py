@@ -151,11 +151,11 @@ def test_bad_inputs_are_one_line_errors() -> None:
         Dyad(bias_sides="left")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="shapes"):
         two_agent_costs(Dyad(), 0.1, 0.1, m0=[1.0, 2.0])
-    with pytest.raises(InputError, match="sensing_std_deg must be >= 0"):
+    with pytest.raises(InputError, match=r"sensing_std_deg must be in \[0, 180\]"):
         DyadMember(sensing_std_deg=-0.1)
     with pytest.raises(InputError, match="sensing_bias_deg must be finite"):
         DyadMember(sensing_bias_deg=float("nan"))
-    with pytest.raises(InputError, match="haptic_std_deg must be >= 0"):
+    with pytest.raises(InputError, match=r"haptic_std_deg must be in \[0, 180\]"):
         Dyad(haptic_std_deg=-1.0)
 
 

@@ -34,16 +34,16 @@ def test_with_changes_named_fields_and_rejects_unknown() -> None:
     ("factory", "match"),
     [
         (lambda: NoiseParams(own_std_deg=math.nan), "own_std_deg must be finite"),
-        (lambda: NoiseParams(partner_std_deg=-0.1), "partner_std_deg must be >= 0"),
+        (lambda: NoiseParams(partner_std_deg=-0.1), r"partner_std_deg must be in \[0, 180\] deg, got -0.1"),
         (lambda: NoiseParams(own_bias_deg=math.inf), "own_bias_deg must be finite"),
         (lambda: NoiseParams(motor_std_Nm="x"), "motor_std_Nm must be a number"),  # type: ignore[arg-type]
-        (lambda: AgentParams(inertia_kgm2=0.0), "inertia_kgm2 must be > 0"),
-        (lambda: AgentParams(inertia_kgm2=-1.0), "inertia_kgm2 must be > 0"),
-        (lambda: AgentParams(rho_s=-0.01), "rho_s must be >= 0"),
+        (lambda: AgentParams(inertia_kgm2=0.0), r"inertia_kgm2 must be in \[1e-05, 1000\]"),
+        (lambda: AgentParams(inertia_kgm2=-1.0), r"inertia_kgm2 must be in \[1e-05"),
+        (lambda: AgentParams(rho_s=-0.01), r"rho_s must be in \[0, 10\] s"),
         (lambda: CostParams(dt_s=0.03), "must divide the horizon"),
         (lambda: CostParams(dt_s=0.0), "dt_s must be > 0"),
         (lambda: CostParams(lambda_min=1.0, lambda_max=0.5), "lambda_min .* must be below"),
-        (lambda: CostParams(effort_weight=-4.02), "effort_weight must be >= 0"),
+        (lambda: CostParams(effort_weight=-4.02), r"effort_weight must be in \[0, 1e\+12\]"),
     ],
 )
 def test_bad_values_say_what_to_fix(factory, match: str) -> None:
