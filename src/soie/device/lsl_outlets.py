@@ -1,0 +1,348 @@
+"""LSL outlets: the session's markers, the controller state, and a simulated EMG amplifier.
+
+:class:`MarkerOutlet` publishes the session's events (the JSON vocabulary of
+:mod:`soie.data.streams`); :class:`StateOutlet` the controller state at the control rate
+(:data:`STATE_CHANNELS`); :class:`SimulatedEmgOutlet` streams synthetic EMG
+(:func:`synthetic_wrist_emg`, from :func:`soie.analysis.emg.synthetic_emg`) at 1 kHz, for
+tests and demos. Every outlet is built through :func:`soie.device.lsl.require_pylsl`, so
+liblsl is configured (quiet) first; :meth:`close` destroys an outlet, and its inlets then see
+the stream lost.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from soie._errors import InputError
+from soie.analysis.emg import synthetic_emg
+from soie.data.streams import MARKER_STREAM_NAME, MARKER_STREAM_TYPE, encode_marker
+from soie.device.lsl import local_clock_s, require_pylsl
+
+__all__ = [
+    "STATE_CHANNELS",
+    "MarkerOutlet",
+    "SimulatedEmgOutlet",
+    "StateOutlet",
+    "synthetic_wrist_emg",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Channels of the controller-state stream, in order: handle angle q (rad), motor torque
+#: tau (Nm), impedance lambda (dimensionless), watchdog tripped (1) or not (0).
+STATE_CHANNELS: tuple[str, ...] = ("q_rad", "tau_Nm", "lambda", "watchdog_tripped")
+
+
+class _Outlet:
+    """Shared closing and consumer waiting of the outlets."""
+
+    _outlet: Any = None
+    name: str = ""
+
+    def have_consumers(self) -> bool:
+        """Whether some inlet (a recorder, a viewer) is connected."""
+        return bool(self._outlet is not None and self._outlet.have_consumers())
+
+    def wait_for_consumers(self, timeout_s: float) -> bool:
+        """Wait until an inlet connects.
+
+        Parameters
+        ----------
+        timeout_s : float
+            Longest wait, s.
+
+        Returns
+        -------
+        bool
+            True when one connected in time.
+        """
+        return bool(self._outlet is not None and self._outlet.wait_for_consumers(timeout_s))
+
+    def close(self) -> None:
+        """Destroy the outlet: its inlets see the stream lost. Idempotent."""
+        outlet, self._outlet = self._outlet, None
+        del outlet
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _live(self) -> Any:
+        if self._outlet is None:
+            raise InputError(f"LSL outlet {self.name!r} is closed")
+        return self._outlet
+
+
+class MarkerOutlet(_Outlet):
+    """The session's event markers, published on LSL (one string channel, irregular rate).
+
+    Parameters
+    ----------
+    name : str
+        Stream name, :data:`soie.data.streams.MARKER_STREAM_NAME` by default; type
+        ``Markers``.
+    source_id : str
+        LSL source id (lets a recorder tell restarts of the same source apart).
+    """
+
+    def __init__(self, name: str = MARKER_STREAM_NAME, *, source_id: str = "") -> None:
+        lsl = require_pylsl()
+        self.name = name
+        rate, fmt = lsl.IRREGULAR_RATE, lsl.cf_string
+        info = lsl.StreamInfo(name, MARKER_STREAM_TYPE, 1, rate, fmt, str(source_id))
+        self._outlet = lsl.StreamOutlet(info)
+
+    def push(self, event: str, *, timestamp_s: float | None = None, **fields: Any) -> str:
+        """Publish one event (:func:`soie.data.streams.encode_marker`).
+
+        Parameters
+        ----------
+        event : str
+            One of :data:`soie.data.streams.EVENTS`.
+        timestamp_s : float, optional
+            When it happened on the local LSL clock (s); now by default.
+        **fields : Any
+            The event's fields.
+
+        Returns
+        -------
+        str
+            The marker string sent.
+        """
+        text = encode_marker(event, **fields)
+        self._live().push_sample([text], 0.0 if timestamp_s is None else float(timestamp_s))
+        return text
+
+
+class StateOutlet(_Outlet):
+    """The controller state at the control rate: :data:`STATE_CHANNELS`, double precision.
+
+    Parameters
+    ----------
+    name : str
+        Stream name; type ``ControllerState``.
+    control_period_s : float
+        The control period (s): the stream's nominal rate is its inverse (1 kHz by default).
+    source_id : str
+        LSL source id.
+    """
+
+    def __init__(
+        self, name: str = "soie-state", *, control_period_s: float = 0.001, source_id: str = ""
+    ) -> None:
+        if not (math.isfinite(control_period_s) and control_period_s > 0):
+            raise InputError(f"control_period_s must be > 0 s, got {control_period_s!r}")
+        lsl = require_pylsl()
+        self.name = name
+        rate = 1.0 / control_period_s
+        info = lsl.StreamInfo(name, "ControllerState", 4, rate, lsl.cf_double64, str(source_id))
+        info.set_channel_labels(list(STATE_CHANNELS))
+        info.set_channel_units(["rad", "Nm", "none", "none"])
+        self._outlet = lsl.StreamOutlet(info)
+
+    def push(
+        self,
+        q_rad: float,
+        tau_Nm: float,
+        lambda_: float,
+        tripped: bool,
+        *,
+        timestamp_s: float | None = None,
+    ) -> None:
+        """Publish one control cycle.
+
+        Parameters
+        ----------
+        q_rad : float
+            Handle angle, rad.
+        tau_Nm : float
+            Commanded motor torque, Nm.
+        lambda_ : float
+            Impedance parameter lambda of the cycle (dimensionless).
+        tripped : bool
+            Whether the watchdog is tripped (the motor commanded 0 Nm).
+        timestamp_s : float, optional
+            The cycle's time on the local LSL clock (s); now by default.
+        """
+        sample = [float(q_rad), float(tau_Nm), float(lambda_), 1.0 if tripped else 0.0]
+        self._live().push_sample(sample, 0.0 if timestamp_s is None else float(timestamp_s))
+
+    def push_chunk(self, samples: ArrayLike, timestamps_s: ArrayLike | None = None) -> None:
+        """Publish several cycles at once (cheaper from a 1 kHz loop: every 10 ms, say).
+
+        Parameters
+        ----------
+        samples : array_like, shape (n, 4)
+            Rows of :data:`STATE_CHANNELS` (rad, Nm, dimensionless, 0 or 1).
+        timestamps_s : array_like, shape (n,), optional
+            Each cycle's time on the local LSL clock (s); by default the last is now and the
+            others follow the nominal rate.
+        """
+        x = np.asarray(samples, dtype=float)
+        if x.ndim != 2 or x.shape[1] != len(STATE_CHANNELS):
+            raise InputError(f"state samples must have shape (n, 4), got {x.shape}")
+        if timestamps_s is None:
+            self._live().push_chunk(x)
+            return
+        ts = np.asarray(timestamps_s, dtype=float)
+        if ts.shape != (x.shape[0],):
+            raise InputError(f"timestamps_s must have shape ({x.shape[0]},), got {ts.shape}")
+        self._live().push_chunk(x, ts.tolist())
+
+
+def synthetic_wrist_emg(duration_s: float, *, fs_hz: float = 1000.0, seed: int = 0) -> FloatArray:
+    """Synthetic flexor and extensor EMG of a wrist that co-contracts slowly.
+
+    Activations ``0.05 + 0.04 (1 + sin(2 pi 0.25 t))`` (flexor) and ``0.05 + 0.04 (1 +
+    cos(2 pi 0.25 t))`` (extensor), made EMG by :func:`soie.analysis.emg.synthetic_emg`.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length, s (> 0.1).
+    fs_hz : float
+        Sampling rate, Hz.
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    ndarray, shape (round(duration_s fs_hz), 2)
+        Flexor and extensor EMG, mV.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0.1):
+        raise InputError(f"duration_s must be > 0.1 s, got {duration_s!r}")
+    t = np.arange(round(duration_s * fs_hz)) / fs_hz
+    phase = 2 * np.pi * 0.25 * t
+    act = np.stack([0.05 + 0.04 * (1 + np.sin(phase)), 0.05 + 0.04 * (1 + np.cos(phase))])
+    return np.ascontiguousarray(synthetic_emg(act, fs_hz, seed).T)
+
+
+class SimulatedEmgOutlet(_Outlet):
+    """An LSL EMG stream of known samples, for tests and demos (type ``EMG``, 2 channels).
+
+    Sample ``k`` is stamped ``t0 + k / fs_hz`` on the local LSL clock, ``t0`` the time of the
+    first push. :meth:`push` sends the next samples at once; :meth:`start` streams them in
+    real time from a thread; :meth:`close` kills the stream mid-way (its inlets see it lost).
+
+    Parameters
+    ----------
+    name : str
+        Stream name.
+    emg_mV : array_like, shape (n, 2), optional
+        The samples to send (flexor, extensor; mV); by default :func:`synthetic_wrist_emg`
+        of `duration_s`.
+    fs_hz : float
+        Nominal rate, Hz (1 kHz).
+    duration_s : float
+        Length of the default samples, s.
+    seed : int
+        Seed of the default samples.
+    labels : (str, str)
+        Channel labels.
+
+    Attributes
+    ----------
+    emg_mV : ndarray, shape (n, 2)
+        Everything this outlet will send, mV.
+    sent : int
+        Samples sent so far.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        emg_mV: ArrayLike | None = None,
+        *,
+        fs_hz: float = 1000.0,
+        duration_s: float = 10.0,
+        seed: int = 0,
+        labels: tuple[str, str] = ("FCR", "ECRL"),
+    ) -> None:
+        data = synthetic_wrist_emg(duration_s, fs_hz=fs_hz, seed=seed) if emg_mV is None else emg_mV
+        self.emg_mV = np.ascontiguousarray(data, dtype=float)
+        if self.emg_mV.ndim != 2 or self.emg_mV.shape[1] != 2:
+            raise InputError(f"emg_mV must have shape (n, 2), got {self.emg_mV.shape}")
+        lsl = require_pylsl()
+        self.name = name
+        self.fs_hz = float(fs_hz)
+        self.sent = 0
+        self._t0: float | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        info = lsl.StreamInfo(name, "EMG", 2, self.fs_hz, lsl.cf_double64, "")
+        info.set_channel_labels(list(labels))
+        info.set_channel_units(["mV", "mV"])
+        self._outlet = lsl.StreamOutlet(info)
+
+    def push(self, n_samples: int | None = None) -> int:
+        """Send the next samples now (all that are left by default).
+
+        Parameters
+        ----------
+        n_samples : int, optional
+            How many.
+
+        Returns
+        -------
+        int
+            How many were sent (fewer at the end of the data).
+        """
+        with self._lock:
+            outlet = self._live()
+            if self._t0 is None:
+                self._t0 = local_clock_s()
+            left = self.emg_mV.shape[0] - self.sent
+            n = left if n_samples is None else max(0, min(int(n_samples), left))
+            if n:
+                k = np.arange(self.sent, self.sent + n)
+                outlet.push_chunk(self.emg_mV[k], (self._t0 + k / self.fs_hz).tolist())
+                self.sent += n
+            return n
+
+    def start(self, chunk_s: float = 0.01) -> None:
+        """Stream the samples in real time from a thread, `chunk_s` at a time.
+
+        Parameters
+        ----------
+        chunk_s : float
+            Time between pushes, s.
+        """
+        if self._thread is not None:
+            return
+        self._stop.clear()
+
+        def run() -> None:
+            start = time.monotonic()
+            while not self._stop.is_set() and self.sent < self.emg_mV.shape[0]:
+                due = int((time.monotonic() - start) * self.fs_hz) + 1
+                try:
+                    self.push(due - self.sent)
+                except InputError:
+                    return  # closed under us
+                self._stop.wait(chunk_s)
+
+        self._thread = threading.Thread(target=run, name=f"lsl-sim-{self.name}", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the streaming thread (the outlet stays open)."""
+        self._stop.set()
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join(timeout=5.0)
+
+    def close(self) -> None:
+        """Stop streaming and destroy the outlet: inlets see the stream lost. Idempotent."""
+        self.stop()
+        with self._lock:
+            super().close()
