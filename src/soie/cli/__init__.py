@@ -61,6 +61,7 @@ def _command_modules() -> list[Any]:
         beyond_commands,
         device_commands,
         human_commands,
+        lab_commands,
         report_commands,
         session_commands,
         sim_commands,
@@ -73,6 +74,7 @@ def _command_modules() -> list[Any]:
         session_commands,
         device_commands,
         beyond_commands,
+        lab_commands,
     ]
 
 

@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
 from soie._io import jsonable
 from soie.params import AgentParams, CostParams, NoiseParams, SOIEParams
+from soie.rig import load_rig
 
 __all__ = [
     "add_executor_flags",
@@ -23,6 +25,25 @@ __all__ = [
 _D_AGENT = AgentParams()
 _D_NOISE = NoiseParams()
 _D_COST = CostParams()
+
+#: Model flag (argparse dest) -> the SOIEParams field it sets. Every one defaults to None, so
+#: that a flag given on the command line is told from one left out (which takes the value
+#: of --rig FILE, or the paper's default).
+_MODEL_FLAGS = {
+    "own_std": "own_std_deg",
+    "partner_std": "partner_std_deg",
+    "motor_std": "motor_std_Nm",
+    "inertia": "inertia_kgm2",
+    "stiffness": "stiffness_Nm_per_rad",
+    "damping": "damping_Nms_per_rad",
+    "coupling_stiffness": "coupling_stiffness_Nm_per_rad",
+    "coupling_damping": "coupling_damping_Nms_per_rad",
+    "rho": "rho_s",
+    "effort_weight": "effort_weight",
+    "horizon": "horizon_s",
+    "dt": "dt_s",
+}
+_BIAS_FLAGS = {"own_bias": "own_bias_deg", "partner_bias": "partner_bias_deg"}
 
 
 def nonneg_int(text: str) -> int:
@@ -46,107 +67,115 @@ def positive_int(text: str) -> int:
 
 def add_model_flags(p: argparse.ArgumentParser, *, biases: bool = True) -> None:
     """The model flags of ``soie optimize`` (biases optional: ``soie map`` takes ranges)."""
+    p.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): its plant, coupling and noise condition; "
+        "the flags given here override it",
+    )
     g = p.add_argument_group("noise condition (position components; velocity components are 0)")
     if biases:
         g.add_argument(
             "--own-bias",
             type=float,
-            default=_D_NOISE.own_bias_deg,
+            default=None,
             metavar="DEG",
-            help="own sensing bias delta_nu, deg (default %(default)s)",
+            help=f"own sensing bias delta_nu, deg (default {_D_NOISE.own_bias_deg})",
         )
         g.add_argument(
             "--partner-bias",
             type=float,
-            default=_D_NOISE.partner_bias_deg,
+            default=None,
             metavar="DEG",
-            help="haptic (partner) bias delta_mu, deg (default %(default)s)",
+            help=f"haptic (partner) bias delta_mu, deg (default {_D_NOISE.partner_bias_deg})",
         )
     g.add_argument(
         "--own-std",
         type=float,
-        default=_D_NOISE.own_std_deg,
+        default=None,
         metavar="DEG",
-        help="own sensing std sigma_nu per sample, deg (default %(default)s)",
+        help=f"own sensing std sigma_nu per sample, deg (default {_D_NOISE.own_std_deg})",
     )
     g.add_argument(
         "--partner-std",
         type=float,
-        default=_D_NOISE.partner_std_deg,
+        default=None,
         metavar="DEG",
-        help="haptic std sigma_mu per sample, deg (default %(default)s)",
+        help=f"haptic std sigma_mu per sample, deg (default {_D_NOISE.partner_std_deg})",
     )
     g.add_argument(
         "--motor-std",
         type=float,
-        default=_D_NOISE.motor_std_Nm,
+        default=None,
         metavar="NM",
-        help="motor noise std sigma_zeta, Nm (default %(default)s)",
+        help=f"motor noise std sigma_zeta, Nm (default {_D_NOISE.motor_std_Nm})",
     )
     a = p.add_argument_group("plant and connection (Table I)")
     a.add_argument(
         "--inertia",
         type=float,
-        default=_D_AGENT.inertia_kgm2,
+        default=None,
         metavar="KGM2",
-        help="inertia I, kg m^2 (default %(default)s)",
+        help=f"inertia I, kg m^2 (default {_D_AGENT.inertia_kgm2})",
     )
     a.add_argument(
         "--coupling-stiffness",
         type=float,
-        default=_D_AGENT.coupling_stiffness_Nm_per_rad,
+        default=None,
         metavar="NM_PER_RAD",
-        help="connection stiffness H_k (default %(default)s)",
+        help=f"connection stiffness H_k (default {_D_AGENT.coupling_stiffness_Nm_per_rad})",
     )
     a.add_argument(
         "--coupling-damping",
         type=float,
-        default=_D_AGENT.coupling_damping_Nms_per_rad,
+        default=None,
         metavar="NMS_PER_RAD",
-        help="connection viscosity H_d (default %(default)s)",
+        help=f"connection viscosity H_d (default {_D_AGENT.coupling_damping_Nms_per_rad})",
     )
     a.add_argument(
         "--stiffness",
         type=float,
-        default=_D_AGENT.stiffness_Nm_per_rad,
+        default=None,
         metavar="NM_PER_RAD",
-        help="intrinsic stiffness K of the agent (default %(default)s)",
+        help=f"intrinsic stiffness K of the agent (default {_D_AGENT.stiffness_Nm_per_rad})",
     )
     a.add_argument(
         "--damping",
         type=float,
-        default=_D_AGENT.damping_Nms_per_rad,
+        default=None,
         metavar="NMS_PER_RAD",
-        help="intrinsic viscosity D of the agent (default %(default)s)",
+        help=f"intrinsic viscosity D of the agent (default {_D_AGENT.damping_Nms_per_rad})",
     )
     a.add_argument(
         "--rho",
         type=float,
-        default=_D_AGENT.rho_s,
+        default=None,
         metavar="S",
-        help="control viscosity/stiffness ratio, s (default %(default)s)",
+        help=f"control viscosity/stiffness ratio, s (default {_D_AGENT.rho_s})",
     )
     c = p.add_argument_group("cost")
     c.add_argument(
         "--effort-weight",
         type=float,
-        default=_D_COST.effort_weight,
+        default=None,
         metavar="R",
-        help="effort weight R (default %(default)s)",
+        help=f"effort weight R (default {_D_COST.effort_weight})",
     )
     c.add_argument(
         "--horizon",
         type=float,
-        default=_D_COST.horizon_s,
+        default=None,
         metavar="S",
-        help="horizon T, s (default %(default)s)",
+        help=f"horizon T, s (default {_D_COST.horizon_s})",
     )
     c.add_argument(
         "--dt",
         type=float,
-        default=_D_COST.dt_s,
+        default=None,
         metavar="S",
-        help="step of the cost sum and noise samples, s (default %(default)s)",
+        help=f"step of the cost sum and noise samples, s (default {_D_COST.dt_s})",
     )
     m = p.add_argument_group("method")
     m.add_argument(
@@ -191,25 +220,23 @@ def add_executor_flags(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> 
 
 
 def params_from_args(args: argparse.Namespace) -> SOIEParams:
-    """Build (and so validate) the parameters from the parsed model flags."""
-    noise: dict[str, Any] = dict(
-        own_std_deg=args.own_std, partner_std_deg=args.partner_std, motor_std_Nm=args.motor_std
-    )
-    if hasattr(args, "own_bias") and isinstance(args.own_bias, float):
-        noise["own_bias_deg"] = args.own_bias
-        noise["partner_bias_deg"] = args.partner_bias
-    return SOIEParams(
-        agent=AgentParams(
-            inertia_kgm2=args.inertia,
-            stiffness_Nm_per_rad=args.stiffness,
-            damping_Nms_per_rad=args.damping,
-            coupling_stiffness_Nm_per_rad=args.coupling_stiffness,
-            coupling_damping_Nms_per_rad=args.coupling_damping,
-            rho_s=args.rho,
-        ),
-        noise=NoiseParams(**noise),
-        cost=CostParams(effort_weight=args.effort_weight, horizon_s=args.horizon, dt_s=args.dt),
-    )
+    """Build (and so validate) the parameters from the parsed model flags.
+
+    The base is ``--rig FILE`` (:meth:`soie.rig.Rig.soie_params`) when given, else the paper's
+    defaults; each model flag given on the command line overrides it.
+    """
+    rig = getattr(args, "rig", None)
+    base = load_rig(rig).soie_params() if rig is not None else SOIEParams()
+    changes: dict[str, Any] = {
+        name: getattr(args, dest)
+        for dest, name in _MODEL_FLAGS.items()
+        if getattr(args, dest, None) is not None
+    }
+    for dest, name in _BIAS_FLAGS.items():
+        value = getattr(args, dest, None)
+        if isinstance(value, float):  # soie map takes ranges (strings) here instead
+            changes[name] = value
+    return base.with_(**changes)
 
 
 def print_json(obj: Any) -> None:
