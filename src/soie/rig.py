@@ -33,7 +33,7 @@ An unknown section or key, a value of the wrong type (a string where a number go
 of range or a missing required key ends with one :class:`~soie.InputError` line that names the
 file, the section and the key. This module is part of the core: it builds plain values
 (:meth:`Rig.safety_limits` and :meth:`Rig.hi5_params` give the keyword arguments of
-:class:`soie.control.SafetyLimits` and :class:`soie.sim.hi5.Hi5Params`) and
+:class:`soie.control.safety.SafetyLimits` and :class:`soie.sim.hi5.Hi5Params`) and
 :meth:`Rig.soie_params`.
 """
 
@@ -230,7 +230,7 @@ class Rig:
         return SOIEParams(agent=agent, noise=noise)
 
     def safety_limits(self) -> dict[str, float]:
-        """Keyword arguments of :class:`soie.control.SafetyLimits` for this rig.
+        """Keyword arguments of :class:`soie.control.safety.SafetyLimits` for this rig.
 
         Returns
         -------
@@ -418,6 +418,7 @@ def _conditions(table: Any) -> tuple[tuple[str, Any, Any], ...]:
     return tuple(out)
 
 
+#: The commented template ``soie rig init`` writes (the paper's Hi5 values).
 RIG_TEMPLATE = """\
 # soie rig file: the device soie runs on. Written by `soie rig init`, read by the commands
 # that take --rig FILE (`soie optimize --rig rig.toml --json`); a flag given on the command

@@ -116,7 +116,7 @@ def fit_holds(
     Parameters
     ----------
     rec : EmgRecording
-        From :func:`read_xdf` or :func:`read_emg_table`.
+        From :func:`soie.data.xdf.read_xdf` or :func:`soie.data.xdf.read_emg_table`.
     skip_s, trim_end_s : float
         Seconds left out at the start and end of each hold.
     cutoff_hz : float
@@ -232,8 +232,8 @@ def save_calibration(rec: EmgRecording, fit: CalibrationFit, out: str | Path) ->
     """Write a recording's calibration into a folder.
 
     Files: ``calibration.json`` (everything below), ``calibration.csv`` (one row per muscle,
-    the columns of :attr:`CalibrationFit.muscles`), ``holds.csv`` (one row per hold, the
-    columns of :attr:`CalibrationFit.holds`) and ``calibration.png`` (the EMG and envelope
+    the columns of ``CalibrationFit.muscles``), ``holds.csv`` (one row per hold, the
+    columns of ``CalibrationFit.holds``) and ``calibration.png`` (the EMG and envelope
     with the holds shaded; each muscle's hold levels and fitted line).
 
     Parameters

@@ -6,7 +6,7 @@ One definition each, used by :mod:`soie.device.lsl` (live streams) and :mod:`soi
 Markers
 -------
 A session publishes its events on a Lab Streaming Layer marker stream
-(:class:`soie.device.lsl.MarkerOutlet`, name :data:`MARKER_STREAM_NAME`, type ``Markers``,
+(:class:`soie.device.lsl_outlets.MarkerOutlet`, name :data:`MARKER_STREAM_NAME`, type ``Markers``,
 one string channel, irregular rate), so that a lab's other recorders (LabRecorder and its
 XDF file) hold them on the same clock as the EMG; :mod:`soie.data.xdf` reads them back.
 

@@ -5,7 +5,7 @@
 (:data:`STATE_CHANNELS`); :class:`SimulatedEmgOutlet` streams synthetic EMG
 (:func:`synthetic_wrist_emg`, from :func:`soie.analysis.emg.synthetic_emg`) at 1 kHz, for
 tests and demos. Every outlet is built through :func:`soie.device.lsl.require_pylsl`, so
-liblsl is configured (quiet) first; :meth:`close` destroys an outlet, and its inlets then see
+liblsl is configured (quiet) first; ``close()`` destroys an outlet, and its inlets then see
 the stream lost.
 """
 
@@ -230,8 +230,9 @@ class SimulatedEmgOutlet(_Outlet):
     """An LSL EMG stream of known samples, for tests and demos (type ``EMG``, 2 channels).
 
     Sample ``k`` is stamped ``t0 + k / fs_hz`` on the local LSL clock, ``t0`` the time of the
-    first push. :meth:`push` sends the next samples at once; :meth:`start` streams them in
-    real time from a thread; :meth:`close` kills the stream mid-way (its inlets see it lost).
+    first push. :meth:`SimulatedEmgOutlet.push` sends the next samples at once;
+    :meth:`SimulatedEmgOutlet.start` streams them in real time from a thread;
+    :meth:`SimulatedEmgOutlet.close` kills the stream mid-way (its inlets see it lost).
 
     Parameters
     ----------
