@@ -243,3 +243,16 @@ def test_rig_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert values["coupling_stiffness_Nm_per_rad"] == 17.32
     assert values["max_angle_rad"] is None  # off (infinite), as JSON null
     assert values["conditions"]["NS"] == [7.01, 2.56]
+
+
+def test_parameter_range_errors_name_the_rig_key(tmp_path: Path, monkeypatch) -> None:
+    def refuse(**kw: float) -> None:
+        raise InputError(f"inertia_kgm2 must be in [1e-05, 1000] kg m^2, got {kw['inertia_kgm2']}")
+
+    monkeypatch.setattr(soie.rig, "AgentParams", refuse)  # as a tighter parameter check would
+    with pytest.raises(InputError) as info:
+        load_rig(_rig(tmp_path))
+    assert (
+        str(info.value)
+        == "rig.toml: [plant] inertia_kg_m2 must be in [1e-05, 1000] kg m^2, got 0.008"
+    )

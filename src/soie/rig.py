@@ -107,6 +107,13 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool, str]]] = {
     },
 }
 _CONDITION_KEYS = {"own_bias_deg": "deg", "partner_bias_deg": "deg"}
+#: SOIEParams field -> the rig key that sets it (for the messages of the parameter checks).
+_PARAM_KEYS = {
+    "inertia_kgm2": "[plant] inertia_kg_m2",
+    "coupling_stiffness_Nm_per_rad": "[plant] coupling_stiffness_Nm_per_rad",
+    "coupling_damping_Nms_per_rad": "[plant] coupling_damping_Nms_per_rad",
+    **{k: f"[noise] {k}" for k in _SCHEMA["noise"]},
+}
 _PAPER_CONDITIONS = tuple((k, *v) for k, v in HUMAN_ROBOT_CONDITIONS.items())
 
 
@@ -394,9 +401,25 @@ def load_rig(path: str | Path) -> Rig:
             for key, (attr, _, required, unit) in keys.items():
                 if required and attr not in values:
                     raise InputError(f"[{section}] {key} ({unit}) is missing: it has no default")
-        return Rig(**values)
+        rig = Rig(**values)
+        _check_params(rig)
+        return rig
     except InputError as exc:
         raise InputError(f"{path.name}: {exc}") from None
+
+
+def _check_params(rig: Rig) -> None:
+    """Build the rig's SOIEParams now, so that their ranges are checked when it is read; an
+    error names the rig file's key instead of the parameter's field."""
+    try:
+        rig.soie_params()
+    except InputError as exc:
+        text = str(exc)
+        for field_name, key in _PARAM_KEYS.items():
+            if text.startswith(field_name + " "):
+                text = key + text[len(field_name) :]
+                break
+        raise InputError(text) from None
 
 
 def _conditions(table: Any) -> tuple[tuple[str, Any, Any], ...]:

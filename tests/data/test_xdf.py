@@ -25,6 +25,7 @@ whose envelope during a hold of torque tau is ``(tau - b) / a``, for known ``a, 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import struct
@@ -44,7 +45,11 @@ from soie.data.calibration import fit_holds, save_calibration
 from soie.data.streams import encode_marker
 from soie.data.xdf import read_emg_table, read_xdf
 
-pytest.importorskip("pyxdf", reason="pyxdf is not installed: pip install 'soie[lsl]'")
+#: The tests that read XDF need pyxdf (the lsl extra); the table tests need nothing optional.
+needs_pyxdf = pytest.mark.skipif(
+    importlib.util.find_spec("pyxdf") is None,
+    reason="pyxdf is not installed: pip install 'soie[lsl]' to read XDF files",
+)
 
 FS = 1000.0
 TRUE = {"flexor": (20.0, 0.3), "extensor": (15.0, 0.5)}  # a (Nm/mV), b (Nm)
@@ -198,6 +203,7 @@ def rec() -> dict:
     return recording()
 
 
+@needs_pyxdf
 def test_xdf_calibration_recovers_each_muscle(tmp_path: Path, rec: dict) -> None:
     path = make_xdf(tmp_path / "cal.xdf", rec)
     got = read_xdf(path, emg_stream="Amp EMG", channels=("FCR", "ECRL"))
@@ -213,6 +219,7 @@ def test_xdf_calibration_recovers_each_muscle(tmp_path: Path, rec: dict) -> None
     np.testing.assert_array_equal(again.emg_mV, got.emg_mV)
 
 
+@needs_pyxdf
 def test_a_table_gives_the_same_fit(tmp_path: Path, rec: dict) -> None:
     t, emg = rec["time"], rec["emg"]
     direction = np.full(t.size, "", dtype=object)
@@ -255,6 +262,7 @@ def test_a_parquet_table_without_holds_uses_the_papers_protocol(tmp_path: Path) 
     _check_fit(fit_holds(got))
 
 
+@needs_pyxdf
 def test_a_recording_with_gaps(tmp_path: Path, rec: dict) -> None:
     t = rec["time"] - T0
     holds = rec["holds"]
@@ -285,11 +293,13 @@ def test_a_recording_with_gaps(tmp_path: Path, rec: dict) -> None:
     assert b[("flexion", 3.0)] == pytest.approx(a[("flexion", 3.0)], rel=0.03)
 
 
+@needs_pyxdf
 def test_the_last_calibration_phase_is_used(tmp_path: Path, rec: dict) -> None:
     got = read_xdf(make_xdf(tmp_path / "two.xdf", rec, phases=2), channels=("FCR", "ECRL"))
     assert len(got.holds) == 8 and any("2 calibration phases" in n for n in got.notes)
 
 
+@needs_pyxdf
 @pytest.mark.parametrize(
     ("kw", "read_kw", "match"),
     [
@@ -309,11 +319,17 @@ def test_files_without_the_named_streams(
     assert "\n" not in str(info.value)
 
 
-def test_broken_inputs(tmp_path: Path, rec: dict) -> None:
+def test_broken_xdf(tmp_path: Path, rec: dict) -> None:
     junk = tmp_path / "junk.xdf"
     junk.write_bytes(b"not an xdf file")
     with pytest.raises(InputError, match="not an XDF file"):
-        read_xdf(junk)
+        read_xdf(junk)  # said before pyxdf is needed
+    with pytest.raises(InputError, match="is not a file"):
+        read_xdf(tmp_path / "none.xdf")
+
+
+@needs_pyxdf
+def test_xdf_without_hold_markers(tmp_path: Path, rec: dict) -> None:
     path = write_xdf(
         tmp_path / "nohold.xdf",
         [
@@ -329,11 +345,46 @@ def test_broken_inputs(tmp_path: Path, rec: dict) -> None:
     )
     with pytest.raises(InputError, match="no calibration holds"):
         read_xdf(path)
-    pd.DataFrame({"time_s": [0.0, 0.1], "flexor_mV": [1.0, 2.0]}).to_csv(tmp_path / "a.csv")
-    with pytest.raises(InputError, match=r"lacks the column.*extensor_mV"):
+
+
+@pytest.mark.parametrize(
+    ("columns", "match"),
+    [
+        ({"time_s": [0.0, 0.1], "flexor_mV": [1.0, 2.0]}, r"lacks the column.*extensor_mV"),
+        (
+            {"time_s": [0.0, 0.0], "flexor_mV": [1.0, 2.0], "extensor_mV": [1.0, 2.0]},
+            "time_s must be finite and increasing",
+        ),
+        (
+            {
+                "time_s": [0.0, 0.1],
+                "flexor_mV": [1.0, 2.0],
+                "extensor_mV": [1.0, 2.0],
+                "direction": ["flexion", "up"],
+                "level_Nm": [1.0, 1.0],
+            },
+            "direction 'up' is not flexion or extension",
+        ),
+        (
+            {
+                "time_s": [0.0, 0.1],
+                "flexor_mV": [1.0, 2.0],
+                "extensor_mV": [1.0, 2.0],
+                "direction": ["", ""],
+                "level_Nm": [0.0, 0.0],
+            },
+            "there are no holds",
+        ),
+    ],
+)
+def test_bad_tables(tmp_path: Path, columns: dict, match: str) -> None:
+    pd.DataFrame(columns).to_csv(tmp_path / "a.csv", index=False)
+    with pytest.raises(InputError, match=match) as info:
         read_emg_table(tmp_path / "a.csv")
+    assert "\n" not in str(info.value)
 
 
+@needs_pyxdf
 def test_save_writes_the_fit_and_a_figure(tmp_path: Path, rec: dict) -> None:
     got = read_xdf(make_xdf(tmp_path / "cal.xdf", rec), channels=("FCR", "ECRL"))
     summary = save_calibration(got, fit_holds(got), tmp_path / "out")
@@ -356,6 +407,7 @@ def _soie(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
+@needs_pyxdf
 def test_emg_calibrate_command(tmp_path: Path, rec: dict) -> None:
     t = rec["time"] - T0
     lost = (t > 1.0) & (t < 1.3)
@@ -380,6 +432,7 @@ def test_emg_calibrate_command(tmp_path: Path, rec: dict) -> None:
     assert (tmp_path / "out" / "calibration.png").is_file()
 
 
+@needs_pyxdf
 def test_emg_calibrate_errors_are_one_line(tmp_path: Path, rec: dict, capsys, monkeypatch) -> None:
     from soie.cli import main
 

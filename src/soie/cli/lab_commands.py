@@ -24,8 +24,8 @@ def _channels(text: str) -> tuple[str | int, str | int]:
 
 def register(subparsers: Any) -> None:
     """Add ``rig`` (``init``, ``check``) and ``emg`` (``calibrate``)."""
-    from soie.cli import ArgumentParser
-
+    # Nested subcommands get the parser class of their parent (argparse's default): soie's,
+    # whose usage errors are one line; soie.cli is not imported here (no import cycle).
     p = subparsers.add_parser(
         "rig",
         help="write or check a rig file (your device: plant, limits, control, noise, EMG)",
@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
             "`soie optimize --rig rig.toml --json`."
         ),
     )
-    sub = p.add_subparsers(dest="rig_command", metavar="ACTION", parser_class=ArgumentParser)
+    sub = p.add_subparsers(dest="rig_command", metavar="ACTION")
     sub.required = True
     i = sub.add_parser("init", help="write a commented template with the paper's Hi5 values")
     i.add_argument("--out", required=True, type=Path, metavar="FILE", help="e.g. rig.toml")
@@ -51,7 +51,7 @@ def register(subparsers: Any) -> None:
         help="EMG calibration from a recording (LabRecorder XDF, CSV, Parquet)",
         description="Surface EMG of the wrist flexor and extensor, from recorded files.",
     )
-    esub = e.add_subparsers(dest="emg_command", metavar="ACTION", parser_class=ArgumentParser)
+    esub = e.add_subparsers(dest="emg_command", metavar="ACTION")
     esub.required = True
     k = esub.add_parser(
         "calibrate",

@@ -115,13 +115,13 @@ class _Collect(logging.Handler):
 
 
 def _load_xdf(path: Path, notes: list[str], gap_s: float) -> list[dict[str, Any]]:
+    with open(path, "rb") as fh:
+        if fh.read(4) != b"XDF:":
+            raise InputError(f"{path} is not an XDF file (it does not start with 'XDF:')")
     try:
         import pyxdf
     except ImportError:
         raise InputError("reading XDF needs pyxdf: pip install 'soie[lsl]'") from None
-    with open(path, "rb") as fh:
-        if fh.read(4) != b"XDF:":
-            raise InputError(f"{path} is not an XDF file (it does not start with 'XDF:')")
     # pyxdf logs through logging; keep it off stderr and in the notes instead.
     logger = logging.getLogger("pyxdf")
     handler = _Collect(logging.WARNING)
@@ -323,10 +323,10 @@ def read_emg_table(path: str | Path, *, kind: str | None = None) -> EmgRecording
     if "direction" in df.columns:
         if "level_Nm" not in df.columns:
             raise InputError(f"{path.name} has a direction column but no level_Nm column")
-        direction = df["direction"].fillna("").astype(str).str.strip().to_numpy()
+        direction = np.array(["" if pd.isna(v) else str(v).strip() for v in df["direction"]])
         bad = sorted(set(direction) - {"", *DIRECTIONS})
         if bad:
-            raise InputError(f"{path.name}: direction {bad[0]!r} is not flexion or extension")
+            raise InputError(f"{path.name}: direction {str(bad[0])!r} is not flexion or extension")
         level = df["level_Nm"].to_numpy(dtype=float)
         key = [f"{d}|{lv}" if d else "" for d, lv in zip(direction, level, strict=True)]
         rows = []
