@@ -51,12 +51,12 @@ from urllib.parse import urlsplit
 from soie._errors import InputError
 from soie._io import atomic_write_text
 from soie._validate import finite, nonneg, positive
-from soie.params import HUMAN_ROBOT_CONDITIONS, AgentParams, NoiseParams, SOIEParams
+from soie.params import HUMAN_ROBOT_CONDITIONS, RANGES, AgentParams, NoiseParams, SOIEParams
 
 __all__ = ["RIG_TEMPLATE", "Rig", "load_rig", "write_rig_template"]
 
-#: Largest |bias| and std of a noise condition, deg.
-_MAX_DEG = 180.0
+#: Largest |bias| and std of a noise condition, deg: the parameter objects' own range.
+_MAX_DEG = RANGES["bias_deg"][1]
 
 #: section -> key -> (Rig field, kind, required, unit). Kinds: "pos" > 0, "range" > 0 or
 #: inf (off), "nonneg" >= 0, "deg" |x| <= 180, "std" 0..180, "str", "url", "channel".
