@@ -9,7 +9,7 @@ Keys of :func:`bench_sim` and their targets:
   :meth:`~soie.control.controller.ImpedanceController.update` call, us, from blocks of
   calls with the garbage collector off; target <= 20.
 - ``rt_5s_late_fraction``: fraction of cycles more than 0.5 ms late in a 5 s wall-clock run
-  against the simulated handle (:func:`soie.rt.run_rt`, asking for the SCHED_FIFO policy;
+  against the simulated handle (:func:`soie.device.loop.run_rt`, asking for the SCHED_FIFO policy;
   ``rt_realtime`` says whether it was granted); target <= 0.001.
 - ``rt_5s_compute_p99_us``: 99th percentile of read + update + write in that run, us;
   target <= 200.
@@ -74,10 +74,10 @@ def bench_sim(
     -------
     dict
         The four keys of the module docstring, plus ``robot_robot_runs_s`` (every run),
-        ``rt_realtime``, ``rt`` (the full :class:`soie.rt.RTResult` dict) and ``targets``.
+        ``rt_realtime``, ``rt`` (the full :class:`soie.device.loop.RTResult` dict) and ``targets``.
     """
+    from soie.device.loop import run_rt
     from soie.experiments.robot_robot import run_robot_robot
-    from soie.rt import run_rt
 
     walls = []
     for _ in range(max(1, int(runs))):

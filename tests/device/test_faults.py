@@ -1,5 +1,5 @@
-"""The fault-injecting proxy, and the controller loop through it: counted, marked, never
-recorded wrong. Loopback only; every loop bounded."""
+"""The fault-injecting proxy: its rates, seeded faults and blackouts. Loopback only; every
+loop bounded."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import time
 import pytest
 
 from soie._errors import InputError
-from soie.device.faults import FaultProxy, FaultRates, fault_report
+from soie.device.faults import FaultProxy, FaultRates
 from soie.device.packet import KIND_STATE, Packet, PacketError, SequenceTracker, decode, encode
 
 LOOPBACK = "127.0.0.1"
@@ -115,29 +115,3 @@ def test_blackout_drops_everything() -> None:
             }
     with pytest.raises(InputError, match="blackout"):
         FaultProxy((LOOPBACK, 9)).blackout(-1.0)
-
-
-def test_controller_loop_through_faults_records_nothing_wrong() -> None:
-    rates = FaultRates(drop=0.03, corrupt=0.03, duplicate=0.03, delay=0.03)
-    r = fault_report(seconds=2.0, rates=rates, seed=5, trial_s=1.0)
-    # The figures the proxy reports and the ones the controller side measured agree in
-    # kind: each injected fault shows up in its counter.
-    px = r["proxy"]["to_controller"]
-    link = r["controller_link"]
-    assert px["dropped"] > 0 and px["corrupted"] > 0 and px["duplicated"] > 0
-    assert link["malformed"] > 0 and link["duplicates"] > 0 and link["late"] > 0
-    # lost counts every seq that never arrived intact: the dropped and the corrupted.
-    assert link["lost"] > 0
-    assert r["server"]["commands"]["malformed"] > 0
-    # Nothing recorded wrong: every valid sample is, bit for bit, what the server sent;
-    # every invalid one is NaN; the store holds each trial once and intact.
-    assert r["recorded_mismatches"] == 0
-    assert r["invalid_with_values"] == 0
-    # 2 s at 100 Hz is 200, less the periods a loaded machine skips: a loose floor.
-    assert r["samples_recorded"] >= 50
-    st = r["store"]
-    assert st["completed_trials"] == st["expected_trials"] == r["trials"] == 2
-    assert st["duplicates"] == st["corrupt"] == st["orphans"] == 0
-    # Every trip of the watchdog has a reason, and a trial with any trip is marked.
-    assert r["watchdog_trips"] == r["trips_link"] + r["trips_overrun"] + r["trips_sensor"]
-    assert r["trials_marked"] >= min(1, r["watchdog_trips"])

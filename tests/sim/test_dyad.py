@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from soie.control import Gains, ImpedanceController, SafetyLimits, Sensors
+from soie.device.loop import Device
 from soie.model import DEG_PER_RAD
-from soie.rt import Device
 from soie.sim import (
     ROBOT_ROBOT_TARGET,
     DyadParams,

@@ -9,6 +9,7 @@ the paper's 100 Hz recordings the two differ by one half-sample weight at each e
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
 import numpy as np
@@ -47,6 +48,10 @@ def rms(x: ArrayLike, axis: int = -1) -> FloatArray | float:
     :math:`(\frac{1}{T}\int_0^T x(t)^2 dt)^{1/2}`; the mean is plain, not trapezoidal.
     Applied to the interaction torque it is the paper's *effort* (eq. e:effort).
 
+    NaN samples (invalid device samples) are omitted: the mean is over the other samples
+    (``numpy.nanmean``), and is NaN only where every sample is NaN. Without NaN the result
+    is ``sqrt(mean(x**2))`` exactly, bit for bit.
+
     Parameters
     ----------
     x : array_like, shape (..., n_samples)
@@ -61,7 +66,14 @@ def rms(x: ArrayLike, axis: int = -1) -> FloatArray | float:
         ``A / sqrt(2)`` over whole periods, a constant c gives ``|c|``.
     """
     a = _float(x, "x")
-    return _maybe_scalar(np.sqrt(np.mean(np.square(a), axis=axis)))
+    sq = np.square(a)
+    if np.isnan(sq).any():
+        with warnings.catch_warnings():  # an all-NaN slice is NaN, without a warning
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(sq, axis=axis)
+    else:
+        mean = np.mean(sq, axis=axis)
+    return _maybe_scalar(np.sqrt(mean))
 
 
 def rms_error(target: ArrayLike, actual: ArrayLike, axis: int = -1) -> FloatArray | float:
@@ -69,6 +81,7 @@ def rms_error(target: ArrayLike, actual: ArrayLike, axis: int = -1) -> FloatArra
 
     The discrete form of :math:`(\frac{1}{T}\int_0^T [q^*(t) - q(t)]^2 dt)^{1/2}` for
     uniformly sampled data, as a plain mean over the trial's samples (no trapezoid rule).
+    NaN samples (invalid device samples) are omitted, as in :func:`rms`.
 
     Parameters
     ----------

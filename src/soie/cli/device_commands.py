@@ -73,7 +73,7 @@ def register(subparsers: Any) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from soie.device.udp import SimHi5Server
+    from soie.device.sim_server import SimHi5Server
     from soie.sim.target import HUMAN_ROBOT_TARGET, ROBOT_ROBOT_TARGET
 
     target = HUMAN_ROBOT_TARGET if args.target == "human-robot" else ROBOT_ROBOT_TARGET

@@ -27,8 +27,6 @@ def _speed(text: str) -> float:
 
 def register(subparsers: Any) -> None:
     """Add ``session`` with its ``run``, ``status`` and ``export`` subcommands."""
-    from soie.cli import ArgumentParser
-
     p = subparsers.add_parser(
         "session",
         help="run, resume, check and export experiment sessions (crash-safe store)",
@@ -38,7 +36,8 @@ def register(subparsers: Any) -> None:
             "resumes at the next trial with the same command."
         ),
     )
-    sub = p.add_subparsers(dest="session_command", metavar="ACTION", parser_class=ArgumentParser)
+    # The actions parse as the command itself does (soie.cli's one-line usage errors).
+    sub = p.add_subparsers(dest="session_command", metavar="ACTION", parser_class=type(p))
     sub.required = True
 
     r = sub.add_parser(

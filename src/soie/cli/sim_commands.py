@@ -104,7 +104,7 @@ def robot_robot_command(args: argparse.Namespace) -> int:
 def rt_command(args: argparse.Namespace) -> int:
     """Handler of ``soie rt``."""
     from soie.device import open_device_url
-    from soie.rt import run_rt
+    from soie.device.loop import run_rt
 
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600):
         raise InputError(f"--seconds must be in (0, 3600], got {args.seconds!r}")

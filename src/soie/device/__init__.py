@@ -1,15 +1,22 @@
-"""Device links: the binary packet, a UDP device and its simulated Hi5, fault injection.
+"""Devices: the wall-clock loop, the binary packet, the UDP link, its simulated Hi5, faults.
 
-:func:`open_device_url` extends :func:`soie.rt.open_device` with ``udp://HOST:PORT``: the
-controller side of the UDP link to a real-time rig (:class:`UdpDevice`), or to the
-simulated Hi5 of ``soie udp-sim-server`` (:class:`SimHi5Server`). The packet layout and the
-fault-handling rules are in ``docs/device.md``.
+Modules, in the order data moves: :mod:`soie.device.loop` runs the controller at 1 kHz
+against a :class:`~soie.device.loop.Device` (``soie rt``); :mod:`soie.device.udp` is the
+controller side of a UDP link to a real-time rig (:class:`~soie.device.udp.UdpDevice`),
+speaking the packet of :mod:`soie.device.packet` through :mod:`soie.device.transport`;
+:mod:`soie.device.sim_server` serves a simulated Hi5 over that link
+(:class:`~soie.device.sim_server.SimHi5Server`, ``soie udp-sim-server``);
+:mod:`soie.device.faults` is a proxy that injects faults into it. :func:`open_device_url`
+extends :func:`soie.device.loop.open_device` with ``udp://HOST:PORT``. The packet layout
+and the fault-handling rules are in ``docs/device.md``; recorded sessions on a device are
+:mod:`soie.session`. The names in ``__all__`` are importable from ``soie.device`` itself.
 """
 
 from __future__ import annotations
 
 from soie._errors import InputError
-from soie.device.faults import FaultProxy, FaultRates, LoopbackRig, fault_report, fault_table
+from soie.device.faults import FaultProxy, FaultRates
+from soie.device.loop import DEVICES, Device, RTResult, open_device, run_loop, run_rt
 from soie.device.packet import (
     PACKET_SIZE,
     Packet,
@@ -18,27 +25,30 @@ from soie.device.packet import (
     decode,
     encode,
 )
-from soie.device.udp import LinkStats, ServerStats, SimHi5Server, UdpDevice, parse_udp_url
-from soie.rt import Device
+from soie.device.sim_server import ServerStats, SimHi5Server
+from soie.device.udp import LinkStats, UdpDevice, parse_udp_url
 
 __all__ = [
+    "DEVICES",
     "PACKET_SIZE",
+    "Device",
     "FaultProxy",
     "FaultRates",
     "LinkStats",
-    "LoopbackRig",
     "Packet",
     "PacketError",
+    "RTResult",
     "SequenceTracker",
     "ServerStats",
     "SimHi5Server",
     "UdpDevice",
     "decode",
     "encode",
-    "fault_report",
-    "fault_table",
+    "open_device",
     "open_device_url",
     "parse_udp_url",
+    "run_loop",
+    "run_rt",
 ]
 
 
@@ -56,8 +66,8 @@ def open_device_url(
     Parameters
     ----------
     url : str
-        ``"sim"`` (:func:`soie.rt.open_device`) or ``"udp://HOST:PORT"`` (a
-        :class:`UdpDevice`; close it when done).
+        ``"sim"`` (:func:`soie.device.loop.open_device`) or ``"udp://HOST:PORT"`` (a
+        :class:`~soie.device.udp.UdpDevice`; close it when done).
     seed : int
         Seed of the sensing noise.
     own_bias_deg, own_std_deg : float
@@ -65,13 +75,13 @@ def open_device_url(
         device (the simulated device has its own default, 0.05 deg).
     connect : bool
         For UDP: reset the device and wait for its first sample
-        (:meth:`UdpDevice.start_trial`) before returning.
+        (:meth:`soie.device.udp.UdpDevice.start_trial`) before returning.
     timeout_s : float
         For UDP: how long to wait for the device, s.
 
     Returns
     -------
-    soie.rt.Device
+    soie.device.loop.Device
 
     Raises
     ------
@@ -79,8 +89,6 @@ def open_device_url(
         For any other name, a malformed URL, or a device that does not answer.
     """
     import numpy as np
-
-    from soie.rt import open_device
 
     text = str(url)
     if text == "sim":

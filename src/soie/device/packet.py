@@ -44,6 +44,8 @@ __all__ = [
     "MAGIC",
     "PACKET_FORMAT",
     "PACKET_SIZE",
+    "SEQ_MAX",
+    "TIME_NS_MAX",
     "VERSION",
     "Packet",
     "PacketError",
@@ -74,8 +76,10 @@ _BODY = struct.Struct(PACKET_FORMAT)
 _CRC = struct.Struct("<I")
 #: Bytes per packet (96 + the 4-byte CRC).
 PACKET_SIZE = _BODY.size + _CRC.size
-_UINT32 = 0xFFFFFFFF
-_UINT64 = 0xFFFFFFFFFFFFFFFF
+#: Largest ``seq`` and ``ack`` (uint32): senders count ``(seq + 1) & SEQ_MAX``.
+SEQ_MAX = 0xFFFFFFFF
+#: Largest ``time_ns`` (uint64): a sender's clock is sent as ``clock & TIME_NS_MAX``.
+TIME_NS_MAX = 0xFFFFFFFFFFFFFFFF
 
 
 class PacketError(ValueError):
@@ -165,7 +169,12 @@ def encode(packet: Packet) -> bytes:
     """
     if packet.kind not in (KIND_STATE, KIND_COMMAND):
         raise InputError(f"packet kind must be {KIND_STATE} or {KIND_COMMAND}, got {packet.kind}")
-    for name, top in (("seq", _UINT32), ("ack", _UINT32), ("time_ns", _UINT64), ("flags", 0xFFFF)):
+    for name, top in (
+        ("seq", SEQ_MAX),
+        ("ack", SEQ_MAX),
+        ("time_ns", TIME_NS_MAX),
+        ("flags", 0xFFFF),
+    ):
         v = getattr(packet, name)
         if not 0 <= v <= top:
             raise InputError(f"packet {name} must be in [0, {top}], got {v}")

@@ -233,7 +233,7 @@ class SimDevice:
 
     Notes
     -----
-    The device satisfies the :class:`soie.rt.Device` protocol. The handle starts on the
+    The device satisfies the :class:`soie.device.loop.Device` protocol. The handle starts on the
     target (angle and velocity of q* at t = 0). The motor torque is held over each step (a
     DAQ output); the partner's pull ``k q*(t)`` varies within the step and is held at its
     mid-step value, so the step is exact up to O(dt^2) in that term.

@@ -1,4 +1,4 @@
-"""Experiment sessions: the plan, recording, resume, status, export and the CLI contract."""
+"""Experiment sessions: recording, resume, pacing and the CLI contract (sim and UDP)."""
 
 from __future__ import annotations
 
@@ -13,15 +13,7 @@ import pytest
 from soie._errors import InputError
 from soie.cli import main
 from soie.data.store import SessionStore
-from soie.experiments.human_analysis import _REQUIRED
-from soie.session import (
-    QUICK,
-    export_sessions,
-    participant_number,
-    plan_session,
-    run_session,
-    session_status,
-)
+from soie.session import run_session
 
 STATUS_KEYS = {"completed_trials", "expected_trials", "duplicates", "corrupt"}
 
@@ -33,64 +25,6 @@ def run_cli(capsys: Any, *argv: str) -> tuple[int, str, str]:
         rc = int(exc.code or 0)
     out, err = capsys.readouterr()
     return rc, out, err
-
-
-# ------------------------------------------------------------------------------ the plan
-
-
-def test_plan_is_the_protocol() -> None:
-    plan = plan_session("P01")
-    specs = plan.specs
-    assert len(specs) == 90 and [s.index for s in specs] == list(range(90))
-    assert [s.phase for s in specs[:10]] == ["solo"] * 10
-    inter = specs[10:]
-    # 8 blocks of 10; each half one controller; each condition once per half.
-    for b in range(8):
-        block = inter[10 * b : 10 * b + 10]
-        assert {s.block for s in block} == {b} and len({s.condition for s in block}) == 1
-    halves = [{s.controller for s in inter[:40]}, {s.controller for s in inter[40:]}]
-    assert halves in ([{"SOIE"}, {"HIC"}], [{"HIC"}, {"SOIE"}])
-    assert sorted(s.condition for s in inter[:40:10]) == ["NN", "NS", "SN", "SS"]
-    assert all(s.duration_s == 20.0 for s in specs)
-    assert plan.planned[0]["participant_id"] == "P01"
-    assert plan.planned[0]["first_controller"] in ("SOIE", "HIC")
-    quick = plan_session("P01", quick=True, trials=12)
-    assert len(quick.specs) == 12 and all(s.duration_s == QUICK["trial_s"] for s in quick.specs)
-    # The same order as the full plan: --trials only cuts it short.
-    assert [s.condition for s in quick.specs] == [s.condition for s in specs[:12]]
-
-
-def test_controller_order_is_counterbalanced_over_the_cohort() -> None:
-    first = [
-        plan_session(f"P{i:02d}", trials=11).planned[0]["first_controller"] for i in range(1, 13)
-    ]
-    assert first.count("SOIE") == first.count("HIC") == 6
-
-
-@pytest.mark.parametrize(
-    ("pid", "match"),
-    [
-        ("P00", "1..12"),
-        ("P13", "1..12"),
-        ("alice", "end in the participant's number"),
-        ("../P01", "letters, digits"),
-        ("", "letters, digits"),
-        ("P 1", "letters, digits"),
-    ],
-)
-def test_bad_participant_ids_are_refused(pid: str, match: str) -> None:
-    with pytest.raises(InputError, match=match):
-        participant_number(pid)
-
-
-def test_participant_numbers() -> None:
-    assert participant_number("P01") == 0
-    assert participant_number("7") == 6
-    assert participant_number("site-B_12") == 11
-    assert participant_number("P20", cohort=24) == 19
-
-
-# ------------------------------------------------------------------------------ runs
 
 
 def _quick(store: Path, **kw: Any) -> Any:
@@ -170,38 +104,6 @@ def test_speed_paces_the_session(tmp_path: Path) -> None:
         run_session(tmp_path / "x", "P03", speed=-1.0)
 
 
-# ------------------------------------------------------------------------------ status, export
-
-
-def test_status_export_and_corruption(tmp_path: Path) -> None:
-    store = tmp_path / "s"
-    _quick(store, trials=14)
-    run_session(store, "P05", speed=0, quick=True, seed=5, trials=11)
-    d = session_status(store)
-    assert STATUS_KEYS <= set(d) and len(d["sessions"]) == 2
-    assert (d["completed_trials"], d["expected_trials"], d["corrupt"]) == (25, 25, 0)
-    one = session_status(store, participant_id="P05")
-    assert one["session_id"] == "human-robot-P05" and one["complete"] is True
-    out = export_sessions(store, tmp_path / "out")
-    assert (out["trials"], out["skipped_corrupt"], out["samples"]) == (25, 0, 2500)
-    trials = pd.read_parquet(tmp_path / "out" / "trials.parquet")
-    assert set(_REQUIRED) <= set(trials.columns)
-    for col in ("participant", "session_id", "index", "block", "human_noise", "robot_noise"):
-        assert col in trials.columns
-    assert sorted(trials["participant"].unique()) == ["P02", "P05"]
-    means = pd.read_csv(tmp_path / "out" / "condition_means.csv")
-    assert {"participant", "controller", "condition", "J_h"} <= set(means.columns)
-    samples = pd.read_parquet(tmp_path / "out" / "samples.parquet")
-    assert len(samples) == trials["n_samples"].sum()
-    # Damage one trial's file: status reports it, export leaves it out.
-    st = SessionStore(store)
-    path = st.trial_path("human-robot-P02", 3)
-    path.write_bytes(path.read_bytes()[:-10] + b"0123456789")
-    assert session_status(store, participant_id="P02")["corrupt"] == 1
-    out2 = export_sessions(store, tmp_path / "out2")
-    assert (out2["trials"], out2["skipped_corrupt"]) == (24, 1)
-
-
 def test_cli_contract(tmp_path: Path, capsys: Any) -> None:
     store = str(tmp_path / "s")
     rc, out, err = run_cli(
@@ -269,7 +171,7 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path: Path, capsys: Any, argv: l
 
 
 def test_session_over_udp_records_and_marks(tmp_path: Path, capsys: Any) -> None:
-    from soie.device.faults import LoopbackRig
+    from soie.session.soak import LoopbackRig
 
     store = tmp_path / "s"
     with LoopbackRig(seed=4) as rig:

@@ -1,4 +1,4 @@
-"""A wall-clock control loop: the controller at 1 kHz against a device.
+"""The wall-clock control loop: the controller at 1 kHz against a device (``soie rt``).
 
 Timing rule
 -----------
@@ -22,7 +22,8 @@ cycles; 0 on the first) so its watchdog sees overruns.
 Devices implement the small :class:`Device` protocol (``read() -> Sensors``,
 ``write(torque_Nm)``). ``"sim"`` is :class:`soie.sim.hi5.SimDevice`: one simulated handle
 that advances exactly one control period per ``write``, on a spring to a partner that
-follows the target.
+follows the target; :func:`soie.device.open_device_url` adds ``udp://HOST:PORT``
+(:class:`soie.device.udp.UdpDevice`).
 """
 
 from __future__ import annotations
@@ -277,7 +278,7 @@ def open_device(name: str, *, seed: int = 0, own_bias_deg: float = 0.0) -> Devic
     Parameters
     ----------
     name : str
-        Device name, one of :data:`DEVICES`.
+        Device name, one of :data:`~soie.device.loop.DEVICES`.
     seed : int
         Seed of the simulated device's noise generator.
     own_bias_deg : float

@@ -1,4 +1,4 @@
-"""Tests of the wall-clock loop (logic with a fake clock; the real clock only for keys)."""
+"""The wall-clock loop: logic with a fake clock; the real clock only for keys."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from soie._errors import InputError
 from soie.cli import sim_commands
 from soie.control import Gains, ImpedanceController, Sensors
-from soie.rt import Device, open_device, run_loop
+from soie.device.loop import Device, open_device, run_loop
 
 KEYS = {"cycles", "late_cycles", "period_p99_us", "compute_p99_us"}
 
@@ -156,7 +156,7 @@ def test_rt_command_over_udp_to_the_simulated_hi5(capsys) -> None:
     import json as _json
 
     from soie.cli import main as cli_main
-    from soie.device.udp import SimHi5Server
+    from soie.device.sim_server import SimHi5Server
 
     with SimHi5Server(host="127.0.0.1", seed=1) as srv:
         host, port = srv.address

@@ -1,0 +1,59 @@
+"""Experiment sessions that lose nothing: the protocol, trial by trial, into a session store.
+
+``soie session run`` drives one participant through the human-robot protocol and records
+every trial into a :class:`soie.data.store.SessionStore` the moment it ends; killed at any
+moment, the same command resumes at the next trial, bit for bit the uninterrupted session.
+The modules, in the order a session's data moves:
+
+- :mod:`soie.session.plan`: participant numbers, session ids, the stored trial list
+  (:func:`~soie.session.plan.plan_session`);
+- :mod:`soie.session.record`: one trial as it is recorded
+  (:class:`~soie.session.record.TrialOutcome`), on a device over UDP
+  (:func:`~soie.session.record.run_device_trial`,
+  :class:`~soie.session.record.DeviceParticipant`) or simulated;
+- :mod:`soie.session.run`: the session runner, its store and its pacing
+  (:func:`~soie.session.run.run_session`);
+- :mod:`soie.session.export`: the store's status and its analysis-ready tables
+  (:func:`~soie.session.export.session_status`,
+  :func:`~soie.session.export.export_sessions`);
+- :mod:`soie.session.soak`: sessions through a faulty loopback link, and the fault table
+  of ``docs/device.md`` (:class:`~soie.session.soak.LoopbackRig`,
+  :func:`~soie.session.soak.fault_report`, :func:`~soie.session.soak.fault_table`).
+
+The names listed are also importable from ``soie.session`` itself.
+"""
+
+from __future__ import annotations
+
+from soie.session.export import export_sessions, session_status
+from soie.session.plan import (
+    PROTOCOLS,
+    QUICK,
+    SessionPlan,
+    participant_number,
+    plan_session,
+    session_id,
+)
+from soie.session.record import DeviceParticipant, TrialOutcome, run_device_trial
+from soie.session.run import SessionRunResult, open_store, run_session
+from soie.session.soak import LoopbackRig, fault_report, fault_table
+
+__all__ = [
+    "PROTOCOLS",
+    "QUICK",
+    "DeviceParticipant",
+    "LoopbackRig",
+    "SessionPlan",
+    "SessionRunResult",
+    "TrialOutcome",
+    "export_sessions",
+    "fault_report",
+    "fault_table",
+    "open_store",
+    "participant_number",
+    "plan_session",
+    "run_device_trial",
+    "run_session",
+    "session_id",
+    "session_status",
+]

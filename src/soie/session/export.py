@@ -1,0 +1,163 @@
+"""The status of a store's sessions and their analysis-ready export.
+
+``soie session status`` counts what a store holds (completed, expected, duplicate,
+corrupt and orphan trials); ``soie session export`` writes the tables the human-robot
+analysis reads (:mod:`soie.experiments.human_analysis`), leaving out every trial whose
+file does not match its checksum and keeping the trials marked ``device_fault`` out of
+the condition means.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from soie._errors import InputError
+from soie._io import atomic_write_json, write_frame
+from soie.data.store import SessionStore
+from soie.session.plan import session_id, split_session_id
+from soie.session.run import open_store
+
+__all__ = ["export_sessions", "session_status"]
+
+
+def _session_ids(st: SessionStore, protocol: str, participant_id: str | None) -> list[str]:
+    if participant_id is None:
+        return st.sessions()
+    sid = session_id(protocol, participant_id)
+    if sid not in st.sessions():
+        raise InputError(f"no session of participant {participant_id!r} in {st.root}")
+    return [sid]
+
+
+def session_status(
+    store: str | Path, *, participant_id: str | None = None, protocol: str = "human-robot"
+) -> dict[str, Any]:
+    """The status of one session, or of every session of a store with their totals.
+
+    Parameters
+    ----------
+    store : path
+        The store folder (must exist).
+    participant_id : str, optional
+        One participant's session; all sessions if None.
+    protocol : str
+        The session's protocol. ``"human-robot"``.
+
+    Returns
+    -------
+    dict
+        ``completed_trials``, ``expected_trials``, ``duplicates``, ``corrupt``,
+        ``orphans``, ``complete`` (and ``session_id``, ``next_trial`` for one session;
+        ``sessions``, a list of those, for all).
+    """
+    st = open_store(store)
+    ids = _session_ids(st, protocol, participant_id)
+    per = [st.status(s).to_dict() for s in ids]
+    if participant_id is not None:
+        return per[0]
+    keys = ("completed_trials", "expected_trials", "duplicates", "corrupt", "orphans")
+    out: dict[str, Any] = {k: sum(int(d[k]) for d in per) for k in keys}
+    out["complete"] = all(d["complete"] for d in per) if per else False
+    out["sessions"] = per
+    return out
+
+
+def export_sessions(
+    store: str | Path, out_dir: str | Path, *, participant_id: str | None = None
+) -> dict[str, Any]:
+    """Write the analysis-ready tables of a store.
+
+    Files in ``out_dir``:
+
+    - ``trials.parquet`` and ``trials.csv``: one row per recorded trial whose file matches
+      its checksum, with the columns the human-robot analysis reads
+      (:func:`soie.experiments.human_analysis.analyse`): ``participant`` (the ID),
+      ``participant_number``, ``session_id``, ``index``, the plan (``phase``, ``block``,
+      ``half``, ``trial_in_block``, ``controller``, ``condition``, ...), the measures
+      (``human_error_deg``, ``effort_Nm``, ``robot_error_deg``, ``human_noise``,
+      ``robot_noise``, ...), the timeline and the flags (``flag_device_fault``, ...);
+    - ``samples.parquet``: every trial's time series, keyed by ``session_id`` and
+      ``index``;
+    - ``condition_means.csv``: :func:`soie.experiments.human_analysis.condition_means` of
+      the trials without ``device_fault`` (when there are interaction trials);
+    - ``export.json``: the counts below.
+
+    Parameters
+    ----------
+    store : path
+        The store folder (must exist).
+    out_dir : path
+        Output folder (created).
+    participant_id : str, optional
+        Only this participant's session.
+
+    Returns
+    -------
+    dict
+        ``sessions``, ``trials``, ``skipped_corrupt``, ``marked``, ``samples``, ``files``.
+    """
+    from soie.experiments.human_analysis import condition_means
+
+    st = open_store(store)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder")
+    ids = _session_ids(st, "human-robot", participant_id)
+    tables: list[pd.DataFrame] = []
+    samples: list[pd.DataFrame] = []
+    skipped = 0
+    for sid in ids:
+        table = st.trial_table(sid)
+        if table.empty:
+            continue
+        keep = []
+        for idx in table["trial_index"].tolist():
+            try:
+                ts = st.read_trial(sid, int(idx))
+            except InputError:
+                skipped += 1
+                continue
+            keep.append(int(idx))
+            samples.append(ts.assign(session_id=sid, index=int(idx)))
+        t = table[table["trial_index"].isin(keep)].copy()
+        _, pid = split_session_id(sid)
+        t["participant_number"] = t["participant"]
+        t["participant"] = t["participant_id"] if "participant_id" in t else pid
+        t = t.drop(columns=["index", "participant_id"], errors="ignore")
+        t = t.rename(columns={"trial_index": "index"})
+        tables.append(t)
+    trials = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+    if not trials.empty:
+        lead = ["participant", "participant_number", "session_id", "index"]
+        trials = trials[lead + [c for c in trials.columns if c not in lead]]
+    out.mkdir(parents=True, exist_ok=True)
+    files = [
+        write_frame(trials, out / "trials.parquet"),
+        write_frame(trials, out / "trials.csv"),
+    ]
+    smp = pd.concat(samples, ignore_index=True) if samples else pd.DataFrame()
+    if not smp.empty:
+        lead = ["session_id", "index"]
+        smp = smp[lead + [c for c in smp.columns if c not in lead]]
+    files.append(write_frame(smp, out / "samples.parquet"))
+    marked = 0
+    if not trials.empty and "flag_device_fault" in trials:
+        marked = int(trials["flag_device_fault"].fillna(False).astype(bool).sum())
+    good = trials
+    if marked:
+        good = trials[~trials["flag_device_fault"].fillna(False).astype(bool)]
+    if not good.empty and (good["phase"] == "interaction").any():
+        files.append(write_frame(condition_means(good), out / "condition_means.csv"))
+    summary = {
+        "sessions": len(ids),
+        "trials": len(trials),
+        "skipped_corrupt": skipped,
+        "marked": marked,
+        "samples": len(smp),
+        "files": [str(Path(f).name) for f in files] + ["export.json"],
+    }
+    atomic_write_json(out / "export.json", summary)
+    return summary

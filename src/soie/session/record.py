@@ -1,0 +1,422 @@
+"""Recording one trial: the device trial in real time, and the simulated one with its samples.
+
+On a device (``udp://HOST:PORT``), :func:`run_device_trial` runs the robot's controller in
+the 1 kHz wall-clock loop (:func:`soie.device.loop.run_loop`) against the UDP link
+(:class:`soie.device.udp.UdpDevice`) and records every tenth cycle (100 Hz); the link's
+faults are counted and a trial with any is marked (``device_fault``), its bad samples
+recorded as NaN with ``valid`` False, never as data. The measures are over the valid
+samples: the RMS of :func:`soie.analysis.metrics.rms` omits NaN samples, the same
+function the simulated path uses. This link carries no EMG: ``effort_Nm`` is NaN.
+:class:`DeviceParticipant` is the protocol's participant side on that link; the robot's
+sensing noise of each trial is drawn from ``SeedSequence(seed, spawn_key=(participant,
+10, trial))``.
+
+On ``sim``, :func:`simulated_participant` is the simulated participant of
+:mod:`soie.experiments.human_robot`, returning each trial's samples too.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from soie._errors import InputError
+from soie.analysis.emg import Calibration, CalibrationProtocol
+from soie.analysis.metrics import rms, rms_error
+from soie.control.controller import ImpedanceController
+from soie.control.safety import FAULT_NONFINITE, FAULT_PERIOD
+from soie.control.schedule import Gains
+from soie.device.loop import run_loop
+from soie.experiments.protocol import CalibrationResult, TrialSpec
+from soie.model import DEG_PER_RAD
+from soie.session.plan import plain_value
+
+if TYPE_CHECKING:
+    from soie.device.udp import UdpDevice
+    from soie.experiments.human_robot import HumanRobotSettings
+
+__all__ = [
+    "DeviceParticipant",
+    "TrialOutcome",
+    "run_device_trial",
+    "simulated_participant",
+]
+
+_DEVICE_STREAM = 10  # spawn-key stream of the robot's sensing noise on a device
+_SPEC_FIELDS = tuple(f.name for f in fields(TrialSpec))
+
+
+@dataclass(frozen=True, eq=False)
+class TrialOutcome:
+    """One trial as it is recorded.
+
+    Attributes
+    ----------
+    samples : pandas.DataFrame
+        The 100 Hz time series, one row per sample (columns in ``docs/device.md``); a
+        ``valid`` column is False where the device gave no valid data (values NaN).
+    measures : dict
+        The trial's measures (``human_error_deg``, ``robot_error_deg``, ``effort_Nm``, ...)
+        and its place on the session timeline (``start_s``, ``stop_s``, ...).
+    flags : dict
+        Marks of the trial: ``device_fault`` (any watchdog trip or invalid sample) and
+        the counts behind it.
+    """
+
+    samples: pd.DataFrame
+    measures: dict[str, Any]
+    flags: dict[str, Any]
+
+
+class _Recorder:
+    """A :class:`soie.device.loop.Device` wrapper that records every ``every``-th cycle."""
+
+    def __init__(
+        self, device: UdpDevice, controller: ImpedanceController, n_cycles: int, every: int
+    ) -> None:
+        self.device = device
+        self.controller = controller
+        self.every = every
+        n = n_cycles // every + 2
+        self.n = 0
+        self.cycles = 0
+        self.invalid = 0
+        self.trip_reasons: dict[str, int] = {}
+        self._trips = 0
+        self._t0: int | None = None
+        self._row = -1
+        self.cols: dict[str, np.ndarray] = {
+            name: np.full(n, math.nan)
+            for name in (
+                "time_s",
+                "device_time_s",
+                "target_deg",
+                "sensed_target_deg",
+                "robot_deg",
+                "robot_velocity_deg_s",
+                "human_deg",
+                "interaction_torque_Nm",
+                "motor_torque_Nm",
+                "command_Nm",
+                "prediction_deg",
+            )
+        }
+        self.seq = np.full(n, -1, dtype=np.int64)
+        self.valid = np.zeros(n, dtype=bool)
+        self.tripped = np.zeros(n, dtype=bool)
+
+    def read(self) -> Any:
+        s = self.device.read()
+        now = time.perf_counter_ns()
+        if self._t0 is None:
+            self._t0 = now
+        k = self.cycles
+        self.cycles += 1
+        p = self.device.last_packet
+        if p is None:
+            self.invalid += 1
+        if k % self.every or self.n >= self.seq.size:
+            self._row = -1
+            return s
+        i = self._row = self.n
+        self.n += 1
+        c = self.cols
+        c["time_s"][i] = (now - self._t0) * 1e-9
+        if p is not None:
+            self.valid[i] = True
+            self.seq[i] = p.seq
+            c["device_time_s"][i] = p.time_ns * 1e-9
+            c["target_deg"][i] = p.target_rad * DEG_PER_RAD
+            c["sensed_target_deg"][i] = s.target_rad * DEG_PER_RAD
+            c["robot_deg"][i] = p.angle_rad * DEG_PER_RAD
+            c["robot_velocity_deg_s"][i] = p.velocity_rad_s * DEG_PER_RAD
+            c["human_deg"][i] = p.partner_angle_rad * DEG_PER_RAD
+            c["interaction_torque_Nm"][i] = p.interaction_torque_Nm
+            c["motor_torque_Nm"][i] = p.motor_torque_Nm
+        return s
+
+    def write(self, torque_Nm: float) -> None:
+        self.device.write(torque_Nm)
+        wd = self.controller.watchdog
+        if wd.trips != self._trips:
+            self._trips = wd.trips
+            reason = wd.fault or ""
+            self.trip_reasons[reason] = self.trip_reasons.get(reason, 0) + 1
+        i = self._row
+        if i >= 0:
+            self.cols["command_Nm"][i] = torque_Nm
+            self.tripped[i] = self.controller.tripped
+            if self.valid[i]:
+                self.cols["prediction_deg"][i] = self.controller.decoded_target_rad * DEG_PER_RAD
+
+    def frame(self) -> pd.DataFrame:
+        n = self.n
+        data: dict[str, Any] = {"time_s": self.cols["time_s"][:n], "seq": self.seq[:n]}
+        data["valid"] = self.valid[:n]
+        data["tripped"] = self.tripped[:n]
+        for name, v in self.cols.items():
+            if name != "time_s":
+                data[name] = v[:n]
+        return pd.DataFrame(data)
+
+
+def _device_gains(spec: TrialSpec) -> Gains:
+    k = float(spec.robot_stiffness_Nm_per_rad)
+    d = float(spec.robot_damping_Nms_per_rad)
+    if not (math.isfinite(k) and math.isfinite(d) and k >= 0 and d >= 0):
+        raise InputError(f"trial {spec.index} has no robot gains")
+    return Gains(lambda_=k / DEG_PER_RAD, rho_s=d / k if k > 0 else 0.01)
+
+
+def run_device_trial(
+    device: UdpDevice,
+    spec: TrialSpec,
+    *,
+    rng: np.random.Generator,
+    robot_std_deg: float = 0.05,
+    period_s: float = 0.001,
+    record_every: int = 10,
+    spin_s: float = 0.0005,
+    realtime: bool = False,
+) -> TrialOutcome:
+    """Run one trial of the robot's controller against a device, in real time.
+
+    The controller has the trial's gains (a solo trial: none, and no feedforward, so the
+    robot is passive); the device gets the trial's sensing noise and is reset
+    (:meth:`soie.device.udp.UdpDevice.start_trial`); then
+    :func:`soie.device.loop.run_loop` runs for ``spec.duration_s``.
+
+    Parameters
+    ----------
+    device : soie.device.udp.UdpDevice
+        The link (its counters are reset by the trial).
+    spec : TrialSpec
+        The trial, with the robot's gains.
+    rng : numpy.random.Generator
+        Source of the robot's sensing noise in this trial.
+    robot_std_deg : float
+        Sensing noise std per control sample, deg. 0.05.
+    period_s : float
+        Control period, s. 0.001.
+    record_every : int
+        Control cycles per recorded sample (10: 100 Hz).
+    spin_s : float
+        Busy-wait margin of the loop before each deadline, s
+        (:func:`soie.device.loop.run_loop`).
+    realtime : bool
+        Run the loop under SCHED_FIFO (:func:`soie.device.loop.run_loop`).
+
+    Returns
+    -------
+    TrialOutcome
+        Measures over the valid samples only (NaN samples omitted); flags with the
+        link's and the watchdog's counts.
+    """
+    solo = spec.phase == "solo"
+    controller = ImpedanceController(_device_gains(spec), feedforward=not solo)
+    device.set_sensing_noise(spec.robot_bias_deg, robot_std_deg, rng)
+    device.start_trial()
+    n_cycles = max(1, round(spec.duration_s / period_s))
+    rec = _Recorder(device, controller, n_cycles, max(1, int(record_every)))
+    rt = run_loop(
+        controller,
+        rec,
+        seconds=spec.duration_s,
+        period_s=period_s,
+        spin_s=spin_s,
+        realtime=realtime,
+    )
+    device.write(0.0)  # leave the motor at rest until the next trial
+    link = device.stats()
+    samples = rec.frame()
+    valid = samples["valid"].to_numpy()
+    tgt = samples["target_deg"].to_numpy()
+    measures: dict[str, Any] = {
+        "human_noise": "N" if spec.human_noisy else "S",
+        "robot_noise": "N" if spec.robot_noisy else "S",
+        "human_error_deg": rms_error(tgt, samples["human_deg"].to_numpy()),
+        "robot_error_deg": rms_error(tgt, samples["robot_deg"].to_numpy()),
+        "prediction_error_deg": math.nan
+        if solo
+        else rms_error(samples["prediction_deg"].to_numpy(), tgt),
+        "interaction_torque_rms_Nm": rms(samples["interaction_torque_Nm"].to_numpy()),
+        "effort_Nm": math.nan,  # no EMG on this link
+        "valid_fraction": float(valid.mean()) if valid.size else 0.0,
+    }
+    trips = int(controller.watchdog.trips)
+    why = rec.trip_reasons
+    flags: dict[str, Any] = {
+        "device_fault": bool(trips > 0 or rec.invalid > 0),
+        "watchdog_trips": trips,
+        "trips_link": why.get(FAULT_NONFINITE, 0),
+        "trips_overrun": why.get(FAULT_PERIOD, 0),
+        "trips_sensor": trips - why.get(FAULT_NONFINITE, 0) - why.get(FAULT_PERIOD, 0),
+        "fault": controller.fault or "",
+        "invalid_cycles": rec.invalid,
+        "cycles": rt.cycles,
+        "late_cycles": rt.late_cycles,
+        "missed_deadlines": rt.missed_deadlines,
+        "realtime": rt.realtime,
+    }
+    flags.update({f"link_{k}": v for k, v in link.to_dict().items()})
+    return TrialOutcome(samples=samples, measures=measures, flags=flags)
+
+
+class DeviceParticipant:
+    """The protocol's :class:`~soie.experiments.protocol.Participant` side on a device link.
+
+    The robot's handle is on the link; whoever holds the partner handle is the rig's
+    business. This link has no EMG and no cursor: the calibration is empty (NaN
+    coefficients, no time), the start gate opens at once.
+
+    Parameters
+    ----------
+    device : soie.device.udp.UdpDevice
+        The link.
+    seed : int
+        Session seed (the robot's sensing-noise streams).
+    participant : int
+        Participant number in the cohort, 0-based.
+    robot_std_deg : float
+        Robot sensing noise std per control sample, deg. 0.05.
+    realtime : bool
+        Run each trial's loop under SCHED_FIFO (:func:`soie.device.loop.run_loop`).
+    """
+
+    batch_trials = False
+
+    def __init__(
+        self,
+        device: UdpDevice,
+        *,
+        seed: int,
+        participant: int,
+        robot_std_deg: float = 0.05,
+        realtime: bool = False,
+    ) -> None:
+        self.realtime = bool(realtime)
+        self.device = device
+        self.seed = int(seed)
+        self.participant = int(participant)
+        self.robot_std_deg = float(robot_std_deg)
+
+    def calibrate(self, protocol: CalibrationProtocol) -> CalibrationResult:
+        """No EMG on this link: NaN calibrations, taking no time.
+
+        Parameters
+        ----------
+        protocol : soie.analysis.emg.CalibrationProtocol
+            Not used.
+        """
+        none = Calibration(a=math.nan, b=math.nan)
+        return CalibrationResult(flexor=none, extensor=none, duration_s=0.0)
+
+    def time_to_centre(self) -> float:
+        """No cursor on this link: 0 s."""
+        return 0.0
+
+    def hold_centre(self, seconds: float) -> bool:
+        """No cursor on this link: the countdown always completes.
+
+        Parameters
+        ----------
+        seconds : float
+            Countdown length, s.
+        """
+        return True
+
+    def trial_rng(self, index: int) -> np.random.Generator:
+        """The sensing-noise generator of trial ``index``.
+
+        Parameters
+        ----------
+        index : int
+            Trial index in the session.
+        """
+        key = (self.participant, _DEVICE_STREAM, int(index))
+        return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
+
+    def run_trial(self, spec: TrialSpec) -> TrialOutcome:
+        """Run one trial on the device (:func:`run_device_trial`).
+
+        Parameters
+        ----------
+        spec : TrialSpec
+        """
+        return run_device_trial(
+            self.device,
+            spec,
+            rng=self.trial_rng(spec.index),
+            robot_std_deg=self.robot_std_deg,
+            realtime=self.realtime,
+        )
+
+    def run_trials(self, trials: Sequence[TrialSpec]) -> pd.DataFrame:
+        """Run trials in order; one row per trial (spec fields and measures).
+
+        Parameters
+        ----------
+        trials : sequence of TrialSpec
+        """
+        rows = []
+        for t in trials:
+            out = self.run_trial(t)
+            rows.append(asdict(t) | out.measures)
+        return pd.DataFrame(rows)
+
+    def show_score(self, trial: TrialSpec, error_deg: float) -> None:
+        """Nothing to show on this link.
+
+        Parameters
+        ----------
+        trial : TrialSpec
+        error_deg : float
+            The trial's tracking error, deg.
+        """
+
+
+def simulated_participant(human: Any, settings: HumanRobotSettings) -> Any:
+    """A simulated participant whose ``run_trial`` also returns the trial's samples.
+
+    Parameters
+    ----------
+    human : soie.sim.human.SimulatedHuman
+        The simulated participant (one of ``draw_humans``).
+    settings : soie.experiments.human_robot.HumanRobotSettings
+        The simulated set-up (the ``settings`` of a :class:`soie.session.plan.SessionPlan`).
+
+    Returns
+    -------
+    soie.experiments.human_robot.SimulatedParticipant
+        Its ``run_trial(spec)`` returns a :class:`TrialOutcome`: the 100 Hz samples (with
+        ``valid`` True), the measures, and the flags ``device_fault`` (any watchdog trip),
+        ``watchdog_trips`` and ``saturated_steps``.
+    """
+    from soie.experiments.human_robot import SimulatedParticipant, simulate_trials
+
+    class _Recorded(SimulatedParticipant):
+        def run_trial(self, spec: TrialSpec) -> TrialOutcome:
+            assert self.calibration is not None
+            p = self.human.participant
+            batch = simulate_trials(
+                {p: self.human}, [spec], {p: self.calibration}, settings=self.settings
+            )
+            row = batch.trials.iloc[0].to_dict()
+            samples = batch.samples.drop(columns=["participant", "index"]).reset_index(drop=True)
+            samples.insert(1, "valid", True)
+            measures = {str(k): plain_value(v) for k, v in row.items() if k not in _SPEC_FIELDS}
+            trips = int(row["watchdog_trips"])
+            flags = {
+                "device_fault": trips > 0,
+                "watchdog_trips": trips,
+                "saturated_steps": int(row["saturated_steps"]),
+            }
+            return TrialOutcome(samples=samples, measures=measures, flags=flags)
+
+    return _Recorded(human, settings)

@@ -1,0 +1,261 @@
+"""Running a session: the plan, trial by trial, into a session store, at a chosen pace.
+
+``soie session run`` drives one participant through the human-robot protocol
+(:mod:`soie.experiments.protocol`) and records every trial into a
+:class:`soie.data.store.SessionStore` the moment it ends: its 100 Hz time series as one
+Parquet file, its measures and flags in the SQLite index, both committed atomically.
+
+Resume
+    Killed at any moment, the store keeps every committed trial and nothing half-written;
+    the same command resumes at the next trial with the stored plan
+    (:mod:`soie.session.plan`). The calibration and the start-gating timeline are
+    recomputed (the simulated ones are deterministic), and every trial draws its noise
+    from its own stream (the simulated participant's ``SeedSequence(seed,
+    spawn_key=(participant, 2, trial))``; on a device, the robot's sensing noise from
+    ``spawn_key=(participant, 10, trial)``), so a resumed session is bit for bit the
+    uninterrupted one.
+Devices
+    ``sim``: simulated participant and robot (:mod:`soie.experiments.human_robot`).
+    ``udp://HOST:PORT``: the robot's handle on a rig over the UDP link, each trial run by
+    :func:`soie.session.record.run_device_trial`.
+Pacing
+    ``speed`` X > 0 runs the session X times faster than real time (rests, start gate,
+    countdown and, on ``sim``, the trials themselves); 0 runs it as fast as possible. On a
+    device the trials always run in real time; ``speed`` scales the waits between them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie.data.store import SessionStatus, SessionStore
+from soie.experiments.protocol import TrialSpec
+from soie.experiments.protocol import run_session as plan_timeline
+from soie.session.plan import SessionPlan, plain_value, plan_session, planned_spec
+from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
+
+__all__ = ["SessionRunResult", "open_store", "run_session"]
+
+
+@dataclass(frozen=True)
+class SessionRunResult:
+    """What one ``soie session run`` did.
+
+    Attributes
+    ----------
+    session_id : str
+    recorded : list of int
+        Trial indices recorded by this run, in order.
+    already_done : int
+        Trials that were recorded before this run.
+    status : SessionStatus
+        The store's status after the run.
+    marked : int
+        Trials of this run flagged ``device_fault``.
+    wall_s : float
+        Wall time of the run, s.
+    """
+
+    session_id: str
+    recorded: list[int]
+    already_done: int
+    status: SessionStatus
+    marked: int
+    wall_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON of ``soie session run --json``."""
+        out = self.status.to_dict()
+        out.update(
+            recorded_now=len(self.recorded),
+            already_done=self.already_done,
+            marked=self.marked,
+            wall_s=self.wall_s,
+        )
+        return out
+
+
+def open_store(root: str | Path, *, create: bool = False) -> SessionStore:
+    """A session store folder; with ``create`` False it must already hold a store.
+
+    Parameters
+    ----------
+    root : path
+        The ``--store`` folder.
+    create : bool
+        Create the store if it is missing.
+    """
+    path = Path(root)
+    if not create and not (path / "store.sqlite").is_file():
+        raise InputError(f"no session store in {path}: run `soie session run --store {path}`")
+    return SessionStore(path)
+
+
+def _sleep_until(deadline: float) -> None:
+    """Sleep until ``time.perf_counter()`` reaches ``deadline`` (bounded steps)."""
+    for _ in range(1_000_000):
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.5))
+
+
+def run_session(
+    store: str | Path | SessionStore,
+    participant_id: str,
+    *,
+    protocol: str = "human-robot",
+    device: str = "sim",
+    seed: int = 0,
+    speed: float = 1.0,
+    cohort: int = 12,
+    quick: bool = False,
+    trials: int | None = None,
+    realtime: bool = False,
+    on_trial: Callable[[TrialSpec, TrialOutcome], None] | None = None,
+) -> SessionRunResult:
+    """Run (or resume) a participant's session, recording each trial as it ends.
+
+    Parameters
+    ----------
+    store : path or SessionStore
+        The store folder (created if missing).
+    participant_id : str
+        ``P01`` ... (:func:`soie.session.plan.participant_number`).
+    protocol : str
+        ``"human-robot"``.
+    device : str
+        ``"sim"`` or ``"udp://HOST:PORT"``.
+    seed : int
+        Root seed; part of the session (a resume must give the same).
+    speed : float
+        Speed-up factor over real time (dimensionless, > 0), or 0 for as fast as possible
+        (module docstring).
+    cohort : int
+        Cohort size of the counterbalancing. 12.
+    quick : bool
+        Shortened timing (:data:`soie.session.plan.QUICK`); part of the session.
+    trials : int, optional
+        Only the first N trials; part of the session.
+    realtime : bool
+        On a device, run each trial's control loop under SCHED_FIFO (Linux, needs the
+        privilege; :func:`soie.device.loop.run_loop`).
+    on_trial : callable, optional
+        Called as ``on_trial(spec, outcome)`` after each trial is recorded.
+
+    Returns
+    -------
+    SessionRunResult
+    """
+    tic = time.perf_counter()
+    if not (isinstance(speed, int | float) and math.isfinite(speed) and speed >= 0):
+        raise InputError(f"--speed must be a number >= 0 (0: as fast as possible), got {speed!r}")
+    plan = plan_session(
+        participant_id,
+        protocol=protocol,
+        device=device,
+        seed=seed,
+        cohort=cohort,
+        quick=quick,
+        trials=trials,
+    )
+    st = store if isinstance(store, SessionStore) else SessionStore(store)
+    sid = plan.session_id
+    planned = plan.planned
+    if sid in st.sessions():
+        planned = st.planned(sid)  # the stored plan is the plan; the settings must match
+    st.open_session(
+        sid,
+        protocol=protocol,
+        participant=plan.participant_id,
+        seed=seed,
+        planned=planned,
+        settings=plan.store_settings,
+    )
+    specs = [planned_spec(p) for p in planned]
+    done = st.completed(sid)
+    todo = [s for s in specs if s.index not in done]
+    recorded: list[int] = []
+    marked = 0
+    if todo:
+        with _TrialSource(plan, device, realtime) as participant:
+            timeline = plan_timeline(
+                participant, specs, spec=plan.protocol_spec, execute=False
+            ).timeline
+            rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
+            first = todo[0].index
+            anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
+            anchor_wall = time.perf_counter()
+            for spec in todo:
+                row = rows[spec.index]
+                if speed > 0 and plan.device_kind != "sim":
+                    _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                outcome = participant.run_trial(spec)
+                if speed > 0:
+                    if plan.device_kind == "sim":
+                        _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
+                    else:  # the trial ran in real time: the next waits count from now
+                        anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                measures = dict(outcome.measures)
+                for k in (
+                    "rest_start_s",
+                    "centre_wait_s",
+                    "countdown_restarts",
+                    "start_s",
+                    "stop_s",
+                ):
+                    measures[k] = plain_value(row[k])
+                st.record_trial(
+                    sid, spec.index, outcome.samples, measures=measures, flags=outcome.flags
+                )
+                recorded.append(spec.index)
+                marked += bool(outcome.flags.get("device_fault", False))
+                if on_trial is not None:
+                    on_trial(spec, TrialOutcome(outcome.samples, measures, outcome.flags))
+    return SessionRunResult(
+        session_id=sid,
+        recorded=recorded,
+        already_done=len(done),
+        status=st.status(sid),
+        marked=marked,
+        wall_s=time.perf_counter() - tic,
+    )
+
+
+class _TrialSource:
+    """Context manager: the participant side of a plan (opens and closes a device link)."""
+
+    def __init__(self, plan: SessionPlan, device: str, realtime: bool) -> None:
+        self.plan = plan
+        self.device = device
+        self.realtime = realtime
+        self._link: Any = None
+
+    def __enter__(self) -> Any:
+        plan = self.plan
+        if plan.device_kind == "sim":
+            from soie.sim.human import draw_humans
+
+            human = draw_humans(plan.participant + 1, seed=plan.seed)[plan.participant]
+            return simulated_participant(human, plan.settings)
+        from soie.device.udp import UdpDevice, parse_udp_url
+
+        host, port = parse_udp_url(self.device)
+        self._link = UdpDevice(host, port)
+        return DeviceParticipant(
+            self._link,
+            seed=plan.seed,
+            participant=plan.participant,
+            robot_std_deg=plan.settings.robot_std_deg,
+            realtime=self.realtime,
+        )
+
+    def __exit__(self, *exc: object) -> None:
+        if self._link is not None:
+            self._link.close()
