@@ -187,8 +187,6 @@ class SimHi5Server(ServingThread):
 
     def stats(self) -> ServerStats:
         """The counters so far."""
-        inbox = self._inbox
-        t = inbox.tracker
         return ServerStats(
             ticks=self._ticks,
             missed_ticks=self._missed,
@@ -197,13 +195,8 @@ class SimHi5Server(ServingThread):
             resets=self._resets,
             commands=LinkStats(
                 sent=self._sent,
-                received=inbox.received,
-                accepted=inbox.accepted,
-                malformed=inbox.malformed,
-                duplicates=t.duplicates,
-                late=t.late,
-                lost=t.lost,
-                send_errors=self._send_errors + inbox.errors,
+                send_errors=self._send_errors + self._inbox.errors,
+                **self._inbox.counts(),
             ),
         )
 

@@ -15,7 +15,6 @@ import contextlib
 import socket
 import threading
 from collections.abc import Callable, Iterator
-from types import TracebackType
 from typing import Any, Self
 
 from soie._errors import InputError
@@ -146,6 +145,24 @@ class PacketInbox:
         """Zero the counters and forget the sequence history."""
         self.received = self.accepted = self.malformed = self.errors = 0
         self.tracker.reset()
+
+    def counts(self) -> dict[str, int]:
+        """The receiving counters, by their :class:`soie.device.udp.LinkStats` names.
+
+        Returns
+        -------
+        dict
+            ``received``, ``accepted``, ``malformed``, ``duplicates``, ``late``, ``lost``.
+        """
+        t = self.tracker
+        return {
+            "received": self.received,
+            "accepted": self.accepted,
+            "malformed": self.malformed,
+            "duplicates": t.duplicates,
+            "late": t.late,
+            "lost": t.lost,
+        }
 
     def _refused(self) -> None:
         self.errors += 1
@@ -279,10 +296,5 @@ class ServingThread:
     def __enter__(self) -> Self:
         return self.start()
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.stop()

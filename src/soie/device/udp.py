@@ -37,7 +37,6 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from types import TracebackType
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -256,19 +255,12 @@ class UdpDevice:
 
     def stats(self) -> LinkStats:
         """The counters since the last :meth:`reset_stats` or :meth:`start_trial`."""
-        inbox = self._inbox
-        t = inbox.tracker
         return LinkStats(
             sent=self._sent,
-            received=inbox.received,
-            accepted=inbox.accepted,
-            malformed=inbox.malformed,
-            duplicates=t.duplicates,
-            late=t.late,
-            lost=t.lost,
             stale_reads=self._stale,
             held_reads=self._held,
-            send_errors=self._send_errors + inbox.errors,
+            send_errors=self._send_errors + self._inbox.errors,
+            **self._inbox.counts(),
         )
 
     def reset_stats(self) -> None:
@@ -404,10 +396,5 @@ class UdpDevice:
     def __enter__(self) -> UdpDevice:
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
