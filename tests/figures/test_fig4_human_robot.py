@@ -10,7 +10,7 @@ import pytest
 from soie.experiments.human_robot import HumanRobotResult, run_human_robot
 from soie.experiments.human_robot_sim import HumanRobotSettings
 from soie.experiments.protocol import ProtocolSpec
-from soie.figures.fig4_human_robot import figures
+from soie.figures.fig4_human_robot import NOT_FROM_TRIALS, figures, trial_figures
 from soie.sim.target import HUMAN_ROBOT_TARGET
 
 STEMS = [
@@ -45,3 +45,17 @@ def test_prediction_panel_says_when_no_samples_were_kept(result: HumanRobotResul
     bare = dataclasses.replace(result, samples=result.samples.iloc[:0])
     fig = figures(bare)["fig4D_prediction"]
     assert "no samples kept" in fig.axes[0].texts[0].get_text()
+
+
+def test_trial_figures_draw_what_a_trial_table_holds(result: HumanRobotResult) -> None:
+    figs = trial_figures(result.trials, result.analysis)
+    assert list(figs) == [s for s in STEMS if s not in NOT_FROM_TRIALS]
+    assert set(NOT_FROM_TRIALS) <= set(STEMS)
+    title = figs["fig4A_error_effort"].texts[0].get_text()
+    assert "3 participants" in title and "SIMULATED" not in title
+    assert len(figs["figS1_learning"].axes) == 4
+    # without EMG co-contraction, S1 shows the error row only
+    bare = result.trials.drop(columns=["emg_cocontraction_Nm"])
+    s1 = trial_figures(bare, result.analysis)["figS1_learning"]
+    assert len(s1.axes) == 2
+    assert "error over trials" in s1.texts[0].get_text()

@@ -58,6 +58,7 @@ def build_parser() -> ArgumentParser:
 def _command_modules() -> list[Any]:
     """Modules contributing subcommands beyond the core ones (each has ``register``)."""
     from soie.cli import (
+        analyse_commands,
         beyond_commands,
         device_commands,
         human_commands,
@@ -75,6 +76,7 @@ def _command_modules() -> list[Any]:
         device_commands,
         beyond_commands,
         lab_commands,
+        analyse_commands,
     ]
 
 

@@ -1,8 +1,11 @@
-"""Fig. 4 and Fig. S1: the human-robot experiment with simulated participants.
+"""Fig. 4 and Fig. S1: the human-robot experiment, simulated or your own.
 
-Drawn from a :class:`~soie.experiments.human_robot.HumanRobotResult` (its trials, samples,
-analysis and summary), so a result can be re-plotted without running it again:
-``result.save(out, figures=figures(result))`` writes them beside the tables.
+:func:`figures` draws them from a :class:`~soie.experiments.human_robot.HumanRobotResult`
+(its trials, samples, analysis and summary), so a result can be re-plotted without running
+it again: ``result.save(out, figures=figures(result))`` writes them beside the tables.
+:func:`trial_figures` draws the panels that need only a trial table and its analysis from
+your own data (``soie analyse``); the panels of :data:`NOT_FROM_TRIALS` need the
+simulation's samples and are not drawn there.
 """
 
 from __future__ import annotations
@@ -14,12 +17,22 @@ import numpy as np
 import pandas as pd
 
 from soie._io import pyplot
+from soie.experiments.human_analysis import HumanRobotAnalysis
 from soie.experiments.human_robot import HumanRobotResult
 from soie.experiments.protocol import CONDITIONS
 
-__all__ = ["figures"]
+__all__ = ["NOT_FROM_TRIALS", "figures", "trial_figures"]
 
 _COLOURS = {"SOIE": "C0", "HIC": "C1"}
+_SIMULATED = "SIMULATED participants"
+
+#: Panels of :func:`figures` that :func:`trial_figures` does not draw, stem -> why.
+NOT_FROM_TRIALS: dict[str, str] = {
+    "fig4D_prediction": (
+        "the robot's predicted target over a trial is in the 100 Hz samples of a "
+        "simulated run, not in a trial table"
+    ),
+}
 
 
 def _p_text(p: float) -> str:
@@ -43,27 +56,71 @@ def figures(result: HumanRobotResult) -> dict[str, Any]:
         ``figS1_learning`` (error and cocontraction over the trials of a block).
     """
     r = result
+    panels = _panels(r.trials, r.analysis, f"{r.summary['participants']} {_SIMULATED}", _SIMULATED)
     return {
-        "fig4A_error_effort": _fig_error_effort(r),
+        "fig4A_error_effort": panels["fig4A_error_effort"],
+        "fig4B_human_cost": panels["fig4B_human_cost"],
+        "fig4C_robot_error": panels["fig4C_robot_error"],
+        "fig4D_prediction": _fig_prediction(r),
+        "figS1_learning": panels["figS1_learning"],
+    }
+
+
+def trial_figures(trials: pd.DataFrame, analysis: HumanRobotAnalysis) -> dict[str, Any]:
+    """Fig. 4 A-C and Fig. S1 from a trial table of your own and its analysis, by stem.
+
+    The panels of :func:`figures` but ``fig4D_prediction`` (see :data:`NOT_FROM_TRIALS`),
+    titled with the number of participants and not as simulated.
+
+    Parameters
+    ----------
+    trials : pandas.DataFrame
+        One row per trial (:func:`soie.experiments.user_analysis.check_trials`); Fig. S1
+        shows ``emg_cocontraction_Nm`` (Nm) in its lower row when the column is there.
+    analysis : HumanRobotAnalysis
+        :func:`soie.experiments.human_analysis.analyse` of ``trials``.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        ``fig4A_error_effort``, ``fig4B_human_cost``, ``fig4C_robot_error`` and
+        ``figS1_learning``, as in :func:`figures`.
+    """
+    n = int(analysis.means["participant"].nunique())
+    who = f"{n} participants"
+    return _panels(trials, analysis, who, who)
+
+
+def _panels(
+    trials: pd.DataFrame, analysis: HumanRobotAnalysis, who_n: str, who: str
+) -> dict[str, Any]:
+    """The panels drawn from trials and analysis; ``who_n``/``who`` go into the titles."""
+    return {
+        "fig4A_error_effort": _fig_error_effort(analysis.means, who_n),
         "fig4B_human_cost": _fig_difference(
-            r, "J_h", "SOIE", "HIC", "B  human cost J_h: SOIE minus HIC", "J_h difference"
+            analysis,
+            "J_h",
+            "SOIE",
+            "HIC",
+            "B  human cost J_h: SOIE minus HIC",
+            "J_h difference",
+            who,
         ),
         "fig4C_robot_error": _fig_difference(
-            r,
+            analysis,
             "robot_error_deg",
             "HIC",
             "SOIE",
             "C  robot tracking error: HIC minus SOIE",
             "error reduction (deg)",
+            who,
         ),
-        "fig4D_prediction": _fig_prediction(r),
-        "figS1_learning": _fig_learning(r),
+        "figS1_learning": _fig_learning(trials, who),
     }
 
 
-def _fig_error_effort(r: HumanRobotResult) -> Any:
+def _fig_error_effort(m: pd.DataFrame, who_n: str) -> Any:
     plt = pyplot()
-    m = r.analysis.means
     fig, axes = plt.subplots(1, 4, figsize=(13, 3.4), sharex=True, sharey=True)
     for ax, cond in zip(axes, CONDITIONS, strict=True):
         sub = m[m["condition"] == cond]
@@ -96,7 +153,7 @@ def _fig_error_effort(r: HumanRobotResult) -> Any:
     axes[0].set_ylabel("human effort (Nm)")
     axes[0].legend(fontsize=8)
     fig.suptitle(
-        f"A  last 4 trials per condition, {r.summary['participants']} SIMULATED participants",
+        f"A  last 4 trials per condition, {who_n}",
         fontsize=10,
     )
     fig.tight_layout()
@@ -104,12 +161,12 @@ def _fig_error_effort(r: HumanRobotResult) -> Any:
 
 
 def _fig_difference(
-    r: HumanRobotResult, measure: str, a: str, b: str, title: str, ylabel: str
+    analysis: HumanRobotAnalysis, measure: str, a: str, b: str, title: str, ylabel: str, who: str
 ) -> Any:
     plt = pyplot()
-    d = r.analysis.difference(measure, a, b)
+    d = analysis.difference(measure, a, b)
     col = d.columns[-1]
-    ps = r.analysis.wilcoxon_p(measure)
+    ps = analysis.wilcoxon_p(measure)
     fig, ax = plt.subplots(figsize=(4.2, 3.4))
     values = []
     for k, cond in enumerate(("NS", "NN")):
@@ -130,7 +187,7 @@ def _fig_difference(
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xticks([0, 1], ["NS", "NN"])
     ax.set_ylabel(ylabel)
-    ax.set_title(f"{title}\n(SIMULATED participants)", fontsize=9)
+    ax.set_title(f"{title}\n({who})", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -182,22 +239,21 @@ def _fig_prediction(r: HumanRobotResult) -> Any:
     return fig
 
 
-def _fig_learning(r: HumanRobotResult) -> Any:
+def _fig_learning(trials: pd.DataFrame, who: str) -> Any:
     plt = pyplot()
-    it = r.trials[r.trials["phase"] == "interaction"].copy()
-    grp = it.groupby("participant")["emg_cocontraction_Nm"]
-    lo, hi = grp.transform("min"), grp.transform("max")
-    it["cocontraction_n"] = (
-        (it["emg_cocontraction_Nm"] - lo) / (hi - lo).where(hi > lo, 1.0)
-    ).astype(float)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey="row")
+    it = trials[trials["phase"] == "interaction"].copy()
+    rows = [("human_error_deg", "tracking error (deg)")]
+    if "emg_cocontraction_Nm" in it and it["emg_cocontraction_Nm"].notna().any():
+        grp = it.groupby("participant")["emg_cocontraction_Nm"]
+        lo, hi = grp.transform("min"), grp.transform("max")
+        it["cocontraction_n"] = (
+            (it["emg_cocontraction_Nm"] - lo) / (hi - lo).where(hi > lo, 1.0)
+        ).astype(float)
+        rows.append(("cocontraction_n", "normalised cocontraction"))
+    size = (10, 6) if len(rows) == 2 else (10, 3.4)
+    fig, axes = plt.subplots(len(rows), 2, figsize=size, sharex=True, sharey="row", squeeze=False)
     for col, ctrl in enumerate(("SOIE", "HIC")):
-        for row, (measure, label) in enumerate(
-            (
-                ("human_error_deg", "tracking error (deg)"),
-                ("cocontraction_n", "normalised cocontraction"),
-            )
-        ):
+        for row, (measure, label) in enumerate(rows):
             ax = axes[row, col]
             sub = it[it["controller"] == ctrl]
             for k, cond in enumerate(CONDITIONS):
@@ -217,12 +273,10 @@ def _fig_learning(r: HumanRobotResult) -> Any:
             ax.set_title(f"{'AB'[row]}  {ctrl}", loc="left", fontsize=9)
             if col == 0:
                 ax.set_ylabel(label)
-            if row == 1:
+            if row == len(rows) - 1:
                 ax.set_xlabel("trial in block")
     axes[0, 0].legend(fontsize=7, title="robot-human", title_fontsize=7)
-    fig.suptitle(
-        "Fig. S1  error and cocontraction over trials, mean ± SE (SIMULATED participants)",
-        fontsize=10,
-    )
+    what = "error and cocontraction" if len(rows) == 2 else "error"
+    fig.suptitle(f"Fig. S1  {what} over trials, mean ± SE ({who})", fontsize=10)
     fig.tight_layout()
     return fig

@@ -1,0 +1,67 @@
+"""``soie analyse``: your own human-robot experiment, analysed like the paper."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from soie.cli._flags import print_json
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    """Add ``analyse`` to an argparse subparsers object."""
+    p = sub.add_parser(
+        "analyse",
+        help="the paper's statistics and Fig. 4 / S1 from a trial table of your own",
+        description=(
+            "Run the paper's human-robot analysis (LME check on the last 4 trials, "
+            "per-participant normalisation and J_h, Shapiro-Wilk, Friedman, 3-way ART ANOVA, "
+            "paired Wilcoxon SOIE vs HIC with Holm) on a trial table: `soie session export`'s "
+            "trials.parquet or trials.csv, or your own with the columns participant, phase, "
+            "controller, condition, trial_in_block, human_error_deg, effort_Nm, "
+            "robot_error_deg (docs/howto/analyse_experiment.md). Writes the tables (CSV), "
+            "summary.md, Fig. 4 A-C and S1 (PNG) and analysis.json to --out."
+        ),
+    )
+    p.add_argument(
+        "--trials",
+        required=True,
+        type=Path,
+        metavar="FILE",
+        help="the trial table, .parquet or .csv, one row per trial",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--json", action="store_true", help="print analysis.json as one JSON line")
+    p.set_defaults(handler=_analyse)
+
+
+def _analyse(args: argparse.Namespace) -> int:
+    from soie.experiments.user_analysis import analyse_file
+    from soie.figures.fig4_human_robot import NOT_FROM_TRIALS, trial_figures
+
+    ua = analyse_file(args.trials)
+    figs = trial_figures(ua.trials, ua.analysis)
+    ua.save(args.out, figures=figs, skipped=NOT_FROM_TRIALS)
+    report = ua.to_dict(figures=list(figs), skipped=NOT_FROM_TRIALS)
+    if args.json:
+        print_json(report)
+        return 0
+    wp = ua.analysis.wilcoxon_p
+    print(
+        f"{report['participants']} participants, {report['interaction_trials']} interaction "
+        f"trials analysed ({report['excluded_device_fault']} flagged device fault left out)"
+    )
+    d = report["differences"]
+    for c in ("SN", "SS", "NS", "NN"):
+        print(
+            f"{c}: robot error reduction {d['robot_error_deg']['HIC_minus_SOIE'][c]:+.2f} deg "
+            f"(Holm p {wp('robot_error_deg').get(c, float('nan')):.3g}), J_h SOIE-HIC "
+            f"{d['J_h']['SOIE_minus_HIC'][c]:+.3f} (Holm p {wp('J_h').get(c, float('nan')):.3g})"
+        )
+    for stem, why in NOT_FROM_TRIALS.items():
+        print(f"not drawn: {stem} ({why})")
+    print(f"wrote {args.out}")
+    return 0
