@@ -126,3 +126,31 @@ def test_an_output_path_that_is_a_file_is_one_line_and_exit_2(capsys, tmp_path, 
     rc, _, err = run(capsys, *argv)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert afile.read_text() == "keep me"  # nothing already written is lost
+
+
+@pytest.mark.parametrize("reading", ["paper", "plant", "dyad"])
+def test_optimize_and_map_take_a_reading(capsys, reading: str) -> None:
+    rc, out, _ = run(
+        capsys, "optimize", "--own-bias", "3", "--partner-bias", "1", "--reading", reading, "--json"
+    )
+    assert rc == 0
+    d = json.loads(out)
+    assert d["reading"] == reading
+    from soie.optimize import optimal_impedance
+    from soie.params import paper_defaults
+
+    want = optimal_impedance(
+        paper_defaults().with_(own_bias_deg=3.0, partner_bias_deg=1.0), reading=reading
+    )
+    assert d["lambda"] == want.lambda_
+    rc, out, _ = run(
+        capsys, "map", "--own-bias", "0:4:2", "--partner-bias", "1", "--reading", reading, "--json"
+    )
+    assert rc == 0
+    assert json.loads(out)["reading"] == reading
+
+
+def test_an_unknown_reading_is_exit_2(capsys) -> None:
+    rc, _, err = run(capsys, "optimize", "--reading", "papers")
+    assert rc == 2
+    assert "paper" in err and "dyad" in err

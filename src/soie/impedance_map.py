@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -18,11 +19,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
+from soie.equilibrium import fixed_points
 from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.optimize import optimize_conditions
 from soie.parallel import check_executor, parallel_map
 from soie.params import CostParams, SOIEParams
+from soie.readings import check_reading, dyad_of, one_agent_noise
+from soie.search import optimize_conditions
 
 __all__ = ["ImpedanceMap", "impedance_map", "parse_range"]
 
@@ -63,6 +66,10 @@ class ImpedanceMap:
         The cost method that made the map.
     params : SOIEParams or None
         The parameters (the biases of ``params.noise`` are overridden by the grid).
+    reading : str
+        The reading of the model that made the map (:mod:`soie.readings`); "paper" by
+        default. For "dyad", entry (own b1, partner b2) is the own robot's lambda at the
+        two-agent fixed point of the pair (b1, b2).
     """
 
     own_bias_deg: NDArray[np.float64]
@@ -74,8 +81,10 @@ class ImpedanceMap:
     rho_s: float = 0.01
     method: str = "exact"
     params: SOIEParams | None = None
+    reading: str = "paper"
 
     def __post_init__(self) -> None:
+        check_reading(self.reading)
         a, p = self.own_bias_deg, self.partner_bias_deg
         if a.ndim != 1 or p.ndim != 1 or self.lambda_.shape != (a.size, p.size):
             raise InputError(
@@ -97,12 +106,12 @@ class ImpedanceMap:
 
     @property
     def lambda_min(self) -> float:
-        """Smallest lambda* of the map (the robot-robot "constant low")."""
+        """Smallest lambda* of the map: the robot-robot "constant low" of this reading."""
         return float(np.min(self.lambda_))
 
     @property
     def lambda_max(self) -> float:
-        """Largest lambda* of the map (the robot-robot "constant high", HIC)."""
+        """Largest lambda* of the map: the robot-robot "constant high" (HIC) of this reading."""
         return float(np.max(self.lambda_))
 
     def lookup(self, own_bias_deg: ArrayLike, partner_bias_deg: ArrayLike) -> NDArray[np.float64]:
@@ -178,6 +187,7 @@ class ImpedanceMap:
         """JSON form: grid axes, the table rows and the effect sizes."""
         return {
             "method": self.method,
+            "reading": self.reading,
             "rho_s": self.rho_s,
             "own_bias_deg": self.own_bias_deg.tolist(),
             "partner_bias_deg": self.partner_bias_deg.tolist(),
@@ -202,6 +212,7 @@ class ImpedanceMap:
         df = self.to_frame()
         meta = {
             "method": self.method,
+            "reading": self.reading,
             "rho_s": self.rho_s,
             "own_bias_deg": self.own_bias_deg.tolist(),
             "partner_bias_deg": self.partner_bias_deg.tolist(),
@@ -229,7 +240,8 @@ class ImpedanceMap:
         Returns
         -------
         ImpedanceMap
-            The map, with ``rho_s`` and ``method`` from the JSON side file when present
+            The map, with ``rho_s``, ``method`` and ``reading`` from the JSON side file when
+            present
             and ``params`` None. A missing, unreadable or incomplete file raises
             :class:`~soie.InputError`.
         """
@@ -268,12 +280,14 @@ class ImpedanceMap:
             raise InputError(f"impedance map {p} has missing lambda values")
         rho = 0.01
         method = "exact"
+        reading = "paper"
         meta = p.with_suffix(".json")
         if meta.exists():
             try:
                 m = json.loads(meta.read_text())
                 rho = float(m.get("rho_s", rho))
                 method = str(m.get("method", method))
+                reading = str(m.get("reading", reading))
             except (ValueError, OSError):
                 pass
         return cls(
@@ -285,6 +299,7 @@ class ImpedanceMap:
             at_bound=col("at_bound", 0.0).astype(bool),
             rho_s=rho,
             method=method,
+            reading=check_reading(reading),
         )
 
     def plot(self, ax: Any = None) -> Any:
@@ -323,7 +338,7 @@ class ImpedanceMap:
         fig.colorbar(mesh, ax=ax, label="stiffness (Nm/rad)")
         ax.set_xlabel("partner noise bias δμ (deg)")
         ax.set_ylabel("own noise bias δν (deg)")
-        ax.set_title(f"SOIE optimal stiffness ({self.method})")
+        ax.set_title(f"SOIE optimal stiffness ({self.reading} reading, {self.method})")
         return fig
 
 
@@ -374,6 +389,7 @@ def impedance_map(
     partner_bias_deg: ArrayLike,
     params: SOIEParams | None = None,
     *,
+    reading: str = "paper",
     method: CostMethod | None = None,
     grid_points: int = 101,
     workers: int = 1,
@@ -389,6 +405,11 @@ def impedance_map(
         Partner biases, deg.
     params : SOIEParams, optional
         Everything else (stds, plant, cost); :func:`~soie.params.paper_defaults` if None.
+    reading : {"paper", "plant", "dyad"}
+        Which model picks lambda (:mod:`soie.readings`); "paper" (default) is today's map
+        bit for bit. "dyad": entry (own b1, partner b2) is the own robot's lambda at the
+        two-agent fixed point of (b1, b2), all fixed points iterated in lock step in this
+        process (exact method only; each unordered pair is solved once).
     method : CostMethod, optional
         Exact (default) or Monte Carlo.
     grid_points : int
@@ -410,20 +431,27 @@ def impedance_map(
     (8, 8)
     """
     params = SOIEParams() if params is None else params
+    name = check_reading(reading)
     cost_method: CostMethod = Exact() if method is None else method
     a = np.atleast_1d(np.asarray(own_bias_deg, dtype=float))
     p = np.atleast_1d(np.asarray(partner_bias_deg, dtype=float))
     if a.ndim != 1 or p.ndim != 1 or a.size == 0 or p.size == 0:
         raise InputError("the map needs 1-D, non-empty own and partner bias grids")
+    if name == "dyad":
+        check_executor(workers, scheduler)
+        return _dyad_map(a, p, params, cost_method, grid_points)
     agent = LinearAgent.from_params(params.agent)
     A, P = np.meshgrid(a, p, indexing="ij")
     nz = params.noise
-    noise = NoiseModel.create(
-        own_bias_deg=A.reshape(-1, 1),
-        own_std_deg=nz.own_std_deg,
-        partner_bias_deg=P.reshape(-1, 1),
-        partner_std_deg=nz.partner_std_deg,
-        motor_std_Nm=nz.motor_std_Nm,
+    noise = one_agent_noise(
+        NoiseModel.create(
+            own_bias_deg=A.reshape(-1, 1),
+            own_std_deg=nz.own_std_deg,
+            partner_bias_deg=P.reshape(-1, 1),
+            partner_std_deg=nz.partner_std_deg,
+            motor_std_Nm=nz.motor_std_Nm,
+        ),
+        name,
     )
     check_executor(workers, scheduler)
     # Fixed chunks of conditions, whatever the executor: numpy's stacked kernels may round
@@ -446,6 +474,46 @@ def impedance_map(
         rho_s=params.agent.rho_s,
         method=cost_method.name,
         params=params,
+        reading=name,
+    )
+
+
+def _dyad_map(
+    a: NDArray[np.float64],
+    p: NDArray[np.float64],
+    params: SOIEParams,
+    method: CostMethod,
+    grid_points: int,
+) -> ImpedanceMap:
+    """The ``dyad`` reading's map: the own lambda at each pair's fixed point."""
+    if not isinstance(method, Exact):
+        raise InputError("the dyad reading is computed from exact moments: use method=Exact()")
+    A, P = np.meshgrid(a, p, indexing="ij")
+    fp = fixed_points(dyad_of(params), A.ravel(), P.ravel(), grid_points=grid_points)
+    bad = int(np.count_nonzero(~fp.converged))
+    if bad:
+        warnings.warn(
+            f"{bad} of {fp.status.size} two-agent fixed points did not converge "
+            "(the map keeps the last iterate)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    lam = fp.lam[:, 0]
+    c = params.cost
+    span = c.lambda_max - c.lambda_min
+    bound = (lam <= c.lambda_min + 1e-9 * span) | (lam >= c.lambda_max - 1e-9 * span)
+    shape = (a.size, p.size)
+    return ImpedanceMap(
+        own_bias_deg=a,
+        partner_bias_deg=p,
+        lambda_=lam.reshape(shape),
+        cost=fp.cost[:, 0].reshape(shape),
+        cost_se=np.zeros(shape),
+        at_bound=bound.reshape(shape),
+        rho_s=params.agent.rho_s,
+        method=method.name,
+        params=params,
+        reading="dyad",
     )
 
 

@@ -27,7 +27,7 @@ pair is therefore exactly a two-joint :class:`~soie.model.LinearAgent` with a
 
 Each agent's cost is its own Jbar (SPEC §2): its own error weighted by Q, plus
 ``R lambda_i^2`` per step (:func:`two_agent_costs`). The best responses of each agent to the
-other and their fixed point, the two-agent SOIE, are in :mod:`soie.beyond.two_agent`.
+other and their fixed point, the two-agent SOIE, are in :mod:`soie.equilibrium`.
 
 Sign of the partner's bias (``bias_sides``)
 -------------------------------------------

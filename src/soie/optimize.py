@@ -1,10 +1,10 @@
 """The optimal impedance lambda* = argmin Jbar over [lambda_min, lambda_max] (Methods).
 
-A grid (>= 101 points, endpoints included) finds the best cell, then a bounded refine
-zooms in around it: each zoom level evaluates a small local grid in one batched call,
-clipped to the bounds, and a final parabola through the best point and its neighbours
-polishes the minimum. Everything is batched over noise conditions, so a whole impedance
-map costs a few calls. ``at_bound`` says when lambda* sits on a bound.
+The search (a grid, a bounded zoom, a parabolic polish, batched over conditions) is
+:func:`soie.search.optimize_conditions`, re-exported here with :class:`BatchOptimum`.
+``reading=`` picks the model whose cost is searched (:mod:`soie.readings`): the paper's
+eq_mean (default), the plant's signs, or the two-agent fixed point. ``at_bound`` says when
+lambda* sits on a bound.
 """
 
 from __future__ import annotations
@@ -15,9 +15,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from soie._errors import InputError
+from soie.equilibrium import fixed_points
+from soie.joint import two_agent_costs
 from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.params import CostParams, SOIEParams
+from soie.params import SOIEParams
+from soie.readings import check_reading, dyad_of, one_agent_noise
+from soie.search import BatchOptimum, optimize_conditions
 
 __all__ = ["BatchOptimum", "OptimalImpedance", "optimal_impedance", "optimize_conditions"]
 
@@ -44,6 +48,13 @@ class OptimalImpedance:
         "exact" or "montecarlo".
     grid_lambda, grid_cost : ndarray, shape (G,)
         The grid stage (lambda, dimensionless, and Jbar), for plots of the cost curve.
+    reading : str
+        The reading of the model that picked lambda* (:mod:`soie.readings`).
+    partner_lambda : float or None
+        ``dyad`` reading: the partner's lambda at the fixed point, dimensionless; else None.
+    status : str
+        ``dyad`` reading: the fixed point's status ("converged", "cycle",
+        "max_iterations"); "converged" for the one-agent readings.
     """
 
     lambda_: float
@@ -55,10 +66,13 @@ class OptimalImpedance:
     method: str
     grid_lambda: NDArray[np.float64]
     grid_cost: NDArray[np.float64]
+    reading: str = "paper"
+    partner_lambda: float | None = None
+    status: str = "converged"
 
     def to_dict(self) -> dict[str, object]:
-        """The JSON keys of ``soie optimize --json``."""
-        return {
+        """The JSON keys of ``soie optimize --json`` (``partner_lambda`` for ``dyad`` only)."""
+        out: dict[str, object] = {
             "lambda": self.lambda_,
             "stiffness_Nm_per_rad": self.stiffness_Nm_per_rad,
             "damping_Nms_per_rad": self.damping_Nms_per_rad,
@@ -66,180 +80,45 @@ class OptimalImpedance:
             "cost_se": self.cost_se,
             "at_bound": self.at_bound,
             "method": self.method,
+            "reading": self.reading,
         }
-
-
-@dataclass(frozen=True, eq=False)
-class BatchOptimum:
-    """lambda* for a batch of C noise conditions, from :func:`optimize_conditions`.
-
-    Attributes
-    ----------
-    lam : ndarray, shape (C,)
-        lambda* of each condition, dimensionless.
-    cost : ndarray, shape (C,)
-        Jbar(lambda*), dimensionless.
-    se : ndarray, shape (C,)
-        Its standard error (0 for the exact method), same units.
-    at_bound : ndarray of bool, shape (C,)
-        lambda* is on lambda_min or lambda_max.
-    grid : ndarray, shape (G,)
-        The lambdas of the first grid, dimensionless.
-    grid_cost : ndarray, shape (C, G)
-        Jbar on that grid for each condition (inf where the estimate diverged).
-    """
-
-    lam: NDArray[np.float64]
-    cost: NDArray[np.float64]
-    se: NDArray[np.float64]
-    at_bound: NDArray[np.bool_]
-    grid: NDArray[np.float64]
-    grid_cost: NDArray[np.float64]
-
-
-def optimize_conditions(
-    agent: LinearAgent,
-    noise: NoiseModel,
-    cost: CostParams,
-    *,
-    method: CostMethod | None = None,
-    grid_points: int = 101,
-    zoom_points: int = 21,
-    zoom_levels: int = 2,
-) -> BatchOptimum:
-    """lambda* for a batch of C noise conditions of a one-joint agent.
-
-    Parameters
-    ----------
-    agent : LinearAgent
-        One joint (n = 1).
-    noise : NoiseModel
-        Arrays of shape (C, 1) (or (1,) for one condition), deg and Nm.
-    cost : CostParams
-        Weights, horizon and the bounds of lambda.
-    method : CostMethod, optional
-        :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
-    grid_points : int
-        Points of the first grid, endpoints included (>= 101 recommended).
-    zoom_points, zoom_levels : int
-        Local grid size and number of zoom levels of the refine; the final resolution
-        is the grid spacing times (2 / (zoom_points - 1)) ** zoom_levels before the
-        parabolic polish.
-
-    Returns
-    -------
-    BatchOptimum
-        ``lam``, ``cost``, ``se``, ``at_bound`` of shape (C,), ``grid`` (G,), ``grid_cost`` (C, G);
-        lambda dimensionless, the costs Jbar.
-    """
-    if agent.n != 1:
-        raise InputError(
-            "optimize_conditions is for one joint; use soie.beyond.multijoint for n > 1"
-        )
-    if grid_points < 3 or zoom_points < 3 or zoom_levels < 0:
-        raise InputError("grid_points and zoom_points must be >= 3 and zoom_levels >= 0")
-    cost_method: CostMethod = Exact() if method is None else method
-    lo, hi = cost.lambda_min, cost.lambda_max
-
-    def as_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return x.reshape(-1, 1) if x.ndim == 1 else x
-
-    nz = NoiseModel(
-        own_bias_deg=as_batch(noise.own_bias_deg)[:, None, :],
-        own_std_deg=as_batch(noise.own_std_deg)[:, None, :],
-        partner_bias_deg=as_batch(noise.partner_bias_deg)[:, None, :],
-        partner_std_deg=as_batch(noise.partner_std_deg)[:, None, :],
-        motor_std_Nm=as_batch(noise.motor_std_Nm)[:, None, :],
-    )
-    C = int(
-        np.broadcast_shapes(
-            *(
-                a.shape[:-2]
-                for a in (
-                    nz.own_bias_deg,
-                    nz.own_std_deg,
-                    nz.partner_bias_deg,
-                    nz.partner_std_deg,
-                    nz.motor_std_Nm,
-                )
-            )
-        )[0]
-    )
-
-    def evaluate(lam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        est = cost_method.cost(agent, nz, cost, lam[..., None])
-        v = np.broadcast_to(est.value, (C, lam.shape[-1]))
-        s = np.broadcast_to(est.se, (C, lam.shape[-1]))
-        # A diverging estimate (Euler) is never the optimum.
-        return np.where(np.isfinite(v), v, np.inf), s
-
-    grid = np.linspace(lo, hi, grid_points)
-    grid_cost, grid_se = evaluate(grid)
-    best = np.argmin(grid_cost, axis=1)
-    rows = np.arange(C)
-    best_lam = grid[best]
-    best_cost = grid_cost[rows, best]
-    best_se = grid_se[rows, best]
-    half = np.full(C, grid[1] - grid[0])
-    local = None
-    local_cost = None
-    for _ in range(zoom_levels):
-        a = np.clip(best_lam - half, lo, hi)
-        b = np.clip(best_lam + half, lo, hi)
-        local = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, zoom_points)
-        local_cost, local_se = evaluate(local)
-        k = np.argmin(local_cost, axis=1)
-        improve = local_cost[rows, k] <= best_cost
-        best_lam = np.where(improve, local[rows, k], best_lam)
-        best_se = np.where(improve, local_se[rows, k], best_se)
-        best_cost = np.where(improve, local_cost[rows, k], best_cost)
-        half = (b - a) / (zoom_points - 1)
-    if local is not None and local_cost is not None:
-        # Parabola through the best point of the last zoom and its two neighbours.
-        k = np.clip(np.argmin(local_cost, axis=1), 1, zoom_points - 2)
-        x0, x1, x2 = local[rows, k - 1], local[rows, k], local[rows, k + 1]
-        f0, f1, f2 = local_cost[rows, k - 1], local_cost[rows, k], local_cost[rows, k + 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            num = (x1 - x0) ** 2 * (f1 - f2) - (x1 - x2) ** 2 * (f1 - f0)
-            den = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0)
-            vertex = x1 - 0.5 * num / den
-        ok = np.isfinite(vertex) & (den != 0) & (vertex > x0) & (vertex < x2)
-        vertex = np.where(ok, vertex, best_lam)
-        vc, vs = evaluate(vertex[:, None])
-        take = ok & (vc[:, 0] < best_cost)
-        best_lam = np.where(take, vertex, best_lam)
-        best_se = np.where(take, vs[:, 0], best_se)
-        best_cost = np.where(take, vc[:, 0], best_cost)
-    span = hi - lo
-    at_bound = (best_lam <= lo + 1e-9 * span) | (best_lam >= hi - 1e-9 * span)
-    return BatchOptimum(
-        lam=best_lam, cost=best_cost, se=best_se, at_bound=at_bound, grid=grid, grid_cost=grid_cost
-    )
+        if self.partner_lambda is not None:
+            out.update(partner_lambda=self.partner_lambda, status=self.status)
+        return out
 
 
 def optimal_impedance(
     params: SOIEParams,
     *,
+    reading: str = "paper",
     method: CostMethod | None = None,
     grid_points: int = 101,
     zoom_points: int = 21,
     zoom_levels: int = 2,
 ) -> OptimalImpedance:
-    """lambda* for the noise condition of ``params``.
+    """lambda* for the noise condition of ``params``, under a reading of the model.
 
     Parameters
     ----------
     params : SOIEParams
         Agent, noise and cost (see :func:`soie.params.paper_defaults`).
+    reading : {"paper", "plant", "dyad"}
+        Which model picks lambda (:mod:`soie.readings`). ``"paper"`` (default): eq_mean as
+        written, today's numbers bit for bit. ``"plant"``: the own bias negated. ``"dyad"``:
+        the own robot's lambda at the two-agent fixed point (:func:`soie.readings.dyad_of`
+        reads ``params.noise.partner_*`` as the partner's sensing noise); exact method only,
+        its own zoom (``zoom_points`` and ``zoom_levels`` are not used).
     method : CostMethod, optional
         :class:`~soie.methods.Exact` (default) or :class:`~soie.methods.MonteCarlo`.
     grid_points, zoom_points, zoom_levels : int
-        See :func:`optimize_conditions`.
+        See :func:`soie.search.optimize_conditions`.
 
     Returns
     -------
     OptimalImpedance
-        lambda*, the stiffness and viscosity it gives, its cost and the grid stage.
+        lambda*, the stiffness and viscosity it gives, its cost and the grid stage (for
+        ``"dyad"``: the own robot's cost over the grid with the partner at its fixed-point
+        lambda, ``partner_lambda``).
 
     Examples
     --------
@@ -248,9 +127,12 @@ def optimal_impedance(
     >>> round(r.stiffness_Nm_per_rad, 2)
     30.79
     """
+    name = check_reading(reading)
     cost_method: CostMethod = Exact() if method is None else method
+    if name == "dyad":
+        return _dyad_optimum(params, cost_method, grid_points)
     agent = LinearAgent.from_params(params.agent)
-    noise = NoiseModel.from_params(params.noise)
+    noise = one_agent_noise(NoiseModel.from_params(params.noise), name)
     r = optimize_conditions(
         agent,
         noise,
@@ -271,4 +153,34 @@ def optimal_impedance(
         method=cost_method.name,
         grid_lambda=r.grid,
         grid_cost=r.grid_cost[0],
+        reading=name,
+    )
+
+
+def _dyad_optimum(params: SOIEParams, method: CostMethod, grid_points: int) -> OptimalImpedance:
+    """The own robot's lambda at the two-agent fixed point (the ``dyad`` reading)."""
+    if not isinstance(method, Exact):
+        raise InputError("the dyad reading is computed from exact moments: use method=Exact()")
+    dyad = dyad_of(params)
+    fp = fixed_points(
+        dyad, [params.noise.own_bias_deg], [params.noise.partner_bias_deg], grid_points=grid_points
+    )
+    lam, partner = float(fp.lam[0, 0]), float(fp.lam[0, 1])
+    c = params.cost
+    grid = np.linspace(c.lambda_min, c.lambda_max, grid_points)
+    grid_cost, _ = two_agent_costs(dyad, grid, partner)
+    span = c.lambda_max - c.lambda_min
+    return OptimalImpedance(
+        lambda_=lam,
+        stiffness_Nm_per_rad=lam * DEG_PER_RAD,
+        damping_Nms_per_rad=lam * DEG_PER_RAD * params.agent.rho_s,
+        cost=float(fp.cost[0, 0]),
+        cost_se=0.0,
+        at_bound=bool(lam <= c.lambda_min + 1e-9 * span or lam >= c.lambda_max - 1e-9 * span),
+        method=method.name,
+        grid_lambda=grid,
+        grid_cost=np.asarray(grid_cost, dtype=float),
+        reading="dyad",
+        partner_lambda=partner,
+        status=str(fp.status[0]),
     )

@@ -34,7 +34,7 @@ def bench_beyond(repeat: int | None = None) -> dict[str, Any]:
     """
     from soie.beyond.adapt import adaptation_map, simulate_adaptation
     from soie.beyond.schedule import optimal_schedule, time_varying_cost
-    from soie.beyond.two_agent import fixed_point
+    from soie.equilibrium import fixed_point
     from soie.joint import Dyad
     from soie.model import LinearAgent, NoiseModel
     from soie.params import paper_defaults

@@ -1,8 +1,10 @@
 """Beyond the paper: two agents, time-varying impedance, n joints, online adaptation.
 
-- :mod:`soie.beyond.two_agent`: both agents modelled (the joint system of :mod:`soie.joint`),
-  each agent's best response to the other (batched in :mod:`soie.beyond.response`),
-  iterated to a fixed point.
+- two agents: both agents modelled (the joint system of :mod:`soie.joint`), each agent's
+  best response to the other (batched in :mod:`soie.responses`), iterated to a fixed point
+  (:mod:`soie.equilibrium`, in the core since the ``dyad`` reading of :mod:`soie.readings`
+  needs it; re-exported here and by the old names ``soie.beyond.two_agent`` and
+  ``soie.beyond.response``).
 - :mod:`soie.beyond.schedule`: lambda(t) on a knot grid, optimised over the exact moment
   equations with a hand-derived adjoint gradient (L-BFGS-B).
 - :mod:`soie.beyond.multijoint`: lambda per joint for n joints with coupled inertia.
@@ -32,19 +34,19 @@ from soie.beyond.schedule import (
     stage_costs,
     time_varying_cost,
 )
-from soie.beyond.two_agent import (
-    FixedPoint,
-    FixedPointMap,
-    best_response,
-    fixed_point,
-    fixed_point_map,
-)
 from soie.control.adaptive import (
     AdaptationSettings,
     AdaptiveController,
     ImpedanceAdapter,
     NoiseEstimate,
     NoiseEstimator,
+)
+from soie.equilibrium import (
+    FixedPoint,
+    FixedPointMap,
+    best_response,
+    fixed_point,
+    fixed_point_map,
 )
 from soie.joint import Dyad, DyadMember, joint_system, two_agent_costs, two_agent_moments
 

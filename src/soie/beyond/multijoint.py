@@ -30,8 +30,8 @@ from numpy.typing import ArrayLike, NDArray
 from soie._errors import InputError
 from soie.cost import exact_cost
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.optimize import optimize_conditions
 from soie.params import CostParams
+from soie.search import optimize_conditions
 
 __all__ = [
     "SEARCHES",

@@ -52,8 +52,8 @@ from soie.cost import exact_cost, transition, weight_matrices
 from soie.methods import CostEstimate
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.moments import discrete_step, expm_batched
-from soie.optimize import optimize_conditions
 from soie.params import CostParams, SOIEParams
+from soie.search import optimize_conditions
 
 __all__ = [
     "SPACINGS",

@@ -14,6 +14,7 @@ from soie.params import AgentParams, CostParams, NoiseParams, SOIEParams
 __all__ = [
     "add_executor_flags",
     "add_model_flags",
+    "add_reading_flag",
     "nonneg_int",
     "params_from_args",
     "positive_int",
@@ -219,3 +220,17 @@ def print_json(obj: Any) -> None:
     except ValueError as exc:  # pragma: no cover - jsonable removes non-finite floats
         raise InputError(f"result is not representable as JSON: {exc}") from None
     sys.stdout.write(text + "\n")
+
+
+def add_reading_flag(p: argparse.ArgumentParser, *, default: str = "paper") -> None:
+    """``--reading NAME``: which model picks lambda (:mod:`soie.readings`)."""
+    from soie.readings import READINGS
+
+    p.add_argument(
+        "--reading",
+        default=default,
+        choices=READINGS,
+        metavar="|".join(READINGS),
+        help="which model picks lambda: paper (eq_mean as written), plant (the plant's "
+        "signs) or dyad (two-agent fixed point) (default %(default)s); see docs/readings.md",
+    )

@@ -272,7 +272,7 @@ def _two_agent(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from soie._io import atomic_write_json, write_figure
-    from soie.beyond.two_agent import fixed_point, fixed_point_map
+    from soie.equilibrium import fixed_point, fixed_point_map
     from soie.figures.beyond import fixed_point_map_figure
     from soie.impedance_map import parse_range
     from soie.joint import Dyad

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from soie.cli._flags import add_model_flags, params_from_args, print_json
+from soie.cli._flags import add_model_flags, add_reading_flag, params_from_args, print_json
 
 __all__ = ["register"]
 
@@ -15,6 +15,7 @@ def register(sub: Any) -> None:
     """Add the core subcommands to an argparse subparsers object."""
     p = sub.add_parser("optimize", help="optimal impedance lambda* for one noise condition")
     add_model_flags(p)
+    add_reading_flag(p)
     p.set_defaults(handler=_optimize)
 
     p = sub.add_parser("map", help="impedance map over own x partner biases (Fig. 2A)")
@@ -31,6 +32,7 @@ def register(sub: Any) -> None:
         help="partner bias grid, deg (e.g. 0:7:8)",
     )
     add_model_flags(p, biases=False)
+    add_reading_flag(p)
     p.add_argument(
         "--out",
         type=Path,
@@ -70,7 +72,7 @@ def _optimize(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
     )
-    r = optimal_impedance(params, method=method)
+    r = optimal_impedance(params, reading=args.reading, method=method)
     out = r.to_dict()
     out.update(
         own_bias_deg=params.noise.own_bias_deg, partner_bias_deg=params.noise.partner_bias_deg
@@ -87,7 +89,9 @@ def _optimize(args: argparse.Namespace) -> int:
             f"damping = {r.damping_Nms_per_rad:.5f} Nms/rad"
         )
         se = f" ± {r.cost_se:.3g}" if r.cost_se else ""
-        print(f"cost = {r.cost:.6g}{se}  [{r.method}]")
+        print(f"cost = {r.cost:.6g}{se}  [{r.method}, {r.reading} reading]")
+        if r.partner_lambda is not None:
+            print(f"partner lambda = {r.partner_lambda:.6f} (fixed point: {r.status})")
     return 0
 
 
@@ -106,7 +110,13 @@ def _map(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
     )
     m = impedance_map(
-        own, partner, params, method=method, workers=args.workers, scheduler=args.scheduler
+        own,
+        partner,
+        params,
+        reading=args.reading,
+        method=method,
+        workers=args.workers,
+        scheduler=args.scheduler,
     )
     if args.out is not None:
         m.save(args.out)
@@ -117,7 +127,7 @@ def _map(args: argparse.Namespace) -> int:
 
         with np.printoptions(precision=2, suppress=True, linewidth=160):
             print(
-                "stiffness (Nm/rad): rows own bias",
+                f"stiffness (Nm/rad, {m.reading} reading): rows own bias",
                 own.tolist(),
                 "columns partner bias",
                 partner.tolist(),

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from soie._io import pyplot
 from soie.beyond.adapt import AdaptationResult
 from soie.beyond.schedule import Schedule
-from soie.beyond.two_agent import FixedPointMap
+from soie.equilibrium import FixedPointMap
 from soie.model import DEG_PER_RAD
 
 __all__ = ["adaptation_figure", "fixed_point_map_figure", "schedule_figure"]
@@ -35,7 +35,7 @@ def fixed_point_map_figure(fm: FixedPointMap) -> Any:
     Parameters
     ----------
     fm : FixedPointMap
-        From :func:`~soie.beyond.two_agent.fixed_point_map`.
+        From :func:`~soie.equilibrium.fixed_point_map`.
 
     Returns
     -------

@@ -53,8 +53,8 @@ from soie._errors import InputError
 from soie._validate import check_fields, nonneg, positive
 from soie.cost import exact_cost
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.optimize import optimize_conditions
 from soie.params import AgentParams, CostParams
+from soie.search import optimize_conditions
 
 __all__ = [
     "HumanHyper",

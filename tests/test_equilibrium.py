@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from soie._errors import InputError
-from soie.beyond.two_agent import _detect_cycle, best_response, fixed_point, fixed_point_map
+from soie.equilibrium import best_response, fixed_point, fixed_point_map
 from soie.joint import Dyad, DyadMember
 from soie.optimize import optimal_impedance
 from soie.params import AgentParams, paper_defaults
+from soie.responses import detect_cycle
 
 
 def frozen_plant() -> AgentParams:
@@ -87,11 +88,11 @@ def test_max_iterations_is_reported() -> None:
 
 def test_cycle_detection() -> None:
     two = np.array([[0.1, 0.2], [0.5, 0.6]] * 6)
-    assert _detect_cycle(two, 1e-6) == 2
+    assert detect_cycle(two, 1e-6) == 2
     three = np.array([[0.1, 0.2], [0.5, 0.6], [0.3, 0.1]] * 6)
-    assert _detect_cycle(three, 1e-6) == 3
+    assert detect_cycle(three, 1e-6) == 3
     drift = np.linspace(0, 1e-3, 40)[:, None] * np.ones(2)  # slow monotone: no cycle
-    assert _detect_cycle(drift, 1e-6) == 0
+    assert detect_cycle(drift, 1e-6) == 0
 
 
 def test_map_matches_single_fixed_points() -> None:
