@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, print_json
+from soie.cli._flags import add_reading_flag, nonneg_int, print_json
+from soie.readings import DEFAULT_MOTOR_STD_NM
 
 __all__ = ["register", "robot_robot_command", "rt_command"]
 
@@ -21,8 +22,11 @@ def register(subparsers: Any) -> None:
         help="simulate the robot-robot experiment (Fig. 2): 8 x 8 noise conditions x 3 controllers",
         description=(
             "Two simulated Hi5 handles on a 17.2 Nm/rad spring track the multisine target with "
-            "SOIE, constant high and constant low impedance. Writes trials.parquet, "
-            "timeseries.parquet, summary.json and the Fig. 2 A-E panels to DIR."
+            "SOIE, constant high and constant low impedance (the max / min of the same "
+            "reading's map). By default a relaxed hand sits in handle 2 and each motor has "
+            "sigma_zeta = 0.2395 Nm of torque noise per 1 ms (docs/readings.md); "
+            "--no-hand --motor-std 0 is the setup without a disturbance. Writes "
+            "trials.parquet, timeseries.parquet, summary.json and the Fig. 2 A-E panels to DIR."
         ),
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
@@ -31,6 +35,22 @@ def register(subparsers: Any) -> None:
         "--quick",
         action="store_true",
         help="biases 0, 3, 7 deg only (27 trials instead of 192), same code path",
+    )
+    add_reading_flag(p)
+    p.add_argument(
+        "--no-hand",
+        dest="hand",
+        action="store_false",
+        help="no relaxed hand in handle 2 (default: a hand, 1.28 Nm/rad, 0.064 Nm s/rad)",
+    )
+    p.add_argument(
+        "--motor-std",
+        type=float,
+        default=DEFAULT_MOTOR_STD_NM,
+        metavar="NM",
+        help="motor noise sigma_zeta per 1 ms control period, Nm, in the plant and the "
+        "map's model (default %(default).4g: Table I's commented Sigma_zeta through the "
+        "relaxed wrist; 0 for none)",
     )
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=robot_robot_command)
@@ -78,14 +98,23 @@ def robot_robot_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file: give a folder")
-    result = run_robot_robot(seed=args.seed, quick=args.quick)
+    result = run_robot_robot(
+        seed=args.seed,
+        quick=args.quick,
+        reading=args.reading,
+        hand=args.hand,
+        motor_std_Nm=args.motor_std,
+    )
     result.save(out, figures=figures(result))
     s = result.summary
     if args.json:
         print_json(s)
         return 0
+    hand = "hand in handle 2" if s["hand"] else "no hand"
     lines = [
         f"{s['trials']} trials -> {out}",
+        f"{s['reading']} reading, {hand}, motor noise {s['motor_std_Nm']:.4g} Nm; "
+        + s["constant_low_high"],
         f"{'measure':<16}{'soie':>10}{'high':>10}{'low':>10}",
     ]
     for name in ("error_rms_deg", "effort_rms_Nm", "pearson_r", "snr_db", "delay_s"):

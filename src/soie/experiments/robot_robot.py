@@ -8,34 +8,57 @@ run with three controllers,
 - ``soie``: robot 1 uses ``map.lookup(b1, b2)``, robot 2 ``map.lookup(b2, b1)``;
 - ``high``: both use ``map.lambda_max``; ``low``: both use ``map.lambda_min``,
 
-with the SOIE impedance map over own x partner biases 0..7 deg (Fig. 2A): 192 trials in one
-batched simulation. The measures are defined in :func:`trial_measures` and in
-``docs/measures.md``; the statistics across trials in :func:`summarise`. The panels of Fig. 2
-are :mod:`soie.figures.fig2_robot_robot`.
+with the SOIE impedance map over own x partner biases 0..7 deg (Fig. 2A) of one reading of
+the model (:mod:`soie.readings`, ``reading=``): the constant low and high impedances are the
+minimum and maximum of the same reading's map. 192 trials in one batched simulation.
+
+The disturbance (docs/readings.md): by default an experimenter's relaxed hand
+(:class:`soie.sim.hi5.RelaxedHand`, 1.28 Nm/rad, 0.064 Nm s/rad) sits in handle 2, whose
+robot's feedforward does not know it, and each motor has a zero-mean torque noise of std
+:data:`soie.readings.DEFAULT_MOTOR_STD_NM` per 1 ms control period; the maps are computed
+with the same motor-noise std. ``hand=False, motor_std_Nm=0`` is the earlier setup.
+
+The measures are defined in :func:`~soie.experiments.robot_robot_measures.trial_measures`
+and in ``docs/measures.md``; the statistics across trials in
+:func:`~soie.experiments.robot_robot_measures.summarise` (both re-exported here). The panels
+of Fig. 2 are :mod:`soie.figures.fig2_robot_robot`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy import stats
 
 from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
-from soie.analysis.metrics import pearson_r, rms, rms_error, snr_db, xcorr_delay
 from soie.control.schedule import ControllerKind, GainSchedule
+from soie.experiments.robot_robot_measures import (
+    CONTROLLERS,
+    MAX_LAG_S,
+    summarise,
+    trial_measures,
+)
 from soie.impedance_map import ImpedanceMap
 from soie.impedance_map import impedance_map as compute_impedance_map
 from soie.model import DEG_PER_RAD
-from soie.sim.dyad import DyadParams, DyadResult, draw_sensing_noise, simulate_dyad
+from soie.params import SOIEParams
+from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
+from soie.sim.dyad import (
+    DyadParams,
+    DyadResult,
+    draw_motor_noise,
+    draw_sensing_noise,
+    simulate_dyad,
+)
+from soie.sim.hi5 import RelaxedHand
 from soie.sim.target import ROBOT_ROBOT_TARGET, TargetSpec
 
 __all__ = [
@@ -57,10 +80,6 @@ FloatArray = NDArray[np.float64]
 FULL_BIASES_DEG: tuple[float, ...] = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
 #: Biases of ``quick=True`` (3 x 3 conditions x 3 controllers = 27 trials), deg.
 QUICK_BIASES_DEG: tuple[float, ...] = (0.0, 3.0, 7.0)
-#: The controllers, in the order of the trial table.
-CONTROLLERS: tuple[str, ...] = ("soie", "high", "low")
-#: Search window of the cross-correlation delay, s.
-MAX_LAG_S = 2.0
 
 #: Values reported in the paper's robot-robot section (from :mod:`soie.paper`), for
 #: comparison only: the ``paper`` of ``summary.json``.
@@ -92,9 +111,14 @@ DEFINITIONS: dict[str, str] = {
     "mean_diff = mean(other - soie)",
     "error_diff_vs_noise_diff": "least-squares line of error_rms_deg(other) - "
     "error_rms_deg(soie) per condition on |b1 - b2| (deg): Pearson r, slope, intercept",
+    "constant_low_high": "constant low / high impedance = the minimum / maximum lambda of the "
+    "same reading's impedance map (own x partner biases 0..7 deg), on both robots",
+    "reading": "the model that computed the SOIE map (docs/readings.md)",
+    "hand": "an experimenter's relaxed hand (1.28 Nm/rad, 0.064 Nm s/rad) in handle 2; "
+    "robot 2's feedforward does not know it",
+    "motor_std_Nm": "sigma_zeta: each motor's zero-mean Gaussian torque noise, one sample per "
+    "robot per 1 ms control period, held; the maps' models get the same std per 10 ms step",
 }
-
-_MEASURES = ("pearson_r", "snr_db", "delay_s", "effort_rms_Nm", "error_rms_deg")
 
 
 def _key(bias_deg: float) -> int:
@@ -128,175 +152,6 @@ def trial_seed(seed: int, bias_1_deg: float, bias_2_deg: float) -> np.random.See
     return np.random.SeedSequence(int(seed), spawn_key=(_key(bias_1_deg), _key(bias_2_deg)))
 
 
-# ------------------------------------------------------------------------------ measures
-
-
-def trial_measures(result: DyadResult, *, max_lag_s: float = MAX_LAG_S) -> pd.DataFrame:
-    """The per-trial measures of a simulated batch, one row per trial.
-
-    All use the recorded samples (100 Hz) over the whole trial, ``t in [0, T)``, 1000
-    samples for T = 10 s; means are plain means of the samples.
-
-    Columns (robot i = 1, 2; a column without suffix combines the two robots):
-
-    - ``error_rms_deg_i``: tracking error (e:error), ``sqrt(mean((q* - q_i)^2))``, deg, the
-      handle angle against the true target. ``error_rms_deg`` = error_1 + error_2, the
-      paper's tracking performance.
-    - ``effort_rms_Nm_i``: effort (e:effort), ``sqrt(mean(tau_i^2))`` of the interaction
-      torque measured by robot i's torque sensor, Nm. ``effort_rms_Nm`` is the mean of the
-      two (they are equal up to sensor noise: tau_2 = -tau_1).
-    - ``pearson_r_i``: Pearson r between the decoded target eta_hat_i = eta~_i + tau_i / K_i
-      (e:prediction; eta~ the robot's sensed target, tau its measured interaction torque,
-      K its control stiffness, Nm/rad) and the true target q*.
-    - ``snr_db_i``: ``10 log10(mean(q*^2) / mean((eta_hat_i - q*)^2))``: signal = the true
-      target, noise = everything in the decoded target that is not the target (bias
-      included, means not removed).
-    - ``delay_s_i``: lag of eta_hat_i behind q* at the peak of their cross-correlation (the
-      Pearson r of the overlapping segments at each lag, lags within +-``max_lag_s``),
-      positive when the prediction lags.
-    - ``prediction_rms_deg_i``: ``sqrt(mean((eta_hat_i - q*)^2))``, deg (Fig. 2E).
-    - ``torque_r_i`` (variant, not the paper's): Pearson r between the torque term alone,
-      tau_i / K_i, and q*: the target information the torque carries beyond one's own
-      sensing. tau_2 = -tau_1, so ``torque_r_2 = -torque_r_1`` up to sensor noise; the
-      combined ``torque_abs_r`` is the mean of |torque_r_i|.
-    - ``motor_rms_Nm_i``: RMS motor command, Nm.
-
-    ``pearson_r``, ``snr_db``, ``delay_s``, ``prediction_rms_deg`` are the means of the two
-    robots. ``saturated_steps`` and ``watchdog_trips`` are the sums over the two robots.
-
-    Parameters
-    ----------
-    result : DyadResult
-        A simulated batch of n_trials trials (:func:`soie.sim.dyad.simulate_dyad`).
-    max_lag_s : float
-        Search window of the cross-correlation delay, s (lags within +-max_lag_s).
-
-    Returns
-    -------
-    pandas.DataFrame
-        n_trials rows, in the batch's trial order, with the columns above.
-    """
-    tgt = (result.target_rad * DEG_PER_RAD).T  # (n, T)
-    ang = np.moveaxis(result.angle_rad, 0, -1) * DEG_PER_RAD  # (n, 2, T)
-    dec = np.moveaxis(result.decoded_target_rad, 0, -1) * DEG_PER_RAD
-    tau = np.moveaxis(result.sensed_torque_Nm, 0, -1)
-    u = np.moveaxis(result.motor_torque_Nm, 0, -1)
-    K = result.stiffness_Nm_per_rad  # (n, 2)
-    dt = float(result.time_s[1] - result.time_s[0]) if result.time_s.size > 1 else 0.01
-    t2 = np.broadcast_to(tgt[:, None, :], dec.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        torque_term = np.where(K[..., None] > 0, tau / K[..., None], np.nan) * DEG_PER_RAD
-    cols: dict[str, Any] = {}
-    per_robot = {
-        "error_rms_deg": np.asarray(rms_error(t2, ang)),
-        "effort_rms_Nm": np.asarray(rms(tau)),
-        "pearson_r": np.asarray(pearson_r(t2, dec)),
-        "snr_db": np.asarray(snr_db(t2, dec)),
-        "delay_s": np.asarray(xcorr_delay(t2, dec, dt, max_lag_s=max_lag_s)),
-        "prediction_rms_deg": np.asarray(rms_error(t2, dec)),
-        "torque_r": np.asarray(pearson_r(t2, torque_term)),
-        "motor_rms_Nm": np.asarray(rms(u)),
-    }
-    for name, v in per_robot.items():
-        cols[f"{name}_1"] = v[:, 0]
-        cols[f"{name}_2"] = v[:, 1]
-    combined = {
-        "error_rms_deg": per_robot["error_rms_deg"].sum(axis=1),
-        "effort_rms_Nm": per_robot["effort_rms_Nm"].mean(axis=1),
-    }
-    for name in ("pearson_r", "snr_db", "delay_s", "prediction_rms_deg"):
-        combined[name] = per_robot[name].mean(axis=1)
-    combined["torque_abs_r"] = np.abs(per_robot["torque_r"]).mean(axis=1)
-    cols.update(combined)
-    cols["saturated_steps"] = result.saturated_steps.sum(axis=1)
-    cols["watchdog_trips"] = result.watchdog_trips.sum(axis=1)
-    return pd.DataFrame(cols)
-
-
-def _ttest(a: FloatArray, b: FloatArray) -> dict[str, float]:
-    """Paired t-test of a against b (scipy.stats.ttest_rel(a, b)); mean_diff = mean(a - b)."""
-    d = a - b
-    if d.size < 2 or np.all(d == d[0]):
-        t, p = math.nan, math.nan
-    else:
-        res = stats.ttest_rel(a, b)
-        t, p = float(res.statistic), float(res.pvalue)
-    return {
-        "t": t,
-        "p": p,
-        "n": int(d.size),
-        "mean_diff": float(np.mean(d)) if d.size else math.nan,
-    }
-
-
-def _line(x: FloatArray, y: FloatArray) -> tuple[float, float, float]:
-    """Pearson r, slope and intercept of y on x (NaN when undefined)."""
-    if x.size < 2 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return math.nan, math.nan, math.nan
-    fit = stats.linregress(x, y)
-    return float(fit.rvalue), float(fit.slope), float(fit.intercept)
-
-
-def summarise(trials: pd.DataFrame) -> dict[str, Any]:
-    """Across-trial statistics of a trial table.
-
-    Parameters
-    ----------
-    trials : pandas.DataFrame
-        One row per trial with ``controller``, ``bias_1_deg``, ``bias_2_deg`` and the
-        columns of :func:`trial_measures` (the ``trials`` of :class:`RobotRobotResult`).
-
-    Returns
-    -------
-    dict
-        - ``trials``: number of trials.
-        - ``pearson_r``, ``snr_db``, ``delay_s``, ``effort_rms_Nm``, ``error_rms_deg``,
-          ``prediction_rms_deg``, ``torque_abs_r``: ``{controller: mean over its trials}``
-          of the trial columns (see :func:`trial_measures`; ``error_rms_deg`` is the sum
-          over the two robots).
-        - ``ttest``: for ``effort_rms_Nm`` and ``error_rms_deg``, ``soie_vs_low`` and
-          ``soie_vs_high``: ``scipy.stats.ttest_rel(other, soie)`` paired by noise
-          condition, ``{t, p, n, mean_diff}`` with mean_diff = mean(other - soie).
-        - ``error_diff_vs_noise_diff_r`` / ``_slope`` / ``_intercept``: for ``low`` and
-          ``high``, the least-squares line of error(other) - error(soie) (deg, per
-          condition) on the noise difference |b1 - b2| (deg): Pearson r, slope (deg/deg),
-          intercept (deg).
-    """
-    out: dict[str, Any] = {"trials": len(trials)}
-    kinds = [k for k in CONTROLLERS if k in set(trials["controller"])]
-    for name in (*_MEASURES, "prediction_rms_deg", "torque_abs_r"):
-        out[name] = {k: float(trials.loc[trials["controller"] == k, name].mean()) for k in kinds}
-    keys = ["bias_1_deg", "bias_2_deg"]
-    wide = trials.pivot_table(
-        index=keys, columns="controller", values=["effort_rms_Nm", "error_rms_deg"]
-    )
-    out["ttest"] = {}
-    for name in ("effort_rms_Nm", "error_rms_deg"):
-        out["ttest"][name] = {}
-        for other in ("low", "high"):
-            if "soie" in kinds and other in kinds:
-                a = wide[(name, other)].to_numpy(float)
-                b = wide[(name, "soie")].to_numpy(float)
-                out["ttest"][name][f"soie_vs_{other}"] = _ttest(a, b)
-    nd = np.abs(
-        wide.index.get_level_values(0).to_numpy(float)
-        - wide.index.get_level_values(1).to_numpy(float)
-    )
-    r_out: dict[str, float] = {}
-    s_out: dict[str, float] = {}
-    i_out: dict[str, float] = {}
-    for other in ("low", "high"):
-        if "soie" in kinds and other in kinds:
-            diff = (wide[("error_rms_deg", other)] - wide[("error_rms_deg", "soie")]).to_numpy(
-                float
-            )
-            r_out[other], s_out[other], i_out[other] = _line(nd, diff)
-    out["error_diff_vs_noise_diff_r"] = r_out
-    out["error_diff_vs_noise_diff_slope"] = s_out
-    out["error_diff_vs_noise_diff_intercept"] = i_out
-    return out
-
-
 # ------------------------------------------------------------------------------ the run
 
 
@@ -309,13 +164,16 @@ class RobotRobotResult:
     trials : pandas.DataFrame
         One row per trial: ``trial``, ``controller``, ``bias_1_deg``, ``bias_2_deg``,
         ``noise_diff_deg``, ``t0_s``, ``lambda_1``, ``lambda_2``, ``stiffness_Nm_per_rad_1``,
-        ``stiffness_Nm_per_rad_2`` and the measures of :func:`trial_measures`.
+        ``stiffness_Nm_per_rad_2`` and the measures of
+        :func:`~soie.experiments.robot_robot_measures.trial_measures`.
     timeseries : pandas.DataFrame
         Long format, one row per (trial, robot, 100 Hz sample): ``trial``, ``controller``,
         ``robot``, ``time_s``, ``target_deg``, ``angle_deg``, ``sensed_target_deg``,
         ``decoded_target_deg``, ``interaction_torque_Nm`` (sensed), ``motor_torque_Nm``.
     summary : dict
-        :func:`summarise`, plus ``settings`` and the paper's values under ``paper``.
+        :func:`~soie.experiments.robot_robot_measures.summarise`, plus ``settings``,
+        ``reading``, ``hand``, ``motor_std_Nm``, ``constant_low_high`` and the paper's values
+        under ``paper``.
     impedance_map : ImpedanceMap
         The SOIE map the gains came from.
     example_condition : tuple of float
@@ -396,6 +254,9 @@ def run_robot_robot(
     target: TargetSpec = ROBOT_ROBOT_TARGET,
     max_lag_s: float = MAX_LAG_S,
     example_condition: tuple[float, float] | None = None,
+    reading: str = "paper",
+    hand: bool = True,
+    motor_std_Nm: float = DEFAULT_MOTOR_STD_NM,
 ) -> RobotRobotResult:
     """Run the robot-robot experiment as one batch.
 
@@ -413,16 +274,29 @@ def run_robot_robot(
         Subset of ``("soie", "high", "low")``.
     impedance_map : ImpedanceMap, optional
         The SOIE map; by default :func:`soie.impedance_map.impedance_map` over own x partner
-        biases 0..7 deg with the paper's parameters (the same map, hence the same
-        lambda_min / lambda_max, in quick runs).
+        biases 0..7 deg with the paper's parameters and ``motor_std_Nm``, under ``reading``
+        (the same map, hence the same lambda_min / lambda_max, in quick runs). A given map
+        must have been made under ``reading``.
     dyad : DyadParams, optional
-        Handles, spring (17.2 Nm/rad), limits, feedforward, optional relaxed hands.
+        Handles, spring (17.2 Nm/rad), limits, feedforward, optional relaxed hands; its
+        ``hand_2`` and ``motor_std_Nm`` are set by ``hand`` and ``motor_std_Nm``.
     target : TargetSpec
         The multisine target; robot-robot preset by default.
     max_lag_s : float
         Search window of the cross-correlation delay, s.
     example_condition : (float, float), optional
         (b1, b2) shown in Fig. 2C; default (min bias, max bias).
+    reading : {"paper", "plant", "dyad"}
+        The model that computes the SOIE map (:mod:`soie.readings`); default "paper". The
+        constant low / high impedances are the min / max of this reading's map.
+    hand : bool
+        Put a relaxed hand (:class:`~soie.sim.hi5.RelaxedHand`: 1.28 Nm/rad,
+        0.064 Nm s/rad) in handle 2 (default True, as in the paper's experiment); robot 2's
+        feedforward does not know it. False: no hand in handle 2.
+    motor_std_Nm : float
+        sigma_zeta, Nm: each motor's torque noise per 1 ms control period in the plant, and
+        the motor-noise std of the map's model (per 10 ms step). Default
+        :data:`soie.readings.DEFAULT_MOTOR_STD_NM` (0.2395 Nm); 0 for none.
 
     Returns
     -------
@@ -436,11 +310,27 @@ def run_robot_robot(
     if not kinds or len(set(kinds)) != len(kinds):
         raise InputError("controllers must be a non-empty list of distinct soie/high/low")
     biases = _biases(biases_deg, quick)
+    name = check_reading(reading)
+    if not isinstance(hand, bool):
+        raise InputError(f"hand must be True or False, got {hand!r}")
+    if isinstance(motor_std_Nm, bool) or not isinstance(motor_std_Nm, int | float):
+        raise InputError(f"motor_std_Nm must be a number of Nm, got {motor_std_Nm!r}")
+    if not (math.isfinite(motor_std_Nm) and motor_std_Nm >= 0):
+        raise InputError(f"motor_std_Nm must be finite and >= 0 Nm, got {motor_std_Nm!r}")
     dyad = DyadParams() if dyad is None else dyad
+    if not isinstance(dyad, DyadParams):
+        raise InputError("dyad must be a DyadParams (see soie.sim.dyad)")
+    dyad = replace(dyad, hand_2=RelaxedHand() if hand else None, motor_std_Nm=float(motor_std_Nm))
     if impedance_map is None:
-        imap = compute_impedance_map(np.asarray(FULL_BIASES_DEG), np.asarray(FULL_BIASES_DEG))
+        full = np.asarray(FULL_BIASES_DEG)
+        params = SOIEParams().with_(motor_std_Nm=float(motor_std_Nm))
+        imap = compute_impedance_map(full, full, params, reading=name)
     elif isinstance(impedance_map, ImpedanceMap):
         imap = impedance_map
+        if imap.reading != name:
+            raise InputError(
+                f"the impedance map was made under the {imap.reading!r} reading, not {name!r}"
+            )
     else:
         raise InputError("impedance_map must be an ImpedanceMap (see soie.impedance_map)")
     if example_condition is None:
@@ -469,7 +359,10 @@ def run_robot_robot(
         torque_noise = np.stack(
             [rng.normal(0.0, dyad.hi5.torque_noise_std_Nm, (n_steps, 2)) for rng in rngs], axis=1
         )
-    result = simulate_dyad(target.at(t0), K, D, nu, params=dyad, torque_noise_Nm=torque_noise)
+    zeta = draw_motor_noise(rngs, n_steps, dyad.motor_std_Nm) if dyad.motor_std_Nm > 0 else None
+    result = simulate_dyad(
+        target.at(t0), K, D, nu, params=dyad, torque_noise_Nm=torque_noise, motor_noise_Nm=zeta
+    )
 
     trials = pd.DataFrame(
         {
@@ -490,7 +383,18 @@ def run_robot_robot(
     summary = summarise(trials)
     summary["paper"] = PAPER_VALUES
     summary["definitions"] = DEFINITIONS
+    summary["reading"] = name
+    summary["hand"] = hand
+    summary["motor_std_Nm"] = float(motor_std_Nm)
+    summary["constant_low_high"] = (
+        f"constant low / high = min / max lambda of the {name} reading's impedance map: "
+        f"{imap.lambda_min:.6g} / {imap.lambda_max:.6g}"
+    )
     summary["settings"] = {
+        "reading": name,
+        "hand": hand,
+        "hand_handle": 2 if hand else None,
+        "motor_std_Nm": float(motor_std_Nm),
         "seed": int(seed),
         "quick": bool(quick),
         "biases_deg": list(biases),

@@ -149,7 +149,7 @@ def error_difference_figure(trials: pd.DataFrame, summary: dict[str, Any]) -> An
         The trial table (``RobotRobotResult.trials``): ``controller``, the biases and
         ``error_rms_deg`` (deg).
     summary : dict
-        :func:`soie.experiments.robot_robot.summarise` of ``trials``: its
+        :func:`soie.experiments.robot_robot_measures.summarise` of ``trials``: its
         ``error_diff_vs_noise_diff_r``, ``_slope`` and ``_intercept`` give the legend's r
         and the fitted lines.
 

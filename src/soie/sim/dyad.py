@@ -2,11 +2,17 @@
 
 Physics (SI units), handles i = 1, 2 with partner j::
 
-    I qddot_i = u_i + tau_i - K_h,i q_i - D_h,i qdot_i,     tau_1 = k (q_2 - q_1) = -tau_2
+    I qddot_i = u_i + zeta_i + tau_i - K_h,i q_i - D_h,i qdot_i,   tau_1 = k (q_2 - q_1) = -tau_2
 
 (eq. e:torque, k = 17.2 Nm/rad), integrated exactly over each 1 ms control period with the
 motor torques held (:func:`soie.sim.hi5.zoh_discretise`; the state is
 ``x = [q_1, q_2, qdot_1, qdot_2]``).
+
+Motor noise zeta_i (``DyadParams.motor_std_Nm``, sigma_zeta): a zero-mean Gaussian torque
+error of each motor, one sample per robot per 1 ms control period, held over that period
+(the same hold as the command), added to the saturated command (so it is not clipped) and
+drawn by :func:`draw_motor_noise`. K_h, D_h: an optional relaxed hand in a handle, a load
+that the controllers' feedforward (the handle inertia only) does not know.
 
 Control, per 1 ms sample k of trial n and robot i: the sensed target
 ``eta~ = q*(t_k) + nu`` with ``nu ~ N(delta_nu,i, sigma_nu^2)`` drawn per sample (the velocity
@@ -40,6 +46,7 @@ __all__ = [
     "DyadParams",
     "DyadPlant",
     "DyadResult",
+    "draw_motor_noise",
     "draw_sensing_noise",
     "simulate_dyad",
 ]
@@ -65,6 +72,10 @@ class DyadParams:
     feedforward : bool
         Controllers add psi(eta~) = I eta~ddot (their plant model: the handle inertia, no
         hand). Default True.
+    motor_std_Nm : float
+        sigma_zeta, the std of each motor's zero-mean torque noise, Nm: one Gaussian sample
+        per robot per control period (1 ms), held over it. Default 0 (none); the
+        robot-robot experiment uses :data:`soie.readings.DEFAULT_MOTOR_STD_NM`.
     initial : {"target", "rest"}
         Initial state: on the target (q*(0), q*'(0)) or at rest at 0. Default "target",
         so that the measures reflect tracking, not a start-up transient.
@@ -77,9 +88,10 @@ class DyadParams:
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     feedforward: bool = True
     initial: Literal["target", "rest"] = "target"
+    motor_std_Nm: float = 0.0
 
     def __post_init__(self) -> None:
-        check_fields(self, {"spring_Nm_per_rad": nonneg}, default=None)
+        check_fields(self, {"spring_Nm_per_rad": nonneg, "motor_std_Nm": nonneg}, default=None)
         if self.initial not in ("target", "rest"):
             raise InputError(f"initial must be 'target' or 'rest', got {self.initial!r}")
 
@@ -212,8 +224,9 @@ class DyadResult:
     sensed_torque_Nm : ndarray
         Torque sensor reading (plus sensor noise, clipped to the range), Nm.
     motor_torque_Nm : ndarray
-        Motor torque u applied: the controller's saturated command (0 while its watchdog
-        is tripped), clipped again at the motor's limit if that is the lower one, Nm.
+        Motor torque u commanded: the controller's saturated command (0 while its watchdog
+        is tripped), clipped again at the motor's limit if that is the lower one, Nm. The
+        motor noise zeta (if any) is added to it in the plant and not recorded here.
     decoded_target_rad : ndarray
         eta~ + sensed tau / K_c (e:prediction), rad.
     stiffness_Nm_per_rad, damping_Nms_per_rad : ndarray, shape (n_trials, 2)
@@ -281,6 +294,35 @@ def draw_sensing_noise(
     return out
 
 
+def draw_motor_noise(
+    rngs: Sequence[np.random.Generator], n_steps: int, std_Nm: float
+) -> FloatArray:
+    """Per-sample motor noise zeta of both robots of every trial, Nm.
+
+    Trial n draws ``(n_steps, 2)`` standard normals from ``rngs[n]`` (after whatever the
+    caller drew from it before, e.g. the sensing noise), one per robot per control period.
+
+    Parameters
+    ----------
+    rngs : sequence of numpy.random.Generator, length n_trials
+        One generator per trial.
+    n_steps : int
+        Control samples per trial.
+    std_Nm : float
+        sigma_zeta, Nm (>= 0).
+
+    Returns
+    -------
+    ndarray, shape (n_steps, n_trials, 2)
+        zeta per control sample, trial and robot, Nm.
+    """
+    std = nonneg("motor_std_Nm", std_Nm)
+    out = np.empty((n_steps, len(rngs), 2))
+    for i, rng in enumerate(rngs):
+        out[:, i, :] = std * rng.standard_normal((n_steps, 2))
+    return out
+
+
 def _trial_array(name: str, value: ArrayLike, n: int) -> FloatArray:
     a = np.asarray(value, dtype=float)
     try:
@@ -302,6 +344,7 @@ def simulate_dyad(
     duration_s: float | None = None,
     record_every: int | None = None,
     torque_noise_Nm: FloatArray | None = None,
+    motor_noise_Nm: FloatArray | None = None,
 ) -> DyadResult:
     """Run a batch of two-robot tracking trials at the control rate.
 
@@ -323,6 +366,10 @@ def simulate_dyad(
         100 Hz) by default, 1 for every step.
     torque_noise_Nm : ndarray, shape (n_steps, n_trials, 2), optional
         Torque sensor noise per control sample, Nm; None for none.
+    motor_noise_Nm : ndarray, shape (n_steps, n_trials, 2), optional
+        Motor noise zeta per control sample, Nm (:func:`draw_motor_noise` with
+        ``params.motor_std_Nm``), added to the applied torque and held over the period;
+        required when ``params.motor_std_Nm > 0``, None for none.
 
     Returns
     -------
@@ -346,6 +393,13 @@ def simulate_dyad(
         raise InputError(f"sensing noise must have shape {(n_steps, n, 2)}, got {nu.shape}")
     if torque_noise_Nm is not None and np.shape(torque_noise_Nm) != (n_steps, n, 2):
         raise InputError(f"torque noise must have shape {(n_steps, n, 2)}")
+    if motor_noise_Nm is None and params.motor_std_Nm > 0:
+        raise InputError(
+            "params.motor_std_Nm > 0: pass motor_noise_Nm = draw_motor_noise(rngs, n_steps, "
+            "params.motor_std_Nm)"
+        )
+    if motor_noise_Nm is not None and np.shape(motor_noise_Nm) != (n_steps, n, 2):
+        raise InputError(f"motor noise must have shape {(n_steps, n, 2)}")
     K = _trial_array("stiffness", stiffness_Nm_per_rad, n)
     D = _trial_array("damping", damping_Nms_per_rad, n)
     plant = DyadPlant.from_params(params)
@@ -420,7 +474,8 @@ def simulate_dyad(
                 with np.errstate(divide="ignore", invalid="ignore"):
                     rec["decoded"][s] = np.where(K > 0, decoded_target(eta, tau_s, K), np.nan)
                 tp[s], tv[s], ta[s] = P[j], V[j], Acc[j]
-            x = x @ phi_t + us @ gam_t
+            applied = us if motor_noise_Nm is None else us + motor_noise_Nm[k]
+            x = x @ phi_t + applied @ gam_t
     return DyadResult(
         time_s=rec_t,
         target_rad=tp,
