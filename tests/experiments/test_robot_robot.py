@@ -13,13 +13,23 @@ import pytest
 from soie import paper
 from soie._errors import InputError
 from soie.cli import sim_commands
+from soie.equilibrium import fixed_points
 from soie.experiments import run_robot_robot
-from soie.experiments.robot_robot import PAPER_VALUES, RobotRobotResult
+from soie.experiments.robot_robot import FULL_BIASES_DEG, PAPER_VALUES, RobotRobotResult
+from soie.impedance_map import impedance_map
+from soie.params import paper_defaults
+from soie.readings import DEFAULT_MOTOR_STD_NM, dyad_of
 
 
 @pytest.fixture(scope="module")
 def quick() -> RobotRobotResult:
     return run_robot_robot(seed=0, quick=True)
+
+
+@pytest.fixture(scope="module")
+def quick_bare() -> RobotRobotResult:
+    """The setup without a disturbance: no hand, no motor noise (the earlier default)."""
+    return run_robot_robot(seed=0, quick=True, hand=False, motor_std_Nm=0.0)
 
 
 def test_quick_grid_and_columns(quick: RobotRobotResult) -> None:
@@ -64,8 +74,8 @@ def test_summary_keys(quick: RobotRobotResult) -> None:
     assert s["paper"]["ttest"] == paper.statement("robot_robot.ttest")
 
 
-def test_measures_directions(quick: RobotRobotResult) -> None:
-    s = quick.summary
+def test_measures_directions(quick_bare: RobotRobotResult) -> None:
+    s = quick_bare.summary
     # Physically guaranteed by the gains: the spring stretches less the softer the robots.
     assert s["effort_rms_Nm"]["low"] < s["effort_rms_Nm"]["soie"] < s["effort_rms_Nm"]["high"]
     # SOIE gives the less noisy robot the stiffer gain, so the pair sits nearer the better
@@ -148,3 +158,74 @@ def test_full_run_has_every_condition_once_per_controller() -> None:
     assert len(counts) == 192 and (counts == 1).all()
     eff = r.summary["effort_rms_Nm"]
     assert eff["low"] < eff["soie"] < eff["high"]
+
+
+def test_summary_names_the_reading_the_hand_and_the_motor_noise(quick: RobotRobotResult) -> None:
+    s = quick.summary
+    assert s["reading"] == "paper" and s["hand"] is True
+    assert s["motor_std_Nm"] == DEFAULT_MOTOR_STD_NM
+    assert s["settings"]["hands"] == [False, True] and s["settings"]["hand_handle"] == 2
+    assert "paper reading's impedance map" in s["constant_low_high"]
+    assert "constant_low_high" in s["definitions"]
+    # The map's model is given the plant's motor noise.
+    m = quick.impedance_map
+    assert m.params is not None and m.params.noise.motor_std_Nm == DEFAULT_MOTOR_STD_NM
+
+
+def test_without_a_disturbance_the_map_is_the_papers(quick_bare: RobotRobotResult) -> None:
+    full = np.asarray(FULL_BIASES_DEG)
+    np.testing.assert_array_equal(
+        quick_bare.impedance_map.lambda_, impedance_map(full, full).lambda_
+    )
+    assert quick_bare.summary["settings"]["hands"] == [False, False]
+    assert quick_bare.summary["motor_std_Nm"] == 0.0
+
+
+def test_the_disturbance_changes_the_trials_not_their_streams(
+    quick: RobotRobotResult, quick_bare: RobotRobotResult
+) -> None:
+    # Same t0 (same streams: the motor noise is drawn after the sensing noise) ...
+    np.testing.assert_array_equal(quick.trials["t0_s"], quick_bare.trials["t0_s"])
+    # ... different errors.
+    assert not np.allclose(quick.trials["error_rms_deg_2"], quick_bare.trials["error_rms_deg_2"])
+
+
+def test_constant_low_and_high_are_the_same_readings_extremes() -> None:
+    r = run_robot_robot(seed=0, biases_deg=[0.0, 7.0], reading="plant")
+    m = r.impedance_map
+    assert m.reading == "plant" and r.summary["reading"] == "plant"
+    t = r.trials
+    assert (t.loc[t["controller"] == "high", ["lambda_1", "lambda_2"]] == m.lambda_max).all().all()
+    assert (t.loc[t["controller"] == "low", ["lambda_1", "lambda_2"]] == m.lambda_min).all().all()
+    assert f"{m.lambda_max:.6g}" in r.summary["constant_low_high"]
+    with pytest.raises(InputError, match="reading"):
+        run_robot_robot(biases_deg=[0.0], impedance_map=m, reading="paper")
+    with pytest.raises(InputError, match="motor_std_Nm"):
+        run_robot_robot(biases_deg=[0.0], motor_std_Nm=-1.0)
+    with pytest.raises(InputError, match="reading"):
+        run_robot_robot(biases_deg=[0.0], reading="plants")
+
+
+def test_dyad_reading_gains_come_from_the_fixed_points() -> None:
+    r = run_robot_robot(seed=0, biases_deg=[1.0, 6.0], reading="dyad", controllers=["soie"])
+    m = r.impedance_map
+    assert m.reading == "dyad"
+    params = paper_defaults().with_(motor_std_Nm=DEFAULT_MOTOR_STD_NM)
+    fp = fixed_points(dyad_of(params), [1.0], [6.0])
+    row = r.trials[(r.trials["bias_1_deg"] == 1.0) & (r.trials["bias_2_deg"] == 6.0)]
+    assert row["lambda_1"].item() == pytest.approx(fp.lam[0, 0], abs=1e-6)
+    assert row["lambda_2"].item() == pytest.approx(fp.lam[0, 1], abs=1e-6)
+
+
+def test_cli_takes_reading_hand_and_motor_noise(tmp_path: Path) -> None:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    sim_commands.register(sub)
+    out = tmp_path / "rr"
+    argv = ["robot-robot", "--out", str(out), "--quick", "--reading", "plant", "--no-hand"]
+    args = parser.parse_args([*argv, "--motor-std", "0.1"])
+    assert args.handler(args) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["reading"], s["hand"], s["motor_std_Nm"]) == ("plant", False, 0.1)
+    args = parser.parse_args(["robot-robot", "--out", str(out)])
+    assert (args.reading, args.hand, args.motor_std) == ("paper", True, DEFAULT_MOTOR_STD_NM)

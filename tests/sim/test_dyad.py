@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from soie._errors import InputError
 from soie.control import Gains, ImpedanceController, SafetyLimits, Sensors
 from soie.model import DEG_PER_RAD
 from soie.rt import Device
@@ -17,6 +18,7 @@ from soie.sim import (
     Hi5Params,
     RelaxedHand,
     SimDevice,
+    draw_motor_noise,
     draw_sensing_noise,
     simulate_dyad,
     zoh_discretise,
@@ -173,3 +175,48 @@ def test_sim_device_is_a_device_and_tracks() -> None:
     # the O(dt^2) mid-step hold of the partner's pull. Measured: 1.2e-6 rad.
     assert worst < 5e-6
     assert dev.time_s == pytest.approx(2.0)
+
+
+def test_motor_noise_is_per_trial_seeded_and_scaled() -> None:
+    a = draw_motor_noise([np.random.default_rng(s) for s in (1, 2)], 5000, 0.3)
+    b = draw_motor_noise([np.random.default_rng(s) for s in (1, 2)], 5000, 0.3)
+    assert a.shape == (5000, 2, 2)
+    np.testing.assert_array_equal(a, b)
+    assert abs(a.std() / 0.3 - 1) < 0.02 and abs(a.mean()) < 0.01
+    assert not np.array_equal(a[:, 0], a[:, 1])
+    with pytest.raises(InputError, match="motor_std_Nm"):
+        draw_motor_noise([np.random.default_rng(0)], 10, -1.0)
+    with pytest.raises(InputError, match="motor_std_Nm"):
+        DyadParams(motor_std_Nm=-0.1)
+
+
+def test_motor_noise_is_required_when_declared_and_zero_noise_changes_nothing() -> None:
+    n_steps = 2000
+    nu = np.zeros((n_steps, T0.size, 2))
+    target = ROBOT_ROBOT_TARGET.at(T0)
+    K = K_PAIRS
+    with pytest.raises(InputError, match="draw_motor_noise"):
+        simulate_dyad(target, K, 0.01 * K, nu, params=DyadParams(motor_std_Nm=0.1), duration_s=2.0)
+    with pytest.raises(InputError, match="motor noise must have shape"):
+        simulate_dyad(target, K, 0.01 * K, nu, duration_s=2.0, motor_noise_Nm=np.zeros((3, 4, 2)))
+    plain = simulate_dyad(target, K, 0.01 * K, nu, duration_s=2.0)
+    zero = simulate_dyad(target, K, 0.01 * K, nu, duration_s=2.0, motor_noise_Nm=np.zeros_like(nu))
+    np.testing.assert_array_equal(plain.angle_rad, zero.angle_rad)
+
+
+def test_motor_noise_enters_the_applied_torque_not_the_command_record() -> None:
+    """A torque zeta held over one 1 ms period moves the state by Gamma zeta, exactly."""
+    nu = np.zeros((2, 1, 2))
+    zeta = np.zeros((2, 1, 2))
+    zeta[0, 0, 0] = 0.5
+    target = ROBOT_ROBOT_TARGET.at(np.array([0.0]))
+    K = np.array([[10.0, 10.0]])
+    kw = dict(duration_s=0.002, record_every=1)
+    r0 = simulate_dyad(target, K, 0.1 * K, nu, **kw)
+    r1 = simulate_dyad(target, K, 0.1 * K, nu, motor_noise_Nm=zeta, **kw)
+    # The command of the first cycle is the same: the noise is not part of it.
+    np.testing.assert_array_equal(r1.motor_torque_Nm[0], r0.motor_torque_Nm[0])
+    plant = DyadPlant.from_params(DyadParams())
+    x0 = np.concatenate([r0.angle_rad[1, 0], r0.velocity_rad_s[1, 0]])
+    x1 = np.concatenate([r1.angle_rad[1, 0], r1.velocity_rad_s[1, 0]])
+    np.testing.assert_allclose(x1 - x0, plant.Gamma @ np.array([0.5, 0.0]), rtol=1e-12, atol=1e-18)

@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from soie.sim.dyad import DyadParams, DyadPlant, DyadResult, draw_sensing_noise, simulate_dyad
+from soie.sim.dyad import (
+    DyadParams,
+    DyadPlant,
+    DyadResult,
+    draw_motor_noise,
+    draw_sensing_noise,
+    simulate_dyad,
+)
 from soie.sim.hi5 import (
     SPRING_NM_PER_RAD,
     Hi5Params,
@@ -31,6 +38,7 @@ __all__ = [
     "RelaxedHand",
     "SimDevice",
     "TargetSpec",
+    "draw_motor_noise",
     "draw_sensing_noise",
     "sense_torque",
     "simulate_dyad",
