@@ -144,7 +144,8 @@ def summarise(trials: pd.DataFrame) -> dict[str, Any]:
     ----------
     trials : pandas.DataFrame
         One row per trial with ``controller``, ``bias_1_deg``, ``bias_2_deg`` and the
-        columns of :func:`trial_measures` (the ``trials`` of :class:`RobotRobotResult`).
+        columns of :func:`trial_measures` (the ``trials`` of
+        :class:`~soie.experiments.robot_robot.RobotRobotResult`).
 
     Returns
     -------
