@@ -506,7 +506,7 @@ class HumanHumanResult:
         out_dir : str or Path
             Output folder (made if missing).
         figure : matplotlib.figure.Figure, optional
-            Fig. 3 of this result (:func:`soie.figures.fig3_human_human.figures`), written
+            Fig. 3 of this result (:func:`soie.figures.fig3_human_human.result_figure`), written
             as :attr:`figure_name`; none is written when omitted (the experiment does not
             plot).
         """
