@@ -50,7 +50,7 @@ from scipy import linalg as sla
 from scipy import stats
 
 from soie._errors import InputError
-from soie.analysis._common import as_names
+from soie.analysis._common import as_names, numeric_dv, require_columns
 
 __all__ = ["art_align_rank", "art_anova", "factorial_anova"]
 
@@ -71,31 +71,16 @@ Term = tuple[str, ...]
 
 def _check_columns(data: pd.DataFrame, dv: str, factors: list[str], extra: list[str]) -> None:
     """Check that the columns exist, are not repeated, and the response is finite."""
-    if not isinstance(data, pd.DataFrame):
-        raise InputError(f"data must be a pandas DataFrame; got {type(data).__name__}")
-    wanted = [dv, *factors, *extra]
-    missing = [c for c in wanted if c not in data.columns]
-    if missing:
-        raise InputError(
-            f"column(s) {missing} not in data; available columns: {list(data.columns)}"
-        )
-    repeated = sorted({c for c in wanted if wanted.count(c) > 1})
-    if repeated:
-        raise InputError(
-            f"column(s) {repeated} named more than once among dv, factors and subject; "
-            "each column may play one role"
-        )
+    require_columns(
+        data,
+        [dv, *factors, *extra],
+        " named more than once among dv, factors and subject; each column may play one role",
+    )
     if not factors:
         raise InputError("give at least one factor (within or between)")
     if len(data) == 0:
         raise InputError("data has no rows")
-    y = pd.to_numeric(data[dv], errors="coerce")
-    if y.isna().any():
-        bad = int(y.isna().sum())
-        raise InputError(
-            f"dv column {dv!r} has {bad} missing or non-numeric value(s); "
-            "drop or impute those rows first"
-        )
+    y = numeric_dv(data, dv)
     if not np.isfinite(y.to_numpy(dtype=float)).all():
         raise InputError(f"dv column {dv!r} has infinite values; drop those rows first")
     for col in [*factors, *extra]:

@@ -25,7 +25,7 @@ from statsmodels.regression.mixed_linear_model import MixedLM
 from statsmodels.stats.multitest import multipletests
 
 from soie._errors import InputError
-from soie.analysis._common import as_names
+from soie.analysis._common import as_names, numeric_dv, require_columns
 
 __all__ = [
     "friedman",
@@ -43,25 +43,10 @@ __all__ = [
 
 def _check(data: pd.DataFrame, dv: str, columns: Sequence[str]) -> pd.Series:
     """Check columns exist, keys have no missing values; return ``dv`` as float."""
-    if not isinstance(data, pd.DataFrame):
-        raise InputError(f"data must be a pandas DataFrame; got {type(data).__name__}")
-    wanted = [dv, *columns]
-    missing = [c for c in wanted if c not in data.columns]
-    if missing:
-        raise InputError(
-            f"column(s) {missing} not in data; available columns: {list(data.columns)}"
-        )
-    repeated = sorted({c for c in wanted if wanted.count(c) > 1})
-    if repeated:
-        raise InputError(f"column(s) {repeated} given more than one role; use each once")
+    require_columns(data, [dv, *columns], " given more than one role; use each once")
     if len(data) == 0:
         raise InputError("data has no rows")
-    y = pd.to_numeric(data[dv], errors="coerce").astype(float)
-    if y.isna().any():
-        raise InputError(
-            f"dv column {dv!r} has {int(y.isna().sum())} missing or non-numeric value(s); "
-            "drop or impute those rows first"
-        )
+    y = numeric_dv(data, dv)
     for col in columns:
         if data[col].isna().any():
             raise InputError(f"column {col!r} has missing values; every row needs a value")
