@@ -23,6 +23,7 @@ from scipy import optimize, signal
 from soie._errors import InputError
 
 __all__ = [
+    "MEAN_ABS_NORMAL",
     "Calibration",
     "CalibrationProtocol",
     "calibration_protocol",
@@ -37,8 +38,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Mean of |X| for X ~ N(0, 1).
-_MEAN_ABS_NORMAL = math.sqrt(2.0 / math.pi)
+#: Mean of |X| for X ~ N(0, 1): the rectified mean of unit Gaussian EMG (dimensionless).
+MEAN_ABS_NORMAL = math.sqrt(2.0 / math.pi)
 
 
 def _check_fs(fs_hz: float) -> float:
@@ -158,7 +159,7 @@ def expected_envelope(
         Expected envelope (mV), the shape of `activation`.
     """
     act = np.asarray(activation, dtype=float)
-    return _MEAN_ABS_NORMAL * np.sqrt((noise_gain * act) ** 2 + baseline_mV**2)
+    return MEAN_ABS_NORMAL * np.sqrt((noise_gain * act) ** 2 + baseline_mV**2)
 
 
 def _padlen(sos: FloatArray) -> int:

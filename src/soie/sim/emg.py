@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie.analysis.emg import (
+    MEAN_ABS_NORMAL,
     Calibration,
     CalibrationProtocol,
     calibration_protocol,
@@ -44,8 +45,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Mean of |X| for X ~ N(0, 1): the rectified mean of unit Gaussian EMG.
-_MEAN_ABS_NORMAL = math.sqrt(2.0 / math.pi)
 
 
 def muscle_torques(net_Nm: ArrayLike, cocontraction_Nm: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -100,9 +99,9 @@ def emg_activation(
         Activation >= 0.
     """
     tau = np.asarray(torque_Nm, dtype=float)
-    floor = _MEAN_ABS_NORMAL * baseline_mV
+    floor = MEAN_ABS_NORMAL * baseline_mV
     env = np.maximum((tau - calibration.b) / calibration.a, floor)
-    sd2 = (env / _MEAN_ABS_NORMAL) ** 2 - baseline_mV**2
+    sd2 = (env / MEAN_ABS_NORMAL) ** 2 - baseline_mV**2
     return np.asarray(np.sqrt(np.maximum(sd2, 0.0)) / noise_gain_mV)
 
 
