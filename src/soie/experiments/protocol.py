@@ -269,57 +269,46 @@ def cohort_schedule(
     s_bias, n_bias = (float(v) for v in human_bias_deg)
     for i in range(n):
         seq = [ctrl[(first_idx[i] + h) % k_c] for h in range(k_c)]
-        index = 0
+        trials: list[dict[str, Any]] = []
         for j in range(p.n_solo):
-            records.append(
-                asdict(
-                    TrialSpec(
-                        participant=i,
-                        index=index,
-                        phase="solo",
-                        block=-1,
-                        half=-1,
-                        trial_in_block=j,
-                        controller="none",
-                        condition="solo",
-                        robot_noisy=False,
-                        human_noisy=False,
-                        robot_bias_deg=0.0,
-                        human_partner_bias_deg=0.0,
-                        duration_s=p.trial_s,
-                    )
-                )
-                | {"first_controller": seq[0]}
+            trials.append(
+                {
+                    "phase": "solo",
+                    "block": -1,
+                    "half": -1,
+                    "trial_in_block": j,
+                    "controller": "none",
+                    "condition": "solo",
+                    "robot_noisy": False,
+                    "human_noisy": False,
+                    "robot_bias_deg": 0.0,
+                    "human_partner_bias_deg": 0.0,
+                }
             )
-            index += 1
         block = 0
         for h, c in enumerate(seq):
             for cond in orders[(i, c)]:
                 robot_noisy = cond[0] == "N"
                 human_noisy = cond[1] == "N"
                 for j in range(p.trials_per_block):
-                    records.append(
-                        asdict(
-                            TrialSpec(
-                                participant=i,
-                                index=index,
-                                phase="interaction",
-                                block=block,
-                                half=h,
-                                trial_in_block=j,
-                                controller=c,
-                                condition=cond,
-                                robot_noisy=robot_noisy,
-                                human_noisy=human_noisy,
-                                robot_bias_deg=robot_bias_deg if robot_noisy else 0.0,
-                                human_partner_bias_deg=n_bias if human_noisy else s_bias,
-                                duration_s=p.trial_s,
-                            )
-                        )
-                        | {"first_controller": seq[0]}
+                    trials.append(
+                        {
+                            "phase": "interaction",
+                            "block": block,
+                            "half": h,
+                            "trial_in_block": j,
+                            "controller": c,
+                            "condition": cond,
+                            "robot_noisy": robot_noisy,
+                            "human_noisy": human_noisy,
+                            "robot_bias_deg": robot_bias_deg if robot_noisy else 0.0,
+                            "human_partner_bias_deg": n_bias if human_noisy else s_bias,
+                        }
                     )
-                    index += 1
                 block += 1
+        for index, fields in enumerate(trials):
+            spec = TrialSpec(participant=i, index=index, duration_s=p.trial_s, **fields)
+            records.append(asdict(spec) | {"first_controller": seq[0]})
     return pd.DataFrame.from_records(records)
 
 
