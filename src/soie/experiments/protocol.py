@@ -307,8 +307,8 @@ def cohort_schedule(
                     )
                 block += 1
         for index, fields in enumerate(trials):
-            spec = TrialSpec(participant=i, index=index, duration_s=p.trial_s, **fields)
-            records.append(asdict(spec) | {"first_controller": seq[0]})
+            trial = TrialSpec(participant=i, index=index, duration_s=p.trial_s, **fields)
+            records.append(asdict(trial) | {"first_controller": seq[0]})
     return pd.DataFrame.from_records(records)
 
 
