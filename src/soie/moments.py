@@ -19,7 +19,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie.model import LinearAgent, NoiseModel
 
-__all__ = ["Moments", "SteadyState", "discrete_step", "expm_batched", "propagate", "steady_state"]
+__all__ = [
+    "Moments",
+    "SteadyState",
+    "discrete_step",
+    "expm_batched",
+    "propagate",
+    "steady_state",
+    "step_moments",
+]
 
 
 def discrete_step(
@@ -54,6 +62,46 @@ def discrete_step(
     aug[..., :d, d:] = agent.B * (dt_s / scale)
     E = expm_batched(aug)
     return E[..., :d, :d], E[..., :d, d:] * scale
+
+
+def step_moments(
+    agent: LinearAgent, noise: NoiseModel, lam: ArrayLike, dt_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """One step of the discrete moments: ``m+ = Phi m + g``, ``P+ = Phi P Phi' + W``.
+
+    All three are broadcast (read-only views) to the common batch shape of ``lam`` and
+    ``noise``.
+
+    Parameters
+    ----------
+    agent : LinearAgent
+        The closed loop, state in degrees.
+    noise : NoiseModel
+        Noise condition(s); the batch shape broadcasts with ``lam``'s.
+    lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+        Impedance parameters lambda, dimensionless.
+    dt_s : float
+        Step of the hold, s.
+
+    Returns
+    -------
+    Phi : ndarray, shape (*batch, 2n, 2n)
+        e^{Abar dt} (:func:`discrete_step`), dimensionless.
+    g : ndarray, shape (*batch, 2n)
+        G E[s], the mean added per step, deg.
+    W : ndarray, shape (*batch, 2n, 2n)
+        G Var(s) G', the covariance added per step, deg^2.
+    """
+    Phi, G = discrete_step(agent, lam, dt_s)
+    s_mean, s_cov = noise.torque_moments(agent, lam)
+    g = np.einsum("...ij,...j->...i", G, s_mean)
+    W = G @ s_cov @ np.swapaxes(G, -1, -2)
+    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
+    d = Phi.shape[-1]
+    Phi = np.broadcast_to(Phi, (*batch, d, d))
+    g = np.broadcast_to(g, (*batch, d))
+    W = np.broadcast_to(W, (*batch, d, d))
+    return Phi, g, W
 
 
 def expm_batched(X: ArrayLike, *, order: int = 14) -> NDArray[np.float64]:
@@ -140,13 +188,8 @@ def propagate(
     Moments
         Mean and covariance at the N + 1 times 0, dt, ..., N dt.
     """
-    Phi, G = discrete_step(agent, lam, dt_s)
-    s_mean, s_cov = noise.torque_moments(agent, lam)
-    g = np.einsum("...ij,...j->...i", G, s_mean)
-    W = G @ s_cov @ np.swapaxes(G, -1, -2)
-    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
-    d = agent.B.shape[0]
-    Phi = np.broadcast_to(Phi, (*batch, d, d))
+    Phi, g, W = step_moments(agent, noise, lam, dt_s)
+    batch, d = g.shape[:-1], g.shape[-1]
     PhiT = np.swapaxes(Phi, -1, -2)
     mean = np.empty((*batch, n_steps + 1, d))
     cov = np.empty((*batch, n_steps + 1, d, d))
@@ -205,15 +248,8 @@ def steady_state(
     SteadyState
         Stationary mean and covariance; NaN where the loop is not stable.
     """
-    Phi, G = discrete_step(agent, lam, dt_s)
-    s_mean, s_cov = noise.torque_moments(agent, lam)
-    g = np.einsum("...ij,...j->...i", G, s_mean)
-    W = G @ s_cov @ np.swapaxes(G, -1, -2)
-    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
-    d = Phi.shape[-1]
-    Phi = np.broadcast_to(Phi, (*batch, d, d))
-    g = np.broadcast_to(g, (*batch, d))
-    W = np.broadcast_to(W, (*batch, d, d))
+    Phi, g, W = step_moments(agent, noise, lam, dt_s)
+    batch, d = g.shape[:-1], g.shape[-1]
     radius = np.max(np.abs(np.linalg.eigvals(Phi)), axis=-1)
     # A margin keeps (1 - Phi kron Phi) away from singular for marginally stable loops.
     stable = radius < 1.0 - 1e-12
