@@ -14,7 +14,6 @@ levels, the bounded regression) is :mod:`soie.analysis.emg`'s.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -44,7 +43,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
 
 
 def muscle_torques(net_Nm: ArrayLike, cocontraction_Nm: ArrayLike) -> tuple[FloatArray, FloatArray]:
