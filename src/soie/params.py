@@ -13,7 +13,10 @@ from soie._errors import InputError
 from soie._validate import check_fields, positive, ranged
 
 __all__ = [
+    "HI5_MAX_TORQUE_NM",
+    "HI5_TORQUE_SENSOR_RANGE_NM",
     "HUMAN_ROBOT_CONDITIONS",
+    "MAX_CONTROL_PERIOD_S",
     "RANGES",
     "AgentParams",
     "CostParams",
@@ -22,6 +25,13 @@ __all__ = [
     "paper_defaults",
 ]
 
+
+#: The Hi5 handle's limits (Methods): motor saturation, Nm; torque sensor range, Nm; and the
+#: longest acceptable control period, s (twice the 1 kHz period). The one place for these
+#: numbers: the safety limits, the simulated handle and the rig file default to them.
+HI5_MAX_TORQUE_NM = 15.38
+HI5_TORQUE_SENSOR_RANGE_NM = 11.29
+MAX_CONTROL_PERIOD_S = 0.002
 
 #: The physical ranges every parameter object enforces, (low, high) in the field's units.
 #: An angle (a bias, or a sensing std) is within half a turn; the plant and the connection

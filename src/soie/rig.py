@@ -51,7 +51,16 @@ from urllib.parse import urlsplit
 from soie._errors import InputError
 from soie._io import atomic_write_text
 from soie._validate import finite, nonneg, positive
-from soie.params import HUMAN_ROBOT_CONDITIONS, RANGES, AgentParams, NoiseParams, SOIEParams
+from soie.params import (
+    HI5_MAX_TORQUE_NM,
+    HI5_TORQUE_SENSOR_RANGE_NM,
+    HUMAN_ROBOT_CONDITIONS,
+    MAX_CONTROL_PERIOD_S,
+    RANGES,
+    AgentParams,
+    NoiseParams,
+    SOIEParams,
+)
 
 __all__ = ["RIG_TEMPLATE", "Rig", "load_rig", "write_rig_template"]
 
@@ -165,9 +174,9 @@ class Rig:
     inertia_kg_m2: float = 0.008
     coupling_stiffness_Nm_per_rad: float = 17.32
     coupling_damping_Nms_per_rad: float = 0.0
-    max_torque_Nm: float = 15.38
-    max_period_s: float = 0.002
-    torque_sensor_range_Nm: float = 11.29
+    max_torque_Nm: float = HI5_MAX_TORQUE_NM
+    max_period_s: float = MAX_CONTROL_PERIOD_S
+    torque_sensor_range_Nm: float = HI5_TORQUE_SENSOR_RANGE_NM
     max_angle_rad: float = math.inf
     max_velocity_rad_s: float = math.inf
     torque_noise_std_Nm: float = 0.0

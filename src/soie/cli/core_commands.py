@@ -60,18 +60,24 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_bench)
 
 
-def _optimize(args: argparse.Namespace) -> int:
+def _method(args: argparse.Namespace) -> Any:
+    """The cost method the method flags name (exact, or Monte Carlo with its paths and seed)."""
     from soie.methods import method_from_name
-    from soie.optimize import optimal_impedance
 
-    params = params_from_args(args)
-    method = method_from_name(
+    return method_from_name(
         args.method,
         paths=args.paths,
         seed=args.seed,
         workers=args.workers,
         scheduler=args.scheduler,
     )
+
+
+def _optimize(args: argparse.Namespace) -> int:
+    from soie.optimize import optimal_impedance
+
+    params = params_from_args(args)
+    method = _method(args)
     r = optimal_impedance(params, reading=args.reading, method=method)
     out = r.to_dict()
     out.update(
@@ -97,18 +103,11 @@ def _optimize(args: argparse.Namespace) -> int:
 
 def _map(args: argparse.Namespace) -> int:
     from soie.impedance_map import impedance_map, parse_range
-    from soie.methods import method_from_name
 
     own = parse_range(args.own_bias, "--own-bias")
     partner = parse_range(args.partner_bias, "--partner-bias")
     params = params_from_args(args)
-    method = method_from_name(
-        args.method,
-        paths=args.paths,
-        seed=args.seed,
-        workers=args.workers,
-        scheduler=args.scheduler,
-    )
+    method = _method(args)
     m = impedance_map(
         own,
         partner,

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from soie._errors import InputError
+from soie.params import HI5_MAX_TORQUE_NM, HI5_TORQUE_SENSOR_RANGE_NM, MAX_CONTROL_PERIOD_S
 
 __all__ = [
     "FAULT_ANGLE",
@@ -69,9 +70,9 @@ class SafetyLimits:
         Optional range checks of the encoder, rad and rad/s; infinite (off) by default.
     """
 
-    max_torque_Nm: float = 15.38
-    torque_sensor_range_Nm: float = 11.29
-    max_period_s: float = 0.002
+    max_torque_Nm: float = HI5_MAX_TORQUE_NM
+    torque_sensor_range_Nm: float = HI5_TORQUE_SENSOR_RANGE_NM
+    max_period_s: float = MAX_CONTROL_PERIOD_S
     recovery_cycles: int = 100
     max_angle_rad: float = math.inf
     max_velocity_rad_s: float = math.inf

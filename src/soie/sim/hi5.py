@@ -46,6 +46,7 @@ from soie._validate import check_fields, finite, nonneg, positive
 from soie.control.controller import Sensors
 from soie.model import DEG_PER_RAD, LinearAgent
 from soie.moments import discrete_step
+from soie.params import HI5_MAX_TORQUE_NM, HI5_TORQUE_SENSOR_RANGE_NM
 from soie.sim.target import ROBOT_ROBOT_TARGET, MultisineTarget
 
 __all__ = [
@@ -107,8 +108,8 @@ class Hi5Params:
     """
 
     inertia_kgm2: float = 0.008
-    motor_max_torque_Nm: float = 15.38
-    torque_sensor_range_Nm: float = 11.29
+    motor_max_torque_Nm: float = HI5_MAX_TORQUE_NM
+    torque_sensor_range_Nm: float = HI5_TORQUE_SENSOR_RANGE_NM
     torque_noise_std_Nm: float = 0.0
     encoder_resolution_rad: float = 0.0
     control_period_s: float = 0.001
