@@ -1,4 +1,4 @@
-"""``soie session run | status | export``: experiment sessions in a crash-safe store."""
+"""``soie session run | status | recalibrate | export``: sessions in a crash-safe store."""
 
 from __future__ import annotations
 
@@ -107,6 +107,25 @@ def register(subparsers: Any) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON line")
     s.set_defaults(handler=_status)
 
+    c = sub.add_parser(
+        "recalibrate",
+        help="redo a participant's calibration (a new version; the old one is kept)",
+        description=(
+            "Calibrate the participant again and store it as a new version; the trials still "
+            "to run use it. A resumed session never recalibrates by itself."
+        ),
+    )
+    c.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
+    c.add_argument("--participant", required=True, metavar="ID", help="the participant ID")
+    c.add_argument(
+        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+    )
+    c.add_argument(
+        "--device", default="sim", metavar="sim|udp://HOST:PORT", help="the session's device"
+    )
+    c.add_argument("--json", action="store_true", help="print one JSON line")
+    c.set_defaults(handler=_recalibrate)
+
     e = sub.add_parser(
         "export",
         help="write the analysis-ready tables (trials, samples, condition means)",
@@ -151,6 +170,9 @@ def _run(args: argparse.Namespace) -> int:
         print_json(res.to_dict())
         return 0
     st = res.status
+    if res.calibration_version is not None:
+        how = "reused from the store" if res.calibration_reused else "made and stored"
+        print(f"calibration v{res.calibration_version}: {how}")
     print(
         f"{res.session_id}: {st.completed_trials}/{st.expected_trials} trials "
         f"({len(res.recorded)} now, {res.already_done} before; {res.marked} marked) "
@@ -175,6 +197,20 @@ def _status(args: argparse.Namespace) -> int:
         )
     if not rows:
         print(f"no sessions in {args.store}")
+    return 0
+
+
+def _recalibrate(args: argparse.Namespace) -> int:
+    from soie.session import recalibrate_session
+
+    d = recalibrate_session(
+        args.store, args.participant, protocol=args.protocol, device=args.device
+    )
+    if args.json:
+        print_json(d)
+        return 0
+    old = ", ".join(f"v{v}" for v in d["versions"][:-1]) or "none"
+    print(f"{d['session_id']}: calibration v{d['version']} stored (kept: {old})")
     return 0
 
 

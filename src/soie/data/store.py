@@ -4,6 +4,7 @@ Layout of a store folder::
 
     DIR/store.sqlite        sessions, their planned trials, and the completed-trial index
     DIR/trials/<session>/<index>.parquet   one trial's time series
+    DIR/calibrations/<session>/v<version>.parquet   one calibration's data
 
 A trial is recorded in two steps. Its Parquet file is written to a temp file, fsynced and
 renamed into place; then one SQLite transaction inserts its row with the file's SHA-256
@@ -12,12 +13,16 @@ and size. Only a committed row counts as a completed trial. Killed at any moment
 without a row (a kill between the rename and the commit) is an orphan that the next run
 overwrites. ``trial_index`` is the primary key of the trial table, so a trial can never be
 recorded twice; the checksum catches a file damaged after the fact.
+
+A participant's calibration is recorded the same way (:meth:`SessionStore.record_calibration`:
+its data file atomically, then its row with the fit and its quality in one commit), as
+version 1, 2, ...; the highest committed version is the session's calibration, and the
+older ones are kept.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import sqlite3
 import time
@@ -30,6 +35,7 @@ import pandas as pd
 
 from soie._errors import InputError
 from soie._io import atomic_path
+from soie.data.calibration_store import CalibrationRecords, file_sha256
 
 __all__ = ["SessionStatus", "SessionStore"]
 
@@ -60,15 +66,22 @@ CREATE TABLE IF NOT EXISTS trials (
     recorded_unix REAL NOT NULL,
     PRIMARY KEY (session_id, trial_index)
 );
+CREATE TABLE IF NOT EXISTS calibrations (
+    session_id TEXT NOT NULL REFERENCES sessions(session_id),
+    version INTEGER NOT NULL,
+    path TEXT NOT NULL,
+    sha256 TEXT NOT NULL,
+    n_rows INTEGER NOT NULL,
+    fit_json TEXT NOT NULL,
+    quality_json TEXT NOT NULL,
+    reason TEXT NOT NULL,
+    created_unix REAL NOT NULL,
+    PRIMARY KEY (session_id, version)
+);
 """
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+_sha256 = file_sha256
 
 
 def _differences(
@@ -106,6 +119,8 @@ class SessionStatus:
         Trial files without a committed row (an interrupted write; redone on resume).
     next_trial : int or None
         The first planned trial not yet completed.
+    calibrated : bool
+        Whether the session's calibration is recorded.
     """
 
     session_id: str
@@ -115,6 +130,7 @@ class SessionStatus:
     corrupt: int
     orphans: int
     next_trial: int | None
+    calibrated: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON keys of ``soie session status --json``."""
@@ -127,10 +143,11 @@ class SessionStatus:
             "orphans": self.orphans,
             "next_trial": self.next_trial,
             "complete": self.next_trial is None,
+            "calibrated": self.calibrated,
         }
 
 
-class SessionStore:
+class SessionStore(CalibrationRecords):
     """An embedded, crash-safe store of experiment sessions (see the module docstring).
 
     Parameters
@@ -317,6 +334,35 @@ class SessionStore:
                 return i
         return None
 
+    def session_settings(self, session_id: str) -> dict[str, Any]:
+        """A session's stored seed, participant, protocol and settings.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+
+        Returns
+        -------
+        dict
+            ``protocol``, ``participant``, ``seed`` and ``settings`` (a dict); an unknown
+            session raises :class:`~soie.InputError`.
+        """
+        with self._connect() as con:
+            row = con.execute(
+                "SELECT protocol, participant, seed, settings_json FROM sessions "
+                "WHERE session_id=?",
+                (session_id,),
+            ).fetchone()
+        if row is None:
+            raise InputError(f"no session {session_id!r} in {self.root}: check --participant")
+        return {
+            "protocol": row[0],
+            "participant": row[1],
+            "seed": int(row[2]),
+            "settings": json.loads(row[3]),
+        }
+
     # ------------------------------------------------------------------ trials
     def trial_path(self, session_id: str, index: int) -> Path:
         """Where trial ``index``'s Parquet file lives.
@@ -489,4 +535,5 @@ class SessionStore:
             corrupt=corrupt,
             orphans=orphans,
             next_trial=nxt,
+            calibrated=self.calibration(session_id) is not None,
         )

@@ -13,6 +13,8 @@ The modules, in the order a session's data moves:
   :class:`~soie.session.record.DeviceParticipant`) or simulated;
 - :mod:`soie.session.run`: the session runner, its store and its pacing
   (:func:`~soie.session.run.run_session`);
+- :mod:`soie.session.calibrate`: the participant's calibration, stored once and reused
+  (:func:`~soie.session.calibrate.session_calibration`);
 - :mod:`soie.session.export`: the store's status and its analysis-ready tables
   (:func:`~soie.session.export.session_status`,
   :func:`~soie.session.export.export_sessions`);
@@ -35,7 +37,7 @@ from soie.session.plan import (
     session_id,
 )
 from soie.session.record import DeviceParticipant, TrialOutcome, run_device_trial
-from soie.session.run import SessionRunResult, open_store, run_session
+from soie.session.run import SessionRunResult, open_store, recalibrate_session, run_session
 from soie.session.soak import LoopbackRig, fault_report, fault_table
 
 __all__ = [
@@ -52,6 +54,7 @@ __all__ = [
     "open_store",
     "participant_number",
     "plan_session",
+    "recalibrate_session",
     "run_device_trial",
     "run_session",
     "session_id",

@@ -8,8 +8,10 @@ Parquet file, its measures and flags in the SQLite index, both committed atomica
 Resume
     Killed at any moment, the store keeps every committed trial and nothing half-written;
     the same command resumes at the next trial with the stored plan
-    (:mod:`soie.session.plan`). The calibration and the start-gating timeline are
-    recomputed (the simulated ones are deterministic), and every trial draws its noise
+    (:mod:`soie.session.plan`). The calibration is never recomputed: it is stored when
+    it is made and a resume reuses it (:mod:`soie.session.calibrate`; the result's
+    ``calibration_reused``). The start-gating timeline is recomputed (the simulated one
+    is deterministic), and every trial draws its noise
     from its own stream (the simulated participant's ``SeedSequence(seed,
     spawn_key=(participant, 2, trial))``; on a device, the robot's sensing noise from
     ``spawn_key=(participant, 10, trial)``), so a resumed session is bit for bit the
@@ -37,10 +39,17 @@ from soie._errors import InputError
 from soie.data.store import SessionStatus, SessionStore
 from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
-from soie.session.plan import SessionPlan, plain_value, plan_session, planned_spec
+from soie.session.calibrate import session_calibration
+from soie.session.plan import (
+    SessionPlan,
+    plain_value,
+    plan_session,
+    planned_spec,
+    session_id,
+)
 from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
 
-__all__ = ["SessionRunResult", "open_store", "run_session"]
+__all__ = ["SessionRunResult", "open_store", "recalibrate_session", "run_session"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +69,10 @@ class SessionRunResult:
         Trials of this run flagged ``device_fault``.
     wall_s : float
         Wall time of the run, s.
+    calibration_version : int or None
+        The version of the stored calibration the trials used (None: no trial was run).
+    calibration_reused : bool
+        True when that calibration was read from the store (a resume), not made now.
     """
 
     session_id: str
@@ -68,6 +81,8 @@ class SessionRunResult:
     status: SessionStatus
     marked: int
     wall_s: float
+    calibration_version: int | None = None
+    calibration_reused: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``soie session run --json``."""
@@ -77,6 +92,8 @@ class SessionRunResult:
             already_done=self.already_done,
             marked=self.marked,
             wall_s=self.wall_s,
+            calibration_version=self.calibration_version,
+            calibration_reused=self.calibration_reused,
         )
         return out
 
@@ -183,8 +200,14 @@ def run_session(
     todo = [s for s in specs if s.index not in done]
     recorded: list[int] = []
     marked = 0
+    cal_version: int | None = None
+    reused = False
     if todo:
         with _TrialSource(plan, device, realtime) as participant:
+            cal, cal_version, reused = session_calibration(
+                st, sid, participant, plan.protocol_spec.calibration
+            )
+            participant.calibrate = lambda protocol: cal  # the timeline reuses it
             timeline = plan_timeline(
                 participant, specs, spec=plan.protocol_spec, execute=False
             ).timeline
@@ -225,7 +248,65 @@ def run_session(
         status=st.status(sid),
         marked=marked,
         wall_s=time.perf_counter() - tic,
+        calibration_version=cal_version,
+        calibration_reused=reused,
     )
+
+
+def recalibrate_session(
+    store: str | Path | SessionStore,
+    participant_id: str,
+    *,
+    protocol: str = "human-robot",
+    device: str = "sim",
+) -> dict[str, Any]:
+    """Redo a session's calibration explicitly: a new version, the old ones kept.
+
+    The session's seed, cohort and timing are the stored ones; the trials recorded so far
+    are left alone, and the trials still to run use the new calibration.
+
+    Parameters
+    ----------
+    store : path or SessionStore
+        A store holding the session.
+    participant_id : str
+        The participant ID.
+    protocol : str
+        ``"human-robot"``.
+    device : str
+        ``"sim"`` or ``"udp://HOST:PORT"``, of the kind the session was created with.
+
+    Returns
+    -------
+    dict
+        ``session_id``, ``version`` (the new one), ``versions`` (all), ``fit`` and
+        ``quality`` of the new calibration.
+    """
+    st = store if isinstance(store, SessionStore) else open_store(store)
+    sid = session_id(protocol, participant_id)
+    info = st.session_settings(sid)
+    cfg = info["settings"]
+    plan = plan_session(
+        participant_id,
+        protocol=protocol,
+        device=device,
+        seed=int(info["seed"]),
+        cohort=int(cfg.get("cohort", 12)),
+        quick=bool(cfg.get("quick", False)),
+        trials=cfg.get("trials"),
+    )
+    if plan.device_kind != cfg.get("device", plan.device_kind):
+        raise InputError(f"session {sid} runs on a {cfg.get('device')} device: give its --device")
+    with _TrialSource(plan, device, False) as participant:
+        session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
+    cals = st.calibrations(sid)
+    return {
+        "session_id": sid,
+        "version": cals[-1]["version"],
+        "versions": [c["version"] for c in cals],
+        "fit": cals[-1]["fit"],
+        "quality": cals[-1]["quality"],
+    }
 
 
 class _TrialSource:
