@@ -95,6 +95,18 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="on a device, run the 1 kHz loop under SCHED_FIFO (Linux, needs the privilege)",
     )
+    r.add_argument(
+        "--emg",
+        default=None,
+        metavar="lsl:NAME",
+        help="read the EMG from this LSL stream during the trials; publish markers and state",
+    )
+    r.add_argument(
+        "--emg-channels",
+        default=None,
+        metavar="F,E",
+        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
+    )
     r.add_argument("--json", action="store_true", help="print one JSON line at the end")
     r.set_defaults(handler=_run)
 
@@ -147,12 +159,25 @@ def _run(args: argparse.Namespace) -> int:
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)
         mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        if outcome.flags.get("valid") is False:
+            mark += f"  INVALID: {outcome.flags.get('invalid_reason')}"
         sys.stdout.write(
             f"trial {spec.index + 1:3d} {spec.phase:<11} {spec.controller:<4} "
             f"{spec.condition:<4} recorded (robot error {err:.3f} deg){mark}\n"
         )
         sys.stdout.flush()
 
+    channels: Any = (0, 1)
+    if args.emg_channels is not None:
+        from soie.data.streams import parse_emg_channels
+
+        if args.emg is None:
+            raise InputError("--emg-channels needs --emg lsl:NAME")
+        channels = parse_emg_channels(args.emg_channels)
+    if args.emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(args.emg)
     res = run_session(
         args.store,
         args.participant,
@@ -165,10 +190,12 @@ def _run(args: argparse.Namespace) -> int:
         trials=args.trials,
         realtime=args.realtime,
         on_trial=None if args.json else progress,
+        emg=args.emg,
+        emg_channels=channels,
     )
     if args.json:
         print_json(res.to_dict())
-        return 0
+        return 1 if res.stopped else 0
     st = res.status
     if res.calibration_version is not None:
         how = "reused from the store" if res.calibration_reused else "made and stored"
@@ -178,6 +205,9 @@ def _run(args: argparse.Namespace) -> int:
         f"({len(res.recorded)} now, {res.already_done} before; {res.marked} marked) "
         f"in {res.wall_s:.1f} s"
     )
+    if res.stopped:
+        print(f"session stopped: {res.stopped}")
+        return 1
     return 0
 
 

@@ -66,6 +66,14 @@ CREATE TABLE IF NOT EXISTS trials (
     recorded_unix REAL NOT NULL,
     PRIMARY KEY (session_id, trial_index)
 );
+CREATE TABLE IF NOT EXISTS trial_emg (
+    session_id TEXT NOT NULL REFERENCES sessions(session_id),
+    trial_index INTEGER NOT NULL,
+    path TEXT NOT NULL,
+    sha256 TEXT NOT NULL,
+    n_rows INTEGER NOT NULL,
+    PRIMARY KEY (session_id, trial_index)
+);
 CREATE TABLE IF NOT EXISTS calibrations (
     session_id TEXT NOT NULL REFERENCES sessions(session_id),
     version INTEGER NOT NULL,
@@ -389,6 +397,7 @@ class SessionStore(CalibrationRecords):
         *,
         measures: dict[str, Any] | None = None,
         flags: dict[str, Any] | None = None,
+        emg: pd.DataFrame | None = None,
     ) -> None:
         """Record one completed trial: the file atomically, then its row in one commit.
 
@@ -406,6 +415,9 @@ class SessionStore(CalibrationRecords):
         flags : dict, optional
             Per-trial flags, stored as JSON; they appear as ``flag_<name>`` columns of
             :meth:`trial_table`.
+        emg : pandas.DataFrame, optional
+            The trial's EMG on LSL's clock (``<index>.emg.parquet``, committed with the
+            trial's row; :meth:`read_trial_emg`).
         """
         if index in self.completed(session_id):
             raise InputError(f"trial {index} of session {session_id} is already recorded")
@@ -413,8 +425,22 @@ class SessionStore(CalibrationRecords):
         with atomic_path(path) as tmp:
             timeseries.to_parquet(tmp, index=False)
         digest = _sha256(path)
+        emg_row = None
+        if emg is not None:
+            epath = path.with_suffix(".emg.parquet")
+            with atomic_path(epath) as tmp:
+                emg.to_parquet(tmp, index=False)
+            emg_row = (
+                session_id,
+                int(index),
+                str(epath.relative_to(self.root)),
+                _sha256(epath),
+                len(emg),
+            )
         with self._connect() as con:
             con.execute("BEGIN IMMEDIATE")
+            if emg_row is not None:
+                con.execute("INSERT OR REPLACE INTO trial_emg VALUES (?, ?, ?, ?, ?)", emg_row)
             con.execute(
                 "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
@@ -459,6 +485,34 @@ class SessionStore(CalibrationRecords):
             raise InputError(
                 f"trial {index} of session {session_id} is corrupt: its file does not match"
             )
+        return pd.read_parquet(path)
+
+    def read_trial_emg(self, session_id: str, index: int) -> pd.DataFrame | None:
+        """A recorded trial's EMG (on LSL's clock), checked; None when it has none.
+
+        Parameters
+        ----------
+        session_id : str
+            The session's id.
+        index : int
+            Trial index.
+
+        Returns
+        -------
+        pandas.DataFrame or None
+            ``lsl_time_s`` (s), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV).
+        """
+        with self._connect() as con:
+            row = con.execute(
+                "SELECT e.path, e.sha256 FROM trial_emg e JOIN trials t USING "
+                "(session_id, trial_index) WHERE session_id=? AND trial_index=?",
+                (session_id, int(index)),
+            ).fetchone()
+        if row is None:
+            return None
+        path = self.root / row[0]
+        if not path.exists() or _sha256(path) != row[1]:
+            raise InputError(f"the EMG of trial {index} of session {session_id} is corrupt")
         return pd.read_parquet(path)
 
     def trial_table(self, session_id: str) -> pd.DataFrame:
@@ -523,7 +577,8 @@ class SessionStore(CalibrationRecords):
                 corrupt += 1
         recorded = {str(self.root / r[1]) for r in rows}
         folder = self.root / "trials" / session_id
-        files = {str(p) for p in folder.glob("*.parquet")} if folder.exists() else set()
+        found = folder.glob("*.parquet") if folder.exists() else iter(())
+        files = {str(p) for p in found if not p.name.endswith(".emg.parquet")}
         orphans = len(files - recorded)
         done = set(indices)
         nxt = next((i for i in range(expected) if i not in done), None)

@@ -39,6 +39,7 @@ from soie._errors import InputError
 from soie.data.store import SessionStatus, SessionStore
 from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
+from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
 from soie.session.plan import (
     SessionPlan,
@@ -69,6 +70,8 @@ class SessionRunResult:
         Trials of this run flagged ``device_fault``.
     wall_s : float
         Wall time of the run, s.
+    stopped : str or None
+        Why the session stopped before its end (a lost EMG stream), else None.
     calibration_version : int or None
         The version of the stored calibration the trials used (None: no trial was run).
     calibration_reused : bool
@@ -81,6 +84,7 @@ class SessionRunResult:
     status: SessionStatus
     marked: int
     wall_s: float
+    stopped: str | None = None
     calibration_version: int | None = None
     calibration_reused: bool = False
 
@@ -92,6 +96,7 @@ class SessionRunResult:
             already_done=self.already_done,
             marked=self.marked,
             wall_s=self.wall_s,
+            stopped=self.stopped,
             calibration_version=self.calibration_version,
             calibration_reused=self.calibration_reused,
         )
@@ -136,6 +141,9 @@ def run_session(
     trials: int | None = None,
     realtime: bool = False,
     on_trial: Callable[[TrialSpec, TrialOutcome], None] | None = None,
+    emg: str | None = None,
+    emg_channels: tuple[str | int, str | int] = (0, 1),
+    lsl_options: dict[str, Any] | None = None,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -165,6 +173,15 @@ def run_session(
         privilege; :func:`soie.device.loop.run_loop`).
     on_trial : callable, optional
         Called as ``on_trial(spec, outcome)`` after each trial is recorded.
+    emg : str, optional
+        ``lsl:NAME``: read the EMG from that LSL stream during the trials, record it with
+        each trial, and publish markers and the controller state
+        (:mod:`soie.session.lsl_link`). Trials then last their real duration.
+    emg_channels : (str or int, str or int)
+        Flexor and extensor channel of the EMG stream (labels or 0-based indices).
+    lsl_options : dict, optional
+        Further keywords of :class:`soie.session.lsl_link.LslSession` (stream names,
+        ``wait_s`` for a recorder).
 
     Returns
     -------
@@ -202,45 +219,74 @@ def run_session(
     marked = 0
     cal_version: int | None = None
     reused = False
-    if todo:
-        with _TrialSource(plan, device, realtime) as participant:
-            cal, cal_version, reused = session_calibration(
-                st, sid, participant, plan.protocol_spec.calibration
-            )
-            participant.calibrate = lambda protocol: cal  # the timeline reuses it
-            timeline = plan_timeline(
-                participant, specs, spec=plan.protocol_spec, execute=False
-            ).timeline
-            rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
-            first = todo[0].index
-            anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
-            anchor_wall = time.perf_counter()
-            for spec in todo:
-                row = rows[spec.index]
-                if speed > 0 and plan.device_kind != "sim":
-                    _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
-                outcome = participant.run_trial(spec)
-                if speed > 0:
-                    if plan.device_kind == "sim":
-                        _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
-                    else:  # the trial ran in real time: the next waits count from now
-                        anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
-                measures = dict(outcome.measures)
-                for k in (
-                    "rest_start_s",
-                    "centre_wait_s",
-                    "countdown_restarts",
-                    "start_s",
-                    "stop_s",
-                ):
-                    measures[k] = plain_value(row[k])
-                st.record_trial(
-                    sid, spec.index, outcome.samples, measures=measures, flags=outcome.flags
+    stopped: str | None = None
+    link = None
+    if todo and emg is not None:
+        from soie.session.lsl_link import LslSession
+
+        link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
+    try:
+        if todo:
+            with _TrialSource(plan, device, realtime) as participant:
+                if link is not None:
+                    link.marker("session_start", session=sid, participant=plan.participant_id)
+                    link.marker("calibration_start", participant=plan.participant_id)
+                cal, cal_version, reused = session_calibration(
+                    st, sid, participant, plan.protocol_spec.calibration
                 )
-                recorded.append(spec.index)
-                marked += bool(outcome.flags.get("device_fault", False))
-                if on_trial is not None:
-                    on_trial(spec, TrialOutcome(outcome.samples, measures, outcome.flags))
+                if link is not None:
+                    link.marker("calibration_end", participant=plan.participant_id)
+                participant.calibrate = lambda protocol: cal  # the timeline reuses it
+                timeline = plan_timeline(
+                    participant, specs, spec=plan.protocol_spec, execute=False
+                ).timeline
+                rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
+                first = todo[0].index
+                anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
+                anchor_wall = time.perf_counter()
+                for spec in todo:
+                    row = rows[spec.index]
+                    if speed > 0 and plan.device_kind != "sim":
+                        _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                    if link is None:
+                        outcome = participant.run_trial(spec)
+                        emg_frame = None
+                    else:
+                        outcome, emg_frame = _lsl_trial(link, participant, spec)
+                    if speed > 0:
+                        if plan.device_kind == "sim" and link is None:
+                            _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
+                        else:  # the trial ran in real time: the next waits count from now
+                            anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                    measures = dict(outcome.measures)
+                    for k in (
+                        "rest_start_s",
+                        "centre_wait_s",
+                        "countdown_restarts",
+                        "start_s",
+                        "stop_s",
+                    ):
+                        measures[k] = plain_value(row[k])
+                    st.record_trial(
+                        sid,
+                        spec.index,
+                        outcome.samples,
+                        measures=measures,
+                        flags=outcome.flags,
+                        emg=emg_frame,
+                    )
+                    recorded.append(spec.index)
+                    marked += bool(outcome.flags.get("device_fault", False))
+                    if on_trial is not None:
+                        on_trial(spec, TrialOutcome(outcome.samples, measures, outcome.flags))
+                    if link is not None and link.lost_reason is not None:
+                        stopped = link.lost_reason
+                        break
+                if link is not None:
+                    link.marker("session_end", session=sid)
+    finally:
+        if link is not None:
+            link.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -248,9 +294,38 @@ def run_session(
         status=st.status(sid),
         marked=marked,
         wall_s=time.perf_counter() - tic,
+        stopped=stopped,
         calibration_version=cal_version,
         calibration_reused=reused,
     )
+
+
+def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
+    """One trial with its EMG from LSL: markers, real duration, state published."""
+    link.marker(
+        "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
+    )
+    t0 = link.now()
+    outcome = participant.run_trial(spec)
+    deadline = t0 + float(spec.duration_s)
+    for _ in range(1_000_000):  # a simulated trial takes its real time too
+        left = deadline - link.now()
+        if left <= 0:
+            break
+        time.sleep(min(left, 0.05))
+    frame = link.emg_window(t0, deadline)
+    samples = outcome.samples.copy()
+    samples["lsl_time_s"] = t0 + samples["time_s"].to_numpy(float)
+    flags = dict(outcome.flags)
+    measures = dict(outcome.measures)
+    flags["emg_samples"] = len(frame)
+    valid = link.lost_reason is None
+    flags["valid"] = valid
+    if not valid:
+        flags["invalid_reason"] = link.lost_reason
+    link.publish_state(samples, float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
+    link.marker("trial_end", trial=spec.index, valid=valid, reason=link.lost_reason or "")
+    return TrialOutcome(samples, measures, flags), frame
 
 
 def recalibrate_session(

@@ -1,0 +1,132 @@
+"""A session on LSL loopback: EMG in during the trials, markers out, a lost outlet."""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from soie.data.store import SessionStore
+from soie.data.streams import decode_marker
+from soie.device.lsl import configure_lsl, liblsl_problem
+
+PROBLEM = liblsl_problem()
+pytestmark = pytest.mark.skipif(PROBLEM is not None, reason=f"liblsl cannot load: {PROBLEM}")
+SID = "human-robot-P01"
+FS = 1000.0
+
+
+@pytest.fixture(autouse=True)
+def _loopback() -> None:
+    configure_lsl(known_peers=["127.0.0.1"], resolve_scope="machine")
+
+
+def _name(kind: str) -> str:
+    return f"soie-test-{kind}-{uuid.uuid4().hex[:10]}"
+
+
+def _run(store: Path, emg: str, **kw: Any) -> Any:
+    from soie.session import run_session
+
+    return run_session(store, "P01", speed=0, quick=True, trials=2, emg=f"lsl:{emg}", **kw)
+
+
+def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path) -> None:
+    import pylsl
+
+    from soie.device.lsl_outlets import SimulatedEmgOutlet
+
+    name, markers = _name("emg"), _name("markers")
+    got: list[str] = []
+    out: dict[str, Any] = {}
+    with SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS) as outlet:
+        outlet.start()
+
+        def session() -> None:
+            out["res"] = _run(
+                tmp_path / "s",
+                name,
+                lsl_options={"marker_name": markers, "wait_s": 20.0, "state_name": _name("st")},
+            )
+
+        th = threading.Thread(target=session)
+        th.start()
+        found = pylsl.resolve_byprop("name", markers, 1, 20.0)
+        inlet = pylsl.StreamInlet(found[0], recover=False)
+        inlet.open_stream(20.0)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            sample, _ = inlet.pull_sample(timeout=0.2)
+            if sample is not None:
+                got.append(sample[0])
+                if decode_marker(sample[0]).event == "session_end":
+                    break
+        th.join(60.0)
+        del inlet
+        t0 = outlet._t0  # the outlet's first stamp, to index what it sent
+        sent = outlet.emg_mV.copy()
+    res = out["res"]
+    assert res.stopped is None and res.recorded == [0, 1]
+    events = [decode_marker(m) for m in got]
+    assert [e.event for e in events] == [
+        "session_start",
+        "calibration_start",
+        "calibration_end",
+        "trial_start",
+        "trial_end",
+        "trial_start",
+        "trial_end",
+        "session_end",
+    ]
+    assert events[0].fields == {"session": SID, "participant": "P01"}
+    assert [e.fields["trial"] for e in events if e.event == "trial_start"] == [0, 1]
+    st = SessionStore(tmp_path / "s")
+    assert t0 is not None
+    for i in range(2):
+        emg = st.read_trial_emg(SID, i)
+        assert emg is not None and len(emg) > 0.8 * FS  # a 1 s trial at 1 kHz
+        ts = emg["lsl_time_s"].to_numpy()
+        assert np.all(np.diff(ts) > 0)
+        k = np.rint((ts - t0) * FS).astype(int)
+        assert np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))  # none skipped
+        np.testing.assert_array_equal(emg[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
+        samples = st.read_trial(SID, i)
+        lsl_t = samples["lsl_time_s"].to_numpy()
+        assert np.all(np.diff(lsl_t) > 0) and abs(lsl_t[0] - ts[0]) < 0.2
+    table = st.trial_table(SID)
+    assert table["flag_valid"].all()
+
+
+def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(tmp_path: Path) -> None:
+    from soie.device.lsl_outlets import SimulatedEmgOutlet
+
+    name = _name("emg")
+    outlet = SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS)
+    outlet.start()
+
+    def kill() -> None:  # half way through the first 1 s trial (it starts at once)
+        outlet.wait_for_consumers(20.0)
+        time.sleep(0.5)
+        outlet.close()
+
+    timer = threading.Thread(target=kill)
+    timer.start()
+    try:
+        res = _run(tmp_path / "s", name)
+    finally:
+        timer.join()
+        outlet.close()
+    assert res.stopped is not None and "lost" in res.stopped
+    assert res.recorded == [0]
+    st = SessionStore(tmp_path / "s")
+    row = st.trial_table(SID).iloc[0]
+    assert not row["flag_valid"] and row["flag_invalid_reason"] == res.stopped
+    emg = st.read_trial_emg(SID, 0)
+    assert emg is not None
+    x = emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()
+    assert len(emg) < 0.9 * FS and not np.any(np.all(x == 0, axis=1))  # never zeros
