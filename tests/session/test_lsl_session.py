@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from soie.analysis.emg import CalibrationProtocol
 from soie.data.store import SessionStore
 from soie.data.streams import decode_marker
 from soie.device.lsl import configure_lsl, liblsl_problem
@@ -18,6 +19,7 @@ from soie.device.lsl import configure_lsl, liblsl_problem
 PROBLEM = liblsl_problem()
 pytestmark = pytest.mark.skipif(PROBLEM is not None, reason=f"liblsl cannot load: {PROBLEM}")
 SID = "human-robot-P01"
+SHORT = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.2)  # 5.0 s
 FS = 1000.0
 
 
@@ -33,7 +35,10 @@ def _name(kind: str) -> str:
 def _run(store: Path, emg: str, **kw: Any) -> Any:
     from soie.session import run_session
 
-    return run_session(store, "P01", speed=0, quick=True, trials=2, emg=f"lsl:{emg}", **kw)
+    opts = {"calibration": SHORT} | kw.pop("lsl_options", {})
+    return run_session(
+        store, "P01", speed=0, quick=True, trials=2, emg=f"lsl:{emg}", lsl_options=opts, **kw
+    )
 
 
 def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path) -> None:
@@ -76,6 +81,7 @@ def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path
     assert [e.event for e in events] == [
         "session_start",
         "calibration_start",
+        *[e for _ in range(4) for e in ("hold_start", "hold_end")],
         "calibration_end",
         "trial_start",
         "trial_end",
@@ -87,6 +93,19 @@ def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path
     assert [e.fields["trial"] for e in events if e.event == "trial_start"] == [0, 1]
     st = SessionStore(tmp_path / "s")
     assert t0 is not None
+    holds = [e.fields for e in events if e.event == "hold_start"]
+    assert [(h["direction"], h["level_Nm"]) for h in holds] == [
+        ("flexion", 1.0),
+        ("flexion", 2.0),
+        ("extension", 1.0),
+        ("extension", 2.0),
+    ]
+    cal = st.calibration(SID)
+    assert cal is not None and set(cal["quality"]) == {"flexor", "extensor"}
+    data = st.read_calibration_data(SID, 1)
+    k = np.rint((data["lsl_time_s"].to_numpy() - t0) * FS).astype(int)
+    assert len(data) > 4.5 * FS and np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))
+    np.testing.assert_array_equal(data[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
     for i in range(2):
         emg = st.read_trial_emg(SID, i)
         assert emg is not None and len(emg) > 0.8 * FS  # a 1 s trial at 1 kHz
@@ -109,9 +128,9 @@ def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(tmp_path: Path) -> 
     outlet = SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS)
     outlet.start()
 
-    def kill() -> None:  # half way through the first 1 s trial (it starts at once)
+    def kill() -> None:  # half way through the first 1 s trial (after the calibration)
         outlet.wait_for_consumers(20.0)
-        time.sleep(0.5)
+        time.sleep(SHORT.duration_s + 0.5)
         outlet.close()
 
     timer = threading.Thread(target=kill)

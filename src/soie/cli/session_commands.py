@@ -11,7 +11,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.cli._flags import nonneg_int, positive_int, print_json
 
-__all__ = ["register"]
+__all__ = ["register", "session_run_settings"]
 
 
 def _speed(text: str) -> float:
@@ -60,10 +60,19 @@ def register(subparsers: Any) -> None:
     )
     r.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     r.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): UDP address, safety limits, control period, EMG "
+        "stream and channels; flags override it",
+    )
+    r.add_argument(
         "--device",
-        default="sim",
+        default=None,
         metavar="sim|udp://HOST:PORT",
-        help="simulated participant and robot (sim, default) or a rig over UDP",
+        help="simulated participant and robot (sim, default; the rig's udp_address with --rig) "
+        "or a rig over UDP",
     )
     r.add_argument(
         "--speed",
@@ -167,22 +176,11 @@ def _run(args: argparse.Namespace) -> int:
         )
         sys.stdout.flush()
 
-    channels: Any = (0, 1)
-    if args.emg_channels is not None:
-        from soie.data.streams import parse_emg_channels
-
-        if args.emg is None:
-            raise InputError("--emg-channels needs --emg lsl:NAME")
-        channels = parse_emg_channels(args.emg_channels)
-    if args.emg is not None:
-        from soie.device.lsl import parse_emg_source
-
-        parse_emg_source(args.emg)
+    settings = session_run_settings(args)
     res = run_session(
         args.store,
         args.participant,
         protocol=args.protocol,
-        device=args.device,
         seed=args.seed,
         speed=args.speed,
         cohort=args.cohort,
@@ -190,9 +188,53 @@ def _run(args: argparse.Namespace) -> int:
         trials=args.trials,
         realtime=args.realtime,
         on_trial=None if args.json else progress,
-        emg=args.emg,
-        emg_channels=channels,
+        **settings,
     )
+    return _report(args, res)
+
+
+def session_run_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The device, EMG and safety settings of ``soie session run``: the flags over ``--rig``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``session run`` arguments (``rig``, ``device``, ``emg``, ``emg_channels``).
+
+    Returns
+    -------
+    dict
+        ``device``, ``emg``, ``emg_channels``, ``limits`` (None without a rig) and
+        ``period_s`` (s), keyword arguments of :func:`soie.session.run_session`.
+    """
+    from soie.rig import load_rig
+
+    rig = load_rig(args.rig) if args.rig is not None else None
+    device = args.device or (rig.udp_address if rig is not None and rig.udp_address else "sim")
+    emg = args.emg
+    if emg is None and rig is not None and rig.emg_stream:
+        emg = f"lsl:{rig.emg_stream}"
+    channels: Any = rig.emg_channels() if rig is not None else (0, 1)
+    if args.emg_channels is not None:
+        from soie.data.streams import parse_emg_channels
+
+        if emg is None:
+            raise InputError("--emg-channels needs --emg lsl:NAME")
+        channels = parse_emg_channels(args.emg_channels)
+    if emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(emg)
+    return {
+        "device": device,
+        "emg": emg,
+        "emg_channels": channels,
+        "limits": rig.safety_limits() if rig is not None else None,
+        "period_s": rig.control_period_s if rig is not None else 0.001,
+    }
+
+
+def _report(args: argparse.Namespace, res: Any) -> int:
     if args.json:
         print_json(res.to_dict())
         return 1 if res.stopped else 0

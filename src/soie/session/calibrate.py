@@ -95,7 +95,9 @@ def calibration_data(result: CalibrationResult) -> pd.DataFrame:
     if rec is None:
         return pd.DataFrame()
     if isinstance(rec, pd.DataFrame):
-        return rec.reset_index(drop=True)
+        out = rec.reset_index(drop=True)
+        out.attrs = {}
+        return out
     if dataclasses.is_dataclass(rec) and not isinstance(rec, type):
         cols = {
             f.name: np.asarray(getattr(rec, f.name))
@@ -122,6 +124,8 @@ def calibration_quality(result: CalibrationResult) -> dict[str, Any]:
         recording cannot be evaluated.
     """
     rec = result.recording
+    if isinstance(rec, pd.DataFrame):
+        return dict(rec.attrs.get("quality", {}))
     needed = ("emg_flexor_mV", "emg_extensor_mV", "fs_hz", "protocol")
     if rec is None or not all(hasattr(rec, k) for k in needed):
         return {}
@@ -182,6 +186,8 @@ def session_calibration(
             participant.calibration = result
         return result, int(stored["version"]), True
     result = participant.calibrate(protocol)
+    if hasattr(participant, "calibration"):
+        participant.calibration = result
     version = store.record_calibration(
         session_id,
         calibration_data(result),

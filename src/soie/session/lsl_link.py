@@ -9,7 +9,8 @@ device samples get ``lsl_time_s``, stamped from ``pylsl.local_clock`` at the tri
 The session also publishes a marker stream (:class:`soie.device.lsl_outlets.MarkerOutlet`:
 session, participant, calibration phases, trial start and end with condition and
 controller) and a controller-state stream (:class:`soie.device.lsl_outlets.StateOutlet`:
-q, tau, lambda, watchdog) of each trial's recorded samples.
+q, tau, lambda, watchdog) of each trial's recorded samples. The calibration holds are
+recorded from the same stream (:meth:`LslSession.calibrate`).
 
 A lost EMG stream
     The trial during which the EMG outlet went away is recorded with ``valid`` False and
@@ -28,9 +29,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from soie.analysis.emg import Calibration, CalibrationProtocol
 from soie.data.streams import MARKER_STREAM_NAME
 from soie.device.lsl import EmgInlet, StreamLost, local_clock_s, parse_emg_source
 from soie.device.lsl_outlets import MarkerOutlet, StateOutlet
+from soie.experiments.protocol import CalibrationResult
 from soie.model import DEG_PER_RAD
 
 __all__ = ["LslSession"]
@@ -55,6 +58,8 @@ class LslSession:
         Names of the marker and the controller-state streams.
     wait_s : float
         Wait up to this long (s) for a consumer of the markers (a recorder) before going on.
+    calibration : soie.analysis.emg.CalibrationProtocol, optional
+        The holds of :meth:`calibrate` (default: the session's).
 
     Attributes
     ----------
@@ -72,7 +77,9 @@ class LslSession:
         marker_name: str = MARKER_STREAM_NAME,
         state_name: str = "soie-state",
         wait_s: float = 0.0,
+        calibration: CalibrationProtocol | None = None,
     ) -> None:
+        self.calibration_protocol = calibration
         self.session_id = session_id
         self.markers = MarkerOutlet(marker_name, source_id=session_id)
         self.state = StateOutlet(state_name, source_id=session_id)
@@ -161,6 +168,93 @@ class LslSession:
                 "emg_flexor_mV": x[keep, 0],
                 "emg_extensor_mV": x[keep, 1],
             }
+        )
+
+    def _sleep_until(self, t_s: float) -> None:
+        for _ in range(1_000_000):
+            left = t_s - self.now()
+            if left <= 0:
+                return
+            time.sleep(min(left, 0.05))
+
+    def calibrate(self, protocol: CalibrationProtocol, participant_id: str) -> CalibrationResult:
+        """Record the calibration holds from the EMG stream, in real time, and fit them.
+
+        Each hold is announced by ``hold_start`` / ``hold_end`` markers (direction, level)
+        at its time; the EMG of the whole protocol is then fitted per muscle
+        (:func:`soie.data.calibration.fit_holds`).
+
+        Parameters
+        ----------
+        protocol : soie.analysis.emg.CalibrationProtocol
+            The holds (overridden by the ``calibration`` given to the constructor).
+        participant_id : str
+            For the markers.
+
+        Returns
+        -------
+        soie.experiments.protocol.CalibrationResult
+            Its ``recording``: the EMG received (``lsl_time_s``, ``time_s`` from the
+            calibration's start, ``emg_flexor_mV``, ``emg_extensor_mV``), with the fit's
+            quality per muscle in ``recording.attrs["quality"]``.
+
+        Raises
+        ------
+        StreamLost
+            When the EMG stream is lost during the calibration.
+        """
+        from soie.data.calibration import fit_holds
+        from soie.data.xdf import EmgRecording
+
+        proto = self.calibration_protocol or protocol
+        assert self._inlet is not None
+        segs = proto.segments()
+        t0 = self.now()
+        for direction, level, start, stop in zip(
+            segs["direction"], segs["level_Nm"], segs["start_s"], segs["stop_s"], strict=True
+        ):
+            for edge, at in (("hold_start", start), ("hold_end", stop)):
+                self._sleep_until(t0 + float(at))
+                self.marker(edge, direction=str(direction), level_Nm=float(level))
+        t1 = t0 + float(proto.duration_s)
+        self._sleep_until(t1)
+        frame = self.emg_window(t0, t1)
+        if self.lost_reason is not None:
+            raise StreamLost(self.lost_reason)
+        ts = frame["lsl_time_s"].to_numpy(float)
+        x = frame[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy(float)
+        rec = EmgRecording(
+            time_s=ts - t0,
+            emg_mV=x,
+            fs_hz=self._inlet.fs_hz,
+            holds=segs[["direction", "level_Nm", "start_s", "stop_s"]].reset_index(drop=True),
+            source={"stream": self._inlet.name, "participant": participant_id},
+        )
+        fit = fit_holds(rec)
+        m = fit.muscles.set_index("muscle")
+        cals = {
+            k: Calibration(
+                a=float(m["a_Nm_per_mV"][k]),
+                b=float(m["b_Nm"][k]),
+                at_bound=bool(m["at_bound"][k]),
+            )
+            for k in ("flexor", "extensor")
+        }
+        data = frame.copy()
+        data.insert(1, "time_s", ts - t0)
+        data.attrs["quality"] = {
+            k: {
+                "r2": float(m["r2"][k]),
+                "rmse_Nm": float(m["rmse_Nm"][k]),
+                "n_holds": int(m["n_holds"][k]),
+            }
+            for k in ("flexor", "extensor")
+        }
+        return CalibrationResult(
+            flexor=cals["flexor"],
+            extensor=cals["extensor"],
+            duration_s=float(proto.duration_s),
+            recording=data,
         )
 
     def publish_state(self, samples: pd.DataFrame, lambda_: float) -> None:

@@ -184,6 +184,7 @@ def run_device_trial(
     record_every: int = 10,
     spin_s: float = 0.0005,
     realtime: bool = False,
+    limits: dict[str, float] | None = None,
 ) -> TrialOutcome:
     """Run one trial of the robot's controller against a device, in real time.
 
@@ -211,6 +212,9 @@ def run_device_trial(
         (:func:`soie.device.loop.run_loop`).
     realtime : bool
         Run the loop under SCHED_FIFO (:func:`soie.device.loop.run_loop`).
+    limits : dict, optional
+        Keyword arguments of :class:`soie.control.safety.SafetyLimits` (a rig's
+        :meth:`soie.rig.Rig.safety_limits`); the defaults otherwise.
 
     Returns
     -------
@@ -219,7 +223,11 @@ def run_device_trial(
         link's and the watchdog's counts.
     """
     solo = spec.phase == "solo"
-    controller = ImpedanceController(_device_gains(spec), feedforward=not solo)
+    from soie.control.safety import SafetyLimits
+
+    kw: dict[str, Any] = dict(limits or {})
+    safety = SafetyLimits(**kw) if kw else None
+    controller = ImpedanceController(_device_gains(spec), feedforward=not solo, limits=safety)
     device.set_sensing_noise(spec.robot_bias_deg, robot_std_deg, rng)
     device.start_trial()
     n_cycles = max(1, round(spec.duration_s / period_s))
@@ -287,6 +295,10 @@ class DeviceParticipant:
         Robot sensing noise std per control sample, deg. 0.05.
     realtime : bool
         Run each trial's loop under SCHED_FIFO (:func:`soie.device.loop.run_loop`).
+    limits : dict, optional
+        Safety limits of the controller (:func:`run_device_trial`).
+    period_s : float
+        Control period, s. 0.001.
     """
 
     batch_trials = False
@@ -299,7 +311,11 @@ class DeviceParticipant:
         participant: int,
         robot_std_deg: float = 0.05,
         realtime: bool = False,
+        limits: dict[str, float] | None = None,
+        period_s: float = 0.001,
     ) -> None:
+        self.limits = limits
+        self.period_s = float(period_s)
         self.realtime = bool(realtime)
         self.device = device
         self.seed = int(seed)
@@ -355,6 +371,8 @@ class DeviceParticipant:
             rng=self.trial_rng(spec.index),
             robot_std_deg=self.robot_std_deg,
             realtime=self.realtime,
+            limits=self.limits,
+            period_s=self.period_s,
         )
 
     def run_trials(self, trials: Sequence[TrialSpec]) -> pd.DataFrame:

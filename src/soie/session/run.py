@@ -144,6 +144,8 @@ def run_session(
     emg: str | None = None,
     emg_channels: tuple[str | int, str | int] = (0, 1),
     lsl_options: dict[str, Any] | None = None,
+    limits: dict[str, float] | None = None,
+    period_s: float = 0.001,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -182,6 +184,11 @@ def run_session(
     lsl_options : dict, optional
         Further keywords of :class:`soie.session.lsl_link.LslSession` (stream names,
         ``wait_s`` for a recorder).
+    limits : dict, optional
+        On a device, the controller's safety limits (a rig's
+        :meth:`soie.rig.Rig.safety_limits`).
+    period_s : float
+        On a device, the control period, s (a rig's ``control_period_s``). 0.001.
 
     Returns
     -------
@@ -227,14 +234,18 @@ def run_session(
         link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
     try:
         if todo:
-            with _TrialSource(plan, device, realtime) as participant:
+            with _TrialSource(plan, device, realtime, limits, period_s) as participant:
+                fresh = st.calibration(sid) is None
                 if link is not None:
                     link.marker("session_start", session=sid, participant=plan.participant_id)
-                    link.marker("calibration_start", participant=plan.participant_id)
+                    if fresh:
+                        link.marker("calibration_start", participant=plan.participant_id)
+                    if fresh and link.has_emg:
+                        participant.calibrate = _stream_calibration(link, plan.participant_id)
                 cal, cal_version, reused = session_calibration(
                     st, sid, participant, plan.protocol_spec.calibration
                 )
-                if link is not None:
+                if link is not None and fresh:
                     link.marker("calibration_end", participant=plan.participant_id)
                 participant.calibrate = lambda protocol: cal  # the timeline reuses it
                 timeline = plan_timeline(
@@ -298,6 +309,11 @@ def run_session(
         calibration_version=cal_version,
         calibration_reused=reused,
     )
+
+
+def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
+    """A participant's ``calibrate`` that records the holds from the EMG stream."""
+    return lambda protocol: link.calibrate(protocol, participant_id)
 
 
 def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
@@ -387,7 +403,16 @@ def recalibrate_session(
 class _TrialSource:
     """Context manager: the participant side of a plan (opens and closes a device link)."""
 
-    def __init__(self, plan: SessionPlan, device: str, realtime: bool) -> None:
+    def __init__(
+        self,
+        plan: SessionPlan,
+        device: str,
+        realtime: bool,
+        limits: dict[str, float] | None = None,
+        period_s: float = 0.001,
+    ) -> None:
+        self.limits = limits
+        self.period_s = period_s
         self.plan = plan
         self.device = device
         self.realtime = realtime
@@ -410,6 +435,8 @@ class _TrialSource:
             participant=plan.participant,
             robot_std_deg=plan.settings.robot_std_deg,
             realtime=self.realtime,
+            limits=self.limits,
+            period_s=self.period_s,
         )
 
     def __exit__(self, *exc: object) -> None:

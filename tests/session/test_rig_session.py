@@ -1,0 +1,88 @@
+"""``soie session run --rig FILE``: the rig's device, EMG and safety settings; flags win."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from soie.cli import main
+from soie.cli.session_commands import session_run_settings
+from soie.rig import write_rig_template
+
+
+def _rig(tmp_path: Path, **replace: str) -> Path:
+    path = write_rig_template(tmp_path / "rig.toml")
+    text = path.read_text()
+    for old, new in replace.items():
+        assert old in text
+        text = text.replace(old, new)
+    path.write_text(text)
+    return path
+
+
+def _settings(argv: list[str]) -> dict[str, Any]:
+    from soie.cli import build_parser
+
+    args = build_parser().parse_args(["session", "run", "--store", "x", *argv])
+    return session_run_settings(args)
+
+
+def test_the_rig_reaches_the_session_and_flags_override_it(tmp_path: Path) -> None:
+    rig = _rig(
+        tmp_path,
+        **{
+            "max_torque_Nm = 15.38": "max_torque_Nm = 9.5",
+            "control_period_s = 0.001": "control_period_s = 0.002",
+            'udp_address = "udp://127.0.0.1:9870"': 'udp_address = "udp://10.0.0.2:5005"',
+        },
+    )
+    d = _settings(["--participant", "P01", "--rig", str(rig)])
+    assert d["device"] == "udp://10.0.0.2:5005"
+    assert d["emg"] == "lsl:EMG" and d["emg_channels"] == ("FCR", "ECRL")
+    assert d["limits"]["max_torque_Nm"] == 9.5 and d["period_s"] == 0.002
+    d = _settings(
+        [
+            "--participant",
+            "P01",
+            "--rig",
+            str(rig),
+            "--device",
+            "sim",
+            "--emg",
+            "lsl:Other",
+            "--emg-channels",
+            "2,3",
+        ]
+    )
+    assert d["device"] == "sim" and d["emg"] == "lsl:Other" and d["emg_channels"] == (2, 3)
+    assert _settings(["--participant", "P01"]) == {
+        "device": "sim",
+        "emg": None,
+        "emg_channels": (0, 1),
+        "limits": None,
+        "period_s": 0.001,
+    }
+
+
+def test_a_session_runs_with_a_rig_file(tmp_path: Path, capsys: Any) -> None:
+    rig = _rig(
+        tmp_path,
+        **{
+            'udp_address = "udp://127.0.0.1:9870"': 'udp_address = ""',
+            'stream = "EMG"': 'stream = ""',
+        },
+    )
+    argv = ["session", "run", "--store", str(tmp_path / "s"), "--participant", "P01"]
+    assert (
+        main([*argv, "--rig", str(rig), "--quick", "--trials", "2", "--speed", "0", "--json"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out)["completed_trials"] == 2
+
+
+def test_a_bad_rig_is_one_line(tmp_path: Path, capsys: Any) -> None:
+    rig = _rig(tmp_path, **{"max_torque_Nm = 15.38": 'max_torque_Nm = "a lot"'})
+    argv = ["session", "run", "--store", str(tmp_path / "s"), "--participant", "P01"]
+    assert main([*argv, "--rig", str(rig)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "max_torque_Nm" in err
