@@ -86,3 +86,31 @@ def test_a_bad_rig_is_one_line(tmp_path: Path, capsys: Any) -> None:
     assert main([*argv, "--rig", str(rig)]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "max_torque_Nm" in err
+
+
+def test_rt_and_the_sim_server_take_the_rig_and_flags_override_it(tmp_path: Path) -> None:
+    from soie.cli import build_parser
+    from soie.cli.device_commands import server_settings
+    from soie.cli.sim_commands import rt_settings
+
+    rig = _rig(
+        tmp_path,
+        **{
+            "control_period_s = 0.001": "control_period_s = 0.002",
+            "coupling_stiffness_Nm_per_rad = 17.32": "coupling_stiffness_Nm_per_rad = 12.5",
+        },
+    )
+    p = build_parser()
+    d = rt_settings(p.parse_args(["rt", "--rig", str(rig)]))
+    assert d["device"] == "udp://127.0.0.1:9870" and d["period_s"] == 0.002
+    d = rt_settings(p.parse_args(["rt", "--rig", str(rig), "--device", "sim", "--own-bias", "2"]))
+    assert d["device"] == "sim" and d["own_bias_deg"] == 2.0
+    s = server_settings(p.parse_args(["udp-sim-server", "--rig", str(rig)]))
+    assert (s["host"], s["port"], s["period_s"]) == ("127.0.0.1", 9870, 0.002)
+    assert s["spring_Nm_per_rad"] == 12.5
+    s = server_settings(p.parse_args(["udp-sim-server", "--rig", str(rig), "--port", "0"]))
+    assert s["port"] == 0
+    assert server_settings(p.parse_args(["udp-sim-server", "--port", "5"])) == {
+        "host": "127.0.0.1",
+        "port": 5,
+    }

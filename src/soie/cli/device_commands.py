@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
 from soie.cli._flags import nonneg_int
 
-__all__ = ["register"]
+__all__ = ["register", "server_settings"]
 
 
 def _port(text: str) -> int:
@@ -45,13 +46,25 @@ def register(subparsers: Any) -> None:
         ),
     )
     p.add_argument(
-        "--port", type=_port, required=True, metavar="P", help="UDP port (0: a free one)"
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): the handle's inertia, limits and sensors, the "
+        "spring, the control period and udp_address; flags override it",
+    )
+    p.add_argument(
+        "--port",
+        type=_port,
+        default=None,
+        metavar="P",
+        help="UDP port (0: a free one; required without a rig's udp_address)",
     )
     p.add_argument(
         "--host",
-        default="127.0.0.1",
+        default=None,
         metavar="ADDR",
-        help="address to listen on (default %(default)s)",
+        help="address to listen on (default 127.0.0.1, or the rig's)",
     )
     p.add_argument(
         "--seed", type=nonneg_int, default=0, metavar="N", help="seed of the target phases"
@@ -72,19 +85,57 @@ def register(subparsers: Any) -> None:
     p.set_defaults(handler=_serve)
 
 
+def server_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """Keyword arguments of :class:`soie.device.sim_server.SimHi5Server`: flags over ``--rig``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``udp-sim-server`` arguments (``rig``, ``host``, ``port``).
+
+    Returns
+    -------
+    dict
+        ``host``, ``port``; with a rig also ``hi5`` (:class:`soie.sim.hi5.Hi5Params`),
+        ``spring_Nm_per_rad`` (Nm/rad) and ``period_s`` (s).
+    """
+    from soie.rig import load_rig
+
+    out: dict[str, Any] = {}
+    host, port = "127.0.0.1", None
+    if args.rig is not None:
+        from soie.device.udp import parse_udp_url
+        from soie.sim.hi5 import Hi5Params
+
+        rig = load_rig(args.rig)
+        if rig.udp_address:
+            host, port = parse_udp_url(rig.udp_address)
+        hi5: dict[str, Any] = dict(rig.hi5_params())
+        out.update(
+            hi5=Hi5Params(**hi5),
+            spring_Nm_per_rad=rig.spring_Nm_per_rad,
+            period_s=rig.control_period_s,
+        )
+    host = args.host if args.host is not None else host
+    port = args.port if args.port is not None else port
+    if not host:
+        raise InputError("--host must not be empty")
+    if port is None:
+        raise InputError("--port is required (or a --rig with udp_address)")
+    out.update(host=host, port=port)
+    return out
+
+
 def _serve(args: argparse.Namespace) -> int:
     from soie.device.sim_server import SimHi5Server
     from soie.sim.target import HUMAN_ROBOT_TARGET, ROBOT_ROBOT_TARGET
 
     target = HUMAN_ROBOT_TARGET if args.target == "human-robot" else ROBOT_ROBOT_TARGET
-    if not args.host:
-        raise InputError("--host must not be empty")
     server = SimHi5Server(
-        host=args.host,
-        port=args.port,
         seed=args.seed,
         target=target,
         max_seconds=args.seconds,
+        **server_settings(args),
     )
     try:
         sys.stdout.write(f"listening {server.url}\n")

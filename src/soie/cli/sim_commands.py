@@ -11,7 +11,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.cli._flags import nonneg_int, print_json
 
-__all__ = ["register", "robot_robot_command", "rt_command"]
+__all__ = ["register", "robot_robot_command", "rt_command", "rt_settings"]
 
 
 def register(subparsers: Any) -> None:
@@ -44,7 +44,20 @@ def register(subparsers: Any) -> None:
             "(> 0.5 ms past the deadline), period_p99_us and compute_p99_us."
         ),
     )
-    p.add_argument("--device", default="sim", metavar="NAME", help="device: sim (default sim)")
+    p.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): udp_address, control period and noise condition; "
+        "flags override it",
+    )
+    p.add_argument(
+        "--device",
+        default=None,
+        metavar="NAME",
+        help="sim or udp://HOST:PORT (default sim, or the rig's udp_address)",
+    )
     p.add_argument(
         "--seconds", type=float, default=5.0, metavar="S", help="duration, s (default 5)"
     )
@@ -55,10 +68,10 @@ def register(subparsers: Any) -> None:
         help="gain schedule kind (default soie)",
     )
     p.add_argument(
-        "--own-bias", type=float, default=0.0, metavar="DEG", help="own sensing bias, deg"
+        "--own-bias", type=float, default=None, metavar="DEG", help="own sensing bias, deg"
     )
     p.add_argument(
-        "--partner-bias", type=float, default=0.0, metavar="DEG", help="partner bias, deg"
+        "--partner-bias", type=float, default=None, metavar="DEG", help="partner bias, deg"
     )
     p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="device noise seed")
     p.add_argument(
@@ -102,10 +115,48 @@ def robot_robot_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def rt_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The device, biases and control period of ``soie rt``: the flags over ``--rig``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``rt`` arguments (``rig``, ``device``, ``own_bias``, ``partner_bias``).
+
+    Returns
+    -------
+    dict
+        ``device`` (str), ``own_bias_deg``, ``partner_bias_deg`` (deg), ``period_s`` (s).
+    """
+    from soie.rig import load_rig
+
+    rig = load_rig(args.rig) if args.rig is not None else None
+    device = args.device or (rig.udp_address if rig is not None and rig.udp_address else "sim")
+    own = args.own_bias if args.own_bias is not None else (rig.own_bias_deg if rig else 0.0)
+    partner = (
+        args.partner_bias
+        if args.partner_bias is not None
+        else (rig.partner_bias_deg if rig else 0.0)
+    )
+    return {
+        "device": device,
+        "own_bias_deg": float(own),
+        "partner_bias_deg": float(partner),
+        "period_s": rig.control_period_s if rig is not None else 0.001,
+    }
+
+
 def rt_command(args: argparse.Namespace) -> int:
     """Handler of ``soie rt``."""
     from soie.device import open_device_url
     from soie.device.loop import run_rt
+
+    cfg = rt_settings(args)
+    args.device, args.own_bias, args.partner_bias = (
+        cfg["device"],
+        cfg["own_bias_deg"],
+        cfg["partner_bias_deg"],
+    )
 
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600):
         raise InputError(f"--seconds must be in (0, 3600], got {args.seconds!r}")
@@ -123,6 +174,7 @@ def rt_command(args: argparse.Namespace) -> int:
             partner_bias_deg=args.partner_bias,
             seed=args.seed,
             realtime=args.realtime,
+            period_s=cfg["period_s"],
         )
     finally:
         close = getattr(device, "close", None)
