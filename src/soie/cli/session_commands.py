@@ -1,4 +1,4 @@
-"""``soie session run | status | export``: experiment sessions in a crash-safe store."""
+"""``soie session run | status | recalibrate | export``: sessions in a crash-safe store."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.cli._flags import nonneg_int, positive_int, print_json
 
-__all__ = ["register"]
+__all__ = ["register", "session_run_settings"]
 
 
 def _speed(text: str) -> float:
@@ -60,10 +60,19 @@ def register(subparsers: Any) -> None:
     )
     r.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     r.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): UDP address, safety limits, control period, EMG "
+        "stream and channels; flags override it",
+    )
+    r.add_argument(
         "--device",
-        default="sim",
+        default=None,
         metavar="sim|udp://HOST:PORT",
-        help="simulated participant and robot (sim, default) or a rig over UDP",
+        help="simulated participant and robot (sim, default; the rig's udp_address with --rig) "
+        "or a rig over UDP",
     )
     r.add_argument(
         "--speed",
@@ -95,6 +104,18 @@ def register(subparsers: Any) -> None:
         action="store_true",
         help="on a device, run the 1 kHz loop under SCHED_FIFO (Linux, needs the privilege)",
     )
+    r.add_argument(
+        "--emg",
+        default=None,
+        metavar="lsl:NAME",
+        help="read the EMG from this LSL stream during the trials; publish markers and state",
+    )
+    r.add_argument(
+        "--emg-channels",
+        default=None,
+        metavar="F,E",
+        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
+    )
     r.add_argument("--json", action="store_true", help="print one JSON line at the end")
     r.set_defaults(handler=_run)
 
@@ -106,6 +127,25 @@ def register(subparsers: Any) -> None:
     )
     s.add_argument("--json", action="store_true", help="print one JSON line")
     s.set_defaults(handler=_status)
+
+    c = sub.add_parser(
+        "recalibrate",
+        help="redo a participant's calibration (a new version; the old one is kept)",
+        description=(
+            "Calibrate the participant again and store it as a new version; the trials still "
+            "to run use it. A resumed session never recalibrates by itself."
+        ),
+    )
+    c.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
+    c.add_argument("--participant", required=True, metavar="ID", help="the participant ID")
+    c.add_argument(
+        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+    )
+    c.add_argument(
+        "--device", default="sim", metavar="sim|udp://HOST:PORT", help="the session's device"
+    )
+    c.add_argument("--json", action="store_true", help="print one JSON line")
+    c.set_defaults(handler=_recalibrate)
 
     e = sub.add_parser(
         "export",
@@ -128,17 +168,19 @@ def _run(args: argparse.Namespace) -> int:
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)
         mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        if outcome.flags.get("valid") is False:
+            mark += f"  INVALID: {outcome.flags.get('invalid_reason')}"
         sys.stdout.write(
             f"trial {spec.index + 1:3d} {spec.phase:<11} {spec.controller:<4} "
             f"{spec.condition:<4} recorded (robot error {err:.3f} deg){mark}\n"
         )
         sys.stdout.flush()
 
+    settings = session_run_settings(args)
     res = run_session(
         args.store,
         args.participant,
         protocol=args.protocol,
-        device=args.device,
         seed=args.seed,
         speed=args.speed,
         cohort=args.cohort,
@@ -146,16 +188,68 @@ def _run(args: argparse.Namespace) -> int:
         trials=args.trials,
         realtime=args.realtime,
         on_trial=None if args.json else progress,
+        **settings,
     )
+    return _report(args, res)
+
+
+def session_run_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The device, EMG and safety settings of ``soie session run``: the flags over ``--rig``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``session run`` arguments (``rig``, ``device``, ``emg``, ``emg_channels``).
+
+    Returns
+    -------
+    dict
+        ``device``, ``emg``, ``emg_channels``, ``limits`` (None without a rig) and
+        ``period_s`` (s), keyword arguments of :func:`soie.session.run_session`.
+    """
+    from soie.rig import load_rig
+
+    rig = load_rig(args.rig) if args.rig is not None else None
+    device = args.device or (rig.udp_address if rig is not None and rig.udp_address else "sim")
+    emg = args.emg
+    if emg is None and rig is not None and rig.emg_stream:
+        emg = f"lsl:{rig.emg_stream}"
+    channels: Any = rig.emg_channels() if rig is not None else (0, 1)
+    if args.emg_channels is not None:
+        from soie.data.streams import parse_emg_channels
+
+        if emg is None:
+            raise InputError("--emg-channels needs --emg lsl:NAME")
+        channels = parse_emg_channels(args.emg_channels)
+    if emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(emg)
+    return {
+        "device": device,
+        "emg": emg,
+        "emg_channels": channels,
+        "limits": rig.safety_limits() if rig is not None else None,
+        "period_s": rig.control_period_s if rig is not None else 0.001,
+    }
+
+
+def _report(args: argparse.Namespace, res: Any) -> int:
     if args.json:
         print_json(res.to_dict())
-        return 0
+        return 1 if res.stopped else 0
     st = res.status
+    if res.calibration_version is not None:
+        how = "reused from the store" if res.calibration_reused else "made and stored"
+        print(f"calibration v{res.calibration_version}: {how}")
     print(
         f"{res.session_id}: {st.completed_trials}/{st.expected_trials} trials "
         f"({len(res.recorded)} now, {res.already_done} before; {res.marked} marked) "
         f"in {res.wall_s:.1f} s"
     )
+    if res.stopped:
+        print(f"session stopped: {res.stopped}")
+        return 1
     return 0
 
 
@@ -175,6 +269,20 @@ def _status(args: argparse.Namespace) -> int:
         )
     if not rows:
         print(f"no sessions in {args.store}")
+    return 0
+
+
+def _recalibrate(args: argparse.Namespace) -> int:
+    from soie.session import recalibrate_session
+
+    d = recalibrate_session(
+        args.store, args.participant, protocol=args.protocol, device=args.device
+    )
+    if args.json:
+        print_json(d)
+        return 0
+    old = ", ".join(f"v{v}" for v in d["versions"][:-1]) or "none"
+    print(f"{d['session_id']}: calibration v{d['version']} stored (kept: {old})")
     return 0
 
 

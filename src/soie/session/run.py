@@ -8,8 +8,10 @@ Parquet file, its measures and flags in the SQLite index, both committed atomica
 Resume
     Killed at any moment, the store keeps every committed trial and nothing half-written;
     the same command resumes at the next trial with the stored plan
-    (:mod:`soie.session.plan`). The calibration and the start-gating timeline are
-    recomputed (the simulated ones are deterministic), and every trial draws its noise
+    (:mod:`soie.session.plan`). The calibration is never recomputed: it is stored when
+    it is made and a resume reuses it (:mod:`soie.session.calibrate`; the result's
+    ``calibration_reused``). The start-gating timeline is recomputed (the simulated one
+    is deterministic), and every trial draws its noise
     from its own stream (the simulated participant's ``SeedSequence(seed,
     spawn_key=(participant, 2, trial))``; on a device, the robot's sensing noise from
     ``spawn_key=(participant, 10, trial)``), so a resumed session is bit for bit the
@@ -37,10 +39,18 @@ from soie._errors import InputError
 from soie.data.store import SessionStatus, SessionStore
 from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
-from soie.session.plan import SessionPlan, plain_value, plan_session, planned_spec
+from soie.model import DEG_PER_RAD
+from soie.session.calibrate import session_calibration
+from soie.session.plan import (
+    SessionPlan,
+    plain_value,
+    plan_session,
+    planned_spec,
+    session_id,
+)
 from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
 
-__all__ = ["SessionRunResult", "open_store", "run_session"]
+__all__ = ["SessionRunResult", "open_store", "recalibrate_session", "run_session"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +70,12 @@ class SessionRunResult:
         Trials of this run flagged ``device_fault``.
     wall_s : float
         Wall time of the run, s.
+    stopped : str or None
+        Why the session stopped before its end (a lost EMG stream), else None.
+    calibration_version : int or None
+        The version of the stored calibration the trials used (None: no trial was run).
+    calibration_reused : bool
+        True when that calibration was read from the store (a resume), not made now.
     """
 
     session_id: str
@@ -68,6 +84,9 @@ class SessionRunResult:
     status: SessionStatus
     marked: int
     wall_s: float
+    stopped: str | None = None
+    calibration_version: int | None = None
+    calibration_reused: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON of ``soie session run --json``."""
@@ -77,6 +96,9 @@ class SessionRunResult:
             already_done=self.already_done,
             marked=self.marked,
             wall_s=self.wall_s,
+            stopped=self.stopped,
+            calibration_version=self.calibration_version,
+            calibration_reused=self.calibration_reused,
         )
         return out
 
@@ -119,6 +141,11 @@ def run_session(
     trials: int | None = None,
     realtime: bool = False,
     on_trial: Callable[[TrialSpec, TrialOutcome], None] | None = None,
+    emg: str | None = None,
+    emg_channels: tuple[str | int, str | int] = (0, 1),
+    lsl_options: dict[str, Any] | None = None,
+    limits: dict[str, float] | None = None,
+    period_s: float = 0.001,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -148,6 +175,20 @@ def run_session(
         privilege; :func:`soie.device.loop.run_loop`).
     on_trial : callable, optional
         Called as ``on_trial(spec, outcome)`` after each trial is recorded.
+    emg : str, optional
+        ``lsl:NAME``: read the EMG from that LSL stream during the trials, record it with
+        each trial, and publish markers and the controller state
+        (:mod:`soie.session.lsl_link`). Trials then last their real duration.
+    emg_channels : (str or int, str or int)
+        Flexor and extensor channel of the EMG stream (labels or 0-based indices).
+    lsl_options : dict, optional
+        Further keywords of :class:`soie.session.lsl_link.LslSession` (stream names,
+        ``wait_s`` for a recorder).
+    limits : dict, optional
+        On a device, the controller's safety limits (a rig's
+        :meth:`soie.rig.Rig.safety_limits`).
+    period_s : float
+        On a device, the control period, s (a rig's ``control_period_s``). 0.001.
 
     Returns
     -------
@@ -183,41 +224,80 @@ def run_session(
     todo = [s for s in specs if s.index not in done]
     recorded: list[int] = []
     marked = 0
-    if todo:
-        with _TrialSource(plan, device, realtime) as participant:
-            timeline = plan_timeline(
-                participant, specs, spec=plan.protocol_spec, execute=False
-            ).timeline
-            rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
-            first = todo[0].index
-            anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
-            anchor_wall = time.perf_counter()
-            for spec in todo:
-                row = rows[spec.index]
-                if speed > 0 and plan.device_kind != "sim":
-                    _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
-                outcome = participant.run_trial(spec)
-                if speed > 0:
-                    if plan.device_kind == "sim":
-                        _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
-                    else:  # the trial ran in real time: the next waits count from now
-                        anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
-                measures = dict(outcome.measures)
-                for k in (
-                    "rest_start_s",
-                    "centre_wait_s",
-                    "countdown_restarts",
-                    "start_s",
-                    "stop_s",
-                ):
-                    measures[k] = plain_value(row[k])
-                st.record_trial(
-                    sid, spec.index, outcome.samples, measures=measures, flags=outcome.flags
+    cal_version: int | None = None
+    reused = False
+    stopped: str | None = None
+    link = None
+    if todo and emg is not None:
+        from soie.session.lsl_link import LslSession
+
+        link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
+    try:
+        if todo:
+            with _TrialSource(plan, device, realtime, limits, period_s) as participant:
+                fresh = st.calibration(sid) is None
+                if link is not None:
+                    link.marker("session_start", session=sid, participant=plan.participant_id)
+                    if fresh:
+                        link.marker("calibration_start", participant=plan.participant_id)
+                    if fresh and link.has_emg:
+                        participant.calibrate = _stream_calibration(link, plan.participant_id)
+                cal, cal_version, reused = session_calibration(
+                    st, sid, participant, plan.protocol_spec.calibration
                 )
-                recorded.append(spec.index)
-                marked += bool(outcome.flags.get("device_fault", False))
-                if on_trial is not None:
-                    on_trial(spec, TrialOutcome(outcome.samples, measures, outcome.flags))
+                if link is not None and fresh:
+                    link.marker("calibration_end", participant=plan.participant_id)
+                participant.calibrate = lambda protocol: cal  # the timeline reuses it
+                timeline = plan_timeline(
+                    participant, specs, spec=plan.protocol_spec, execute=False
+                ).timeline
+                rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
+                first = todo[0].index
+                anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
+                anchor_wall = time.perf_counter()
+                for spec in todo:
+                    row = rows[spec.index]
+                    if speed > 0 and plan.device_kind != "sim":
+                        _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                    if link is None:
+                        outcome = participant.run_trial(spec)
+                        emg_frame = None
+                    else:
+                        outcome, emg_frame = _lsl_trial(link, participant, spec)
+                    if speed > 0:
+                        if plan.device_kind == "sim" and link is None:
+                            _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
+                        else:  # the trial ran in real time: the next waits count from now
+                            anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                    measures = dict(outcome.measures)
+                    for k in (
+                        "rest_start_s",
+                        "centre_wait_s",
+                        "countdown_restarts",
+                        "start_s",
+                        "stop_s",
+                    ):
+                        measures[k] = plain_value(row[k])
+                    st.record_trial(
+                        sid,
+                        spec.index,
+                        outcome.samples,
+                        measures=measures,
+                        flags=outcome.flags,
+                        emg=emg_frame,
+                    )
+                    recorded.append(spec.index)
+                    marked += bool(outcome.flags.get("device_fault", False))
+                    if on_trial is not None:
+                        on_trial(spec, TrialOutcome(outcome.samples, measures, outcome.flags))
+                    if link is not None and link.lost_reason is not None:
+                        stopped = link.lost_reason
+                        break
+                if link is not None:
+                    link.marker("session_end", session=sid)
+    finally:
+        if link is not None:
+            link.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -225,13 +305,114 @@ def run_session(
         status=st.status(sid),
         marked=marked,
         wall_s=time.perf_counter() - tic,
+        stopped=stopped,
+        calibration_version=cal_version,
+        calibration_reused=reused,
     )
+
+
+def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
+    """A participant's ``calibrate`` that records the holds from the EMG stream."""
+    return lambda protocol: link.calibrate(protocol, participant_id)
+
+
+def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
+    """One trial with its EMG from LSL: markers, real duration, state published."""
+    link.marker(
+        "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
+    )
+    t0 = link.now()
+    outcome = participant.run_trial(spec)
+    deadline = t0 + float(spec.duration_s)
+    for _ in range(1_000_000):  # a simulated trial takes its real time too
+        left = deadline - link.now()
+        if left <= 0:
+            break
+        time.sleep(min(left, 0.05))
+    frame = link.emg_window(t0, deadline)
+    samples = outcome.samples.copy()
+    samples["lsl_time_s"] = t0 + samples["time_s"].to_numpy(float)
+    flags = dict(outcome.flags)
+    measures = dict(outcome.measures)
+    flags["emg_samples"] = len(frame)
+    valid = link.lost_reason is None
+    flags["valid"] = valid
+    if not valid:
+        flags["invalid_reason"] = link.lost_reason
+    link.publish_state(samples, float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
+    link.marker("trial_end", trial=spec.index, valid=valid, reason=link.lost_reason or "")
+    return TrialOutcome(samples, measures, flags), frame
+
+
+def recalibrate_session(
+    store: str | Path | SessionStore,
+    participant_id: str,
+    *,
+    protocol: str = "human-robot",
+    device: str = "sim",
+) -> dict[str, Any]:
+    """Redo a session's calibration explicitly: a new version, the old ones kept.
+
+    The session's seed, cohort and timing are the stored ones; the trials recorded so far
+    are left alone, and the trials still to run use the new calibration.
+
+    Parameters
+    ----------
+    store : path or SessionStore
+        A store holding the session.
+    participant_id : str
+        The participant ID.
+    protocol : str
+        ``"human-robot"``.
+    device : str
+        ``"sim"`` or ``"udp://HOST:PORT"``, of the kind the session was created with.
+
+    Returns
+    -------
+    dict
+        ``session_id``, ``version`` (the new one), ``versions`` (all), ``fit`` and
+        ``quality`` of the new calibration.
+    """
+    st = store if isinstance(store, SessionStore) else open_store(store)
+    sid = session_id(protocol, participant_id)
+    info = st.session_settings(sid)
+    cfg = info["settings"]
+    plan = plan_session(
+        participant_id,
+        protocol=protocol,
+        device=device,
+        seed=int(info["seed"]),
+        cohort=int(cfg.get("cohort", 12)),
+        quick=bool(cfg.get("quick", False)),
+        trials=cfg.get("trials"),
+    )
+    if plan.device_kind != cfg.get("device", plan.device_kind):
+        raise InputError(f"session {sid} runs on a {cfg.get('device')} device: give its --device")
+    with _TrialSource(plan, device, False) as participant:
+        session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
+    cals = st.calibrations(sid)
+    return {
+        "session_id": sid,
+        "version": cals[-1]["version"],
+        "versions": [c["version"] for c in cals],
+        "fit": cals[-1]["fit"],
+        "quality": cals[-1]["quality"],
+    }
 
 
 class _TrialSource:
     """Context manager: the participant side of a plan (opens and closes a device link)."""
 
-    def __init__(self, plan: SessionPlan, device: str, realtime: bool) -> None:
+    def __init__(
+        self,
+        plan: SessionPlan,
+        device: str,
+        realtime: bool,
+        limits: dict[str, float] | None = None,
+        period_s: float = 0.001,
+    ) -> None:
+        self.limits = limits
+        self.period_s = period_s
         self.plan = plan
         self.device = device
         self.realtime = realtime
@@ -254,6 +435,8 @@ class _TrialSource:
             participant=plan.participant,
             robot_std_deg=plan.settings.robot_std_deg,
             realtime=self.realtime,
+            limits=self.limits,
+            period_s=self.period_s,
         )
 
     def __exit__(self, *exc: object) -> None:
