@@ -172,7 +172,8 @@ def test_optimize_works_or_exits_2_with_one_line(
     trials=st.one_of(st.integers(-3, 100).map(str), st.sampled_from(["x", "", "1.5"])),
     participant=st.one_of(
         st.sampled_from(["P01", "P12", "P13", "P0", "x", "", "../P01", "P-1"]),
-        st.text(max_size=8),
+        # A command line cannot carry a NUL byte (the OS refuses it before soie runs).
+        st.text(alphabet=st.characters(blacklist_characters="\x00"), max_size=8),
     ),
     cohort=st.one_of(st.integers(-2, 30).map(str), st.just("q")),
 )
