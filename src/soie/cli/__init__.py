@@ -64,6 +64,7 @@ def _command_modules() -> list[Any]:
         report_commands,
         session_commands,
         sim_commands,
+        validate_commands,
     )
 
     return [
@@ -73,6 +74,7 @@ def _command_modules() -> list[Any]:
         session_commands,
         device_commands,
         beyond_commands,
+        validate_commands,
     ]
 
 

@@ -1,0 +1,503 @@
+"""The models that ``soie validate`` holds against the 1 kHz plant, as exact sampled moments.
+
+Every model here gives, for a batch of (condition, lambda pair, robot), the exact mean
+over the plant's 100 Hz samples of the error's mean, variance and second moment, and so
+the SOIE cost Jbar on those samples. Errors are in the **plant's frame**,
+``e = q - q*`` (deg, deg/s; a robot that senses the target ``bias`` degrees high errs at
+``+bias`` alone), whatever frame a model integrates in:
+
+- ``paper``, ``plant``: the one-agent model of each reading (:mod:`soie.readings`) on the
+  SOIE 10 ms grid, noise held 10 ms, continuous feedback within the step
+  (:func:`soie.moments.discrete_step`), the reading's connection (Table I's 17.32 Nm/rad)
+  and haptic noise (0.05 deg). ``paper`` integrates the error ``q* - q`` (its own bias
+  enters as ``-L' delta_nu``), ``plant`` the error ``q - q*``.
+- ``dyad``: the two-agent model of the ``dyad`` reading (:func:`soie.readings.dyad_of`),
+  both lambdas given, on the same 10 ms grid; frame ``q* - q``.
+- ``dyad_1khz``: the two-agent model of :mod:`soie.joint` sampled as the plant is: the
+  plant's spring (17.2 Nm/rad), no haptic channel noise (the plant has none), sensing and
+  motor noise drawn per 1 ms control period and held over it, the feedback torque held
+  over the period too (the controller's sampled-data law), and the sums over the 100 Hz
+  samples at 10, 20, ..., 10 000 ms (:func:`dyad_1khz`).
+
+The sums over samples are closed forms (:func:`sampled_sums`): for a stable step
+``x+ = Phi x + w`` the mean and covariance after s steps from zero are
+``(I - Phi^s) m_inf`` and ``P_inf - Phi^s P_inf Phi^s'``, and their sums over s = 1..N
+need one Stein solve (Kronecker form) for ``sum_s Phi^s Y Phi^s'``. A step that is not
+stable (both lambdas 0: the pair is a free mass) is summed step by step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from soie._errors import InputError
+from soie.joint import Dyad, DyadMember, joint_system
+from soie.methods import CostEstimate
+from soie.model import LinearAgent, NoiseModel
+from soie.moments import discrete_step
+from soie.params import AgentParams, CostParams, SOIEParams
+from soie.readings import check_reading, dyad_of, one_agent_noise
+from soie.search import optimize_conditions
+
+__all__ = [
+    "MODELS",
+    "SampledMoments",
+    "best_response_1khz",
+    "compose_steps",
+    "dyad_1khz",
+    "equilibrium_1khz",
+    "reading_moments",
+    "sampled_sums",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The models compared with the plant, in the order of the tables.
+MODELS: tuple[str, ...] = ("paper", "plant", "dyad", "dyad_1khz")
+
+
+@dataclass(frozen=True, eq=False)
+class SampledMoments:
+    """Means over N samples of exact moments of one robot's error, plant frame.
+
+    Attributes
+    ----------
+    mean : ndarray, shape (*batch, 2)
+        Mean over the samples of the mean error ``[e_q, e_qdot]``, deg and deg/s.
+    variance : ndarray, shape (*batch, 2)
+        Mean over the samples of its variance, deg^2 and deg^2/s^2.
+    second : ndarray, shape (*batch, 2)
+        Mean over the samples of ``E[e^2]`` (variance plus squared mean), same units.
+    n_samples : int
+        N.
+    """
+
+    mean: FloatArray
+    variance: FloatArray
+    second: FloatArray
+    n_samples: int
+
+    def cost(self, lam: ArrayLike, cost: CostParams) -> FloatArray:
+        """Jbar on these samples: ``N (Q_q E[e_q^2] + Q_v E[e_v^2] + R lambda^2)``.
+
+        Parameters
+        ----------
+        lam : array_like, shape (*batch,)
+            The robot's own lambda, dimensionless.
+        cost : CostParams
+            Q and R (its horizon and step are not used: N is ``n_samples``).
+
+        Returns
+        -------
+        ndarray, shape (*batch,)
+            Jbar, dimensionless (deg^2-weighted).
+        """
+        a = np.asarray(lam, dtype=float)
+        per = (
+            cost.q_position * self.second[..., 0]
+            + cost.q_velocity * self.second[..., 1]
+            + cost.effort_weight * a * a
+        )
+        return np.asarray(self.n_samples * per)
+
+
+def compose_steps(
+    Phi: FloatArray, g: FloatArray, W: FloatArray, steps: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The exact map of ``steps`` consecutive steps ``x+ = Phi x + w``, E[w] = g, Cov[w] = W.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (*batch, d, d)
+    g : ndarray, shape (*batch, d)
+    W : ndarray, shape (*batch, d, d)
+        One step: transition, mean and covariance of the held noise's contribution.
+    steps : int
+        Steps composed (>= 1).
+
+    Returns
+    -------
+    Phi_s, g_s, W_s : ndarray
+        ``Phi^s``, ``sum_j Phi^j g``, ``sum_j Phi^j W Phi^j'`` (j < s), same shapes.
+    """
+    P = Phi
+    gs = g.copy()
+    Ws = W.copy()
+    for _ in range(int(steps) - 1):
+        gs = np.einsum("...ij,...j->...i", Phi, gs) + g
+        Ws = Phi @ Ws @ np.swapaxes(Phi, -1, -2) + W
+        P = Phi @ P
+    return P, gs, Ws
+
+
+def _power(Phi: FloatArray, n: int) -> FloatArray:
+    out = np.broadcast_to(np.eye(Phi.shape[-1]), Phi.shape).copy()
+    base = Phi
+    while n:
+        if n & 1:
+            out = out @ base
+        n >>= 1
+        if n:
+            base = base @ base
+    return out
+
+
+def _kron_solve(Phi: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Solve ``X - Phi X Phi' = Y`` for a stack of right-hand sides, shape (*b, k, d, d)."""
+    *batch, d, _ = Phi.shape
+    kron = np.einsum("...ik,...jl->...ijkl", Phi, Phi).reshape(*batch, d * d, d * d)
+    lhs = np.eye(d * d) - kron
+    k = rhs.shape[-3]
+    b = np.swapaxes(rhs.reshape(*batch, k, d * d), -1, -2)
+    x = np.linalg.solve(lhs, b)
+    return np.asarray(np.swapaxes(x, -1, -2).reshape(*batch, k, d, d))
+
+
+def sampled_sums(
+    Phi: FloatArray, g: FloatArray, W: FloatArray, n_samples: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Means over samples s = 1..N of the exact mean, covariance diagonal and E[x^2], from 0.
+
+    Parameters
+    ----------
+    Phi, g, W : ndarray, shapes (*batch, d, d), (*batch, d), (*batch, d, d)
+        The step between two samples (:func:`compose_steps`); the state starts at zero
+        mean and covariance.
+    n_samples : int
+        N.
+
+    Returns
+    -------
+    mean, variance, second : ndarray, shape (*batch, d)
+        ``(1/N) sum_s m_s``, ``(1/N) sum_s diag P_s``, ``(1/N) sum_s diag(P_s + m_s m_s')``.
+    """
+    N = int(n_samples)
+    d = Phi.shape[-1]
+    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
+    Phi = np.broadcast_to(Phi, (*batch, d, d)).reshape(-1, d, d)
+    g = np.broadcast_to(g, (*batch, d)).reshape(-1, d)
+    W = np.broadcast_to(W, (*batch, d, d)).reshape(-1, d, d)
+    radius = np.max(np.abs(np.linalg.eigvals(Phi)), axis=-1)
+    stable = radius < 1.0 - 1e-6
+    mean = np.empty(g.shape)
+    var = np.empty(g.shape)
+    second = np.empty(g.shape)
+    s = np.flatnonzero(stable)
+    if s.size:
+        F, gg, WW = Phi[s], g[s], W[s]
+        eye = np.eye(d)
+        m_inf = np.linalg.solve(eye - F, gg[..., None])[..., 0]
+        P_inf = _kron_solve(F, WW[:, None])[:, 0]
+        FN1 = _power(F, N + 1)
+        Fm = np.linalg.solve(eye - F, np.einsum("bij,bj->bi", F - FN1, m_inf)[..., None])[..., 0]
+        mm = np.einsum("bi,bj->bij", m_inf, m_inf)
+        Y = np.stack([mm, P_inf], axis=1)  # (b, 2, d, d)
+        Ft = np.swapaxes(F, -1, -2)[:, None]
+        FN1t = np.swapaxes(FN1, -1, -2)[:, None]
+        X = _kron_solve(F, F[:, None] @ Y @ Ft - FN1[:, None] @ Y @ FN1t)
+        sum_m = N * m_inf - Fm
+        sum_mm = N * mm - np.einsum("bi,bj->bij", Fm, m_inf) - np.einsum("bi,bj->bij", m_inf, Fm)
+        sum_mm = sum_mm + X[:, 0]
+        sum_P = N * P_inf - X[:, 1]
+        mean[s] = sum_m / N
+        var[s] = np.diagonal(sum_P, axis1=-2, axis2=-1) / N
+        second[s] = np.diagonal(sum_P + sum_mm, axis1=-2, axis2=-1) / N
+    u = np.flatnonzero(~stable)
+    if u.size:
+        F, gg, WW = Phi[u], g[u], W[u]
+        m = np.zeros(gg.shape)
+        P = np.zeros(WW.shape)
+        sm = np.zeros(gg.shape)
+        sv = np.zeros(gg.shape)
+        s2 = np.zeros(gg.shape)
+        Ft = np.swapaxes(F, -1, -2)
+        for _ in range(N):
+            m = np.einsum("bij,bj->bi", F, m) + gg
+            P = F @ P @ Ft + WW
+            dP = np.diagonal(P, axis1=-2, axis2=-1)
+            sm += m
+            sv += dP
+            s2 += dP + m * m
+        mean[u], var[u], second[u] = sm / N, sv / N, s2 / N
+    shape = (*batch, d)
+    return mean.reshape(shape), var.reshape(shape), second.reshape(shape)
+
+
+def _one_robot(
+    mean: FloatArray, var: FloatArray, second: FloatArray, index: int, n: int, sign: float, N: int
+) -> SampledMoments:
+    """Robot ``index`` of an n-joint state [positions, velocities], in the plant frame."""
+    cols = [index, n + index]
+    return SampledMoments(
+        mean=sign * mean[..., cols], variance=var[..., cols], second=second[..., cols], n_samples=N
+    )
+
+
+def _noise_step(
+    agent: LinearAgent, noise: NoiseModel, lam: FloatArray, dt: float, *, held: bool
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Transition, noise mean and covariance of one step of the closed loop."""
+    if held:
+        # The torque (feedback and noise) is held over the step: the closed loop of the
+        # sampled-data law is e^{(A - BH) dt} - G L'.
+        Phi0, G = discrete_step(agent, np.zeros(lam.shape), dt)
+        Phi = Phi0 - G @ agent.gain(lam)
+    else:
+        Phi, G = discrete_step(agent, lam, dt)
+    s_mean, s_cov = noise.torque_moments(agent, lam)
+    g = np.einsum("...ij,...j->...i", G, s_mean)
+    W = G @ s_cov @ np.swapaxes(G, -1, -2)
+    return Phi, g, W
+
+
+def dyad_1khz(
+    own_bias_deg: ArrayLike,
+    partner_bias_deg: ArrayLike,
+    lam_own: ArrayLike,
+    lam_partner: ArrayLike,
+    *,
+    std_deg: float = 0.05,
+    motor_std_Nm: float = 0.0,
+    spring_Nm_per_rad: float = 17.2,
+    inertia_kgm2: float = 0.008,
+    rho_s: float = 0.01,
+    control_period_s: float = 0.001,
+    record_every: int = 10,
+    n_samples: int = 1000,
+    held_feedback: bool = True,
+) -> tuple[SampledMoments, SampledMoments]:
+    """The two-agent model sampled as the 1 kHz plant is, for a batch; both robots.
+
+    Parameters
+    ----------
+    own_bias_deg, partner_bias_deg : array_like
+        Sensing bias of robot 1 ("own") and robot 2, deg; broadcast with the lambdas.
+    lam_own, lam_partner : array_like
+        Their impedance parameters lambda (K = lambda 180/pi Nm/rad, D = rho K).
+    std_deg : float
+        Per-sample sensing std of both, deg (one sample per control period).
+    motor_std_Nm : float
+        Motor noise std of both, Nm, one sample per control period, held.
+    spring_Nm_per_rad, inertia_kgm2, rho_s : float
+        The plant's spring, handle inertia and the controllers' D/K ratio.
+    control_period_s : float
+        Hold of the noise and of the feedback torque, s (1 ms).
+    record_every : int
+        Control periods per recorded sample (10: 100 Hz).
+    n_samples : int
+        Samples summed (1000: a 10 s trial).
+    held_feedback : bool
+        Hold the feedback torque over the period as the controller does (default); False
+        uses soie.moments' continuous feedback within the period (for comparison).
+
+    Returns
+    -------
+    own, partner : SampledMoments
+        Robot 1 and robot 2, plant frame (deg).
+    """
+    agent_p = AgentParams(
+        inertia_kgm2=inertia_kgm2,
+        coupling_stiffness_Nm_per_rad=spring_Nm_per_rad,
+        coupling_damping_Nms_per_rad=0.0,
+        rho_s=rho_s,
+    )
+    member = DyadMember(agent=agent_p, sensing_std_deg=std_deg, motor_std_Nm=motor_std_Nm)
+    dyad = Dyad(own=member, partner=member, haptic_std_deg=0.0, bias_sides="same")
+    b1, b2, l1, l2 = np.broadcast_arrays(
+        *(
+            np.asarray(v, dtype=float)
+            for v in (own_bias_deg, partner_bias_deg, lam_own, lam_partner)
+        )
+    )
+    agent, noise = joint_system(dyad, b1, b2)
+    lam = np.stack([l1, l2], axis=-1)
+    Phi, g, W = _noise_step(agent, noise, lam, control_period_s, held=held_feedback)
+    Phi, g, W = compose_steps(Phi, g, W, record_every)
+    mean, var, second = sampled_sums(Phi, g, W, n_samples)
+    # joint_system integrates q* - q for both agents (same-sign sides).
+    return (
+        _one_robot(mean, var, second, 0, 2, -1.0, n_samples),
+        _one_robot(mean, var, second, 1, 2, -1.0, n_samples),
+    )
+
+
+def reading_moments(
+    reading: str,
+    params: SOIEParams,
+    own_bias_deg: ArrayLike,
+    partner_bias_deg: ArrayLike,
+    lam_own: ArrayLike,
+    lam_partner: ArrayLike,
+    *,
+    n_samples: int = 1000,
+) -> SampledMoments:
+    """A reading's own model of robot "own", on the SOIE grid (``params.cost.dt_s``).
+
+    Parameters
+    ----------
+    reading : {"paper", "plant", "dyad"}
+        The reading (:mod:`soie.readings`).
+    params : SOIEParams
+        Its parameters (agent, noise stds, motor noise; the biases are overridden).
+    own_bias_deg, partner_bias_deg : array_like
+        Own sensing bias and the partner's (haptic bias for the one-agent readings), deg.
+    lam_own, lam_partner : array_like
+        The robots' lambdas; the one-agent readings ignore ``lam_partner``.
+    n_samples : int
+        Steps of ``params.cost.dt_s`` summed (1000: 10 s at 10 ms).
+
+    Returns
+    -------
+    SampledMoments
+        Robot "own", plant frame (deg).
+    """
+    r = check_reading(reading)
+    nz = params.noise
+    dt = params.cost.dt_s
+    b1, b2, l1, l2 = np.broadcast_arrays(
+        *(
+            np.asarray(v, dtype=float)
+            for v in (own_bias_deg, partner_bias_deg, lam_own, lam_partner)
+        )
+    )
+    if r == "dyad":
+        agent, noise = joint_system(dyad_of(params), b1, b2)
+        Phi, g, W = _noise_step(agent, noise, np.stack([l1, l2], -1), dt, held=False)
+        mean, var, second = sampled_sums(Phi, g, W, n_samples)
+        return _one_robot(mean, var, second, 0, 2, -1.0, n_samples)
+    agent1 = LinearAgent.from_params(params.agent)
+    noise1 = NoiseModel.create(
+        own_bias_deg=b1[..., None],
+        own_std_deg=nz.own_std_deg,
+        partner_bias_deg=b2[..., None],
+        partner_std_deg=nz.partner_std_deg,
+        motor_std_Nm=nz.motor_std_Nm,
+    )
+    Phi, g, W = _noise_step(agent1, one_agent_noise(noise1, r), l1[..., None], dt, held=False)
+    mean, var, second = sampled_sums(Phi, g, W, n_samples)
+    # paper integrates q* - q (own bias as -L' delta_nu); plant integrates q - q*.
+    return _one_robot(mean, var, second, 0, 1, -1.0 if r == "paper" else 1.0, n_samples)
+
+
+@dataclass(frozen=True, eq=False)
+class _Own1kHzCost:
+    """A CostMethod scoring robot 1's lambda against a held partner in ``dyad_1khz``."""
+
+    own_bias: FloatArray  # (C, 1)
+    partner_bias: FloatArray  # (C, 1)
+    partner_lam: FloatArray  # (C, 1)
+    options: dict[str, Any]
+    weights: CostParams
+    name: str = "exact"
+
+    def cost(self, agent: Any, noise: Any, cost: Any, lam: ArrayLike) -> CostEstimate:
+        mine = np.asarray(lam, dtype=float)[..., 0]
+        own, _ = dyad_1khz(self.own_bias, self.partner_bias, mine, self.partner_lam, **self.options)
+        v = own.cost(mine, self.weights)
+        return CostEstimate(value=v, se=np.zeros_like(v))
+
+
+def best_response_1khz(
+    own_bias_deg: ArrayLike,
+    partner_bias_deg: ArrayLike,
+    partner_lam: ArrayLike,
+    *,
+    cost: CostParams | None = None,
+    grid_points: int = 101,
+    **options: Any,
+) -> tuple[FloatArray, FloatArray]:
+    """Robot 1's lambda minimising its plant cost (exact, :func:`dyad_1khz`), partner held.
+
+    The search is :func:`soie.search.optimize_conditions` (grid over the cost's bounds,
+    two zoom levels, parabolic polish), batched over C conditions.
+
+    Parameters
+    ----------
+    own_bias_deg, partner_bias_deg, partner_lam : array_like, shape (C,)
+        Robot 1's and robot 2's sensing biases (deg) and robot 2's lambda.
+    cost : CostParams, optional
+        Q, R and the bounds of lambda (``CostParams()``).
+    grid_points : int
+        Points of the first grid.
+    **options
+        Keyword arguments of :func:`dyad_1khz` (motor_std_Nm, std_deg, ...).
+
+    Returns
+    -------
+    lam, cost : ndarray, shape (C,)
+        The best lambda and robot 1's Jbar on the 100 Hz samples there.
+    """
+    c = CostParams() if cost is None else cost
+    b1, b2, lp = (
+        np.atleast_1d(np.asarray(v, dtype=float))
+        for v in (own_bias_deg, partner_bias_deg, partner_lam)
+    )
+    if not (b1.shape == b2.shape == lp.shape) or b1.ndim != 1:
+        raise InputError("biases and partner lambdas must be 1-D arrays of one length")
+    n = b1.size
+    method = _Own1kHzCost(b1[:, None], b2[:, None], lp[:, None], dict(options), c)
+    placeholder = LinearAgent.from_params(AgentParams())
+    r = optimize_conditions(
+        placeholder,
+        NoiseModel.create(own_bias_deg=np.zeros((n, 1))),
+        c,
+        method=method,
+        grid_points=grid_points,
+    )
+    return np.asarray(r.lam, dtype=float), np.asarray(r.cost, dtype=float)
+
+
+def equilibrium_1khz(
+    biases_deg: ArrayLike,
+    *,
+    start: ArrayLike | None = None,
+    cost: CostParams | None = None,
+    tol: float = 1e-6,
+    max_iter: int = 60,
+    **options: Any,
+) -> tuple[FloatArray, int]:
+    """The fixed point of the two robots' exact plant best responses on a bias grid.
+
+    Entry (i, j) is robot 1's lambda when robot 1 has bias ``biases[i]`` and robot 2
+    ``biases[j]``; robot 2's lambda in that condition is entry (j, i). Jacobi iteration
+    ``L <- BR(L')`` from ``start`` until no entry moves by more than ``tol``.
+
+    Parameters
+    ----------
+    biases_deg : array_like, shape (B,)
+        The biases, deg.
+    start : array_like, shape (B, B), optional
+        Initial map (0.5 everywhere by default).
+    cost : CostParams, optional
+        Q, R and the bounds of lambda.
+    tol : float
+        Convergence tolerance on lambda.
+    max_iter : int
+        Iterations at most.
+    **options
+        Keyword arguments of :func:`dyad_1khz`.
+
+    Returns
+    -------
+    lam : ndarray, shape (B, B)
+        The map of fixed-point lambdas.
+    iterations : int
+        Iterations used (``max_iter`` when it did not converge).
+    """
+    b = np.asarray(biases_deg, dtype=float)
+    B = b.size
+    L = np.full((B, B), 0.5) if start is None else np.array(start, dtype=float)
+    b1 = np.repeat(b, B)
+    b2 = np.tile(b, B)
+    for it in range(1, int(max_iter) + 1):
+        new, _ = best_response_1khz(b1, b2, L.T.ravel(), cost=cost, **options)
+        new = new.reshape(B, B)
+        step = float(np.max(np.abs(new - L)))
+        L = new
+        if step <= tol:
+            return L, it
+    return L, int(max_iter)
