@@ -22,7 +22,6 @@ def run(**kw: object) -> object:
     args: dict[str, object] = {
         "bias_deg": BIAS,
         "std_deg": 0.05,
-        "motor_std_Nm": 0.0,
         "seeds": SEEDS,
         "n_paths": 3,
         "target": SHORT,
@@ -39,8 +38,9 @@ def run(**kw: object) -> object:
         DyadParams(hand_2=RelaxedHand()),
         DyadParams(initial="rest"),
         DyadParams(feedforward=False),
+        DyadParams(motor_std_Nm=0.24, hand_2=RelaxedHand()),
     ],
-    ids=["plain", "hand-2", "from-rest", "no-feedforward"],
+    ids=["plain", "hand-2", "from-rest", "no-feedforward", "motor-noise-and-hand"],
 )
 def test_kernel_equals_simulate_dyad(params: DyadParams) -> None:
     st = run(params=params, trajectories=True, chunk_steps=300)
@@ -52,12 +52,14 @@ def test_kernel_equals_simulate_dyad(params: DyadParams) -> None:
             t0, z = draw_path(path_generator(SEEDS[c], p), SHORT.zeros(), n_steps)
             assert t0 == st.t0_s[c, p]
             nu = (BIAS[c] + 0.05 * z[:, :2]) / DEG_PER_RAD
+            zeta = params.motor_std_Nm * z[:, 2:]
             r = simulate_dyad(
                 SHORT.at(np.array([t0, t0])),
                 K[c],
                 0.01 * K[c],
                 np.repeat(nu[:, None], 2, 1),
                 params=params,
+                motor_noise_Nm=np.repeat(zeta[:, None], 2, 1),
             )
             assert r.saturated_steps.sum() == 0 and r.watchdog_trips.sum() == 0
             # simulate_dyad records before each step (t = 0, 10 ms, ...); the kernel after

@@ -13,6 +13,13 @@ Keys of :func:`bench_sim` and their targets:
   ``rt_realtime`` says whether it was granted); target <= 0.001.
 - ``rt_5s_compute_p99_us``: 99th percentile of read + update + write in that run, us;
   target <= 200.
+- ``validate_8x8_s``: wall time of the full model-plant check
+  (:func:`soie.experiments.validate.run_validate`: 8 x 8 conditions x the 14 controllers of
+  the three readings and the dyad_1khz reference x 100 paths of the 1 kHz plant, maps,
+  best responses and models included, files not written), s, in a fresh process; target
+  <= 90 on 2 cores.
+- ``validate_8x8_peak_MiB``: peak resident memory of that process (interpreter and
+  imports included), MiB; target <= 2048.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import statistics
 import time
 from typing import Any
 
-__all__ = ["TARGETS", "bench_sim"]
+__all__ = ["TARGETS", "bench_sim", "bench_validate", "validate_child"]
 
 #: The targets of each benchmark key (upper bounds).
 TARGETS: dict[str, float] = {
@@ -30,7 +37,55 @@ TARGETS: dict[str, float] = {
     "controller_update_us": 20.0,
     "rt_5s_late_fraction": 0.001,
     "rt_5s_compute_p99_us": 200.0,
+    "validate_8x8_s": 90.0,
+    "validate_8x8_peak_MiB": 2048.0,
 }
+
+
+def validate_child(paths: int = 100) -> tuple[float, float]:
+    """Run the 8 x 8 validate check once; its wall time (s) and this process's peak RSS (MiB).
+
+    Meant to run in a fresh process (:func:`bench_validate`), so that the peak is its own.
+
+    Parameters
+    ----------
+    paths : int
+        Plant paths per condition and controller.
+
+    Returns
+    -------
+    wall_s, peak_MiB : float
+    """
+    import resource
+
+    from soie.experiments.validate import run_validate
+
+    t = time.perf_counter()
+    run_validate(paths=paths, seed=0)
+    wall = time.perf_counter() - t
+    return wall, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def bench_validate(paths: int = 100) -> dict[str, float]:
+    """``validate_8x8_s`` and ``validate_8x8_peak_MiB`` from one run in a spawned process.
+
+    Parameters
+    ----------
+    paths : int
+        Plant paths per condition and controller (100 for the keys' meaning).
+
+    Returns
+    -------
+    dict
+        ``validate_8x8_s`` (s) and ``validate_8x8_peak_MiB`` (MiB).
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        wall, peak = pool.submit(validate_child, paths).result()
+    return {"validate_8x8_s": wall, "validate_8x8_peak_MiB": peak}
 
 
 def _update_us(calls: int) -> float:
@@ -73,7 +128,7 @@ def bench_sim(
     Returns
     -------
     dict
-        The four keys of the module docstring, plus ``robot_robot_runs_s`` (every run),
+        The six keys of the module docstring, plus ``robot_robot_runs_s`` (every run),
         ``rt_realtime``, ``rt`` (the full :class:`soie.rt.RTResult` dict) and ``targets``.
     """
     from soie.experiments.robot_robot import run_robot_robot
@@ -85,6 +140,7 @@ def bench_sim(
         run_robot_robot(seed=0, quick=False)
         walls.append(time.perf_counter() - t)
     update_us = _update_us(int(update_calls))
+    validate = bench_validate()
     rt = run_rt(device="sim", seconds=rt_seconds, realtime=True).to_dict()
     return {
         "robot_robot_192_s": statistics.median(walls),
@@ -93,6 +149,7 @@ def bench_sim(
         "rt_5s_late_fraction": rt["late_fraction"],
         "rt_5s_compute_p99_us": rt["compute_p99_us"],
         "rt_realtime": rt["realtime"],
+        **validate,
         "rt": rt,
         "targets": dict(TARGETS),
     }

@@ -292,10 +292,9 @@ def run_validate(
         rho * K,
         bias_deg=np.stack([b1, b2], axis=-1),
         std_deg=sigma_deg,
-        motor_std_Nm=float(motor_std_Nm),
         seeds=seeds,
         n_paths=int(paths),
-        params=DyadParams(),
+        params=DyadParams(motor_std_Nm=float(motor_std_Nm)),
         target=ROBOT_ROBOT_TARGET,
         chunk_steps=chunk_steps,
     )
@@ -368,6 +367,9 @@ def run_validate(
         constant_low_high="the minimum and maximum of the same reading's lambda* map",
         maps={r: {"lambda_min": m.lambda_min, "lambda_max": m.lambda_max} for r, m in maps.items()},
         equilibrium_iterations=int(eq_iter),
+        hand=False,
+        plant="linear 1 kHz kernel (soie.sim.linear_dyad): no hand, no saturation; "
+        "feedforward of the handle inertia, start on the target",
         linear_regime={
             "max_mean_feedback_Nm": float(np.max(fb)),
             "motor_limit_Nm": DyadParams().hi5.motor_max_torque_Nm,
@@ -488,6 +490,12 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
                 for q in ("mean", "variance", "cost")
             },
             "expected_outside_if_gaussian": float(n * math.erfc(k / math.sqrt(2.0))),
+            "z_mean": {
+                q: _finite(table[f"dyad_1khz_{q}_z"].mean()) for q in ("mean", "variance", "cost")
+            },
+            "z_std": {
+                q: _finite(table[f"dyad_1khz_{q}_z"].std()) for q in ("mean", "variance", "cost")
+            },
         },
         "dyad": {
             "rows_with_a_bias_at_least_1_deg": len(biased),

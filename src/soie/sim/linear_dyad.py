@@ -253,7 +253,7 @@ def simulate_linear_dyad(
     *,
     bias_deg: ArrayLike,
     std_deg: ArrayLike,
-    motor_std_Nm: ArrayLike = 0.0,
+    motor_std_Nm: ArrayLike | None = None,
     seeds: Sequence[np.random.SeedSequence],
     n_paths: int,
     params: DyadParams | None = None,
@@ -270,9 +270,10 @@ def simulate_linear_dyad(
         controller of every condition.
     bias_deg, std_deg : array_like, broadcastable to (n_cond, 2)
         Sensing bias delta_nu and per-sample std sigma_nu of each robot, deg.
-    motor_std_Nm : array_like, broadcastable to (n_cond, 2)
-        Std of the motor torque noise of each robot, Nm, one sample per control step
-        held over it. 0 by default.
+    motor_std_Nm : array_like, broadcastable to (n_cond, 2), optional
+        Std sigma_zeta of the motor torque noise of each robot, Nm, one sample per control
+        step held over it and added to the command (as :func:`soie.sim.dyad.simulate_dyad`
+        does); ``params.motor_std_Nm`` by default.
     seeds : sequence of numpy.random.SeedSequence, length n_cond
         One seed per condition; path p draws from :func:`path_generator` (seed, p).
     n_paths : int
@@ -300,7 +301,8 @@ def simulate_linear_dyad(
     n_cond, n_ctrl, _ = K.shape
     bias = _per_robot("bias_deg", bias_deg, n_cond, nonneg=False) / DEG_PER_RAD
     std = _per_robot("std_deg", std_deg, n_cond, nonneg=True) / DEG_PER_RAD
-    mstd = _per_robot("motor_std_Nm", motor_std_Nm, n_cond, nonneg=True)
+    motor = params.motor_std_Nm if motor_std_Nm is None else motor_std_Nm
+    mstd = _per_robot("motor_std_Nm", motor, n_cond, nonneg=True)
     if len(seeds) != n_cond:
         raise InputError(f"give one seed per condition: {n_cond} conditions, {len(seeds)} seeds")
     M = int(n_paths)
