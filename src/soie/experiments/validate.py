@@ -99,8 +99,8 @@ class ValidateResult:
     table : pandas.DataFrame
         One row per (condition, controller, robot): ``bias_1_deg``, ``bias_2_deg``,
         ``controller``, ``reading``, ``robot``, ``own_bias_deg``, ``partner_bias_deg``,
-        ``lambda_own``, ``lambda_partner``; the plant's ``plant_mean_error_deg``,
-        ``plant_variance_deg2``, ``plant_cost`` and their ``_se``; per model m of
+        ``lambda_own``, ``lambda_partner``; the plant's ``measured_mean_error_deg``,
+        ``measured_variance_deg2``, ``measured_cost`` and their ``_se``; per model m of
         :data:`~soie.experiments.validate_models.MODELS`: ``m_mean_error_deg``,
         ``m_variance_deg2``, ``m_cost``, ``m_mean_gap_deg`` (model - plant),
         ``m_cost_rel_gap`` ((model - plant) / plant), ``m_variance_ratio`` (model / plant)
@@ -327,15 +327,15 @@ def run_validate(
     pm, pv, pc = plant["mean"].ravel(), plant["var"].ravel(), plant["cost"].ravel()
     pm_se, pv_se, pc_se = (plant[k].ravel() for k in ("mean_se", "var_se", "cost_se"))
     cols.update(
-        plant_mean_error_deg=pm,
-        plant_mean_error_se_deg=pm_se,
-        plant_variance_deg2=pv,
-        plant_variance_se_deg2=pv_se,
-        plant_cost=pc,
-        plant_cost_se=pc_se,
+        measured_mean_error_deg=pm,
+        measured_mean_error_se_deg=pm_se,
+        measured_variance_deg2=pv,
+        measured_variance_se_deg2=pv_se,
+        measured_cost=pc,
+        measured_cost_se=pc_se,
     )
     fb = stats.max_feedback_Nm.ravel()
-    cols["plant_max_feedback_Nm"] = fb
+    cols["measured_max_feedback_Nm"] = fb
     with np.errstate(divide="ignore", invalid="ignore"):
         for m in MODELS:
             mom = models[m]

@@ -78,7 +78,7 @@ def predicted_vs_measured(table: pd.DataFrame, quantity: str = "mean_error") -> 
     col, label, log = _QUANTITIES[quantity]
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5.0))
-    x = table[f"plant_{col}"].to_numpy(float)
+    x = table[f"measured_{col}"].to_numpy(float)
     lo, hi = np.inf, -np.inf
     for m in MODELS:
         y = table[f"{m}_{col}"].to_numpy(float)
