@@ -405,10 +405,12 @@ def _regrets(
         cb = plant["path_cost"][:, index[("best_response", r)], :, 0]
         M = cs.shape[1]
         Js, Jb = cs.mean(axis=1), cb.mean(axis=1)
-        reg = (Js - Jb) / Js
-        infl = (cs - cb) - reg[:, None] * cs  # delta method of the ratio
-        se = infl.std(axis=1, ddof=1) / math.sqrt(M) / Js
-        reg_exact = (j_star - j_best) / j_star
+        # A zero cost at lambda* (no disturbance, lambda* = 0) leaves nothing to regret.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reg = np.where(Js > 0, (Js - Jb) / Js, 0.0)
+            infl = (cs - cb) - reg[:, None] * cs  # delta method of the ratio
+            se = np.where(Js > 0, infl.std(axis=1, ddof=1) / math.sqrt(M) / Js, 0.0)
+            reg_exact = np.where(j_star > 0, (j_star - j_best) / j_star, 0.0)
         frames.append(
             pd.DataFrame(
                 {

@@ -231,6 +231,19 @@ def _feedback_torque(e: FloatArray, K: FloatArray, D: FloatArray, bias: FloatArr
     return np.asarray(np.abs(K * (bias - e[..., :2]) - D * e[..., 2:]))
 
 
+#: Largest m n k of a matrix product that OpenBLAS computes on one thread (its
+#: ``GEMM_MULTITHREAD_THRESHOLD`` 4 x 65536). On a shared machine the threaded product is
+#: many times slower than the serial one, and on two idle cores it is no faster.
+_SERIAL_MNK = 4 * 65536
+
+
+def _matmul_serial(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
+    """``out = a @ b`` in row blocks small enough for a single-threaded BLAS call."""
+    step = max(1, _SERIAL_MNK // max(1, a.shape[1] * b.shape[1]))
+    for r0 in range(0, a.shape[0], step):
+        np.matmul(a[r0 : r0 + step], b, out=out[r0 : r0 + step])
+
+
 def _block_maps(
     plant: DyadPlant, K: FloatArray, D: FloatArray, R: int
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -329,7 +342,6 @@ def simulate_linear_dyad(
         robot = col % 2
         # tail[j][c, k, :, robot] * scale[c, k, col] -> (R, c, k, 4)
         Wn[:, :, col] = np.moveaxis(tail[..., robot] * scale[None, :, :, col, None], 0, 1)
-    Wn2 = Wn.reshape(n_cond, R * 4, n_ctrl * 4)
     const = np.einsum("jckir,ckr->cki", tail, K * bias[:, None, :])  # bias over a block
     # Target part: g_k = Re(c_f gamma_f e^{i w_f t*_k}) per frequency f.
     amp = target.amplitude_deg / DEG_PER_RAD
@@ -350,6 +362,8 @@ def simulate_linear_dyad(
         V *= c
         Wt[:, 2 * f] = V.real.reshape(n_cond, -1)
         Wt[:, 2 * f + 1] = -V.imag.reshape(n_cond, -1)
+
+    Wall = np.concatenate([Wn.reshape(n_cond, R * 4, n_ctrl * 4), Wt], axis=1)
 
     zeros = target.zeros()
     gens = [[path_generator(s, p) for p in range(M)] for s in seeds]
@@ -375,15 +389,16 @@ def simulate_linear_dyad(
         for ci in range(n_cond):
             for p in range(M):
                 gens[ci][p].standard_normal(out=buf[ci, p])
-        rows = np.ascontiguousarray(buf.reshape(n_cond, M, nb, R * 4).transpose(0, 2, 1, 3))
+        # rows (block, path): the block's 40 normals, then its 4 target phases
+        rows = np.empty((n_cond, nb, M, R * 4 + 4))
+        rows[..., : R * 4] = buf.reshape(n_cond, M, nb, R * 4).transpose(0, 2, 1, 3)
         theta = (t0[:, None, :] + ((b0 + np.arange(nb)) * R * dt)[None, :, None])[..., None]
         theta = theta * np.asarray(freqs)  # (c, nb, M, 2)
-        trig = np.empty((n_cond, nb, M, 4))
-        trig[..., 0::2], trig[..., 1::2] = np.cos(theta), np.sin(theta)
+        rows[..., R * 4 :: 2], rows[..., R * 4 + 1 :: 2] = np.cos(theta), np.sin(theta)
         U = np.empty((n_cond, nb * M, n_ctrl * 4))
         for ci in range(n_cond):
-            np.matmul(rows[ci].reshape(nb * M, R * 4), Wn2[ci], out=U[ci])
-            U[ci] += trig[ci].reshape(nb * M, 4) @ Wt[ci] + const[ci].reshape(-1)
+            _matmul_serial(rows[ci].reshape(nb * M, -1), Wall[ci], U[ci])
+            U[ci] += const[ci].reshape(-1)
         U5 = U.reshape(n_cond, nb, M, n_ctrl, 4)
         Ec = E[:, :nb]
         for b in range(nb):
