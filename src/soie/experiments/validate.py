@@ -482,6 +482,7 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
     ]
     mean_ok = biased["dyad_mean_gap_deg"].abs() <= TOLERANCES["dyad_mean_error_deg"]
     cost_ok = biased["dyad_cost_rel_gap"].abs() <= TOLERANCES["dyad_cost_rel"]
+    own = (biased["controller"] == "soie") & (biased["reading"] == "dyad")
     tolerances = {
         "dyad_1khz": {
             "standard_errors": k,
@@ -504,6 +505,17 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
             "mean_within_0.005_deg": int(mean_ok.sum()),
             "cost_within_0.5_percent": int(cost_ok.sum()),
             "holds": bool(mean_ok.all() and cost_ok.all()) if len(biased) else None,
+            "at_its_own_lambda": {
+                "rows": int(own.sum()),
+                "mean_within_0.005_deg": int((mean_ok & own).sum()),
+                "cost_within_0.5_percent": int((cost_ok & own).sum()),
+                "worst_mean_gap_deg": _finite(biased.loc[own, "dyad_mean_gap_deg"].abs().max())
+                if own.any()
+                else None,
+                "worst_cost_rel_gap": _finite(biased.loc[own, "dyad_cost_rel_gap"].abs().max())
+                if own.any()
+                else None,
+            },
             "worst_mean_gap_deg": _finite(biased["dyad_mean_gap_deg"].abs().max())
             if len(biased)
             else None,
