@@ -64,7 +64,7 @@ def predicted_vs_measured(table: pd.DataFrame, quantity: str = "mean_error") -> 
     Parameters
     ----------
     table : pandas.DataFrame
-        :attr:`~soie.experiments.validate.ValidateResult.table`.
+        The ``table`` of a :class:`~soie.experiments.validate.ValidateResult`.
     quantity : {"mean_error", "cost", "variance"}
         Mean error (deg, linear axes) or the SOIE cost / the variance (log axes).
 
@@ -106,7 +106,7 @@ def regret_map(regrets: pd.DataFrame, reading: str) -> Any:
     Parameters
     ----------
     regrets : pandas.DataFrame
-        :attr:`~soie.experiments.validate.ValidateResult.regrets`.
+        The ``regrets`` of a :class:`~soie.experiments.validate.ValidateResult`.
     reading : str
         One of its readings (or ``dyad_1khz``).
 
