@@ -8,7 +8,8 @@ per reading r of :mod:`soie.readings`:
 - ``soie``: robot 1 at ``lambda*_r(b1, b2)``, robot 2 at ``lambda*_r(b2, b1)``;
 - ``low`` / ``high``: both at the minimum / maximum of the same reading's map;
 - ``best_response``: robot 1 at its best lambda against robot 2 held at
-  ``lambda*_r(b2, b1)``, from the exact 1 kHz moments (:func:`~soie.experiments.validate_models.best_response_1khz`);
+  ``lambda*_r(b2, b1)``, from the exact 1 kHz moments
+  (:func:`~soie.experiments.validate_models.best_response_1khz`);
 
 and, as a reference that is not a reading, ``soie`` and ``best_response`` of
 ``dyad_1khz``: the fixed point of the two robots' exact plant best responses.
