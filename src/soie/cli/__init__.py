@@ -66,6 +66,7 @@ def _command_modules() -> list[Any]:
         report_commands,
         session_commands,
         sim_commands,
+        validate_commands,
     )
 
     return [
@@ -77,6 +78,7 @@ def _command_modules() -> list[Any]:
         beyond_commands,
         lab_commands,
         analyse_commands,
+        validate_commands,
     ]
 
 
