@@ -81,19 +81,31 @@ def test_monte_carlo_map_identical_with_workers() -> None:
 def test_bad_executor_settings() -> None:
     with pytest.raises(InputError, match="--workers must be an integer >= 1"):
         parallel_map(abs, [1], workers=0)
+
+
+def test_an_unreachable_scheduler_is_one_line() -> None:
+    pytest.importorskip("dask.distributed")
     with pytest.raises(InputError, match="cannot reach the dask scheduler"):
         parallel_map(abs, [1], scheduler="tcp://127.0.0.1:1")
 
 
-def test_participant_loop_identical_across_executors(dask_address: str, monkeypatch) -> None:
+def _participants(monkeypatch: pytest.MonkeyPatch, **executor: object):
     import soie.experiments.human_robot as hr
 
     # Two groups of one participant each, so the loop really is split into tasks.
     monkeypatch.setattr(hr, "PARTICIPANTS_PER_TASK", 1)
-    one = hr.run_human_robot(participants=2, seed=5, quick=True)
-    two = hr.run_human_robot(participants=2, seed=5, quick=True, workers=2)
+    return hr.run_human_robot(participants=2, seed=5, quick=True, **executor)
+
+
+def test_participant_loop_identical_in_process_and_on_two_processes(monkeypatch) -> None:
+    one = _participants(monkeypatch)
+    two = _participants(monkeypatch, workers=2)
     pd.testing.assert_frame_equal(one.trials, two.trials, check_exact=True)
     pd.testing.assert_frame_equal(one.samples, two.samples, check_exact=True)
+
+
+def test_participant_loop_identical_on_dask(dask_address: str, monkeypatch) -> None:
     # The groups are formed here; the dask workers only simulate them.
-    dask = hr.run_human_robot(participants=2, seed=5, quick=True, scheduler=dask_address)
+    one = _participants(monkeypatch)
+    dask = _participants(monkeypatch, scheduler=dask_address)
     pd.testing.assert_frame_equal(one.trials, dask.trials, check_exact=True)

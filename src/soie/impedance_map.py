@@ -18,7 +18,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie._io import atomic_write_json, write_figure, write_frame
+from soie._io import atomic_write_json, pyplot, write_figure, write_frame
 from soie.equilibrium import fixed_points
 from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
@@ -315,11 +315,7 @@ class ImpedanceMap:
         matplotlib.figure.Figure
             The figure holding the heatmap (stiffness in Nm/rad, biases in deg).
         """
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         if ax is None:
             fig, ax = plt.subplots(figsize=(5.2, 4.2))
         else:

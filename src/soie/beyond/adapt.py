@@ -199,10 +199,12 @@ class AdaptationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON keys of ``soie adapt --json``."""
+        from soie.analysis.metrics import rms as rms_of
+
         last = -1
 
         def rms(e: NDArray[np.float64]) -> float:
-            return float(np.sqrt(np.mean(e[1:, 0] ** 2)))
+            return float(rms_of(e[1:, 0]))
 
         return {
             "lambda_final": self.lambda_final,

@@ -336,8 +336,8 @@ def _simulate_chunk(
     pred_deg = res.decoded_target_rad[:, :, 0] * DEG_PER_RAD
     human_err = np.asarray(rms_error(tgt_deg, q_deg[:, :, 1], axis=0))
     robot_err = np.asarray(rms_error(tgt_deg, q_deg[:, :, 0], axis=0))
-    with np.errstate(invalid="ignore"):
-        pred_err = np.sqrt(np.mean((pred_deg - tgt_deg) ** 2, axis=0))
+    # The same RMS as the device session: samples without a decoded target (NaN) are omitted.
+    pred_err = np.asarray(rms_error(tgt_deg, pred_deg, axis=0))
     tau_rms = np.asarray(rms(res.interaction_torque_Nm[:, :, 0], axis=0))
     u_h = res.motor_torque_Nm[:, :, 1]  # the wrist's net active torque, Nm
     rows: list[dict[str, Any]] = []
