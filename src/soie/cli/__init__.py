@@ -59,6 +59,7 @@ def _command_modules() -> list[Any]:
     """Modules contributing subcommands beyond the core ones (each has ``register``)."""
     from soie.cli import (
         beyond_commands,
+        claims_commands,
         device_commands,
         human_commands,
         report_commands,
@@ -73,6 +74,7 @@ def _command_modules() -> list[Any]:
         session_commands,
         device_commands,
         beyond_commands,
+        claims_commands,
     ]
 
 

@@ -1,0 +1,128 @@
+"""``soie claims``: every claim of the paper, judged per model reading and variant."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie.cli._flags import nonneg_int, print_json
+
+__all__ = ["claims_command", "register"]
+
+
+def register(sub: Any) -> None:
+    """Add ``claims`` to an argparse subparsers object."""
+    from soie.report.claims import VARIANTS, readings
+
+    p = sub.add_parser(
+        "claims",
+        help="judge every claim of the paper per model reading (claims.csv, claims_matrix.png)",
+        description=(
+            "Runs the SOIE map, the robot-robot experiment (with and without the relaxed hand), "
+            "the human-human prediction and the human-robot experiment under each model "
+            "reading, and judges every claim of soie.paper.CLAIMS. Writes claims.csv, "
+            "claims.parquet, claims_matrix.png, measured.json and claims.json to DIR. "
+            "With --from CSV it reads a claims table instead of running."
+        ),
+    )
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller designs through the same code paths (<= 3 min)",
+    )
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="seed (default 0)")
+    p.add_argument(
+        "--reading",
+        nargs="+",
+        choices=list(readings()),
+        default=None,
+        metavar="NAME",
+        help=f"model readings (default: all of {', '.join(readings())})",
+    )
+    p.add_argument(
+        "--variant",
+        nargs="+",
+        choices=list(VARIANTS),
+        default=None,
+        metavar="NAME",
+        help=f"robot-robot variants (default: {' and '.join(VARIANTS)})",
+    )
+    p.add_argument(
+        "--from",
+        dest="from_table",
+        type=Path,
+        default=None,
+        metavar="CSV",
+        help="read this claims table (claims.csv) instead of running",
+    )
+    p.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="rewrite FILE's generated 'Paper and soie, side by side' section from the table",
+    )
+    p.add_argument(
+        "--validate",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="soie validate's JSON, printed in the README section beside the claims",
+    )
+    p.add_argument("--json", action="store_true", help="print the rows and summary as JSON")
+    p.set_defaults(handler=claims_command)
+
+
+def _say(label: str) -> None:
+    sys.stderr.write(f"  {label}\n")
+
+
+def claims_command(args: argparse.Namespace) -> int:
+    """Handler of ``soie claims``."""
+    from soie.claims import summarise
+    from soie.figures.claims import matrix_figure
+    from soie.report.claims import VARIANTS, run_claims
+    from soie.report.readme import read_claims, update_readme
+
+    if args.from_table is None and args.out is None:
+        raise InputError("give --out DIR (to run) or --from CSV (to read a claims table)")
+    if args.from_table is not None:
+        table = read_claims(args.from_table)
+        rows = [{str(k): v for k, v in r.items()} for r in table.to_dict(orient="records")]
+        summary = summarise(rows)
+        payload: dict[str, Any] = {"claims": rows, "summary": summary}
+        command = f"soie claims --from {args.from_table}"
+    else:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a folder: give a folder path")
+        result = run_claims(
+            reading_names=args.reading,
+            quick=args.quick,
+            seed=args.seed,
+            variants=tuple(args.variant or VARIANTS),
+            progress=None if args.json else _say,
+        )
+        result.save(out, figure=matrix_figure(result.table))
+        table, summary, payload = result.table, result.summary, result.to_json()
+        command = "soie claims --out DIR" + (" --quick" if args.quick else "")
+        command += f" --seed {args.seed}" if args.seed else ""
+    if args.readme is not None:
+        source = str(args.from_table) if args.from_table is not None else "claims.csv"
+        update_readme(args.readme, table, validate=args.validate, source=source, command=command)
+    if args.json:
+        print_json(payload)
+        return 0
+    lines = [
+        f"{r}: {s['held']} held, {s['failed']} failed"
+        + "".join(f"; {v}: {c['held']}/{c['held'] + c['failed']}" for v, c in s["variants"].items())
+        for r, s in summary.items()
+    ]
+    if args.out is not None and args.from_table is None:
+        lines.append(f"wrote {Path(args.out) / 'claims.csv'} and claims_matrix.png")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0

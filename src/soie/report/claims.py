@@ -1,0 +1,400 @@
+"""``soie claims``: run soie's experiments per model reading and variant, judge every claim.
+
+The measurement step runs the library's experiments and flattens their summaries into one
+dict of measured values per **case** ``(reading, variant)``:
+
+- ``map``: the SOIE impedance map over own x partner biases 0..7 deg and lambda* in the four
+  human-robot conditions (:func:`map_summary`), for the reading;
+- ``robot_robot``: :func:`~soie.experiments.robot_robot.run_robot_robot` with the reading's
+  map, once with the experimenter's relaxed hand in handle 2 (variant ``"hand"``) and once
+  without (``"no_hand"``);
+- ``human_human``: :func:`~soie.experiments.human_human.run_human_human` (the prediction
+  at Table I's hyper-parameters and its cocontraction and error patterns);
+- ``human_robot``: :func:`~soie.experiments.human_robot.run_human_robot` with simulated
+  participants.
+
+A summary ``{"a": {"b": 1.0}}`` of part ``p`` becomes the key ``"p.a.b"``
+(:func:`flatten`; only numbers are kept, never the booleans an experiment computed about
+itself). Every claim of :data:`soie.paper.CLAIMS` is then judged by
+:func:`soie.claims.evaluate_cases`; ``quick`` runs smaller designs through the same code
+paths. :func:`part_verdicts` judges the claims of one part on one summary, which is how
+``soie reproduce`` takes its verdicts.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from soie import paper
+from soie._errors import InputError
+from soie._io import atomic_write_json, jsonable, write_figure, write_frame
+from soie.claims import Claim, Verdict, evaluate, evaluate_cases, summarise
+
+__all__ = [
+    "COLUMNS",
+    "PARTS",
+    "VARIANTS",
+    "ClaimsResult",
+    "claims_table",
+    "flatten",
+    "map_summary",
+    "measure",
+    "part_verdicts",
+    "readings",
+    "run_claims",
+]
+
+#: The experiments measured, in the order of the paper (the first part of a claim's key).
+PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_robot")
+#: Robot-robot variants: the relaxed hand in handle 2, or no hand (the setup before it).
+VARIANTS: tuple[str, ...] = ("hand", "no_hand")
+#: Columns of ``claims.csv`` / ``claims.parquet``, in order.
+COLUMNS: tuple[str, ...] = (
+    "claim",
+    "reading",
+    "variant",
+    "measured",
+    "measured_text",
+    "paper",
+    "paper_value",
+    "holds",
+    "criterion",
+    "kind",
+    "title",
+    "experiment",
+    "source",
+)
+
+
+def readings() -> tuple[str, ...]:
+    """The model readings soie knows (``soie.readings.READINGS``; ``("paper",)`` before it)."""
+    try:
+        from soie.readings import READINGS
+    except ImportError:
+        return ("paper",)
+    return tuple(READINGS)
+
+
+def flatten(tree: Mapping[str, Any], prefix: str) -> dict[str, float]:
+    """The numbers of a nested summary, keyed by their dotted path under ``prefix``.
+
+    Parameters
+    ----------
+    tree : mapping
+        A JSON-like summary (nested dicts; lists, strings and booleans are left out).
+    prefix : str
+        The first part of every key (the experiment's name).
+
+    Returns
+    -------
+    dict of str to float
+        ``{"prefix.a.b": value}``; None becomes NaN.
+    """
+    out: dict[str, float] = {}
+    for k, v in tree.items():
+        key = f"{prefix}.{k}"
+        if isinstance(v, Mapping):
+            out.update(flatten(v, key))
+        elif v is None:
+            out[key] = math.nan
+        elif isinstance(v, int | float | np.integer | np.floating) and not isinstance(
+            v, bool | np.bool_
+        ):
+            out[key] = float(v)
+    return out
+
+
+def _kw(reading: str) -> dict[str, Any]:
+    """``reading=`` for the library, left out for ``"paper"`` (the default everywhere)."""
+    return {} if reading == "paper" else {"reading": reading}
+
+
+def map_summary(reading: str = "paper") -> tuple[Any, dict[str, Any]]:
+    """The SOIE map over own x partner biases 0..7 deg and lambda* in the four conditions.
+
+    Parameters
+    ----------
+    reading : str
+        The model reading (:mod:`soie.readings`).
+
+    Returns
+    -------
+    ImpedanceMap, dict
+        The map, and the summary: ``stiffness_Nm_per_rad`` and ``lambda`` by human-robot
+        condition (SN, SS, NS, NN), the map's ``own_effect_Nm_per_rad`` and
+        ``partner_effect_Nm_per_rad`` (:meth:`~soie.impedance_map.ImpedanceMap.effect_sizes`),
+        ``map_min_lambda`` and ``map_max_lambda``.
+    """
+    from soie.impedance_map import impedance_map
+    from soie.optimize import optimal_impedance
+    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
+
+    params = paper_defaults()
+    biases = np.arange(8.0)
+    m = impedance_map(biases, biases, params, **_kw(reading))
+    hr = {
+        name: optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu), **_kw(reading))
+        for name, (nu, mu) in HUMAN_ROBOT_CONDITIONS.items()
+    }
+    summary = {
+        "reading": reading,
+        "stiffness_Nm_per_rad": {c: r.stiffness_Nm_per_rad for c, r in hr.items()},
+        "lambda": {c: r.lambda_ for c, r in hr.items()},
+        **m.effect_sizes(),
+        "map_min_lambda": m.lambda_min,
+        "map_max_lambda": m.lambda_max,
+    }
+    return m, summary
+
+
+def part_verdicts(
+    part: str, summary: Mapping[str, Any], claims: Iterable[Claim] | None = None
+) -> list[tuple[Claim, Verdict]]:
+    """The claims of one experiment judged on its summary (what the report shows).
+
+    Parameters
+    ----------
+    part : str
+        One of :data:`PARTS`.
+    summary : mapping
+        The experiment's summary (``summary.json``; :func:`map_summary` for ``"map"``).
+    claims : iterable of Claim, optional
+        Default: the claims of :data:`soie.paper.CLAIMS` whose experiment is ``part``.
+
+    Returns
+    -------
+    list of (Claim, Verdict)
+        In the order of the claims.
+    """
+    if part not in PARTS:
+        raise InputError(f"unknown part {part!r}: choose from {', '.join(PARTS)}")
+    chosen = (
+        [c for c in paper.CLAIMS.values() if c.experiment == part] if claims is None else claims
+    )
+    measured = flatten(summary, part)
+    return [(c, evaluate(c, measured)) for c in chosen]
+
+
+# ----------------------------------------------------------------------------- measuring
+
+
+def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) -> dict[str, Any]:
+    from soie.experiments.robot_robot import run_robot_robot
+    from soie.sim.dyad import DyadParams
+    from soie.sim.hi5 import RelaxedHand
+
+    dyad = DyadParams(hand_2=RelaxedHand()) if variant == "hand" else DyadParams()
+    r = run_robot_robot(seed=seed, quick=quick, impedance_map=imap, dyad=dyad)
+    return r.summary
+
+
+def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
+    from soie.experiments.human_human import run_human_human
+
+    return run_human_human(seed=seed, quick=quick).summary
+
+
+def _human_robot(reading: str, seed: int, quick: bool) -> dict[str, Any]:
+    from soie.experiments.human_robot import run_human_robot
+
+    return run_human_robot(seed=seed, quick=quick).summary
+
+
+def measure(
+    reading_names: Sequence[str],
+    *,
+    quick: bool = False,
+    seed: int = 0,
+    variants: Sequence[str] = VARIANTS,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[dict[tuple[str, str], dict[str, float]], dict[str, float]]:
+    """Run every experiment for every reading and variant; flatten the summaries.
+
+    Parameters
+    ----------
+    reading_names : sequence of str
+        Model readings (:func:`readings`).
+    quick : bool
+        Smaller designs through the same code paths: robot-robot biases 0, 3, 7 deg (27
+        trials per variant), a smaller human-human swarm, 4 simulated participants.
+    seed : int
+        Root seed of every experiment.
+    variants : sequence of str
+        Robot-robot variants, a subset of :data:`VARIANTS`.
+    progress : callable, optional
+        Called with a short label before each step.
+
+    Returns
+    -------
+    cases : dict
+        ``{(reading, variant): measured}``: the map, human-human and human-robot values under
+        variant ``""``, the robot-robot values under each variant.
+    seconds : dict
+        Wall time of each step, s (keys ``"<part> <reading>[ <variant>]"``).
+    """
+    bad = [v for v in variants if v not in VARIANTS]
+    if bad or not variants:
+        raise InputError(f"variants must be some of {', '.join(VARIANTS)}, got {variants!r}")
+    known = readings()
+    unknown = [r for r in reading_names if r not in known]
+    if unknown or not reading_names:
+        raise InputError(
+            f"unknown reading(s) {', '.join(unknown) or '(none)'}: choose from {', '.join(known)}"
+        )
+    say = progress or (lambda _label: None)
+    cases: dict[tuple[str, str], dict[str, float]] = {}
+    seconds: dict[str, float] = {}
+
+    def step(label: str, fn: Callable[[], Any]) -> Any:
+        say(label)
+        t0 = time.perf_counter()
+        out = fn()
+        seconds[label] = time.perf_counter() - t0
+        return out
+
+    for reading in reading_names:
+        imap, msum = step(f"map {reading}", partial(map_summary, reading))
+        base = flatten(msum, "map")
+        hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
+        base.update(flatten(hh, "human_human"))
+        hr = step(f"human_robot {reading}", partial(_human_robot, reading, seed, quick))
+        base.update(flatten(hr, "human_robot"))
+        cases[(reading, "")] = base
+        for variant in variants:
+            label = f"robot_robot {reading} {variant}"
+            rr = step(label, partial(_robot_robot, reading, variant, imap, seed, quick))
+            cases[(reading, variant)] = flatten(rr, "robot_robot")
+    return cases, seconds
+
+
+# ------------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True, eq=False)
+class ClaimsResult:
+    """Every claim judged in every case.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per (claim, reading, variant), the columns of :data:`COLUMNS`.
+    summary : dict
+        :func:`soie.claims.summarise` of the rows: held and failed per reading.
+    measured : dict
+        The measured values of each case, ``{"reading/variant": {key: value}}``.
+    settings : dict
+        ``quick``, ``seed``, ``readings``, ``variants`` and the wall time of each step (s).
+    """
+
+    table: pd.DataFrame
+    summary: dict[str, Any]
+    measured: dict[str, dict[str, float]]
+    settings: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON of ``soie claims --json``: keys ``claims`` (the rows) and ``summary``."""
+        return jsonable(
+            {
+                "claims": self.table.to_dict(orient="records"),
+                "summary": self.summary,
+                "settings": self.settings,
+            }
+        )
+
+    def save(self, out_dir: str | Path, *, figure: Any | None = None) -> dict[str, Path]:
+        """Write ``claims.csv``, ``claims.parquet``, ``measured.json``, ``claims.json``.
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Output folder (created if missing).
+        figure : matplotlib.figure.Figure, optional
+            The matrix (:func:`soie.figures.claims.matrix_figure` of :attr:`table`), written
+            as ``claims_matrix.png``.
+
+        Returns
+        -------
+        dict of str to pathlib.Path
+            The files written, by kind.
+        """
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a folder: give a folder path")
+        paths = {
+            "csv": write_frame(self.table, out / "claims.csv"),
+            "parquet": write_frame(self.table, out / "claims.parquet"),
+            "measured": atomic_write_json(out / "measured.json", jsonable(self.measured)),
+        }
+        if figure is not None:
+            paths["matrix"] = write_figure(figure, out / "claims_matrix.png")
+        paths["json"] = atomic_write_json(out / "claims.json", self.to_json())
+        return paths
+
+
+def claims_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
+    """Rows of :func:`soie.claims.evaluate_cases` as the claims table (:data:`COLUMNS`)."""
+    df = pd.DataFrame(list(rows), columns=list(COLUMNS))
+    df["holds"] = df["holds"].astype(bool)
+    return df
+
+
+def run_claims(
+    *,
+    reading_names: Sequence[str] | None = None,
+    quick: bool = False,
+    seed: int = 0,
+    variants: Sequence[str] = VARIANTS,
+    claims: Iterable[Claim] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ClaimsResult:
+    """Measure, then judge every claim per reading and variant.
+
+    Parameters
+    ----------
+    reading_names : sequence of str, optional
+        Model readings; all of :func:`readings` by default.
+    quick : bool
+        Smaller designs through the same code paths (see :func:`measure`).
+    seed : int
+        Root seed.
+    variants : sequence of str
+        Robot-robot variants (:data:`VARIANTS`).
+    claims : iterable of Claim, optional
+        Default: every claim of :data:`soie.paper.CLAIMS`.
+    progress : callable, optional
+        Called with a label before each step.
+
+    Returns
+    -------
+    ClaimsResult
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+    names = tuple(readings() if reading_names is None else reading_names)
+    t0 = time.perf_counter()
+    cases, seconds = measure(
+        names, quick=quick, seed=int(seed), variants=variants, progress=progress
+    )
+    rows = evaluate_cases(list(paper.CLAIMS.values()) if claims is None else claims, cases)
+    seconds["total"] = time.perf_counter() - t0
+    return ClaimsResult(
+        table=claims_table(rows),
+        summary=summarise(rows),
+        measured={f"{r}/{v}" if v else r: m for (r, v), m in cases.items()},
+        settings={
+            "quick": bool(quick),
+            "seed": int(seed),
+            "readings": list(names),
+            "variants": list(variants),
+            "seconds": seconds,
+        },
+    )
