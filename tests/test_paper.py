@@ -110,6 +110,12 @@ def test_unknown_keys_say_what_exists() -> None:
 
 
 def test_paper_is_core_it_imports_only_private_helpers() -> None:
+    import soie.claims
+
+    tree = ast.parse(Path(soie.claims.__file__).read_text(encoding="utf-8"))
+    assert not [
+        n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
+    ], "soie.claims imports nothing of soie"
     tree = ast.parse(Path(paper.__file__).read_text(encoding="utf-8"))
     imported = {
         n.module
@@ -123,4 +129,5 @@ def test_paper_is_core_it_imports_only_private_helpers() -> None:
         for a in n.names
         if a.name.startswith("soie")
     }
-    assert imported <= {"soie._errors"}
+    # The quoted sentences and the criteria of the claims are core modules too.
+    assert imported <= {"soie._errors", "soie._sentences", "soie.claims"}

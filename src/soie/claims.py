@@ -381,46 +381,50 @@ def evaluate(claim: Claim | Criterion, measured: Mapping[str, float]) -> Verdict
     return criterion.judge(measured)
 
 
-def verdict_word(holds: bool) -> str:
-    """``"holds"`` or ``"fails"``: the only place the words are written.
+def verdict_word(holds: bool | None) -> str:
+    """``"holds"``, ``"fails"`` or ``"not modelled"``: the only place the words are written.
 
     Parameters
     ----------
-    holds : bool
-        :attr:`Verdict.holds`.
+    holds : bool or None
+        :attr:`Verdict.holds`; None where the reading does not model the experiment.
 
     Returns
     -------
     str
     """
-    return "holds" if holds else "fails"
+    return "not modelled" if holds is None else "holds" if holds else "fails"
 
 
-def verdict_mark(holds: bool) -> str:
-    """``"✓"`` or ``"✗"``: the mark of a verdict in tables.
+def verdict_mark(holds: bool | None) -> str:
+    """``"✓"``, ``"✗"`` or ``"–"`` (not modelled): the mark of a verdict in tables.
 
     Parameters
     ----------
-    holds : bool
-        :attr:`Verdict.holds`.
+    holds : bool or None
+        :attr:`Verdict.holds`; None where the reading does not model the experiment.
 
     Returns
     -------
     str
     """
-    return "✓" if holds else "✗"
+    return "–" if holds is None else "✓" if holds else "✗"
 
 
 def evaluate_cases(
     claims: Iterable[Claim],
     cases: Mapping[tuple[str, str], Mapping[str, float]],
+    *,
+    unmodelled: Iterable[tuple[str, str]] = (),
 ) -> list[dict[str, Any]]:
     """Judge every claim in every case whose measurement has all its keys.
 
     A case is ``(reading, variant)``: the model reading that chose the impedance and the
     experiment variant (``"hand"`` / ``"no_hand"`` for the robot-robot experiment; ``""``
     where there is none). A claim is judged in each case whose dict has every key it reads;
-    each reading must give it at least one case.
+    each reading must give it at least one case, unless ``(reading, experiment)`` is in
+    ``unmodelled``: then its one row has ``holds`` None and ``measured_text``
+    ``"not modelled"`` (neither held nor failed).
 
     Parameters
     ----------
@@ -428,6 +432,8 @@ def evaluate_cases(
         What to judge.
     cases : mapping of (str, str) to mapping of str to float
         The measured values of each case.
+    unmodelled : iterable of (str, str)
+        ``(reading, experiment)`` pairs that the reading does not model.
 
     Returns
     -------
@@ -443,11 +449,16 @@ def evaluate_cases(
         keys missing from that reading's cases).
     """
     readings = list(dict.fromkeys(r for r, _ in cases))
+    skip = set(unmodelled)
     rows: list[dict[str, Any]] = []
     for claim in claims:
         for reading in readings:
             mine = [(v, m) for (r, v), m in cases.items() if r == reading]
             hit = [(v, m) for v, m in mine if all(k in m for k in claim.keys)]
+            if (reading, claim.experiment) in skip:
+                rows.append(_row(claim, reading, "", Verdict(False, math.nan, "not modelled")))
+                rows[-1]["holds"] = None
+                continue
             if not hit:
                 have = set().union(*(set(m) for _, m in mine)) if mine else set()
                 missing = [k for k in claim.keys if k not in have]
@@ -455,26 +466,26 @@ def evaluate_cases(
                     f"claim {claim.key!r}: reading {reading!r} has no case with "
                     f"{', '.join(missing) or 'all its keys together'}"
                 )
-            for variant, m in hit:
-                v = evaluate(claim, m)
-                rows.append(
-                    {
-                        "claim": claim.key,
-                        "title": claim.title,
-                        "experiment": claim.experiment,
-                        "reading": reading,
-                        "variant": variant,
-                        "measured": v.measured,
-                        "measured_text": v.text,
-                        "paper": claim.paper,
-                        "paper_value": claim.paper_value,
-                        "holds": v.holds,
-                        "criterion": claim.criterion.describe(),
-                        "kind": claim.criterion.kind,
-                        "source": claim.source,
-                    }
-                )
+            rows += [_row(claim, reading, v, evaluate(claim, m)) for v, m in hit]
     return rows
+
+
+def _row(claim: Claim, reading: str, variant: str, v: Verdict) -> dict[str, Any]:
+    return {
+        "claim": claim.key,
+        "title": claim.title,
+        "experiment": claim.experiment,
+        "reading": reading,
+        "variant": variant,
+        "measured": v.measured,
+        "measured_text": v.text,
+        "paper": claim.paper,
+        "paper_value": claim.paper_value,
+        "holds": v.holds,
+        "criterion": claim.criterion.describe(),
+        "kind": claim.criterion.kind,
+        "source": claim.source,
+    }
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -488,19 +499,20 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     Returns
     -------
     dict
-        ``{reading: {"held": int, "failed": int, "variants": {variant: {"held", "failed"}}}}``
-        where a variant counts its own rows and the rows without a variant (``""``), so each
-        variant's counts cover every claim once.
+        ``{reading: {"held", "failed", "not_modelled", "variants": {variant: {...}}}}``
+        (counts of rows) where a variant counts its own rows and the rows without a variant
+        (``""``), so each variant's counts cover every claim once.
     """
+
+    def count(sel: list[Mapping[str, Any]]) -> dict[str, int]:
+        judged = [r["holds"] for r in sel if r["holds"] is not None]
+        held = sum(bool(h) for h in judged)
+        return {"held": held, "failed": len(judged) - held, "not_modelled": len(sel) - len(judged)}
+
     out: dict[str, dict[str, Any]] = {}
     for reading in dict.fromkeys(str(r["reading"]) for r in rows):
         mine = [r for r in rows if r["reading"] == reading]
-        held = sum(bool(r["holds"]) for r in mine)
         variants = [v for v in dict.fromkeys(str(r["variant"]) for r in mine) if v]
-        per: dict[str, dict[str, int]] = {}
-        for variant in variants:
-            sel = [r for r in mine if r["variant"] in ("", variant)]
-            h = sum(bool(r["holds"]) for r in sel)
-            per[variant] = {"held": h, "failed": len(sel) - h}
-        out[reading] = {"held": held, "failed": len(mine) - held, "variants": per}
+        per = {v: count([r for r in mine if r["variant"] in ("", v)]) for v in variants}
+        out[reading] = {**count(mine), "variants": per}
     return out

@@ -118,7 +118,7 @@ def claims_command(args: argparse.Namespace) -> int:
         print_json(payload)
         return 0
     lines = [
-        f"{r}: {s['held']} held, {s['failed']} failed"
+        f"{r}: {s['held']} held, {s['failed']} failed, {s['not_modelled']} not modelled"
         + "".join(f"; {v}: {c['held']}/{c['held'] + c['failed']}" for v, c in s["variants"].items())
         for r, s in summary.items()
     ]

@@ -99,6 +99,7 @@ def predict_conditions(
     *,
     wrist: WristParams,
     cost: CostParams,
+    reading: str = "paper",
 ) -> tuple[FloatArray, FloatArray]:
     """lambda* and predicted error of P hyper-parameter sets in C conditions, batched.
 
@@ -118,6 +119,8 @@ def predict_conditions(
         The human SOIE agent.
     cost : CostParams
         The cost (Q, horizon).
+    reading : {"paper", "plant"}
+        The one-agent reading of the model (:func:`soie.sim.human.soie_lambda`).
 
     Returns
     -------
@@ -131,8 +134,8 @@ def predict_conditions(
     own = s + (n - s) * own_n
     partner = s + (n - s) * par_n
     r = np.broadcast_to(np.asarray(effort_weight, dtype=float)[:, None], own.shape)
-    lam = soie_lambda(own, partner, r, wrist=wrist, cost=cost)
-    err = predicted_error_deg(own, partner, lam, wrist=wrist, cost=cost)
+    lam = soie_lambda(own, partner, r, wrist=wrist, cost=cost, reading=reading)
+    err = predicted_error_deg(own, partner, lam, wrist=wrist, cost=cost, reading=reading)
     return lam, err
 
 
@@ -142,6 +145,7 @@ def predict_human_human(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     conditions: tuple[str, ...] = CONDITIONS,
+    reading: str = "paper",
 ) -> pd.DataFrame:
     """SOIE's cocontraction and tracking error in each human-human condition.
 
@@ -155,6 +159,8 @@ def predict_human_human(
         Paper defaults.
     conditions : tuple of str
         A subset of :data:`~soie.experiments.human_data.CONDITIONS`.
+    reading : {"paper", "plant"}
+        The one-agent reading of the model (:func:`soie.sim.human.soie_lambda`).
 
     Returns
     -------
@@ -173,6 +179,7 @@ def predict_human_human(
         conds,
         wrist=w,
         cost=c,
+        reading=reading,
     )
     own = [condition_biases(k, h.sharp_bias_deg, h.noisy_bias_deg) for k in conds]
     return pd.DataFrame(
@@ -530,6 +537,7 @@ def run_human_human(
     quick: bool = False,
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
+    reading: str = "paper",
 ) -> HumanHumanResult:
     """Fig. 3: the SOIE prediction and its fit to human-human data.
 
@@ -546,6 +554,10 @@ def run_human_human(
         A smaller swarm (12 particles, 25 iterations).
     wrist, cost : optional
         The model.
+    reading : {"paper", "plant"}
+        The one-agent reading of the prediction (:func:`predict_human_human`); the fit to
+        the data keeps the paper's model (the shipped synthetic set was made with it). The
+        summary carries it under ``reading``.
 
     Returns
     -------
@@ -565,9 +577,9 @@ def run_human_human(
     else:
         df = read_human_data(data)
         label = str(data)
+    pred = predict_human_human(h, wrist=wrist, cost=cost, reading=reading)
     n_particles, n_iter = (12, 25) if quick else (24, 60)
     fit = fit_human(df, seed=seed, n_particles=n_particles, n_iter=n_iter, wrist=wrist, cost=cost)
-    pred = predict_human_human(h, wrist=wrist, cost=cost)
     return HumanHumanResult(
         prediction=pred,
         hyper=h,
@@ -575,4 +587,5 @@ def run_human_human(
         data_label=label,
         synthetic=is_synthetic(df),
         truth=truth,
+        extra={"reading": reading},
     )

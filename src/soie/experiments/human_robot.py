@@ -86,7 +86,9 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
     soie: dict[str, Any] = {}
     for cond in CONDITIONS:
         own, partner = HUMAN_ROBOT_CONDITIONS[cond]
-        r = optimal_impedance(s.soie.with_(own_bias_deg=own, partner_bias_deg=partner))
+        r = optimal_impedance(
+            s.soie.with_(own_bias_deg=own, partner_bias_deg=partner), reading=s.reading
+        )
         soie[cond] = (own, partner, r)
     if s.hic == "sn":
         hic_lambda = soie["SN"][2].lambda_
@@ -94,7 +96,7 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
         from soie.impedance_map import impedance_map
 
         grid = np.arange(8.0)
-        hic_lambda = impedance_map(grid, grid, s.soie).lambda_max
+        hic_lambda = impedance_map(grid, grid, s.soie, reading=s.reading).lambda_max
     rho = s.soie.agent.rho_s
     for cond in CONDITIONS:
         own, partner, r = soie[cond]

@@ -42,6 +42,7 @@ from soie.analysis.metrics import rms, rms_error
 from soie.experiments.protocol import CalibrationResult, TrialSpec
 from soie.model import DEG_PER_RAD
 from soie.params import SOIEParams, paper_defaults
+from soie.readings import check_reading
 from soie.sim.dyad import DyadParams, simulate_dyad
 from soie.sim.emg import muscle_torques, synthetic_muscle_emg
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
@@ -77,6 +78,9 @@ class HumanRobotSettings:
         The HIC stiffness: SN's SOIE stiffness (``"sn"``, the paper's HIC) or the largest
         stiffness of the 0-7 x 0-7 deg impedance map (``"map_max"``); see
         :func:`soie.experiments.human_robot.robot_gains`.
+    reading : {"paper", "plant", "dyad"}
+        The reading of the model that picks the robot's SOIE impedance (and the HIC, which
+        is derived from it): :mod:`soie.readings`; ``"paper"`` by default.
     chunk_trials : int
         Trials simulated together (memory vs speed; results do not depend on it).
     emg_fs_hz : float
@@ -95,6 +99,7 @@ class HumanRobotSettings:
     cloud: DotCloud = field(default_factory=DotCloud)
     soie: SOIEParams = field(default_factory=paper_defaults)
     hic: Literal["sn", "map_max"] = "sn"
+    reading: str = "paper"
     chunk_trials: int = 360
     emg_fs_hz: float = 100.0
     samples: Literal["figure", "all", "none"] = "figure"
@@ -102,6 +107,7 @@ class HumanRobotSettings:
     def __post_init__(self) -> None:
         if self.hic not in ("sn", "map_max"):
             raise InputError(f"hic must be 'sn' or 'map_max', got {self.hic!r}")
+        check_reading(self.reading)
         if self.samples not in ("figure", "all", "none"):
             raise InputError(f"samples must be 'figure', 'all' or 'none', got {self.samples!r}")
         if (

@@ -105,6 +105,7 @@ def summarise(
         "seed": seed,
         "quick": quick,
         "hic": settings.hic,
+        "reading": settings.reading,
         "stiffness_Nm_per_rad": stiff,
         "hic_stiffness_Nm_per_rad": stiff_of[("HIC", "SN")],
         "robot_error_reduction_deg": {c: robot_red[c] for c in ("NS", "NN")},

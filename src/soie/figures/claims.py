@@ -17,6 +17,7 @@ __all__ = ["cell_label", "matrix_figure"]
 
 _HOLDS = "#4caf50"
 _FAILS = "#e57373"
+_NONE = "#d0d0d0"
 _VARIANT_LABEL = {"hand": "hand", "no_hand": "no hand"}
 
 
@@ -50,7 +51,8 @@ def matrix_figure(table: pd.DataFrame, *, title: str | None = None) -> Any:
     """Claims (rows) x readings (columns), each cell coloured holds / fails.
 
     A robot-robot claim has one row per variant (``[hand]``, ``[no hand]``). Each cell
-    shows :func:`cell_label` of its measured value; green holds, red fails.
+    shows :func:`cell_label` of its measured value; green holds, red fails, grey where the
+    reading does not model the experiment.
 
     Parameters
     ----------
@@ -81,9 +83,14 @@ def matrix_figure(table: pd.DataFrame, *, title: str | None = None) -> Any:
             cell = cells.get((claim, variant, reading))
             if cell is None:
                 continue
-            colour = _HOLDS if bool(cell["holds"]) else _FAILS
+            holds = cell["holds"]
+            colour = _NONE if holds is None else _HOLDS if bool(holds) else _FAILS
             ax.add_patch(Rectangle((j, i), 1, 1, facecolor=colour, edgecolor="white"))
-            label = cell_label(str(cell["kind"]), float(cell["measured"]))
+            label = (
+                "not modelled"
+                if holds is None
+                else cell_label(str(cell["kind"]), float(cell["measured"]))
+            )
             ax.text(j + 0.5, i + 0.5, label, ha="center", va="center", fontsize=7)
     ax.set_xlim(0, n_c)
     ax.set_ylim(n_r, 0)
@@ -95,10 +102,11 @@ def matrix_figure(table: pd.DataFrame, *, title: str | None = None) -> Any:
     for side in ax.spines.values():
         side.set_visible(False)
     if title is None:
-        held = table.groupby("reading", sort=False)["holds"].agg(["sum", "size"])
-        title = "claims held: " + ", ".join(
-            f"{r} {int(h['sum'])}/{int(h['size'])}" for r, h in held.iterrows()
-        )
+        parts = []
+        for r, g in table.groupby("reading", sort=False):
+            judged = [bool(h) for h in g["holds"] if h is not None]
+            parts.append(f"{r} {sum(judged)}/{len(judged)}")
+        title = "claims held / judged: " + ", ".join(parts)
     ax.set_title(title, fontsize=9, pad=18)
     fig.tight_layout()
     return fig

@@ -42,6 +42,7 @@ from soie.claims import Claim, Verdict, evaluate, evaluate_cases, summarise
 __all__ = [
     "COLUMNS",
     "PARTS",
+    "UNMODELLED",
     "VARIANTS",
     "ClaimsResult",
     "claims_table",
@@ -57,6 +58,9 @@ __all__ = [
 PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_robot")
 #: Robot-robot variants: the relaxed hand in handle 2, or no hand (the setup before it).
 VARIANTS: tuple[str, ...] = ("hand", "no_hand")
+#: (reading, experiment) pairs a reading does not model: the human-human prediction is a
+#: one-agent model (paper and plant readings); a two-human dyad is not built yet.
+UNMODELLED: frozenset[tuple[str, str]] = frozenset({("dyad", "human_human")})
 #: Columns of ``claims.csv`` / ``claims.parquet``, in order.
 COLUMNS: tuple[str, ...] = (
     "claim",
@@ -200,13 +204,15 @@ def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) 
 def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
     from soie.experiments.human_human import run_human_human
 
-    return run_human_human(seed=seed, quick=quick).summary
+    return run_human_human(seed=seed, quick=quick, reading=reading).summary
 
 
 def _human_robot(reading: str, seed: int, quick: bool) -> dict[str, Any]:
     from soie.experiments.human_robot import run_human_robot
+    from soie.experiments.human_robot_sim import HumanRobotSettings
 
-    return run_human_robot(seed=seed, quick=quick).summary
+    settings = HumanRobotSettings(reading=reading)
+    return run_human_robot(seed=seed, quick=quick, settings=settings).summary
 
 
 def measure(
@@ -264,8 +270,9 @@ def measure(
     for reading in reading_names:
         imap, msum = step(f"map {reading}", partial(map_summary, reading))
         base = flatten(msum, "map")
-        hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
-        base.update(flatten(hh, "human_human"))
+        if (reading, "human_human") not in UNMODELLED:
+            hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
+            base.update(flatten(hh, "human_human"))
         hr = step(f"human_robot {reading}", partial(_human_robot, reading, seed, quick))
         base.update(flatten(hr, "human_robot"))
         cases[(reading, "")] = base
@@ -341,9 +348,21 @@ class ClaimsResult:
 
 
 def claims_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
-    """Rows of :func:`soie.claims.evaluate_cases` as the claims table (:data:`COLUMNS`)."""
+    """Rows of :func:`soie.claims.evaluate_cases` as the claims table (:data:`COLUMNS`).
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The rows.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``holds`` as Python True / False / None (not modelled).
+    """
     df = pd.DataFrame(list(rows), columns=list(COLUMNS))
-    df["holds"] = df["holds"].astype(bool)
+    df["holds"] = [None if h is None else bool(h) for h in df["holds"]]
+    df["holds"] = df["holds"].astype(object)
     return df
 
 
@@ -384,7 +403,8 @@ def run_claims(
     cases, seconds = measure(
         names, quick=quick, seed=int(seed), variants=variants, progress=progress
     )
-    rows = evaluate_cases(list(paper.CLAIMS.values()) if claims is None else claims, cases)
+    chosen = list(paper.CLAIMS.values()) if claims is None else claims
+    rows = evaluate_cases(chosen, cases, unmodelled=UNMODELLED)
     seconds["total"] = time.perf_counter() - t0
     return ClaimsResult(
         table=claims_table(rows),

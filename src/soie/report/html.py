@@ -21,7 +21,7 @@ __all__ = ["Comparison", "ReportSection", "render_report"]
 
 @dataclass(frozen=True)
 class Comparison:
-    """One result: the paper's value and soie's, with a note on agreement.
+    """One result: the paper's value and soie's, with a note (the evaluator's verdict).
 
     Attributes
     ----------
@@ -32,7 +32,7 @@ class Comparison:
     soie : str
         soie's value.
     note : str
-        Whether it agrees, and why not if it does not.
+        For a claim, :func:`soie.claims.verdict_word` of its evaluation; else a remark.
     """
 
     quantity: str

@@ -66,7 +66,8 @@ def read_claims(path: str | Path) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        ``variant`` as text ("" where there is none), ``holds`` as bool.
+        ``variant`` as text ("" where there is none), ``holds`` as True / False / None
+        (not modelled).
 
     Raises
     ------
@@ -82,14 +83,23 @@ def read_claims(path: str | Path) -> pd.DataFrame:
     if missing:
         raise InputError(f"{p} is not a claims table: it lacks {', '.join(missing)}")
     df["variant"] = df["variant"].fillna("").astype(str)
-    df["holds"] = df["holds"].map(lambda v: str(v).strip().lower() in ("true", "1"))
+    df["holds"] = [_holds(v) for v in df["holds"]]
+    df["holds"] = df["holds"].astype(object)
     df["measured"] = pd.to_numeric(df["measured"], errors="coerce")
     return df
 
 
+def _holds(v: Any) -> bool | None:
+    text = str(v).strip().lower()
+    if v is None or text in ("", "nan", "none", "<na>"):
+        return None
+    return text in ("true", "1")
+
+
 def _cell(row: Mapping[Any, Any]) -> str:
     text = str(row["measured_text"]).replace("|", "\\|")
-    return f"{verdict_mark(bool(row['holds']))} {text}"
+    h = row["holds"]
+    return f"{verdict_mark(None if h is None else bool(h))} {text}"
 
 
 def _esc(text: Any) -> str:
@@ -99,17 +109,24 @@ def _esc(text: Any) -> str:
 def _counts(df: pd.DataFrame) -> list[str]:
     readings = list(dict.fromkeys(df["reading"]))
     variants = [v for v in dict.fromkeys(df["variant"]) if v]
-    head = ["reading", "claims held", "claims failed"]
-    head += [f"held / all, {_VARIANT.get(v, v)}" for v in variants]
+    head = ["reading", "claims held", "claims failed", "not modelled"]
+    head += [f"held / judged, {_VARIANT.get(v, v)}" for v in variants]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in readings:
         mine = df[df["reading"] == r]
-        cells = [f"`{r}`", str(int(mine["holds"].sum())), str(int((~mine["holds"]).sum()))]
+        held, judged = _tally(mine["holds"])
+        cells = [f"`{r}`", str(held), str(judged - held), str(len(mine) - judged)]
         for v in variants:
-            sel = mine[mine["variant"].isin(["", v])]
-            cells.append(f"{int(sel['holds'].sum())} / {len(sel)}")
+            h, n = _tally(mine[mine["variant"].isin(["", v])]["holds"])
+            cells.append(f"{h} / {n}")
         lines.append("| " + " | ".join(cells) + " |")
     return lines
+
+
+def _tally(holds: pd.Series) -> tuple[int, int]:
+    """(held, judged) of a ``holds`` column (None: not modelled)."""
+    judged = [bool(h) for h in holds if h is not None]
+    return sum(judged), len(judged)
 
 
 def _part_table(df: pd.DataFrame) -> list[str]:
@@ -165,7 +182,7 @@ def _both(table: pd.DataFrame, validate: Mapping[str, Any] | None) -> list[str]:
     if not validate:
         return []
     models = validate.get("models", {})
-    held = table.groupby("reading", sort=False)["holds"].sum()
+    held = pd.Series({r: _tally(g["holds"])[0] for r, g in table.groupby("reading", sort=False)})
     gap = {
         r: float(models[r]["median_cost_rel_gap"])
         for r in held.index

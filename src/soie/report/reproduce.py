@@ -42,11 +42,6 @@ PAPER: dict[str, Any] = {
 }
 
 
-def _stiffness_order(stiffness: dict[str, Any]) -> list[str]:
-    """Condition names from the stiffest to the softest."""
-    return sorted(stiffness, key=lambda c: -stiffness[c])
-
-
 def _fmt(x: Any, digits: int = 3) -> str:
     if isinstance(x, bool) or x is None:
         return str(x)
@@ -77,68 +72,36 @@ class _Part:
 # ---------------------------------------------------------------------------- the parts
 
 
-def _part_map(out: Path, seed: int, quick: bool) -> _Part:
-    from soie.impedance_map import impedance_map
-    from soie.optimize import optimal_impedance
-    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
+def _verdicts(part: str, summary: dict[str, Any]) -> list[Comparison]:
+    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`)."""
+    from soie.claims import verdict_word
+    from soie.report.claims import part_verdicts
 
-    params = paper_defaults()
-    biases = np.arange(8.0)
-    m = impedance_map(biases, biases, params)
-    m.save(out)
-    hr = {}
-    for name, (nu, mu) in HUMAN_ROBOT_CONDITIONS.items():
-        hr[name] = optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu))
-    eff = m.effect_sizes()
-    larger = (
-        "own"
-        if abs(eff["own_effect_Nm_per_rad"]) > abs(eff["partner_effect_Nm_per_rad"])
-        else "partner"
-    )
-    paper_k = PAPER["soie_stiffness_Nm_per_rad"]
-    rows = [
-        Comparison(
-            f"SOIE stiffness {c} (Nm/rad)",
-            _fmt(paper_k[c], 2),
-            _fmt(r.stiffness_Nm_per_rad, 2),
-            f"{100 * (r.stiffness_Nm_per_rad / paper_k[c] - 1):+.0f} %",
-        )
-        for c, r in hr.items()
+    return [
+        Comparison(c.title, c.paper, v.text, verdict_word(v.holds))
+        for c, v in part_verdicts(part, summary)
     ]
-    order = _stiffness_order({c: r.stiffness_Nm_per_rad for c, r in hr.items()})
-    paper_order = _stiffness_order(paper_k)
-    rows.append(
-        Comparison(
-            "stiffness ordering",
-            " > ".join(paper_order),
-            " > ".join(order),
-            "same" if order == paper_order else "differs",
-        )
-    )
-    rows.append(
-        Comparison(
-            "map: effect of own vs partner noise (Nm/rad over 0–7 deg)",
-            "stiffness falls with own noise, rises with partner noise; own matters more",
-            f"own {eff['own_effect_Nm_per_rad']:+.1f}, "
-            f"partner {eff['partner_effect_Nm_per_rad']:+.1f}",
-            f"directions as the paper; the {larger} effect is larger in the model",
-        )
-    )
-    summary = {
-        "stiffness_Nm_per_rad": {c: r.stiffness_Nm_per_rad for c, r in hr.items()},
-        "lambda": {c: r.lambda_ for c, r in hr.items()},
-        **eff,
-        "map_min_lambda": m.lambda_min,
-        "map_max_lambda": m.lambda_max,
-    }
+
+
+def _part_map(out: Path, seed: int, quick: bool) -> _Part:
+    from soie.params import paper_defaults
+    from soie.report.claims import map_summary
+
+    m, summary = map_summary("paper")
+    m.save(out)
     section = ReportSection(
         title="SOIE optimal impedance (Fig. 2A, Methods)",
-        comparisons=rows,
+        comparisons=_verdicts("map", summary),
         figures=[out / "impedance_map.png"],
-        params={"method": "exact", "grid": "101 points + 2 zoom levels", **_flat(params)},
+        params={
+            "method": "exact",
+            "grid": "101 points + 2 zoom levels",
+            **_flat(paper_defaults()),
+        },
         text=(
             "lambda* by exact moments of the zero-order-hold model (SPEC §2). The human-robot "
-            "conditions use robot own bias 0 / 7.01 deg and human partner bias 2.56 / 3.67 deg."
+            "conditions use robot own bias 0 / 7.01 deg and human partner bias 2.56 / 3.67 deg. "
+            "The verdicts are those of the claims in soie.paper, judged by soie.claims."
         ),
     )
     return _Part(section, summary)
@@ -161,57 +124,7 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
     r = run_robot_robot(seed=seed, quick=quick)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    paper = PAPER["robot_robot"]
-    rows = []
-    notes = {
-        "pearson_r": "not reproduced: the decoded target contains the sensed target (r ~ 1)",
-        "snr_db": "SOIE highest as in the paper; the constants' signs and order differ",
-        "delay_s": "not reproduced: no delay in a faithful 1 kHz model",
-    }
-    for key, label, unit in (
-        ("pearson_r", "decoded target vs target, Pearson r", ""),
-        ("snr_db", "SNR of the decoded target", " dB"),
-        ("delay_s", "delay of the prediction", " s"),
-    ):
-        for ctrl in ("soie", "high", "low"):
-            rows.append(
-                Comparison(
-                    f"{label} [{ctrl}]",
-                    _fmt(paper[key][ctrl], 2) + unit,
-                    _fmt(s[key][ctrl]) + unit,
-                    notes[key] if ctrl == "soie" else "",
-                )
-            )
-    eff = s["effort_rms_Nm"]
-    err = s["error_rms_deg"]
-    order_eff = eff["low"] < eff["soie"] < eff["high"]
-    rows.append(
-        Comparison(
-            "effort (RMS interaction torque)",
-            "low < SOIE < high (p < 0.001)",
-            f"low {_fmt(eff['low'])}, SOIE {_fmt(eff['soie'])}, high {_fmt(eff['high'])} Nm",
-            "same order" if order_eff else "order differs",
-        )
-    )
-    best = err["soie"] < min(err["low"], err["high"])
-    rows.append(
-        Comparison(
-            "tracking error (RMS, sum of both robots)",
-            "SOIE below both (p < 0.001)",
-            f"SOIE {_fmt(err['soie'])}, low {_fmt(err['low'])}, high {_fmt(err['high'])} deg",
-            "same" if best else "SOIE is not below both",
-        )
-    )
-    ediff = s["error_diff_vs_noise_diff_r"]
-    for ctrl in ("low", "high"):
-        rows.append(
-            Comparison(
-                f"error difference vs noise difference, r [{ctrl}]",
-                _fmt(paper["error_diff_vs_noise_diff_r"][ctrl]),
-                _fmt(ediff[ctrl] if isinstance(ediff, dict) else ediff),
-                "reproduced",
-            )
-        )
+    rows = _verdicts("robot_robot", s)
     figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
@@ -221,9 +134,9 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
         text=(
             "Two simulated Hi5 handles at 1 kHz joined by a 17.2 Nm/rad virtual spring. "
             "Measures are defined in docs/measures.md. The decoded target eta~ + tau/L "
-            "contains the sensed target itself, so with 0.05 deg noise its correlation with "
-            "the target is near 1 for every controller (SPEC §4): the paper's r and delay "
-            "contrasts are not reproduced by a faithful model of the stated setup."
+            "contains the sensed target itself (SPEC §4). Every verdict is a claim of "
+            "soie.paper judged on this run's summary; `soie claims` judges them under every "
+            "model reading, with and without the relaxed hand."
         ),
     )
     return _Part(section, s)
@@ -244,24 +157,7 @@ def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
     fit = s["fit"]
     hyper = s["hyper"]
     rows = [
-        Comparison(
-            "cocontraction falls with own visual noise",
-            "yes",
-            "yes" if pat["falls_with_own_noise"] else "no",
-            f"own-noise effect {pat['own_noise_effect']:+.2f} Nm",
-        ),
-        Comparison(
-            "cocontraction rises with the partner's visual noise",
-            "yes",
-            "yes" if pat["rises_with_partner_noise"] else "no",
-            f"partner-noise effect {pat['partner_noise_effect']:+.2f} Nm",
-        ),
-        Comparison(
-            "own noise has the larger effect on cocontraction",
-            "yes",
-            "yes" if pat["own_effect_larger"] else "no",
-            "as in the 8 x 8 map, the partner effect is larger in the model",
-        ),
+        *_verdicts("human_human", s),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
             "swarm fit of (sharp noise, noisy noise, effort weight) to the synthetic data",
@@ -293,38 +189,7 @@ def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
     r = run_human_robot(seed=seed, quick=quick)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    paper = PAPER["human_robot"]
-    red = s["robot_error_reduction_deg"]
-    dj = s["human_cost_difference"]
-    wj = s["wilcoxon"].get("J_h", {})
-    wr = s["wilcoxon"].get("robot_error_deg", {})
-    order = _stiffness_order(s["stiffness_Nm_per_rad"])
-    paper_order = _stiffness_order(PAPER["soie_stiffness_Nm_per_rad"])
-    rows = [
-        Comparison(
-            "robot stiffness ordering with SOIE",
-            " > ".join(paper_order),
-            " > ".join(order),
-            "same" if order == paper_order else "differs",
-        ),
-    ]
-    for c in ("NS", "NN"):
-        rows.append(
-            Comparison(
-                f"robot error reduction HIC - SOIE, {c} (deg)",
-                _fmt(paper["robot_error_reduction_deg"][c], 2) + " (p < 0.001)",
-                f"{_fmt(red[c], 2)} (Holm p {_fmt(wr.get(c, math.nan))})",
-            )
-        )
-    for c in ("NS", "NN"):
-        rows.append(
-            Comparison(
-                f"human cost J_h, SOIE - HIC, {c}",
-                f"lower with SOIE (p = {paper['human_cost_p'][c]})",
-                f"{_fmt(dj[c])} (Holm p {_fmt(wj.get(c, math.nan))})",
-                "same direction" if dj[c] < 0 else "differs",
-            )
-        )
+    rows = _verdicts("human_robot", s)
     section = ReportSection(
         title="Human-robot experiment (Fig. 4, S1, simulated participants)",
         comparisons=rows,
@@ -367,9 +232,8 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
                 f"robot stiffness {c}, two-agent fixed point (Nm/rad)",
                 _fmt(paper_k[c], 2),
                 f"{_fmt(k2, 2)} (one-agent {_fmt(k1, 2)}; {fp.status}, {fp.iterations} rounds)",
-                "moves away from the paper"
-                if abs(k2 - paper_k[c]) > abs(k1 - paper_k[c])
-                else "moves towards the paper",
+                f"{k2 - paper_k[c]:+.2f} Nm/rad from the paper's "
+                f"(one-agent {k1 - paper_k[c]:+.2f})",
             )
         )
     params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
@@ -381,7 +245,7 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
             "time-varying lambda(t), NS with a 5 deg initial error: cost",
             "(the paper proposes it; not computed)",
             f"{sched.cost_time_varying:.1f} vs constant {sched.cost_constant:.1f}",
-            f"{100 * saving:.0f} % lower, almost all in the first second",
+            f"time-varying / constant cost = {1.0 - saving:.2f}",
         )
     )
     fig = write_figure(schedule_figure(sched), out / "schedule_NS.png")
@@ -391,9 +255,9 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
         figures=[fig],
         params={"partner motor noise (Nm)": 0.2, "knots": 20 if quick else 30},
         text=(
-            "Both agents modelled: the partner's haptic noise is its closed-loop error, which "
-            "the spring pulls below its sensing bias, so the robot's best response is lower "
-            "than the one-agent optimum. lambda(t) on a knot grid, optimised over the exact "
+            "Both agents modelled: the partner's haptic noise is its closed-loop error, and "
+            "the robot's lambda is its best response to it (the table gives it beside the "
+            "one-agent optimum). lambda(t) on a knot grid, optimised over the exact "
             "moments with an adjoint gradient, starting from the constant optimum."
         ),
     )
@@ -505,7 +369,7 @@ def reproduce(
         **{f"version of {k}": v for k, v in versions.items()},
     }
     sections = [results[n].section for n in names]
-    page = render_report(sections, title="soie: the SOIE paper reproduced", meta=meta)
+    page = render_report(sections, title="soie: the SOIE paper and soie", meta=meta)
     report = atomic_write_text(out / "report.html", page)
     summary = {
         "seed": seed,

@@ -54,6 +54,7 @@ from soie._validate import check_fields, nonneg, positive
 from soie.cost import exact_cost
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.params import AgentParams, CostParams
+from soie.readings import check_reading, one_agent_noise
 from soie.search import optimize_conditions
 
 __all__ = [
@@ -313,6 +314,14 @@ def _noise(
     )
 
 
+def _reading_noise(noise: NoiseModel, reading: str) -> NoiseModel:
+    if check_reading(reading) == "dyad":
+        raise InputError(
+            "the human SOIE model is one-agent: it takes the paper or the plant reading"
+        )
+    return one_agent_noise(noise, reading)
+
+
 def soie_lambda(
     own_bias_deg: ArrayLike,
     partner_bias_deg: ArrayLike,
@@ -320,6 +329,7 @@ def soie_lambda(
     *,
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
+    reading: str = "paper",
 ) -> FloatArray:
     """lambda* of the human SOIE model for a batch of conditions and effort weights.
 
@@ -342,6 +352,9 @@ def soie_lambda(
         The SOIE agent (K_0, D_0, H, rho) and the noise stds.
     cost : CostParams, optional
         Q, horizon and grid (paper defaults); its ``effort_weight`` is only the reference.
+    reading : {"paper", "plant"}
+        The one-agent reading of the model (:func:`soie.readings.one_agent_noise`):
+        eq_mean as written (default) or with the plant's signs.
 
     Returns
     -------
@@ -366,7 +379,7 @@ def soie_lambda(
     cost_ref = replace(c, effort_weight=r_ref)
     scale = np.sqrt(r_ref / r.ravel())
     agent = LinearAgent.from_params(w.agent())
-    noise = _noise(w, own.ravel(), partner.ravel(), scale)
+    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), scale), reading)
     res = optimize_conditions(agent, noise, cost_ref)
     return np.asarray(res.lam, dtype=float).reshape(shape)
 
@@ -378,6 +391,7 @@ def predicted_error_deg(
     *,
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
+    reading: str = "paper",
 ) -> FloatArray:
     """Predicted RMS tracking error over the horizon, ``sqrt(mean_i (m_i^2 + P_i))``, deg.
 
@@ -392,6 +406,8 @@ def predicted_error_deg(
     lam : array_like
         lambda; broadcast with the biases.
     wrist, cost : optional
+        As :func:`soie_lambda`.
+    reading : {"paper", "plant"}
         As :func:`soie_lambda`.
 
     Returns
@@ -417,7 +433,7 @@ def predicted_error_deg(
         effort_weight=0.0,
     )
     agent = LinearAgent.from_params(w.agent())
-    noise = _noise(w, own.ravel(), partner.ravel(), np.ones(own.size))
+    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), np.ones(own.size)), reading)
     j = exact_cost(agent, noise, err_cost, a.ravel()[:, None])
     return np.sqrt(np.maximum(j, 0.0) / c.n_steps).reshape(shape)
 
