@@ -228,7 +228,7 @@ def _within(key: str, title: str, measured: str, paper_key: str, printed: str) -
     return Claim(key, title, crit, printed + unit, v.source, v.sentence, v.value)
 
 
-_M = "map.stiffness_Nm_per_rad"
+_M = "human_robot.stiffness_Nm_per_rad"
 _TT = "robot_robot.ttest"
 _W = "human_robot.wilcoxon"
 _HHP = "human_human.pattern"
@@ -249,19 +249,6 @@ def _order(measure: str, names: str, down: bool) -> Order:
 
 
 _CLAIMS: tuple[Claim, ...] = (
-    *(
-        _within(f"map.stiffness.{c}", f"SOIE stiffness {c}", f"{_M}.{c}", k, t)
-        for c, t in (("SN", "40.93"), ("SS", "29.12"), ("NS", "8.74"), ("NN", "11.20"))
-        for k in (f"human_robot.soie_stiffness_Nm_per_rad.{c}",)
-    ),
-    Claim(
-        "map.stiffness_order",
-        "stiffness ordering SN > SS > NN > NS",
-        Order(tuple(f"{_M}.{c}" for c in ("SN", "SS", "NN", "NS"))),
-        "SN > SS > NN > NS (40.93 > 29.12 > 11.20 > 8.74 Nm/rad)",
-        _F4A,
-        STIFF,
-    ),
     *(
         Claim(
             f"map.stiffness_{w}", f"stiffness {w.replace('_', ' ')}", c, p, _F2A, RR_MAP, reading=r
@@ -424,6 +411,19 @@ _CLAIMS: tuple[Claim, ...] = (
         _F3A,
         HH_MODEL,
         reading=_MORE + " (partner-noisy minus partner-sharp conditions > 0)",
+    ),
+    *(
+        _within(f"human_robot.stiffness.{c}", f"SOIE stiffness {c}", f"{_M}.{c}", k, t)
+        for c, t in (("SN", "40.93"), ("SS", "29.12"), ("NS", "8.74"), ("NN", "11.20"))
+        for k in (f"human_robot.soie_stiffness_Nm_per_rad.{c}",)
+    ),
+    Claim(
+        "human_robot.stiffness_order",
+        "stiffness ordering SN > SS > NN > NS",
+        Order(tuple(f"{_M}.{c}" for c in ("SN", "SS", "NN", "NS"))),
+        "SN > SS > NN > NS (40.93 > 29.12 > 11.20 > 8.74 Nm/rad)",
+        _F4A,
+        STIFF,
     ),
     *(
         Claim(

@@ -13,6 +13,7 @@ __all__ = ["register"]
 
 def register(sub: Any) -> None:
     """Add ``reproduce`` to an argparse subparsers object."""
+    from soie.readings import READINGS
     from soie.report.reproduce import PARTS
 
     p = sub.add_parser(
@@ -40,6 +41,13 @@ def register(sub: Any) -> None:
         metavar="PART",
         help=f"a subset of: {', '.join(PARTS)}",
     )
+    p.add_argument(
+        "--reading",
+        choices=list(READINGS),
+        default="paper",
+        metavar="NAME",
+        help=f"model reading of the parts: {', '.join(READINGS)} (default paper)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(handler=_reproduce)
 
@@ -53,6 +61,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         seed=args.seed,
         parts=None if args.parts is None else tuple(args.parts),
         progress=not args.no_progress,
+        reading=args.reading,
     )
     print(f"wrote {r.report} ({r.summary['seconds']['total']:.1f} s)")
     return 0

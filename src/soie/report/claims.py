@@ -3,15 +3,20 @@
 The measurement step runs the library's experiments and flattens their summaries into one
 dict of measured values per **case** ``(reading, variant)``:
 
-- ``map``: the SOIE impedance map over own x partner biases 0..7 deg and lambda* in the four
-  human-robot conditions (:func:`map_summary`), for the reading;
-- ``robot_robot``: :func:`~soie.experiments.robot_robot.run_robot_robot` with the reading's
-  map, once with the experimenter's relaxed hand in handle 2 (variant ``"hand"``) and once
-  without (``"no_hand"``);
+- ``robot_robot``: :func:`~soie.experiments.robot_robot.run_robot_robot` under the reading
+  (its default disturbance: motor noise :data:`soie.readings.DEFAULT_MOTOR_STD_NM`), once
+  with the experimenter's relaxed hand in handle 2 (variant ``"hand"``) and once without
+  (``"no_hand"``), both with the same map;
+- ``map``: that map's effect sizes (Fig. 2A; :func:`map_summary`);
 - ``human_human``: :func:`~soie.experiments.human_human.run_human_human` (the prediction
-  at Table I's hyper-parameters and its cocontraction and error patterns);
+  at Table I's hyper-parameters under the reading, its cocontraction and error patterns);
 - ``human_robot``: :func:`~soie.experiments.human_robot.run_human_robot` with simulated
-  participants.
+  participants, the robot's impedance chosen under the reading (its stiffness in the four
+  conditions is the Fig. 4A claims' measurement).
+
+A reading that does not model an experiment (:data:`UNMODELLED`: the human-human
+prediction is a one-agent model, so it has no ``dyad`` reading) gives its claims a row
+marked not modelled, neither held nor failed.
 
 A summary ``{"a": {"b": 1.0}}`` of part ``p`` becomes the key ``"p.a.b"``
 (:func:`flatten`; only numbers are kept, never the booleans an experiment computed about
@@ -80,11 +85,9 @@ COLUMNS: tuple[str, ...] = (
 
 
 def readings() -> tuple[str, ...]:
-    """The model readings soie knows (``soie.readings.READINGS``; ``("paper",)`` before it)."""
-    try:
-        from soie.readings import READINGS
-    except ImportError:
-        return ("paper",)
+    """The model readings soie knows (:data:`soie.readings.READINGS`)."""
+    from soie.readings import READINGS
+
     return tuple(READINGS)
 
 
@@ -117,47 +120,57 @@ def flatten(tree: Mapping[str, Any], prefix: str) -> dict[str, float]:
     return out
 
 
-def _kw(reading: str) -> dict[str, Any]:
-    """``reading=`` for the library, left out for ``"paper"`` (the default everywhere)."""
-    return {} if reading == "paper" else {"reading": reading}
+def map_summary(reading: str = "paper", imap: Any = None) -> tuple[Any, dict[str, Any]]:
+    """The robot-robot experiment's SOIE map (Fig. 2A) and lambda* in the human-robot conditions.
 
-
-def map_summary(reading: str = "paper") -> tuple[Any, dict[str, Any]]:
-    """The SOIE map over own x partner biases 0..7 deg and lambda* in the four conditions.
+    The map is the one :func:`~soie.experiments.robot_robot.run_robot_robot` uses by default:
+    own x partner biases 0..7 deg, Table I with the motor noise
+    :data:`soie.readings.DEFAULT_MOTOR_STD_NM`, under ``reading``. The four human-robot
+    conditions (SN, SS, NS, NN) use the human-robot experiment's model (Table I, no motor
+    noise; :func:`soie.experiments.human_robot.robot_gains`).
 
     Parameters
     ----------
     reading : str
         The model reading (:mod:`soie.readings`).
+    imap : ImpedanceMap, optional
+        A map already made under ``reading`` (a robot-robot run's); computed when None.
 
     Returns
     -------
     ImpedanceMap, dict
-        The map, and the summary: ``stiffness_Nm_per_rad`` and ``lambda`` by human-robot
-        condition (SN, SS, NS, NN), the map's ``own_effect_Nm_per_rad`` and
-        ``partner_effect_Nm_per_rad`` (:meth:`~soie.impedance_map.ImpedanceMap.effect_sizes`),
-        ``map_min_lambda`` and ``map_max_lambda``.
+        The map, and the summary: ``reading``, the map's ``own_effect_Nm_per_rad`` and
+        ``partner_effect_Nm_per_rad``
+        (:meth:`~soie.impedance_map.ImpedanceMap.effect_sizes`), ``map_min_lambda``,
+        ``map_max_lambda``, ``motor_std_Nm``, and ``stiffness_Nm_per_rad`` and ``lambda``
+        by human-robot condition.
     """
+    from soie.experiments.robot_robot import FULL_BIASES_DEG
     from soie.impedance_map import impedance_map
     from soie.optimize import optimal_impedance
-    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
+    from soie.params import HUMAN_ROBOT_CONDITIONS, SOIEParams, paper_defaults
+    from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
 
+    check_reading(reading)
+    if imap is None:
+        full = np.asarray(FULL_BIASES_DEG)
+        model = SOIEParams().with_(motor_std_Nm=DEFAULT_MOTOR_STD_NM)
+        imap = impedance_map(full, full, model, reading=reading)
     params = paper_defaults()
-    biases = np.arange(8.0)
-    m = impedance_map(biases, biases, params, **_kw(reading))
     hr = {
-        name: optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu), **_kw(reading))
+        name: optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu), reading=reading)
         for name, (nu, mu) in HUMAN_ROBOT_CONDITIONS.items()
     }
     summary = {
         "reading": reading,
+        **imap.effect_sizes(),
+        "map_min_lambda": imap.lambda_min,
+        "map_max_lambda": imap.lambda_max,
+        "motor_std_Nm": math.nan if imap.params is None else imap.params.noise.motor_std_Nm,
         "stiffness_Nm_per_rad": {c: r.stiffness_Nm_per_rad for c, r in hr.items()},
         "lambda": {c: r.lambda_ for c, r in hr.items()},
-        **m.effect_sizes(),
-        "map_min_lambda": m.lambda_min,
-        "map_max_lambda": m.lambda_max,
     }
-    return m, summary
+    return imap, summary
 
 
 def part_verdicts(
@@ -191,14 +204,11 @@ def part_verdicts(
 # ----------------------------------------------------------------------------- measuring
 
 
-def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) -> dict[str, Any]:
+def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) -> Any:
     from soie.experiments.robot_robot import run_robot_robot
-    from soie.sim.dyad import DyadParams
-    from soie.sim.hi5 import RelaxedHand
 
-    dyad = DyadParams(hand_2=RelaxedHand()) if variant == "hand" else DyadParams()
-    r = run_robot_robot(seed=seed, quick=quick, impedance_map=imap, dyad=dyad)
-    return r.summary
+    hand = variant == "hand"
+    return run_robot_robot(seed=seed, quick=quick, reading=reading, hand=hand, impedance_map=imap)
 
 
 def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
@@ -268,18 +278,21 @@ def measure(
         return out
 
     for reading in reading_names:
-        imap, msum = step(f"map {reading}", partial(map_summary, reading))
-        base = flatten(msum, "map")
+        base: dict[str, float] = {}
+        imap = None
+        for variant in variants:
+            label = f"robot_robot {reading} {variant}"
+            rr = step(label, partial(_robot_robot, reading, variant, imap, seed, quick))
+            imap = rr.impedance_map  # the same map for every variant of a reading
+            cases[(reading, variant)] = flatten(rr.summary, "robot_robot")
+        _, msum = step(f"map {reading}", partial(map_summary, reading, imap))
+        base.update(flatten(msum, "map"))
         if (reading, "human_human") not in UNMODELLED:
             hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
             base.update(flatten(hh, "human_human"))
         hr = step(f"human_robot {reading}", partial(_human_robot, reading, seed, quick))
         base.update(flatten(hr, "human_robot"))
         cases[(reading, "")] = base
-        for variant in variants:
-            label = f"robot_robot {reading} {variant}"
-            rr = step(label, partial(_robot_robot, reading, variant, imap, seed, quick))
-            cases[(reading, variant)] = flatten(rr, "robot_robot")
     return cases, seconds
 
 

@@ -63,6 +63,13 @@ def _versions() -> dict[str, str]:
     return out
 
 
+@dataclass(frozen=True)
+class _Run:
+    seed: int
+    quick: bool
+    reading: str
+
+
 @dataclass(frozen=True, eq=False)
 class _Part:
     section: ReportSection
@@ -72,35 +79,44 @@ class _Part:
 # ---------------------------------------------------------------------------- the parts
 
 
-def _verdicts(part: str, summary: dict[str, Any]) -> list[Comparison]:
-    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`)."""
+def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparison]:
+    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`);
+    marked not modelled where the reading does not model the part."""
     from soie.claims import verdict_word
-    from soie.report.claims import part_verdicts
+    from soie.report.claims import UNMODELLED, part_verdicts
 
+    if (reading, part) in UNMODELLED:
+        return [
+            Comparison(c.title, c.paper, "", verdict_word(None))
+            for c in paper.CLAIMS.values()
+            if c.experiment == part
+        ]
     return [
         Comparison(c.title, c.paper, v.text, verdict_word(v.holds))
         for c, v in part_verdicts(part, summary)
     ]
 
 
-def _part_map(out: Path, seed: int, quick: bool) -> _Part:
+def _part_map(out: Path, run: _Run) -> _Part:
+    reading = run.reading
     from soie.params import paper_defaults
     from soie.report.claims import map_summary
 
-    m, summary = map_summary("paper")
+    m, summary = map_summary(reading)
     m.save(out)
     section = ReportSection(
         title="SOIE optimal impedance (Fig. 2A, Methods)",
-        comparisons=_verdicts("map", summary),
+        comparisons=_verdicts("map", summary, reading),
         figures=[out / "impedance_map.png"],
         params={
             "method": "exact",
             "grid": "101 points + 2 zoom levels",
-            **_flat(paper_defaults()),
+            **_flat(m.params or paper_defaults()),
         },
         text=(
-            "lambda* by exact moments of the zero-order-hold model (SPEC §2). The human-robot "
-            "conditions use robot own bias 0 / 7.01 deg and human partner bias 2.56 / 3.67 deg. "
+            "lambda* by exact moments of the zero-order-hold model (SPEC §2), under the reading "
+            f"{reading!r}. The map is the robot-robot experiment's: Table I with the motor "
+            "noise sigma_zeta of soie.readings.DEFAULT_MOTOR_STD_NM. "
             "The verdicts are those of the claims in soie.paper, judged by soie.claims."
         ),
     )
@@ -117,14 +133,15 @@ def _flat(params: Any) -> dict[str, Any]:
     return out
 
 
-def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
+def _part_robot_robot(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.robot_robot import run_robot_robot
     from soie.figures.fig2_robot_robot import figures
 
-    r = run_robot_robot(seed=seed, quick=quick)
+    r = run_robot_robot(seed=seed, quick=quick, reading=reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("robot_robot", s)
+    rows = _verdicts("robot_robot", s, reading)
     figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
@@ -146,18 +163,21 @@ def _figures(paths: dict[str, Path]) -> list[Path]:
     return [p for _, p in sorted(paths.items()) if str(p).endswith(".png")]
 
 
-def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
+def _part_human_human(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.human_human import run_human_human
     from soie.figures.fig3_human_human import result_figure
+    from soie.report.claims import UNMODELLED
 
-    r = run_human_human(seed=seed, quick=quick)
+    modelled = (reading, "human_human") not in UNMODELLED
+    r = run_human_human(seed=seed, quick=quick, reading=reading if modelled else "paper")
     paths = r.save(out, figure=result_figure(r))
     s = r.summary
     pat = s["pattern"]
     fit = s["fit"]
     hyper = s["hyper"]
     rows = [
-        *_verdicts("human_human", s),
+        *_verdicts("human_human", s, reading),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
             "swarm fit of (sharp noise, noisy noise, effort weight) to the synthetic data",
@@ -182,14 +202,17 @@ def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, s)
 
 
-def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
+def _part_human_robot(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.human_robot import run_human_robot
+    from soie.experiments.human_robot_sim import HumanRobotSettings
     from soie.figures.fig4_human_robot import figures
 
-    r = run_human_robot(seed=seed, quick=quick)
+    settings = HumanRobotSettings(reading=reading)
+    r = run_human_robot(seed=seed, quick=quick, settings=settings)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("human_robot", s)
+    rows = _verdicts("human_robot", s, reading)
     section = ReportSection(
         title="Human-robot experiment (Fig. 4, S1, simulated participants)",
         comparisons=rows,
@@ -210,7 +233,8 @@ def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, s)
 
 
-def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
+def _part_beyond(out: Path, run: _Run) -> _Part:
+    quick = run.quick
     from soie._io import write_figure
     from soie.beyond import Dyad, fixed_point, optimal_schedule
     from soie.figures.beyond import schedule_figure
@@ -264,6 +288,37 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, summary)
 
 
+def _part_claims(out: Path, run: _Run) -> _Part:
+    from soie.claims import verdict_word
+    from soie.figures.claims import matrix_figure
+    from soie.report.claims import run_claims
+
+    r = run_claims(quick=run.quick, seed=run.seed)
+    paths = r.save(out, figure=matrix_figure(r.table))
+    rows = [
+        Comparison(
+            f"{x['title']} [{x['reading']}{', ' + x['variant'] if x['variant'] else ''}]",
+            str(x["paper"]),
+            str(x["measured_text"]),
+            verdict_word(x["holds"]),
+        )
+        for x in r.table.to_dict(orient="records")
+    ]
+    section = ReportSection(
+        title="Every claim of the paper under every reading (soie claims)",
+        comparisons=rows,
+        figures=[paths["matrix"]],
+        params={"readings": ", ".join(r.settings["readings"]), "seed": run.seed},
+        text=(
+            "Each claim of soie.paper.CLAIMS judged by soie.claims on the experiments run under "
+            "each model reading (docs/readings.md), the robot-robot experiment with and "
+            "without the relaxed hand in handle 2. The tables are claims.csv and "
+            "claims.parquet beside this report."
+        ),
+    )
+    return _Part(section, {"summary": r.summary, "settings": r.settings})
+
+
 # ---------------------------------------------------------------------------- the driver
 
 
@@ -283,12 +338,13 @@ class ReproduceResult:
     summary: dict[str, Any]
 
 
-PARTS: dict[str, tuple[str, Callable[[Path, int, bool], _Part]]] = {
+PARTS: dict[str, tuple[str, Callable[[Path, _Run], _Part]]] = {
     "map": ("SOIE impedance map", _part_map),
     "robot_robot": ("robot-robot experiment", _part_robot_robot),
     "human_human": ("human-human prediction", _part_human_human),
     "human_robot": ("human-robot experiment", _part_human_robot),
     "beyond": ("beyond the paper", _part_beyond),
+    "claims": ("every claim, every reading", _part_claims),
 }
 
 
@@ -299,6 +355,7 @@ def reproduce(
     seed: int = 0,
     parts: tuple[str, ...] | None = None,
     progress: bool = True,
+    reading: str = "paper",
 ) -> ReproduceResult:
     """Run the SOIE map and the experiments and write ``report.html`` to ``out_dir``.
 
@@ -311,10 +368,14 @@ def reproduce(
     seed : int
         Seed of every random stream.
     parts : tuple of str, optional
-        A subset of the part names ``"map"``, ``"robot_robot"``, ``"human_human"`` and
-        ``"human_robot"`` (the keys of ``PARTS``; all by default).
+        A subset of the part names ``"map"``, ``"robot_robot"``, ``"human_human"``,
+        ``"human_robot"``, ``"beyond"`` and ``"claims"`` (the keys of ``PARTS``; all by
+        default).
     progress : bool
         Show rich progress bars on stderr.
+    reading : str
+        The model reading of the map and experiment parts (:mod:`soie.readings`); the
+        ``claims`` part judges every claim under every reading regardless.
 
     Returns
     -------
@@ -323,6 +384,9 @@ def reproduce(
     """
     if int(seed) != seed or seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {seed!r}")
+    from soie.readings import check_reading
+
+    check_reading(reading)
     names = tuple(PARTS) if parts is None else parts
     unknown = [n for n in names if n not in PARTS]
     if unknown:
@@ -352,7 +416,7 @@ def reproduce(
             label, fn = PARTS[name]
             task = bar.add_task(f"  {label}", total=1)
             t0 = time.perf_counter()
-            part = fn(out / name, seed, quick)
+            part = fn(out / name, _Run(int(seed), bool(quick), reading))
             timings[name] = time.perf_counter() - t0
             results[name] = _Part(
                 ReportSection(**{**part.section.__dict__, "seconds": timings[name]}), part.summary
@@ -364,6 +428,7 @@ def reproduce(
     meta = {
         "mode": "quick" if quick else "full",
         "seed": seed,
+        "reading": reading,
         "total time (s)": f"{total:.1f}",
         **{f"time of {n} (s)": f"{t:.2f}" for n, t in timings.items()},
         **{f"version of {k}": v for k, v in versions.items()},
@@ -374,6 +439,7 @@ def reproduce(
     summary = {
         "seed": seed,
         "quick": quick,
+        "reading": reading,
         "seconds": {**timings, "total": total},
         "versions": versions,
         "paper": PAPER,
