@@ -119,10 +119,25 @@ def test_cases_judge_each_claim_where_its_keys_are() -> None:
     assert s["paper"] == {
         "held": 2,
         "failed": 1,
-        "variants": {"hand": {"held": 2, "failed": 0}, "no_hand": {"held": 1, "failed": 1}},
+        "not_modelled": 0,
+        "variants": {
+            "hand": {"held": 2, "failed": 0, "not_modelled": 0},
+            "no_hand": {"held": 1, "failed": 1, "not_modelled": 0},
+        },
     }
     assert s["plant"]["held"] == 1 and s["plant"]["failed"] == 1
-    with pytest.raises(KeyError, match="claim 'z.c': reading 'paper' has no case with z.c"):
+    # A reading that does not model an experiment: one row, neither held nor failed.
+    rows = evaluate_cases(claims, cases, unmodelled=[("plant", "y")])
+    (row,) = [r for r in rows if r["claim"] == "y.b" and r["reading"] == "plant"]
+    assert row["holds"] is None and row["measured_text"] == "not modelled"
+    assert summarise(rows)["plant"] == {
+        "held": 0,
+        "failed": 1,
+        "not_modelled": 1,
+        "variants": {},
+    }
+    assert verdict_word(None) == "not modelled" and verdict_mark(None) == "–"
+    with pytest.raises(KeyError, match=r"claim 'z\.c': reading 'paper' has no case with z\.c"):
         evaluate_cases([_claim("z.c", Sign("z.c"))], cases)
 
 
@@ -132,8 +147,8 @@ def test_cases_judge_each_claim_where_its_keys_are() -> None:
 def test_claims_cover_the_issue_list() -> None:
     keys = set(paper.CLAIMS)
     for must in (
-        *(f"map.stiffness.{c}" for c in ("SN", "SS", "NS", "NN")),
-        "map.stiffness_order",
+        *(f"human_robot.stiffness.{c}" for c in ("SN", "SS", "NS", "NN")),
+        "human_robot.stiffness_order",
         "map.stiffness_falls_with_own_noise",
         "map.stiffness_rises_with_partner_noise",
         "map.own_effect_larger",

@@ -114,7 +114,9 @@ def test_paper_is_core_it_imports_only_private_helpers() -> None:
 
     tree = ast.parse(Path(soie.claims.__file__).read_text(encoding="utf-8"))
     assert not [
-        n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
     ], "soie.claims imports nothing of soie"
     tree = ast.parse(Path(paper.__file__).read_text(encoding="utf-8"))
     imported = {

@@ -34,7 +34,10 @@ def test_with_changes_named_fields_and_rejects_unknown() -> None:
     ("factory", "match"),
     [
         (lambda: NoiseParams(own_std_deg=math.nan), "own_std_deg must be finite"),
-        (lambda: NoiseParams(partner_std_deg=-0.1), r"partner_std_deg must be in \[0, 180\] deg, got -0.1"),
+        (
+            lambda: NoiseParams(partner_std_deg=-0.1),
+            r"partner_std_deg must be in \[0, 180\] deg, got -0.1",
+        ),
         (lambda: NoiseParams(own_bias_deg=math.inf), "own_bias_deg must be finite"),
         (lambda: NoiseParams(motor_std_Nm="x"), "motor_std_Nm must be a number"),  # type: ignore[arg-type]
         (lambda: AgentParams(inertia_kgm2=0.0), r"inertia_kgm2 must be in \[1e-05, 1000\]"),

@@ -113,7 +113,17 @@ class Sign:
         return f"{self.key} {'>' if self.positive else '<'} 0"
 
     def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured`` (see :class:`Verdict`)."""
+        """The verdict on ``measured`` (see :class:`Verdict`).
+
+        Parameters
+        ----------
+        measured : mapping of str to float
+            Flat measured values by dotted key.
+
+        Returns
+        -------
+        Verdict
+        """
         v = _num(measured, self.key)
         holds = bool(v > 0) if self.positive else bool(v < 0)
         return Verdict(holds, v, _fmt(v))
@@ -162,7 +172,17 @@ class Order:
         return rel.join(wrap(k) for k in self.keys)
 
     def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the smallest gap in the stated order."""
+        """The verdict on ``measured``: its number is the smallest gap in the stated order.
+
+        Parameters
+        ----------
+        measured : mapping of str to float
+            Flat measured values by dotted key.
+
+        Returns
+        -------
+        Verdict
+        """
         vals = [_num(measured, k) for k in self.keys]
         if self.magnitude:
             vals = [abs(v) for v in vals]
@@ -204,7 +224,17 @@ class Least:
         return f"{self.key} < min({', '.join(self.others)})"
 
     def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is ``min(others) - key``."""
+        """The verdict on ``measured``: its number is ``min(others) - key``.
+
+        Parameters
+        ----------
+        measured : mapping of str to float
+            Flat measured values by dotted key.
+
+        Returns
+        -------
+        Verdict
+        """
         v = _num(measured, self.key)
         o = [_num(measured, k) for k in self.others]
         gap = min(o) - v if all(math.isfinite(x) for x in (v, *o)) else math.nan
@@ -264,7 +294,17 @@ class Within:
         return f"{self.key} = {self.value:g} +- {self.tolerance:g}"
 
     def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the measured value."""
+        """The verdict on ``measured``: its number is the measured value.
+
+        Parameters
+        ----------
+        measured : mapping of str to float
+            Flat measured values by dotted key.
+
+        Returns
+        -------
+        Verdict
+        """
         v = _num(measured, self.key)
         return Verdict(bool(abs(v - self.value) <= self.tolerance), v, _fmt(v))
 
@@ -298,7 +338,17 @@ class PBound:
         return f"{', '.join(self.keys)} {'<' if self.below else '>'} {self.bound:g}"
 
     def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the p value nearest the bound."""
+        """The verdict on ``measured``: its number is the p value nearest the bound.
+
+        Parameters
+        ----------
+        measured : mapping of str to float
+            Flat measured values by dotted key.
+
+        Returns
+        -------
+        Verdict
+        """
         ps = [_num(measured, k) for k in self.keys]
         if not all(math.isfinite(p) for p in ps):
             worst = math.nan

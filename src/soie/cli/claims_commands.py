@@ -90,12 +90,12 @@ def claims_command(args: argparse.Namespace) -> int:
 
     if args.from_table is None and args.out is None:
         raise InputError("give --out DIR (to run) or --from CSV (to read a claims table)")
+    command: str | None = None
     if args.from_table is not None:
         table = read_claims(args.from_table)
         rows = [{str(k): v for k, v in r.items()} for r in table.to_dict(orient="records")]
         summary = summarise(rows)
         payload: dict[str, Any] = {"claims": rows, "summary": summary}
-        command = f"soie claims --from {args.from_table}"
     else:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
@@ -109,8 +109,8 @@ def claims_command(args: argparse.Namespace) -> int:
         )
         result.save(out, figure=matrix_figure(result.table))
         table, summary, payload = result.table, result.summary, result.to_json()
-        command = "soie claims --out DIR" + (" --quick" if args.quick else "")
-        command += f" --seed {args.seed}" if args.seed else ""
+        quick = " --quick" if args.quick else ""
+        command = f"soie claims --out DIR{quick}" + (f" --seed {args.seed}" if args.seed else "")
     if args.readme is not None:
         source = str(args.from_table) if args.from_table is not None else "claims.csv"
         update_readme(args.readme, table, validate=args.validate, source=source, command=command)

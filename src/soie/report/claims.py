@@ -49,7 +49,9 @@ __all__ = [
     "PARTS",
     "UNMODELLED",
     "VARIANTS",
+    "VARIANT_PARTS",
     "ClaimsResult",
+    "case_ids",
     "claims_table",
     "flatten",
     "map_summary",
@@ -66,6 +68,8 @@ VARIANTS: tuple[str, ...] = ("hand", "no_hand")
 #: (reading, experiment) pairs a reading does not model: the human-human prediction is a
 #: one-agent model (paper and plant readings); a two-human dyad is not built yet.
 UNMODELLED: frozenset[tuple[str, str]] = frozenset({("dyad", "human_human")})
+#: Experiments measured once per variant (the others once per reading, variant "").
+VARIANT_PARTS: frozenset[str] = frozenset({"robot_robot"})
 #: Columns of ``claims.csv`` / ``claims.parquet``, in order.
 COLUMNS: tuple[str, ...] = (
     "claim",
@@ -171,6 +175,38 @@ def map_summary(reading: str = "paper", imap: Any = None) -> tuple[Any, dict[str
         "lambda": {c: r.lambda_ for c, r in hr.items()},
     }
     return imap, summary
+
+
+def case_ids(
+    claims: Iterable[Claim] | None = None,
+    reading_names: Sequence[str] | None = None,
+    variants: Sequence[str] = VARIANTS,
+) -> list[tuple[str, str, str]]:
+    """The (claim, reading, variant) rows a run of :func:`run_claims` gives, in its order.
+
+    Parameters
+    ----------
+    claims : iterable of Claim, optional
+        Default: :data:`soie.paper.CLAIMS`.
+    reading_names : sequence of str, optional
+        Default: :func:`readings`.
+    variants : sequence of str
+        Robot-robot variants.
+
+    Returns
+    -------
+    list of (str, str, str)
+        One per row: a claim of a part in :data:`VARIANT_PARTS` once per variant, unless the
+        reading does not model it (:data:`UNMODELLED`); every other claim once, variant "".
+    """
+    chosen = list(paper.CLAIMS.values()) if claims is None else list(claims)
+    names = readings() if reading_names is None else tuple(reading_names)
+    out = []
+    for c in chosen:
+        for r in names:
+            per = c.experiment in VARIANT_PARTS and (r, c.experiment) not in UNMODELLED
+            out += [(c.key, r, v) for v in (variants if per else ("",))]
+    return out
 
 
 def part_verdicts(
