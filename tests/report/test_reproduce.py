@@ -30,8 +30,16 @@ def test_map_part_sets_the_paper_beside_soie(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["paper"] == PAPER
     md = (tmp_path / "results.md").read_text()
-    # The paper's column: its stiffness (2 decimals) and the ordering they give; the note
-    # is the evaluator's verdict on the claim.
-    assert "| SOIE stiffness NN | 11.20 Nm/rad | 8.954 | fails |" in md
-    assert "| stiffness ordering SN > SS > NN > NS | SN > SS > NN > NS (40.93 > 29.12" in md
-    assert "SN 30.79 > SS 23.96 > NN 8.954 > NS 6.299 | holds |" in md
+    # The paper's column is the claim's paper text; the note is the evaluator's verdict.
+    from soie.claims import verdict_word
+    from soie.report.claims import part_verdicts
+
+    verdicts = part_verdicts("map", summary["map"])
+    assert [c.key for c, _ in verdicts] == [
+        "map.stiffness_falls_with_own_noise",
+        "map.stiffness_rises_with_partner_noise",
+        "map.own_effect_larger",
+    ]
+    for c, v in verdicts:
+        text = v.text.replace("|", "\\|")
+        assert f"| {c.title} | {c.paper} | {text} | {verdict_word(v.holds)} |" in md
