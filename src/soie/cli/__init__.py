@@ -65,6 +65,7 @@ def _command_modules() -> list[Any]:
         report_commands,
         session_commands,
         sim_commands,
+        validate_commands,
     )
 
     return [
@@ -75,6 +76,7 @@ def _command_modules() -> list[Any]:
         device_commands,
         beyond_commands,
         claims_commands,
+        validate_commands,
     ]
 
 
