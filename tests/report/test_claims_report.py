@@ -159,12 +159,13 @@ def test_committed_file_has_the_rows_a_run_gives() -> None:
 def test_readme_section_is_generated_from_the_committed_file() -> None:
     text = README.read_text(encoding="utf-8")
     assert text.count(BEGIN) == 1 and text.count(END) == 1
-    validate = ROOT / "docs" / "validate.json"
+    validate = ROOT / "docs" / "claims_validate.json"
     figures = json.loads(validate.read_text()) if validate.is_file() else None
     expected = readme_section(read_claims(COMMITTED), validate=figures)
     assert section_of(text) == expected, (
         "README.md and docs/claims.csv disagree: run "
-        "`soie claims --from docs/claims.csv --readme README.md`"
+        "`soie claims --from docs/claims.csv --readme README.md "
+        "--validate docs/claims_validate.json`"
     )
 
 

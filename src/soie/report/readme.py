@@ -47,9 +47,11 @@ _VARIANT = {"hand": "hand", "no_hand": "no hand"}
 #: The ``soie validate`` figures printed per reading, with their labels.
 _VALIDATE = (
     ("worst_mean_error_gap_deg", "worst mean-error gap (deg)"),
-    ("median_cost_rel_gap", "median cost gap"),
-    ("worst_cost_rel_gap", "worst cost gap"),
-    ("worst_regret_rel", "worst regret"),
+    ("median_cost_rel_gap", "median cost gap (relative)"),
+    ("worst_cost_rel_gap", "worst cost gap (relative)"),
+    ("median_variance_ratio", "median variance ratio (model / plant)"),
+    ("median_regret_rel", "median regret (relative)"),
+    ("worst_regret_rel", "worst regret (relative)"),
 )
 
 
@@ -150,16 +152,19 @@ def _part_table(df: pd.DataFrame) -> list[str]:
 def _validate_lines(validate: Mapping[str, Any] | None, readings: list[str]) -> list[str]:
     if not validate:
         return [
-            "<!-- validate: the plant-prediction figures of `soie validate` go here once its "
-            "summary is committed (docs/validate.json) -->"
+            "<!-- validate: the plant-prediction figures of `soie validate` go here: "
+            "`soie claims --from docs/claims.csv --readme README.md "
+            "--validate docs/claims_validate.json` -->"
         ]
     models = validate.get("models", {})
     names = [r for r in readings if r in models] + [m for m in models if m not in readings]
     head = ["model", *[label for _, label in _VALIDATE]]
     lines = [
-        "How well each model predicts the simulated plant (`soie validate`, "
-        f"{validate.get('conditions', '?')} conditions, {validate.get('paths', '?')} paths; "
-        "gaps between the model's prediction and the 1 kHz plant):",
+        "How well each model predicts the simulated 1 kHz robot-robot plant (`soie validate`, "
+        f"{validate.get('conditions', '?')} conditions, {validate.get('paths', '?')} paths "
+        "each; `docs/validate.md`): the gaps between a model's prediction and the plant's "
+        "measurement, and the regret of its lambda in the plant. `dyad_1khz` is the "
+        "two-agent model sampled as the plant is, not a reading.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -175,24 +180,29 @@ def _validate_lines(validate: Mapping[str, Any] | None, readings: list[str]) -> 
 
 
 def _both(table: pd.DataFrame, validate: Mapping[str, Any] | None) -> list[str]:
-    """Sentences for each pair of readings where one keeps fewer claims but fits the plant
-    closer (median cost gap), both numbers given."""
+    """For each pair of readings where one holds fewer claims but its model is nearer the
+    plant (median cost gap), one sentence with both sets of numbers."""
     if not validate:
         return []
     models = validate.get("models", {})
-    held = pd.Series({r: _tally(g["holds"])[0] for r, g in table.groupby("reading", sort=False)})
-    gap = {
-        r: float(models[r]["median_cost_rel_gap"])
-        for r in held.index
+    tally = {str(r): _tally(g["holds"]) for r, g in table.groupby("reading", sort=False)}
+    fig = {
+        r: models[r]
+        for r in tally
         if isinstance(models.get(r), Mapping) and models[r].get("median_cost_rel_gap") is not None
     }
     out = []
-    for a in gap:
-        for b in gap:
-            if held[a] < held[b] and gap[a] < gap[b]:
+    for a in fig:
+        for b in fig:
+            (ha, na), (hb, nb) = tally[a], tally[b]
+            ga, gb = float(fig[a]["median_cost_rel_gap"]), float(fig[b]["median_cost_rel_gap"])
+            if ha < hb and ga < gb:
+                ea = float(fig[a].get("worst_mean_error_gap_deg") or math.nan)
+                eb = float(fig[b].get("worst_mean_error_gap_deg") or math.nan)
                 out.append(
-                    f"- `{a}` keeps {int(held[a])} claims to `{b}`'s {int(held[b])}, and its "
-                    f"model is nearer the plant: median cost gap {gap[a]:.3g} to {gap[b]:.3g}."
+                    f"- `{a}` holds {ha} of the {na} claims it judges, `{b}` {hb} of {nb}; "
+                    f"`{a}`'s model is nearer the plant: median cost gap {ga:.3g} to {gb:.3g}, "
+                    f"worst mean-error gap {ea:.3g} to {eb:.3g} deg."
                 )
     return ["", *out] if out else []
 
