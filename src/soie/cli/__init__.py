@@ -60,6 +60,7 @@ def _command_modules() -> list[Any]:
     from soie.cli import (
         analyse_commands,
         beyond_commands,
+        claims_commands,
         device_commands,
         human_commands,
         lab_commands,
@@ -78,6 +79,7 @@ def _command_modules() -> list[Any]:
         beyond_commands,
         lab_commands,
         analyse_commands,
+        claims_commands,
         validate_commands,
     ]
 

@@ -42,11 +42,6 @@ PAPER: dict[str, Any] = {
 }
 
 
-def _stiffness_order(stiffness: dict[str, Any]) -> list[str]:
-    """Condition names from the stiffest to the softest."""
-    return sorted(stiffness, key=lambda c: -stiffness[c])
-
-
 def _fmt(x: Any, digits: int = 3) -> str:
     if isinstance(x, bool) or x is None:
         return str(x)
@@ -68,6 +63,13 @@ def _versions() -> dict[str, str]:
     return out
 
 
+@dataclass(frozen=True)
+class _Run:
+    seed: int
+    quick: bool
+    reading: str
+
+
 @dataclass(frozen=True, eq=False)
 class _Part:
     section: ReportSection
@@ -77,68 +79,45 @@ class _Part:
 # ---------------------------------------------------------------------------- the parts
 
 
-def _part_map(out: Path, seed: int, quick: bool) -> _Part:
-    from soie.impedance_map import impedance_map
-    from soie.optimize import optimal_impedance
-    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
+def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparison]:
+    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`);
+    marked not modelled where the reading does not model the part."""
+    from soie.claims import verdict_word
+    from soie.report.claims import UNMODELLED, part_verdicts
 
-    params = paper_defaults()
-    biases = np.arange(8.0)
-    m = impedance_map(biases, biases, params)
-    m.save(out)
-    hr = {}
-    for name, (nu, mu) in HUMAN_ROBOT_CONDITIONS.items():
-        hr[name] = optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu))
-    eff = m.effect_sizes()
-    larger = (
-        "own"
-        if abs(eff["own_effect_Nm_per_rad"]) > abs(eff["partner_effect_Nm_per_rad"])
-        else "partner"
-    )
-    paper_k = PAPER["soie_stiffness_Nm_per_rad"]
-    rows = [
-        Comparison(
-            f"SOIE stiffness {c} (Nm/rad)",
-            _fmt(paper_k[c], 2),
-            _fmt(r.stiffness_Nm_per_rad, 2),
-            f"{100 * (r.stiffness_Nm_per_rad / paper_k[c] - 1):+.0f} %",
-        )
-        for c, r in hr.items()
+    if (reading, part) in UNMODELLED:
+        return [
+            Comparison(c.title, c.paper, "", verdict_word(None))
+            for c in paper.CLAIMS.values()
+            if c.experiment == part
+        ]
+    return [
+        Comparison(c.title, c.paper, v.text, verdict_word(v.holds))
+        for c, v in part_verdicts(part, summary)
     ]
-    order = _stiffness_order({c: r.stiffness_Nm_per_rad for c, r in hr.items()})
-    paper_order = _stiffness_order(paper_k)
-    rows.append(
-        Comparison(
-            "stiffness ordering",
-            " > ".join(paper_order),
-            " > ".join(order),
-            "same" if order == paper_order else "differs",
-        )
-    )
-    rows.append(
-        Comparison(
-            "map: effect of own vs partner noise (Nm/rad over 0–7 deg)",
-            "stiffness falls with own noise, rises with partner noise; own matters more",
-            f"own {eff['own_effect_Nm_per_rad']:+.1f}, "
-            f"partner {eff['partner_effect_Nm_per_rad']:+.1f}",
-            f"directions as the paper; the {larger} effect is larger in the model",
-        )
-    )
-    summary = {
-        "stiffness_Nm_per_rad": {c: r.stiffness_Nm_per_rad for c, r in hr.items()},
-        "lambda": {c: r.lambda_ for c, r in hr.items()},
-        **eff,
-        "map_min_lambda": m.lambda_min,
-        "map_max_lambda": m.lambda_max,
-    }
+
+
+def _part_map(out: Path, run: _Run) -> _Part:
+    reading = run.reading
+    from soie.params import paper_defaults
+    from soie.report.claims import map_summary
+
+    m, summary = map_summary(reading)
+    m.save(out)
     section = ReportSection(
         title="SOIE optimal impedance (Fig. 2A, Methods)",
-        comparisons=rows,
+        comparisons=_verdicts("map", summary, reading),
         figures=[out / "impedance_map.png"],
-        params={"method": "exact", "grid": "101 points + 2 zoom levels", **_flat(params)},
+        params={
+            "method": "exact",
+            "grid": "101 points + 2 zoom levels",
+            **_flat(m.params or paper_defaults()),
+        },
         text=(
-            "lambda* by exact moments of the zero-order-hold model (SPEC §2). The human-robot "
-            "conditions use robot own bias 0 / 7.01 deg and human partner bias 2.56 / 3.67 deg."
+            "lambda* by exact moments of the zero-order-hold model (SPEC §2), under the reading "
+            f"{reading!r}. The map is the robot-robot experiment's: Table I with the motor "
+            "noise sigma_zeta of soie.readings.DEFAULT_MOTOR_STD_NM. "
+            "The verdicts are those of the claims in soie.paper, judged by soie.claims."
         ),
     )
     return _Part(section, summary)
@@ -154,64 +133,15 @@ def _flat(params: Any) -> dict[str, Any]:
     return out
 
 
-def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
+def _part_robot_robot(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.robot_robot import run_robot_robot
     from soie.figures.fig2_robot_robot import figures
 
-    r = run_robot_robot(seed=seed, quick=quick)
+    r = run_robot_robot(seed=seed, quick=quick, reading=reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    paper = PAPER["robot_robot"]
-    rows = []
-    notes = {
-        "pearson_r": "not reproduced: the decoded target contains the sensed target (r ~ 1)",
-        "snr_db": "SOIE highest as in the paper; the constants' signs and order differ",
-        "delay_s": "not reproduced: no delay in a faithful 1 kHz model",
-    }
-    for key, label, unit in (
-        ("pearson_r", "decoded target vs target, Pearson r", ""),
-        ("snr_db", "SNR of the decoded target", " dB"),
-        ("delay_s", "delay of the prediction", " s"),
-    ):
-        for ctrl in ("soie", "high", "low"):
-            rows.append(
-                Comparison(
-                    f"{label} [{ctrl}]",
-                    _fmt(paper[key][ctrl], 2) + unit,
-                    _fmt(s[key][ctrl]) + unit,
-                    notes[key] if ctrl == "soie" else "",
-                )
-            )
-    eff = s["effort_rms_Nm"]
-    err = s["error_rms_deg"]
-    order_eff = eff["low"] < eff["soie"] < eff["high"]
-    rows.append(
-        Comparison(
-            "effort (RMS interaction torque)",
-            "low < SOIE < high (p < 0.001)",
-            f"low {_fmt(eff['low'])}, SOIE {_fmt(eff['soie'])}, high {_fmt(eff['high'])} Nm",
-            "same order" if order_eff else "order differs",
-        )
-    )
-    best = err["soie"] < min(err["low"], err["high"])
-    rows.append(
-        Comparison(
-            "tracking error (RMS, sum of both robots)",
-            "SOIE below both (p < 0.001)",
-            f"SOIE {_fmt(err['soie'])}, low {_fmt(err['low'])}, high {_fmt(err['high'])} deg",
-            "same" if best else "SOIE is not below both",
-        )
-    )
-    ediff = s["error_diff_vs_noise_diff_r"]
-    for ctrl in ("low", "high"):
-        rows.append(
-            Comparison(
-                f"error difference vs noise difference, r [{ctrl}]",
-                _fmt(paper["error_diff_vs_noise_diff_r"][ctrl]),
-                _fmt(ediff[ctrl] if isinstance(ediff, dict) else ediff),
-                "reproduced",
-            )
-        )
+    rows = _verdicts("robot_robot", s, reading)
     figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
@@ -221,9 +151,9 @@ def _part_robot_robot(out: Path, seed: int, quick: bool) -> _Part:
         text=(
             "Two simulated Hi5 handles at 1 kHz joined by a 17.2 Nm/rad virtual spring. "
             "Measures are defined in docs/measures.md. The decoded target eta~ + tau/L "
-            "contains the sensed target itself, so with 0.05 deg noise its correlation with "
-            "the target is near 1 for every controller (SPEC §4): the paper's r and delay "
-            "contrasts are not reproduced by a faithful model of the stated setup."
+            "contains the sensed target itself (SPEC §4). Every verdict is a claim of "
+            "soie.paper judged on this run's summary; `soie claims` judges them under every "
+            "model reading, with and without the relaxed hand."
         ),
     )
     return _Part(section, s)
@@ -233,35 +163,21 @@ def _figures(paths: dict[str, Path]) -> list[Path]:
     return [p for _, p in sorted(paths.items()) if str(p).endswith(".png")]
 
 
-def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
+def _part_human_human(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.human_human import run_human_human
     from soie.figures.fig3_human_human import result_figure
+    from soie.report.claims import UNMODELLED
 
-    r = run_human_human(seed=seed, quick=quick)
+    modelled = (reading, "human_human") not in UNMODELLED
+    r = run_human_human(seed=seed, quick=quick, reading=reading if modelled else "paper")
     paths = r.save(out, figure=result_figure(r))
     s = r.summary
     pat = s["pattern"]
     fit = s["fit"]
     hyper = s["hyper"]
     rows = [
-        Comparison(
-            "cocontraction falls with own visual noise",
-            "yes",
-            "yes" if pat["falls_with_own_noise"] else "no",
-            f"own-noise effect {pat['own_noise_effect']:+.2f} Nm",
-        ),
-        Comparison(
-            "cocontraction rises with the partner's visual noise",
-            "yes",
-            "yes" if pat["rises_with_partner_noise"] else "no",
-            f"partner-noise effect {pat['partner_noise_effect']:+.2f} Nm",
-        ),
-        Comparison(
-            "own noise has the larger effect on cocontraction",
-            "yes",
-            "yes" if pat["own_effect_larger"] else "no",
-            "as in the 8 x 8 map, the partner effect is larger in the model",
-        ),
+        *_verdicts("human_human", s, reading),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
             "swarm fit of (sharp noise, noisy noise, effort weight) to the synthetic data",
@@ -286,45 +202,17 @@ def _part_human_human(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, s)
 
 
-def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
+def _part_human_robot(out: Path, run: _Run) -> _Part:
+    seed, quick, reading = run.seed, run.quick, run.reading
     from soie.experiments.human_robot import run_human_robot
+    from soie.experiments.human_robot_sim import HumanRobotSettings
     from soie.figures.fig4_human_robot import figures
 
-    r = run_human_robot(seed=seed, quick=quick)
+    settings = HumanRobotSettings(reading=reading)
+    r = run_human_robot(seed=seed, quick=quick, settings=settings)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    paper = PAPER["human_robot"]
-    red = s["robot_error_reduction_deg"]
-    dj = s["human_cost_difference"]
-    wj = s["wilcoxon"].get("J_h", {})
-    wr = s["wilcoxon"].get("robot_error_deg", {})
-    order = _stiffness_order(s["stiffness_Nm_per_rad"])
-    paper_order = _stiffness_order(PAPER["soie_stiffness_Nm_per_rad"])
-    rows = [
-        Comparison(
-            "robot stiffness ordering with SOIE",
-            " > ".join(paper_order),
-            " > ".join(order),
-            "same" if order == paper_order else "differs",
-        ),
-    ]
-    for c in ("NS", "NN"):
-        rows.append(
-            Comparison(
-                f"robot error reduction HIC - SOIE, {c} (deg)",
-                _fmt(paper["robot_error_reduction_deg"][c], 2) + " (p < 0.001)",
-                f"{_fmt(red[c], 2)} (Holm p {_fmt(wr.get(c, math.nan))})",
-            )
-        )
-    for c in ("NS", "NN"):
-        rows.append(
-            Comparison(
-                f"human cost J_h, SOIE - HIC, {c}",
-                f"lower with SOIE (p = {paper['human_cost_p'][c]})",
-                f"{_fmt(dj[c])} (Holm p {_fmt(wj.get(c, math.nan))})",
-                "same direction" if dj[c] < 0 else "differs",
-            )
-        )
+    rows = _verdicts("human_robot", s, reading)
     section = ReportSection(
         title="Human-robot experiment (Fig. 4, S1, simulated participants)",
         comparisons=rows,
@@ -345,7 +233,8 @@ def _part_human_robot(out: Path, seed: int, quick: bool) -> _Part:
     return _Part(section, s)
 
 
-def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
+def _part_beyond(out: Path, run: _Run) -> _Part:
+    quick = run.quick
     from soie._io import write_figure
     from soie.beyond import Dyad, fixed_point, optimal_schedule
     from soie.figures.beyond import schedule_figure
@@ -367,9 +256,8 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
                 f"robot stiffness {c}, two-agent fixed point (Nm/rad)",
                 _fmt(paper_k[c], 2),
                 f"{_fmt(k2, 2)} (one-agent {_fmt(k1, 2)}; {fp.status}, {fp.iterations} rounds)",
-                "moves away from the paper"
-                if abs(k2 - paper_k[c]) > abs(k1 - paper_k[c])
-                else "moves towards the paper",
+                f"{k2 - paper_k[c]:+.2f} Nm/rad from the paper's "
+                f"(one-agent {k1 - paper_k[c]:+.2f})",
             )
         )
     params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
@@ -381,7 +269,7 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
             "time-varying lambda(t), NS with a 5 deg initial error: cost",
             "(the paper proposes it; not computed)",
             f"{sched.cost_time_varying:.1f} vs constant {sched.cost_constant:.1f}",
-            f"{100 * saving:.0f} % lower, almost all in the first second",
+            f"time-varying / constant cost = {1.0 - saving:.2f}",
         )
     )
     fig = write_figure(schedule_figure(sched), out / "schedule_NS.png")
@@ -391,13 +279,44 @@ def _part_beyond(out: Path, seed: int, quick: bool) -> _Part:
         figures=[fig],
         params={"partner motor noise (Nm)": 0.2, "knots": 20 if quick else 30},
         text=(
-            "Both agents modelled: the partner's haptic noise is its closed-loop error, which "
-            "the spring pulls below its sensing bias, so the robot's best response is lower "
-            "than the one-agent optimum. lambda(t) on a knot grid, optimised over the exact "
+            "Both agents modelled: the partner's haptic noise is its closed-loop error, and "
+            "the robot's lambda is its best response to it (the table gives it beside the "
+            "one-agent optimum). lambda(t) on a knot grid, optimised over the exact "
             "moments with an adjoint gradient, starting from the constant optimum."
         ),
     )
     return _Part(section, summary)
+
+
+def _part_claims(out: Path, run: _Run) -> _Part:
+    from soie.claims import verdict_word
+    from soie.figures.claims import matrix_figure
+    from soie.report.claims import run_claims
+
+    r = run_claims(quick=run.quick, seed=run.seed)
+    paths = r.save(out, figure=matrix_figure(r.table))
+    rows = [
+        Comparison(
+            f"{x['title']} [{x['reading']}{', ' + x['variant'] if x['variant'] else ''}]",
+            str(x["paper"]),
+            str(x["measured_text"]),
+            verdict_word(x["holds"]),
+        )
+        for x in r.table.to_dict(orient="records")
+    ]
+    section = ReportSection(
+        title="Every claim of the paper under every reading (soie claims)",
+        comparisons=rows,
+        figures=[paths["matrix"]],
+        params={"readings": ", ".join(r.settings["readings"]), "seed": run.seed},
+        text=(
+            "Each claim of soie.paper.CLAIMS judged by soie.claims on the experiments run under "
+            "each model reading (docs/readings.md), the robot-robot experiment with and "
+            "without the relaxed hand in handle 2. The tables are claims.csv and "
+            "claims.parquet beside this report."
+        ),
+    )
+    return _Part(section, {"summary": r.summary, "settings": r.settings})
 
 
 # ---------------------------------------------------------------------------- the driver
@@ -419,12 +338,13 @@ class ReproduceResult:
     summary: dict[str, Any]
 
 
-PARTS: dict[str, tuple[str, Callable[[Path, int, bool], _Part]]] = {
+PARTS: dict[str, tuple[str, Callable[[Path, _Run], _Part]]] = {
     "map": ("SOIE impedance map", _part_map),
     "robot_robot": ("robot-robot experiment", _part_robot_robot),
     "human_human": ("human-human prediction", _part_human_human),
     "human_robot": ("human-robot experiment", _part_human_robot),
     "beyond": ("beyond the paper", _part_beyond),
+    "claims": ("every claim, every reading", _part_claims),
 }
 
 
@@ -435,6 +355,7 @@ def reproduce(
     seed: int = 0,
     parts: tuple[str, ...] | None = None,
     progress: bool = True,
+    reading: str = "paper",
 ) -> ReproduceResult:
     """Run the SOIE map and the experiments and write ``report.html`` to ``out_dir``.
 
@@ -447,10 +368,14 @@ def reproduce(
     seed : int
         Seed of every random stream.
     parts : tuple of str, optional
-        A subset of the part names ``"map"``, ``"robot_robot"``, ``"human_human"`` and
-        ``"human_robot"`` (the keys of ``PARTS``; all by default).
+        A subset of the part names ``"map"``, ``"robot_robot"``, ``"human_human"``,
+        ``"human_robot"``, ``"beyond"`` and ``"claims"`` (the keys of ``PARTS``; all by
+        default).
     progress : bool
         Show rich progress bars on stderr.
+    reading : str
+        The model reading of the map and experiment parts (:mod:`soie.readings`); the
+        ``claims`` part judges every claim under every reading regardless.
 
     Returns
     -------
@@ -459,6 +384,9 @@ def reproduce(
     """
     if int(seed) != seed or seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {seed!r}")
+    from soie.readings import check_reading
+
+    check_reading(reading)
     names = tuple(PARTS) if parts is None else parts
     unknown = [n for n in names if n not in PARTS]
     if unknown:
@@ -488,7 +416,7 @@ def reproduce(
             label, fn = PARTS[name]
             task = bar.add_task(f"  {label}", total=1)
             t0 = time.perf_counter()
-            part = fn(out / name, seed, quick)
+            part = fn(out / name, _Run(int(seed), bool(quick), reading))
             timings[name] = time.perf_counter() - t0
             results[name] = _Part(
                 ReportSection(**{**part.section.__dict__, "seconds": timings[name]}), part.summary
@@ -500,16 +428,18 @@ def reproduce(
     meta = {
         "mode": "quick" if quick else "full",
         "seed": seed,
+        "reading": reading,
         "total time (s)": f"{total:.1f}",
         **{f"time of {n} (s)": f"{t:.2f}" for n, t in timings.items()},
         **{f"version of {k}": v for k, v in versions.items()},
     }
     sections = [results[n].section for n in names]
-    page = render_report(sections, title="soie: the SOIE paper reproduced", meta=meta)
+    page = render_report(sections, title="soie: the SOIE paper and soie", meta=meta)
     report = atomic_write_text(out / "report.html", page)
     summary = {
         "seed": seed,
         "quick": quick,
+        "reading": reading,
         "seconds": {**timings, "total": total},
         "versions": versions,
         "paper": PAPER,

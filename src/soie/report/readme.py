@@ -1,0 +1,324 @@
+"""The README's "Paper and soie, side by side" section, generated from a claims table.
+
+The section lies between :data:`BEGIN` and :data:`END` in ``README.md``;
+:func:`update_readme` rewrites what is between them from a claims table (the committed
+``docs/claims.csv``, or a fresh run of ``soie claims``) and leaves the rest of the file
+alone. Every mark and count comes from the table's ``holds`` column; no text here judges
+a result. Where a ``soie validate`` summary is given (its JSON, keys ``models`` ->
+``median_cost_rel_gap`` ...), the section also prints how well each reading's model
+predicts the plant, beside how many claims it keeps.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from soie._errors import InputError
+from soie._io import atomic_write_text
+from soie.claims import verdict_mark
+
+__all__ = [
+    "BEGIN",
+    "END",
+    "read_claims",
+    "readme_section",
+    "section_of",
+    "update_readme",
+]
+
+#: The line before the generated section.
+BEGIN = "<!-- claims:begin (generated from a claims table by `soie claims --readme`) -->"
+#: The line after it.
+END = "<!-- claims:end -->"
+
+_PARTS = (
+    ("map", "The robot-robot SOIE map (Fig. 2A)"),
+    ("robot_robot", "Robot-robot experiment (Fig. 2)"),
+    ("human_human", "Human-human prediction (Fig. 3; the model at Table I's hyper-parameters)"),
+    ("human_robot", "Human-robot experiment (Fig. 4; simulated participants)"),
+)
+_VARIANT = {"hand": "hand", "no_hand": "no hand"}
+#: The ``soie validate`` figures printed per reading, with their labels.
+_VALIDATE = (
+    ("worst_mean_error_gap_deg", "worst mean-error gap (deg)"),
+    ("median_cost_rel_gap", "median cost gap (relative)"),
+    ("worst_cost_rel_gap", "worst cost gap (relative)"),
+    ("median_variance_ratio", "median variance ratio (model / plant)"),
+    ("median_regret_rel", "median regret (relative)"),
+    ("worst_regret_rel", "worst regret (relative)"),
+)
+
+
+def read_claims(path: str | Path) -> pd.DataFrame:
+    """A claims table from ``claims.csv`` (or ``.parquet``), with its types restored.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file ``soie claims`` wrote (or the committed ``docs/claims.csv``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``variant`` as text ("" where there is none), ``holds`` as True / False / None
+        (not modelled).
+
+    Raises
+    ------
+    InputError
+        If the file is missing or lacks the claims columns.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"no claims table at {p}: run `soie claims --out DIR` first")
+    df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p, keep_default_na=False)
+    need = {"claim", "reading", "variant", "measured", "measured_text", "holds", "paper"}
+    missing = sorted(need - set(df.columns))
+    if missing:
+        raise InputError(f"{p} is not a claims table: it lacks {', '.join(missing)}")
+    df["variant"] = df["variant"].fillna("").astype(str)
+    df["holds"] = [_holds(v) for v in df["holds"]]
+    df["holds"] = df["holds"].astype(object)
+    df["measured"] = pd.to_numeric(df["measured"], errors="coerce")
+    return df
+
+
+def _holds(v: Any) -> bool | None:
+    text = str(v).strip().lower()
+    if v is None or text in ("", "nan", "none", "<na>"):
+        return None
+    return text in ("true", "1")
+
+
+def _cell(row: Mapping[Any, Any]) -> str:
+    text = str(row["measured_text"]).replace("|", "\\|")
+    h = row["holds"]
+    return f"{verdict_mark(None if h is None else bool(h))} {text}"
+
+
+def _esc(text: Any) -> str:
+    return str(text).replace("|", "\\|")
+
+
+def _counts(df: pd.DataFrame) -> list[str]:
+    readings = list(dict.fromkeys(df["reading"]))
+    variants = [v for v in dict.fromkeys(df["variant"]) if v]
+    head = ["reading", "claims held", "claims failed", "not modelled"]
+    head += [f"held / judged, {_VARIANT.get(v, v)}" for v in variants]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in readings:
+        mine = df[df["reading"] == r]
+        held, judged = _tally(mine["holds"])
+        cells = [f"`{r}`", str(held), str(judged - held), str(len(mine) - judged)]
+        for v in variants:
+            h, n = _tally(mine[mine["variant"].isin(["", v])]["holds"])
+            cells.append(f"{h} / {n}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _tally(holds: pd.Series) -> tuple[int, int]:
+    """(held, judged) of a ``holds`` column (None: not modelled)."""
+    judged = [bool(h) for h in holds if h is not None]
+    return sum(judged), len(judged)
+
+
+def _part_table(df: pd.DataFrame) -> list[str]:
+    readings = list(dict.fromkeys(df["reading"]))
+    variants = [v for v in dict.fromkeys(df["variant"]) if v] or [""]
+    cols = [(r, v) for r in readings for v in variants]
+    head = ["claim", "paper"] + [f"`{r}`, {_VARIANT[v]}" if v else f"`{r}`" for r, v in cols]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    by = {
+        (str(x["claim"]), str(x["reading"]), str(x["variant"])): x
+        for x in df.to_dict(orient="records")
+    }
+    for claim in dict.fromkeys(df["claim"]):
+        first = df[df["claim"] == claim].iloc[0]
+        cells = [_esc(first["title"]), _esc(first["paper"])]
+        for r, v in cols:
+            row = by.get((claim, r, v))
+            cells.append(_cell(row) if row is not None else "")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _validate_lines(validate: Mapping[str, Any] | None, readings: list[str]) -> list[str]:
+    if not validate:
+        return [
+            "<!-- validate: the plant-prediction figures of `soie validate` go here: "
+            "`soie claims --from docs/claims.csv --readme README.md "
+            "--validate docs/claims_validate.json` -->"
+        ]
+    models = validate.get("models", {})
+    names = [r for r in readings if r in models] + [m for m in models if m not in readings]
+    head = ["model", *[label for _, label in _VALIDATE]]
+    lines = [
+        "How well each model predicts the simulated 1 kHz robot-robot plant (`soie validate`, "
+        f"{validate.get('conditions', '?')} conditions, {validate.get('paths', '?')} paths "
+        "each; `docs/validate.md`): the gaps between a model's prediction and the plant's "
+        "measurement, and the regret of its lambda in the plant. `dyad_1khz` is the "
+        "two-agent model sampled as the plant is, not a reading.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for name in names:
+        vals = models[name] or {}
+        cells = [f"`{name}`"]
+        for key, _ in _VALIDATE:
+            v = vals.get(key)
+            cells.append("" if v is None or not math.isfinite(float(v)) else f"{float(v):.3g}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _both(table: pd.DataFrame, validate: Mapping[str, Any] | None) -> list[str]:
+    """For each pair of readings where one holds fewer claims but its model is nearer the
+    plant (median cost gap), one sentence with both sets of numbers."""
+    if not validate:
+        return []
+    models = validate.get("models", {})
+    tally = {str(r): _tally(g["holds"]) for r, g in table.groupby("reading", sort=False)}
+    fig = {
+        r: models[r]
+        for r in tally
+        if isinstance(models.get(r), Mapping) and models[r].get("median_cost_rel_gap") is not None
+    }
+    out = []
+    for a in fig:
+        for b in fig:
+            (ha, na), (hb, nb) = tally[a], tally[b]
+            ga, gb = float(fig[a]["median_cost_rel_gap"]), float(fig[b]["median_cost_rel_gap"])
+            if ha < hb and ga < gb:
+                ea = float(fig[a].get("worst_mean_error_gap_deg") or math.nan)
+                eb = float(fig[b].get("worst_mean_error_gap_deg") or math.nan)
+                out.append(
+                    f"- `{a}` holds {ha} of the {na} claims it judges, `{b}` {hb} of {nb}; "
+                    f"`{a}`'s model is nearer the plant: median cost gap {ga:.3g} to {gb:.3g}, "
+                    f"worst mean-error gap {ea:.3g} to {eb:.3g} deg."
+                )
+    return ["", *out] if out else []
+
+
+def readme_section(
+    table: pd.DataFrame,
+    *,
+    source: str = "docs/claims.csv",
+    command: str | None = None,
+    validate: Mapping[str, Any] | None = None,
+) -> str:
+    """The generated Markdown between :data:`BEGIN` and :data:`END` (markers excluded).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A claims table (:func:`read_claims`).
+    source : str
+        Where the table is committed (named in the text).
+    command : str, optional
+        The command that made it (named in the text when given).
+    validate : mapping, optional
+        The JSON of ``soie validate`` (``models`` -> figures per reading).
+
+    Returns
+    -------
+    str
+        Markdown, ending in a newline.
+    """
+    readings = list(dict.fromkeys(table["reading"]))
+    lines = [
+        "Every result of the paper that soie can measure is a claim in `soie/paper.py`: its "
+        "sentence, its figure and a criterion as data (a direction, an ordering, a p bound, "
+        "or a printed value within half its last digit). `soie claims` runs the experiments "
+        "under each model reading (`docs/readings.md`) and, for the robot-robot experiment, "
+        "with the experimenter's relaxed hand in handle 2 and without it, and judges every "
+        f"claim. This section is generated from `{source}`"
+        + (f" (made by `{command}`)" if command else "")
+        + "; "
+        f"{verdict_mark(True)} and {verdict_mark(False)} are the evaluator's verdicts, beside "
+        "the measured values they rest on (an ordering shows every value; `gap` is the "
+        "smallest difference in the stated order).",
+        "",
+        *_counts(table),
+        "",
+        *_validate_lines(validate, readings),
+        *_both(table, validate),
+    ]
+    for part, title in _PARTS:
+        sub = table[table["experiment"] == part] if "experiment" in table else table.iloc[:0]
+        if sub.empty:
+            continue
+        lines += ["", f"### {title}", "", *_part_table(sub)]
+    return "\n".join(lines) + "\n"
+
+
+def section_of(text: str) -> str:
+    """The text between :data:`BEGIN` and :data:`END` (markers excluded).
+
+    Parameters
+    ----------
+    text : str
+        A README.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InputError
+        If the markers are missing or out of order.
+    """
+    i, j = text.find(BEGIN), text.find(END)
+    if i < 0 or j < i:
+        raise InputError(f"the README has no generated section: add the lines {BEGIN} and {END}")
+    return text[i + len(BEGIN) : j].strip("\n") + "\n"
+
+
+def update_readme(
+    readme: str | Path,
+    table: pd.DataFrame,
+    *,
+    validate: str | Path | Mapping[str, Any] | None = None,
+    **kwargs: Any,
+) -> bool:
+    """Rewrite the generated section of a README from a claims table.
+
+    Parameters
+    ----------
+    readme : str or pathlib.Path
+        The README (it must have the :data:`BEGIN` and :data:`END` lines).
+    table : pandas.DataFrame
+        A claims table.
+    validate : path or mapping, optional
+        ``soie validate``'s JSON (a file or its content).
+    **kwargs
+        ``source`` and ``command`` of :func:`readme_section`.
+
+    Returns
+    -------
+    bool
+        Whether the file changed.
+    """
+    p = Path(readme)
+    text = p.read_text(encoding="utf-8")
+    section_of(text)
+    figures: Mapping[str, Any] | None
+    if validate is None or isinstance(validate, Mapping):
+        figures = validate
+    else:
+        figures = json.loads(Path(validate).read_text(encoding="utf-8"))
+    body = readme_section(table, validate=figures, **kwargs)
+    i, j = text.find(BEGIN), text.find(END)
+    new = text[: i + len(BEGIN)] + "\n" + body + text[j:]
+    if new == text:
+        return False
+    atomic_write_text(p, new)
+    return True
