@@ -437,7 +437,7 @@ def verdict_word(holds: bool | None) -> str:
     Parameters
     ----------
     holds : bool or None
-        :attr:`Verdict.holds`; None where the reading does not model the experiment.
+        ``Verdict.holds``; None where the reading does not model the experiment.
 
     Returns
     -------
@@ -452,7 +452,7 @@ def verdict_mark(holds: bool | None) -> str:
     Parameters
     ----------
     holds : bool or None
-        :attr:`Verdict.holds`; None where the reading does not model the experiment.
+        ``Verdict.holds``; None where the reading does not model the experiment.
 
     Returns
     -------

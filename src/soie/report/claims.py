@@ -374,7 +374,7 @@ class ClaimsResult:
         out_dir : str or pathlib.Path
             Output folder (created if missing).
         figure : matplotlib.figure.Figure, optional
-            The matrix (:func:`soie.figures.claims.matrix_figure` of :attr:`table`), written
+            The matrix (:func:`soie.figures.claims.matrix_figure` of ``table``), written
             as ``claims_matrix.png``.
 
         Returns

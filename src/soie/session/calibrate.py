@@ -2,11 +2,11 @@
 
 A session's calibration (each muscle's ``tau = a u + b``, the recording it was fitted to,
 and the fit's quality) is recorded in the store when it is made
-(:meth:`soie.data.store.SessionStore.record_calibration`: data file atomically, then one
+(:meth:`~soie.data.calibration_store.CalibrationRecords.record_calibration`: data file atomically, then one
 commit). A resumed session reads it back instead of calibrating again
 (:func:`session_calibration`); its floats go through JSON exactly, so the resumed trials
 use the same coefficients bit for bit. ``soie session recalibrate`` redoes it explicitly
-(:func:`recalibrate`) as a new version; the old versions are kept.
+(:func:`soie.session.run.recalibrate_session`) as a new version; the old versions are kept.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def stored_result(stored: dict[str, Any]) -> CalibrationResult:
     Parameters
     ----------
     stored : dict
-        One entry of :meth:`soie.data.store.SessionStore.calibrations`.
+        One entry of :meth:`~soie.data.calibration_store.CalibrationRecords.calibrations`.
 
     Returns
     -------
