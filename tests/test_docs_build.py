@@ -107,7 +107,9 @@ def test_docs_build(tmp_path: Path) -> None:
     assert p.returncode == 0, "sphinx-build failed:\n" + "\n".join(problems or [p.stderr[-3000:]])
     assert (out / "index.html").is_file()
     results = (out / "results.html").read_text(encoding="utf-8")
-    assert "stiffness falls with own noise" in results, "the results page lacks the reproduce tables"
+    assert "stiffness falls with own noise" in results, (
+        "the results page lacks the reproduce tables"
+    )
 
 
 # ------------------------------------------------------------- the how-tos' commands

@@ -14,8 +14,9 @@ without a row (a kill between the rename and the commit) is an orphan that the n
 overwrites. ``trial_index`` is the primary key of the trial table, so a trial can never be
 recorded twice; the checksum catches a file damaged after the fact.
 
-A participant's calibration is recorded the same way (:meth:`~soie.data.calibration_store.CalibrationRecords.record_calibration`:
-its data file atomically, then its row with the fit and its quality in one commit), as
+A participant's calibration is recorded the same way
+(:meth:`~soie.data.calibration_store.CalibrationRecords.record_calibration`: its data file
+atomically, then its row with the fit and its quality in one commit), as
 version 1, 2, ...; the highest committed version is the session's calibration, and the
 older ones are kept.
 """

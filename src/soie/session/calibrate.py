@@ -2,8 +2,8 @@
 
 A session's calibration (each muscle's ``tau = a u + b``, the recording it was fitted to,
 and the fit's quality) is recorded in the store when it is made
-(:meth:`~soie.data.calibration_store.CalibrationRecords.record_calibration`: data file atomically, then one
-commit). A resumed session reads it back instead of calibrating again
+(:meth:`~soie.data.calibration_store.CalibrationRecords.record_calibration`: data file
+atomically, then one commit). A resumed session reads it back instead of calibrating again
 (:func:`session_calibration`); its floats go through JSON exactly, so the resumed trials
 use the same coefficients bit for bit. ``soie session recalibrate`` redoes it explicitly
 (:func:`soie.session.run.recalibrate_session`) as a new version; the old versions are kept.
