@@ -22,7 +22,7 @@ from dataclasses import fields
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from soie._errors import InputError
@@ -184,6 +184,10 @@ def test_session_flags_are_validated_before_anything_runs(
     participant: str,
     cohort: str,
 ) -> None:
+    with contextlib.suppress(ValueError):
+        # A valid slow pacing waits its speed-scaled rest (8 s / speed) before it opens the
+        # device: that wait is the behaviour asked for, not a validation path.
+        assume(not (0 < float(speed) < 0.5))
     store = tmp_path_factory.mktemp("props")
     argv = [
         "session",

@@ -22,6 +22,10 @@ def _speed(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
     if not (math.isfinite(v) and v >= 0):
         raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    if 0 < v < 1e-3:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give 0 (as fast as possible) or a speed of at least 0.001"
+        )
     return v
 
 

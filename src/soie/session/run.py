@@ -103,6 +103,10 @@ class SessionRunResult:
         return out
 
 
+#: The slowest pacing a session accepts: a thousand times slower than real time.
+MIN_SPEED = 1e-3
+
+
 def open_store(root: str | Path, *, create: bool = False) -> SessionStore:
     """A session store folder; with ``create`` False it must already hold a store.
 
@@ -197,6 +201,11 @@ def run_session(
     tic = time.perf_counter()
     if not (isinstance(speed, int | float) and math.isfinite(speed) and speed >= 0):
         raise InputError(f"--speed must be a number >= 0 (0: as fast as possible), got {speed!r}")
+    if 0 < speed < MIN_SPEED:
+        # Slower than this, the first rest would outlast any session (1e-300: forever).
+        raise InputError(
+            f"--speed must be 0 (as fast as possible) or at least {MIN_SPEED:g}, got {speed:g}"
+        )
     plan = plan_session(
         participant_id,
         protocol=protocol,
