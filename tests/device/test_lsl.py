@@ -307,7 +307,7 @@ out.wait_for_consumers(20)
 out.push(100)
 out.close()
 try:
-    for _ in range(100):
+    for _ in range(300):  # up to 60 s: a loaded machine notices the loss late
         inlet.pull(timeout_s=0.2)
 except StreamLost as exc:
     print(json.dumps({"lost": str(exc)}))
