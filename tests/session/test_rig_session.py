@@ -114,3 +114,28 @@ def test_rt_and_the_sim_server_take_the_rig_and_flags_override_it(tmp_path: Path
         "host": "127.0.0.1",
         "port": 5,
     }
+
+
+def test_rt_with_a_rig_clips_the_commanded_torque_at_the_rig_limit(
+    tmp_path: Path, monkeypatch: Any, capsys: Any
+) -> None:
+    import soie.device
+    from soie.sim.hi5 import SimDevice
+
+    written: list[float] = []
+
+    class Recording(SimDevice):
+        def write(self, torque_Nm: float) -> None:
+            written.append(torque_Nm)
+            super().write(torque_Nm)
+
+    monkeypatch.setattr(soie.device, "open_device_url", lambda url, **kw: Recording())
+    argv = ["rt", "--device", "sim", "--seconds", "0.3", "--json"]
+    assert main(argv) == 0
+    free = max(abs(u) for u in written)
+    assert free > 0.01  # without the rig the controller asks for more than the limit below
+    rig = _rig(tmp_path, **{"max_torque_Nm = 15.38": "max_torque_Nm = 0.002"})
+    written.clear()
+    assert main([*argv, "--rig", str(rig)]) == 0
+    capsys.readouterr()
+    assert max(abs(u) for u in written) == 0.002  # clipped at the rig's limit, not the Hi5's

@@ -69,8 +69,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="a rig file (soie rig init): udp_address, control period and noise condition; "
-        "flags override it",
+        help="a rig file (soie rig init): udp_address, control period, noise condition and "
+        "safety limits (torque limit, sensor ranges); flags override it",
     )
     p.add_argument(
         "--device",
@@ -145,7 +145,7 @@ def robot_robot_command(args: argparse.Namespace) -> int:
 
 
 def rt_settings(args: argparse.Namespace) -> dict[str, Any]:
-    """The device, biases and control period of ``soie rt``: the flags over ``--rig``.
+    """The device, biases, control period and safety limits of ``soie rt``: flags over ``--rig``.
 
     Parameters
     ----------
@@ -155,7 +155,9 @@ def rt_settings(args: argparse.Namespace) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``device`` (str), ``own_bias_deg``, ``partner_bias_deg`` (deg), ``period_s`` (s).
+        ``device`` (str), ``own_bias_deg``, ``partner_bias_deg`` (deg), ``period_s`` (s),
+        ``limits`` (the rig's :meth:`soie.rig.Rig.safety_limits`; None without a rig: the
+        Hi5's defaults).
     """
     from soie.rig import load_rig
 
@@ -172,6 +174,7 @@ def rt_settings(args: argparse.Namespace) -> dict[str, Any]:
         "own_bias_deg": float(own),
         "partner_bias_deg": float(partner),
         "period_s": rig.control_period_s if rig is not None else 0.001,
+        "limits": rig.safety_limits() if rig is not None else None,
     }
 
 
@@ -204,6 +207,7 @@ def rt_command(args: argparse.Namespace) -> int:
             seed=args.seed,
             realtime=args.realtime,
             period_s=cfg["period_s"],
+            limits=cfg["limits"],
         )
     finally:
         close = getattr(device, "close", None)

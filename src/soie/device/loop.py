@@ -41,6 +41,7 @@ import numpy as np
 
 from soie._errors import InputError
 from soie.control.controller import ImpedanceController, Sensors
+from soie.control.safety import SafetyLimits
 from soie.control.schedule import GainSchedule
 from soie.impedance_map import ImpedanceMap
 from soie.impedance_map import impedance_map as compute_impedance_map
@@ -312,6 +313,7 @@ def run_rt(
     impedance_map: ImpedanceMap | None = None,
     period_s: float = 0.001,
     realtime: bool = False,
+    limits: dict[str, float] | None = None,
 ) -> RTResult:
     """The SOIE controller in a wall-clock loop against a device.
 
@@ -333,6 +335,10 @@ def run_rt(
         Control period, s.
     realtime : bool
         Try the SCHED_FIFO real-time policy during the loop.
+    limits : dict, optional
+        Keyword arguments of :class:`soie.control.safety.SafetyLimits` (a rig's
+        :meth:`soie.rig.Rig.safety_limits`: torque limit, sensor range, ...); the Hi5's
+        defaults otherwise.
 
     Returns
     -------
@@ -350,5 +356,6 @@ def run_rt(
         GainSchedule(impedance_map, controller),
         own_bias_deg=own_bias_deg,
         partner_bias_deg=partner_bias_deg,
+        limits=SafetyLimits(**limits) if limits else None,
     )
     return run_loop(ctrl, dev, seconds=seconds, period_s=period_s, realtime=realtime)
