@@ -95,6 +95,14 @@ def register(sub: Any) -> None:
         default="figure",
         help="trials whose 100 Hz samples are written (default %(default)s)",
     )
+    p.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): the handles, the spring, the robot's sensing "
+        "noise std and the SOIE model's plant; flags override it",
+    )
     add_executor_flags(p)
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=_human_robot)
@@ -163,7 +171,10 @@ def _human_robot(args: argparse.Namespace) -> int:
         raise InputError(
             f"--participants must be >= 2 for the paired tests, got {args.participants}"
         )
-    settings = HumanRobotSettings(hic=args.hic, samples=args.samples)
+    from soie.cli._rig_settings import human_robot_rig_settings
+
+    rig = human_robot_rig_settings(args.rig)
+    settings = HumanRobotSettings(hic=args.hic, samples=args.samples, **rig)
     result = run_human_robot(
         participants=args.participants,
         seed=args.seed,

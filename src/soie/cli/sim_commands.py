@@ -52,6 +52,15 @@ def register(subparsers: Any) -> None:
         "map's model (default %(default).4g: Table I's commented Sigma_zeta through the "
         "relaxed wrist; 0 for none)",
     )
+    p.add_argument(
+        "--rig",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a rig file (soie rig init): the handles (inertia, torque limits, sensors, "
+        "control period), the spring, the sensing noise std and the SOIE model's plant; "
+        "flags override it",
+    )
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=robot_robot_command)
 
@@ -105,18 +114,21 @@ def register(subparsers: Any) -> None:
 
 def robot_robot_command(args: argparse.Namespace) -> int:
     """Handler of ``soie robot-robot``."""
+    from soie.cli._rig_settings import robot_robot_rig_settings
     from soie.experiments.robot_robot import run_robot_robot
     from soie.figures.fig2_robot_robot import figures
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file: give a folder")
+    rig = robot_robot_rig_settings(args.rig, motor_std_Nm=args.motor_std, reading=args.reading)
     result = run_robot_robot(
         seed=args.seed,
         quick=args.quick,
         reading=args.reading,
         hand=args.hand,
         motor_std_Nm=args.motor_std,
+        **rig,
     )
     result.save(out, figures=figures(result))
     s = result.summary

@@ -1,0 +1,91 @@
+"""The rig file's values that ``soie robot-robot`` and ``soie human-robot`` take (``--rig``).
+
+Both simulate the rig's handles: its inertia, torque limit, sensor range and noise, control
+and record periods (:meth:`soie.rig.Rig.hi5_params`), the spring between the handles (the
+coupling stiffness) and the robot's sensing noise std (``[noise] own_std_deg``). The SOIE
+model that picks the robot's impedance is the rig's (:meth:`soie.rig.Rig.soie_params`:
+inertia, coupling). Flags given on the command line override the file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = ["human_robot_rig_settings", "robot_robot_rig_settings"]
+
+
+def robot_robot_rig_settings(
+    rig_path: Path | None, *, motor_std_Nm: float, reading: str
+) -> dict[str, Any]:
+    """Keywords of :func:`soie.experiments.robot_robot.run_robot_robot` from a rig file.
+
+    Parameters
+    ----------
+    rig_path : path or None
+        The ``--rig`` file; None gives no keywords (the command's defaults).
+    motor_std_Nm : float
+        sigma_zeta of the run, Nm (``--motor-std``): the rig's map is made with it.
+    reading : str
+        The reading of the run (``--reading``): the rig's map is made under it.
+
+    Returns
+    -------
+    dict
+        ``dyad`` (:class:`soie.sim.dyad.DyadParams`: the rig's handles, spring and safety
+        limits), ``sigma_deg`` (deg: the rig's ``own_std_deg``) and ``impedance_map`` (the
+        0..7 x 0..7 deg map of the rig's SOIE model); empty without a rig.
+    """
+    if rig_path is None:
+        return {}
+    import numpy as np
+
+    from soie.control.safety import SafetyLimits
+    from soie.experiments.robot_robot import FULL_BIASES_DEG
+    from soie.impedance_map import impedance_map
+    from soie.rig import load_rig
+    from soie.sim.dyad import DyadParams
+    from soie.sim.hi5 import Hi5Params
+
+    rig = load_rig(rig_path)
+    full = np.asarray(FULL_BIASES_DEG)
+    params = rig.soie_params().with_(motor_std_Nm=float(motor_std_Nm))
+    return {
+        "dyad": DyadParams(
+            hi5=Hi5Params(**rig.hi5_params()),
+            spring_Nm_per_rad=rig.spring_Nm_per_rad,
+            limits=SafetyLimits(**rig.safety_limits()),
+        ),
+        "sigma_deg": rig.own_std_deg,
+        "impedance_map": impedance_map(full, full, params, reading=reading),
+    }
+
+
+def human_robot_rig_settings(rig_path: Path | None) -> dict[str, Any]:
+    """Keywords of :class:`soie.experiments.human_robot_sim.HumanRobotSettings` from a rig.
+
+    Parameters
+    ----------
+    rig_path : path or None
+        The ``--rig`` file; None gives no keywords (the defaults).
+
+    Returns
+    -------
+    dict
+        ``hi5`` (:class:`soie.sim.hi5.Hi5Params`: the rig's handle; its torque limit clips
+        the robot's command), ``spring_Nm_per_rad`` (Nm/rad), ``robot_std_deg`` (deg: the
+        rig's ``own_std_deg``) and ``soie`` (the rig's :class:`soie.params.SOIEParams`);
+        empty without a rig.
+    """
+    if rig_path is None:
+        return {}
+    from soie.rig import load_rig
+    from soie.sim.hi5 import Hi5Params
+
+    rig = load_rig(rig_path)
+    return {
+        "hi5": Hi5Params(**rig.hi5_params()),
+        "spring_Nm_per_rad": rig.spring_Nm_per_rad,
+        "robot_std_deg": rig.own_std_deg,
+        "soie": rig.soie_params(),
+    }
