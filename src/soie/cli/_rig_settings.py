@@ -15,6 +15,11 @@ from typing import Any
 __all__ = ["human_robot_rig_settings", "robot_robot_rig_settings"]
 
 
+def _any(kw: dict[str, float]) -> dict[str, Any]:
+    """The rig's keywords, typed for the dataclasses' mixed fields (all floats here)."""
+    return dict(kw)
+
+
 def robot_robot_rig_settings(
     rig_path: Path | None, *, motor_std_Nm: float, reading: str
 ) -> dict[str, Any]:
@@ -52,9 +57,9 @@ def robot_robot_rig_settings(
     params = rig.soie_params().with_(motor_std_Nm=float(motor_std_Nm))
     return {
         "dyad": DyadParams(
-            hi5=Hi5Params(**rig.hi5_params()),
+            hi5=Hi5Params(**_any(rig.hi5_params())),
             spring_Nm_per_rad=rig.spring_Nm_per_rad,
-            limits=SafetyLimits(**rig.safety_limits()),
+            limits=SafetyLimits(**_any(rig.safety_limits())),
         ),
         "sigma_deg": rig.own_std_deg,
         "impedance_map": impedance_map(full, full, params, reading=reading),
@@ -84,7 +89,7 @@ def human_robot_rig_settings(rig_path: Path | None) -> dict[str, Any]:
 
     rig = load_rig(rig_path)
     return {
-        "hi5": Hi5Params(**rig.hi5_params()),
+        "hi5": Hi5Params(**_any(rig.hi5_params())),
         "spring_Nm_per_rad": rig.spring_Nm_per_rad,
         "robot_std_deg": rig.own_std_deg,
         "soie": rig.soie_params(),

@@ -352,10 +352,11 @@ def run_rt(
     )
     if impedance_map is None:
         impedance_map = compute_impedance_map(np.arange(8.0), np.arange(8.0))
+    kw: dict[str, Any] = dict(limits or {})
     ctrl = ImpedanceController(
         GainSchedule(impedance_map, controller),
         own_bias_deg=own_bias_deg,
         partner_bias_deg=partner_bias_deg,
-        limits=SafetyLimits(**limits) if limits else None,
+        limits=SafetyLimits(**kw) if kw else None,
     )
     return run_loop(ctrl, dev, seconds=seconds, period_s=period_s, realtime=realtime)
