@@ -149,3 +149,67 @@ def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(tmp_path: Path) -> 
     assert emg is not None
     x = emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()
     assert len(emg) < 0.9 * FS and not np.any(np.all(x == 0, axis=1))  # never zeros
+
+
+def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path) -> None:
+    import pylsl
+
+    from soie.device.lsl_outlets import STATE_CHANNELS, SimulatedEmgOutlet
+    from soie.model import DEG_PER_RAD
+
+    name, state = _name("emg"), _name("state")
+    out: dict[str, Any] = {}
+    rows: list[np.ndarray] = []
+    stamps: list[np.ndarray] = []
+    late: list[np.ndarray] = []  # arrival minus stamp of each sample, s
+    with SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS) as outlet:
+        outlet.start()
+        th = threading.Thread(
+            target=lambda: out.update(
+                res=_run(tmp_path / "s", name, lsl_options={"state_name": state})
+            )
+        )
+        th.start()
+        found = pylsl.resolve_byprop("name", state, 1, 20.0)
+        assert found, "the state stream was not found"
+        # recover=True: the session's end must not drop samples still queued here.
+        inlet = pylsl.StreamInlet(found[0])
+        inlet.open_stream(20.0)  # long before the first trial: the calibration lasts 5 s
+        labels = inlet.info(20.0).get_channel_labels()
+        deadline = time.monotonic() + 90.0
+        quiet = 0
+        while time.monotonic() < deadline and quiet < 5:
+            x, ts = inlet.pull_chunk(timeout=0.2)
+            now = pylsl.local_clock()
+            if ts:
+                rows.append(np.asarray(x, dtype=float))
+                stamps.append(np.asarray(ts, dtype=float))
+                late.append(now - np.asarray(ts, dtype=float))
+            quiet = 0 if ts or th.is_alive() else quiet + 1
+        th.join(60.0)
+        del inlet
+    res = out["res"]
+    assert res.stopped is None and res.recorded == [0, 1]
+    assert labels == list(STATE_CHANNELS)
+    x, ts, lag = np.concatenate(rows), np.concatenate(stamps), np.concatenate(late)
+    # Two 1 s trials at 1 kHz: 2000 cycles; at most 2 % lost at the session's very end.
+    assert 0.98 * 2000 <= len(ts) <= 2000
+    assert np.all(np.diff(ts) > 0)
+    assert np.median(np.diff(ts)) == pytest.approx(0.001, abs=1e-6)
+    assert np.all(np.isfinite(x[:, 1]))  # tau: the measured interaction torque, never NaN
+    assert set(np.unique(x[:, 3])) == {0.0}  # no watchdog trip in a simulated trial
+    assert np.all(lag > -0.02)  # never sent before its cycle's time: live
+    assert np.median(lag) < 1.0  # and while the trial runs, not after it
+    st = SessionStore(tmp_path / "s")
+    for i in range(2):
+        spec = st.planned(SID)[i]
+        rec = st.read_trial(SID, i)
+        k = np.searchsorted(ts, rec["lsl_time_s"].to_numpy() - 1e-7)
+        k = k[k < len(ts)]
+        ok = np.abs(ts[k] - rec["lsl_time_s"].to_numpy()[: len(k)]) < 1e-6
+        assert ok.sum() >= 95  # the 100 Hz record is every tenth published cycle
+        got = x[k[ok]]
+        kept = rec.iloc[: len(k)][ok]
+        np.testing.assert_allclose(got[:, 0], kept["robot_deg"] / DEG_PER_RAD, rtol=1e-12)
+        np.testing.assert_allclose(got[:, 1], kept["interaction_torque_Nm"], rtol=1e-12)
+        assert np.all(got[:, 2] == spec["robot_stiffness_Nm_per_rad"] / DEG_PER_RAD)

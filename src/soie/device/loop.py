@@ -133,6 +133,7 @@ def run_loop(
     realtime: bool = False,
     clock: Callable[[], int] = time.perf_counter_ns,
     sleep: Callable[[float], None] = time.sleep,
+    on_cycle: Callable[[float, Sensors, float], None] | None = None,
 ) -> RTResult:
     """Run ``controller`` against ``device`` in real time for ``seconds``.
 
@@ -155,6 +156,11 @@ def run_loop(
         Try to run under SCHED_FIFO (see the module docstring).
     clock, sleep
         Time source (integer ns) and sleep function; for tests.
+    on_cycle : callable, optional
+        ``on_cycle(t_s, sensors, torque_Nm)``, called once per cycle after its write (the
+        cycle's start from the loop's start, s; its readings; the torque written, Nm): a
+        live stream of the state (:mod:`soie.session.lsl_link`). Its time is not in the
+        cycle's compute time but delays the next deadline's wait: keep it short.
 
     Returns
     -------
@@ -196,6 +202,8 @@ def run_loop(
             torque = update((t - start) * 1e-9, 0.0 if cycles == 0 else (t - prev) * 1e-9, sensors)
             write(torque)
             end = clock()
+            if on_cycle is not None:
+                on_cycle((t - start) * 1e-9, sensors, torque)
             starts[cycles] = t
             ends[cycles] = end
             lateness[cycles] = t - deadline

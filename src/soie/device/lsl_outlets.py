@@ -34,8 +34,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Channels of the controller-state stream, in order: handle angle q (rad), motor torque
-#: tau (Nm), impedance lambda (dimensionless), watchdog tripped (1) or not (0).
+#: Channels of the controller-state stream, in order: handle angle q (rad), the measured
+#: interaction torque tau the controller uses (Nm), impedance lambda (dimensionless), watchdog
+#: tripped (1) or not (0).
 STATE_CHANNELS: tuple[str, ...] = ("q_rad", "tau_Nm", "lambda", "watchdog_tripped")
 
 
@@ -164,7 +165,7 @@ class StateOutlet(_Outlet):
         q_rad : float
             Handle angle, rad.
         tau_Nm : float
-            Commanded motor torque, Nm.
+            Measured interaction torque the controller uses, Nm.
         lambda_ : float
             Impedance parameter lambda of the cycle (dimensionless).
         tripped : bool

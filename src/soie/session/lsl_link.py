@@ -9,8 +9,9 @@ device samples get ``lsl_time_s``, stamped from ``pylsl.local_clock`` at the tri
 The session also publishes a marker stream (:class:`soie.device.lsl_outlets.MarkerOutlet`:
 session, participant, calibration phases, trial start and end with condition and
 controller) and a controller-state stream (:class:`soie.device.lsl_outlets.StateOutlet`:
-q, tau, lambda, watchdog) of each trial's recorded samples. The calibration holds are
-recorded from the same stream (:meth:`LslSession.calibrate`).
+q, tau, lambda, watchdog) with one sample per control cycle, live during the trials
+(:class:`TrialState`). The calibration holds are recorded from the same stream
+(:meth:`LslSession.calibrate`).
 
 A lost EMG stream
     The trial during which the EMG outlet went away is recorded with ``valid`` False and
@@ -21,6 +22,7 @@ A lost EMG stream
 
 from __future__ import annotations
 
+import bisect
 import math
 import threading
 import time
@@ -34,11 +36,84 @@ from soie.data.streams import MARKER_STREAM_NAME
 from soie.device.lsl import EmgInlet, StreamLost, local_clock_s, parse_emg_source
 from soie.device.lsl_outlets import MarkerOutlet, StateOutlet
 from soie.experiments.protocol import CalibrationResult
-from soie.model import DEG_PER_RAD
 
-__all__ = ["LslSession"]
+__all__ = ["LslSession", "TrialState"]
 
 _SETTLE_S = 0.1  # wait for samples stamped before a trial's end to arrive
+_PUSH_EVERY = 10  # cycles per push_chunk: one LSL call per 10 ms at 1 kHz
+
+
+class TrialState:
+    """One trial's controller state on the state stream, a sample per control cycle.
+
+    :meth:`cycle` is the trial's per-cycle hook (:data:`soie.session.record.CycleHook`):
+    it stamps the cycle ``t0_s + t_s`` on the LSL clock and queues it; every
+    :data:`_PUSH_EVERY` cycles, the queued cycles whose stamps have come (all of them on a
+    device, which runs in real time) are pushed as one chunk with their own timestamps.
+    A simulated trial runs ahead of the clock: its cycles are pushed by :meth:`flush` as
+    their times come, while the session waits out the trial's real duration.
+
+    Parameters
+    ----------
+    outlet : soie.device.lsl_outlets.StateOutlet
+        The state stream.
+    t0_s : float
+        The trial's start on the local LSL clock, s.
+    lambda_ : float
+        The trial's impedance parameter (dimensionless).
+    """
+
+    def __init__(self, outlet: StateOutlet, t0_s: float, lambda_: float) -> None:
+        self._outlet = outlet
+        self.t0_s = float(t0_s)
+        self.lambda_ = float(lambda_)
+        self._stamps: list[float] = []
+        self._rows: list[tuple[float, float, float, float]] = []
+        self._sent = 0
+
+    @property
+    def pushed(self) -> int:
+        """Cycles pushed so far."""
+        return self._sent
+
+    def cycle(self, t_s: float, q_rad: float, tau_Nm: float, tripped: bool) -> None:
+        """Queue one control cycle (the hook of :func:`soie.session.record.run_device_trial`).
+
+        Parameters
+        ----------
+        t_s : float
+            The cycle's time from the trial's start, s.
+        q_rad : float
+            The robot's measured angle, rad.
+        tau_Nm : float
+            The measured interaction torque the controller used, Nm.
+        tripped : bool
+            Whether the watchdog is tripped.
+        """
+        self._stamps.append(self.t0_s + t_s)
+        self._rows.append((q_rad, tau_Nm, self.lambda_, 1.0 if tripped else 0.0))
+        if len(self._rows) - self._sent >= _PUSH_EVERY:
+            self.flush(local_clock_s())
+
+    def flush(self, until_s: float = math.inf) -> int:
+        """Push the queued cycles stamped up to ``until_s`` (all by default).
+
+        Parameters
+        ----------
+        until_s : float
+            On the local LSL clock, s.
+
+        Returns
+        -------
+        int
+            Cycles pushed by this call.
+        """
+        end = bisect.bisect_right(self._stamps, until_s, lo=self._sent)
+        if end <= self._sent:
+            return 0
+        self._outlet.push_chunk(self._rows[self._sent : end], self._stamps[self._sent : end])
+        n, self._sent = end - self._sent, end
+        return n
 
 
 class LslSession:
@@ -60,6 +135,8 @@ class LslSession:
         Wait up to this long (s) for a consumer of the markers (a recorder) before going on.
     calibration : soie.analysis.emg.CalibrationProtocol, optional
         The holds of :meth:`calibrate` (default: the session's).
+    control_period_s : float
+        The trials' control period, s: the state stream's nominal rate is its inverse.
 
     Attributes
     ----------
@@ -78,11 +155,14 @@ class LslSession:
         state_name: str = "soie-state",
         wait_s: float = 0.0,
         calibration: CalibrationProtocol | None = None,
+        control_period_s: float = 0.001,
     ) -> None:
         self.calibration_protocol = calibration
         self.session_id = session_id
         self.markers = MarkerOutlet(marker_name, source_id=session_id)
-        self.state = StateOutlet(state_name, source_id=session_id)
+        self.state = StateOutlet(
+            state_name, control_period_s=control_period_s, source_id=session_id
+        )
         if wait_s > 0:
             self.markers.wait_for_consumers(wait_s)
         self.lost_reason: str | None = None
@@ -257,34 +337,21 @@ class LslSession:
             recording=data,
         )
 
-    def publish_state(self, samples: pd.DataFrame, lambda_: float) -> None:
-        """Publish a trial's recorded controller state (q, tau, lambda, watchdog).
+    def trial_state(self, t0_s: float, lambda_: float) -> TrialState:
+        """The live controller-state feed of one trial (:class:`TrialState`).
 
         Parameters
         ----------
-        samples : pandas.DataFrame
-            The trial's samples with ``lsl_time_s`` and ``robot_deg``; ``motor_torque_Nm``
-            or ``command_Nm`` and ``tripped`` where present.
+        t0_s : float
+            The trial's start on the local LSL clock, s.
         lambda_ : float
             The trial's impedance parameter (dimensionless).
+
+        Returns
+        -------
+        TrialState
         """
-        n = len(samples)
-        if not n:
-            return
-        tau = next(
-            (samples[c].to_numpy(float) for c in ("command_Nm", "motor_torque_Nm") if c in samples),
-            np.full(n, math.nan),
-        )
-        tripped = samples["tripped"].to_numpy(bool) if "tripped" in samples else np.zeros(n, bool)
-        x = np.column_stack(
-            [
-                samples["robot_deg"].to_numpy(float) / DEG_PER_RAD,
-                tau,
-                np.full(n, float(lambda_)),
-                tripped.astype(float),
-            ]
-        )
-        self.state.push_chunk(x, samples["lsl_time_s"].to_numpy(float))
+        return TrialState(self.state, t0_s, lambda_)
 
     def close(self) -> None:
         """Stop the reader and close the streams. Idempotent."""

@@ -17,9 +17,10 @@ On ``sim``, :func:`simulated_participant` is the simulated participant of
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
 
@@ -29,7 +30,7 @@ import pandas as pd
 from soie._errors import InputError
 from soie.analysis.emg import Calibration, CalibrationProtocol
 from soie.analysis.metrics import rms, rms_error
-from soie.control.controller import ImpedanceController
+from soie.control.controller import ImpedanceController, Sensors
 from soie.control.safety import FAULT_NONFINITE, FAULT_PERIOD
 from soie.control.schedule import Gains
 from soie.device.loop import run_loop
@@ -42,11 +43,17 @@ if TYPE_CHECKING:
     from soie.experiments.human_robot_sim import HumanRobotSettings
 
 __all__ = [
+    "CycleHook",
     "DeviceParticipant",
     "TrialOutcome",
     "run_device_trial",
     "simulated_participant",
 ]
+
+#: ``hook(t_s, q_rad, tau_Nm, tripped)``, once per control cycle of a trial: the cycle's time
+#: from the trial's start (s), the robot's measured angle (rad), the measured interaction
+#: torque its controller used (Nm) and whether its watchdog is tripped.
+CycleHook = Callable[[float, float, float, bool], None]
 
 _DEVICE_STREAM = 10  # spawn-key stream of the robot's sensing noise on a device
 _SPEC_FIELDS = tuple(f.name for f in fields(TrialSpec))
@@ -185,6 +192,7 @@ def run_device_trial(
     spin_s: float = 0.0005,
     realtime: bool = False,
     limits: dict[str, float] | None = None,
+    on_cycle: CycleHook | None = None,
 ) -> TrialOutcome:
     """Run one trial of the robot's controller against a device, in real time.
 
@@ -215,6 +223,9 @@ def run_device_trial(
     limits : dict, optional
         Keyword arguments of :class:`soie.control.safety.SafetyLimits` (a rig's
         :meth:`soie.rig.Rig.safety_limits`); the defaults otherwise.
+    on_cycle : callable, optional
+        ``on_cycle(t_s, q_rad, tau_Nm, tripped)`` once per control cycle (:data:`CycleHook`):
+        the handle angle and the measured interaction torque the controller used.
 
     Returns
     -------
@@ -232,6 +243,13 @@ def run_device_trial(
     device.start_trial()
     n_cycles = max(1, round(spec.duration_s / period_s))
     rec = _Recorder(device, controller, n_cycles, max(1, int(record_every)))
+    hook = None
+    if on_cycle is not None:
+        cb = on_cycle
+
+        def hook(t_s: float, s: Sensors, torque_Nm: float) -> None:
+            cb(t_s, s.angle_rad, s.interaction_torque_Nm, controller.tripped)
+
     rt = run_loop(
         controller,
         rec,
@@ -239,6 +257,7 @@ def run_device_trial(
         period_s=period_s,
         spin_s=spin_s,
         realtime=realtime,
+        on_cycle=hook,
     )
     device.write(0.0)  # leave the motor at rest until the next trial
     link = device.stats()
@@ -358,12 +377,14 @@ class DeviceParticipant:
         key = (self.participant, _DEVICE_STREAM, int(index))
         return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
 
-    def run_trial(self, spec: TrialSpec) -> TrialOutcome:
+    def run_trial(self, spec: TrialSpec, on_cycle: CycleHook | None = None) -> TrialOutcome:
         """Run one trial on the device (:func:`run_device_trial`).
 
         Parameters
         ----------
         spec : TrialSpec
+        on_cycle : callable, optional
+            Called once per control cycle, live (:data:`CycleHook`).
         """
         return run_device_trial(
             self.device,
@@ -373,6 +394,7 @@ class DeviceParticipant:
             realtime=self.realtime,
             limits=self.limits,
             period_s=self.period_s,
+            on_cycle=on_cycle,
         )
 
     def run_trials(self, trials: Sequence[TrialSpec]) -> pd.DataFrame:
@@ -414,18 +436,31 @@ def simulated_participant(human: Any, settings: HumanRobotSettings) -> Any:
     soie.experiments.human_robot.SimulatedParticipant
         Its ``run_trial(spec)`` returns a :class:`TrialOutcome`: the 100 Hz samples (with
         ``valid`` True), the measures, and the flags ``device_fault`` (any watchdog trip),
-        ``watchdog_trips`` and ``saturated_steps``.
+        ``watchdog_trips`` and ``saturated_steps``. ``run_trial(spec, on_cycle)`` also calls
+        ``on_cycle`` (:data:`CycleHook`) once per simulated control cycle
+        (:func:`soie.sim.dyad.observe_steps`), faster than real time: the simulation runs
+        ahead of the clock.
     """
     from soie.experiments.human_robot_sim import simulate_trials
     from soie.experiments.participant import SimulatedParticipant
+    from soie.sim.dyad import observe_steps
 
     class _Recorded(SimulatedParticipant):
-        def run_trial(self, spec: TrialSpec) -> TrialOutcome:
+        def run_trial(self, spec: TrialSpec, on_cycle: CycleHook | None = None) -> TrialOutcome:
             assert self.calibration is not None
             p = self.human.participant
-            batch = simulate_trials(
-                {p: self.human}, [spec], {p: self.calibration}, settings=self.settings
-            )
+            with contextlib.ExitStack() as stack:
+                if on_cycle is not None:
+                    cb = on_cycle
+
+                    # The robot is handle 0 of the simulated dyad, this trial its only one.
+                    def hook(t_s: float, q: Any, tau: Any, tripped: Any) -> None:
+                        cb(t_s, float(q[0, 0]), float(tau[0, 0]), bool(tripped[0, 0]))
+
+                    stack.enter_context(observe_steps(hook))
+                batch = simulate_trials(
+                    {p: self.human}, [spec], {p: self.calibration}, settings=self.settings
+                )
             row = batch.trials.iloc[0].to_dict()
             samples = batch.samples.drop(columns=["participant", "index"]).reset_index(drop=True)
             samples.insert(1, "valid", True)

@@ -240,7 +240,9 @@ def run_session(
     if todo and emg is not None:
         from soie.session.lsl_link import LslSession
 
-        link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
+        dt = plan.settings.hi5.control_period_s if plan.device_kind == "sim" else period_s
+        opts = {"control_period_s": dt} | dict(lsl_options or {})
+        link = LslSession(sid, emg, emg_channels, **opts)
     try:
         if todo:
             with _TrialSource(plan, device, realtime, limits, period_s) as participant:
@@ -326,18 +328,22 @@ def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
 
 
 def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
-    """One trial with its EMG from LSL: markers, real duration, state published."""
+    """One trial with its EMG from LSL: markers, real duration, the state live per cycle."""
     link.marker(
         "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
     )
     t0 = link.now()
-    outcome = participant.run_trial(spec)
+    state = link.trial_state(t0, float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
+    outcome = participant.run_trial(spec, on_cycle=state.cycle)
     deadline = t0 + float(spec.duration_s)
     for _ in range(1_000_000):  # a simulated trial takes its real time too
-        left = deadline - link.now()
+        now = link.now()
+        state.flush(now)  # the cycles of a simulated trial as their times come
+        left = deadline - now
         if left <= 0:
             break
-        time.sleep(min(left, 0.05))
+        time.sleep(min(left, 0.01))
+    state.flush()
     frame = link.emg_window(t0, deadline)
     samples = outcome.samples.copy()
     samples["lsl_time_s"] = t0 + samples["time_s"].to_numpy(float)
@@ -348,7 +354,6 @@ def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutco
     flags["valid"] = valid
     if not valid:
         flags["invalid_reason"] = link.lost_reason
-    link.publish_state(samples, float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
     link.marker("trial_end", trial=spec.index, valid=valid, reason=link.lost_reason or "")
     return TrialOutcome(samples, measures, flags), frame
 

@@ -23,11 +23,21 @@ per-cycle mathematics as :class:`soie.control.controller.ImpedanceController`.
 
 Everything is vectorised over trials: arrays have shape ``(n_trials, 2)`` (robot last), the
 time loop runs once for the whole batch.
+
+Per-cycle observer
+    Inside ``with observe_steps(hook):`` every :func:`simulate_dyad` of this thread calls
+    ``hook(t_s, q_rad, tau_Nm, tripped)`` once per control cycle, after its command: the
+    cycle's time from the trial start (s), the measured angles (rad), the sensed interaction
+    torques the controllers used (Nm) and the watchdogs' tripped flags, arrays of shape
+    ``(n_trials, 2)`` valid only during the call. A live stream of the simulated controller
+    (:mod:`soie.session.lsl_link`) uses it, without changing what the simulation returns.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import contextvars
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -48,10 +58,41 @@ __all__ = [
     "DyadResult",
     "draw_motor_noise",
     "draw_sensing_noise",
+    "observe_steps",
     "simulate_dyad",
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: ``hook(t_s, q_rad, tau_Nm, tripped)`` per control cycle, or None.
+StepHook = Callable[[float, FloatArray, FloatArray, NDArray[np.bool_]], None]
+# A context variable, not a keyword: the experiments between a caller and simulate_dyad
+# need not pass it through, and a hook set in one thread never reaches another.
+_STEP_HOOK: contextvars.ContextVar[StepHook | None] = contextvars.ContextVar(
+    "soie_dyad_step_hook", default=None
+)
+
+
+@contextlib.contextmanager
+def observe_steps(hook: StepHook) -> Iterator[None]:
+    """Call ``hook`` once per control cycle of every :func:`simulate_dyad` in the block.
+
+    Parameters
+    ----------
+    hook : callable
+        ``hook(t_s, q_rad, tau_Nm, tripped)``: time from the trial start (s), measured
+        angles (rad), sensed interaction torques (Nm) and watchdog flags, each of shape
+        ``(n_trials, 2)`` (the module docstring).
+
+    Yields
+    ------
+    None
+    """
+    token = _STEP_HOOK.set(hook)
+    try:
+        yield
+    finally:
+        _STEP_HOOK.reset(token)
 
 
 @dataclass(frozen=True)
@@ -438,6 +479,7 @@ def simulate_dyad(
     wd = BatchWatchdog(params.limits, (n, 2))
     sat = np.zeros((n, 2), dtype=np.int64)
     chunk = 1000
+    hook = _STEP_HOOK.get()
     for c0 in range(0, n_steps, chunk):
         c1 = min(n_steps, c0 + chunk)
         P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
@@ -463,6 +505,8 @@ def simulate_dyad(
             sat += clipped
             if motor_max < umax:  # a motor weaker than the controller's limit clips again
                 us = np.minimum(np.maximum(us, -motor_max), motor_max)
+            if hook is not None:
+                hook(k * dt, q, tau_s, ~ok)
             if k % every == 0:
                 s = k // every
                 rec["angle"][s] = q
