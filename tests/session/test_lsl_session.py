@@ -213,3 +213,56 @@ def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path
         np.testing.assert_allclose(got[:, 0], kept["robot_deg"] / DEG_PER_RAD, rtol=1e-12)
         np.testing.assert_allclose(got[:, 1], kept["interaction_torque_Nm"], rtol=1e-12)
         assert np.all(got[:, 2] == spec["robot_stiffness_Nm_per_rad"] / DEG_PER_RAD)
+
+
+def test_recalibrate_records_the_holds_from_the_emg_stream(tmp_path: Path) -> None:
+    import pylsl
+
+    from soie.device.lsl_outlets import SimulatedEmgOutlet
+    from soie.session import recalibrate_session, run_session
+
+    store = tmp_path / "s"
+    run_session(store, "P01", speed=0, quick=True, trials=2)  # v1: the simulated one
+    name, markers = _name("emg"), _name("markers")
+    got: list[str] = []
+    out: dict[str, Any] = {}
+    with SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS) as outlet:
+        outlet.start()
+        opts = {"calibration": SHORT, "marker_name": markers, "wait_s": 20.0}
+        th = threading.Thread(
+            target=lambda: out.update(
+                d=recalibrate_session(
+                    store, "P01", emg=f"lsl:{name}", emg_channels=("FCR", "ECRL"), lsl_options=opts
+                )
+            )
+        )
+        th.start()
+        found = pylsl.resolve_byprop("name", markers, 1, 20.0)
+        assert found, "the marker stream was not found"
+        inlet = pylsl.StreamInlet(found[0])
+        inlet.open_stream(20.0)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and (th.is_alive() or len(got) < 10):
+            sample, _ = inlet.pull_sample(timeout=0.2)
+            if sample is not None:
+                got.append(sample[0])
+                if decode_marker(sample[0]).event == "calibration_end":
+                    break
+        th.join(60.0)
+        del inlet
+        t0 = outlet._t0
+        sent = outlet.emg_mV.copy()
+    d = out["d"]
+    assert d["version"] == 2 and d["versions"] == [1, 2]
+    assert [decode_marker(m).event for m in got] == [
+        "calibration_start",
+        *[e for _ in range(4) for e in ("hold_start", "hold_end")],
+        "calibration_end",
+    ]
+    assert set(d["quality"]) == {"flexor", "extensor"}
+    st = SessionStore(store)
+    data = st.read_calibration_data(SID, 2)
+    assert t0 is not None and len(data) > 4.5 * FS  # the 5 s protocol at 1 kHz
+    k = np.rint((data["lsl_time_s"].to_numpy() - t0) * FS).astype(int)
+    np.testing.assert_array_equal(data[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
+    assert np.isfinite(d["fit"]["flexor"]["a"]) and np.isfinite(d["fit"]["extensor"]["a"])

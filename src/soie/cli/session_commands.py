@@ -148,6 +148,18 @@ def register(subparsers: Any) -> None:
     c.add_argument(
         "--device", default="sim", metavar="sim|udp://HOST:PORT", help="the session's device"
     )
+    c.add_argument(
+        "--emg",
+        default=None,
+        metavar="lsl:NAME",
+        help="record the calibration holds from this LSL EMG stream (in real time)",
+    )
+    c.add_argument(
+        "--emg-channels",
+        default=None,
+        metavar="F,E",
+        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON line")
     c.set_defaults(handler=_recalibrate)
 
@@ -218,17 +230,9 @@ def session_run_settings(args: argparse.Namespace) -> dict[str, Any]:
     emg = args.emg
     if emg is None and rig is not None and rig.emg_stream:
         emg = f"lsl:{rig.emg_stream}"
-    channels: Any = rig.emg_channels() if rig is not None else (0, 1)
-    if args.emg_channels is not None:
-        from soie.data.streams import parse_emg_channels
-
-        if emg is None:
-            raise InputError("--emg-channels needs --emg lsl:NAME")
-        channels = parse_emg_channels(args.emg_channels)
-    if emg is not None:
-        from soie.device.lsl import parse_emg_source
-
-        parse_emg_source(emg)
+    emg, channels = _emg_settings(
+        emg, args.emg_channels, rig.emg_channels() if rig is not None else (0, 1)
+    )
     return {
         "device": device,
         "emg": emg,
@@ -236,6 +240,22 @@ def session_run_settings(args: argparse.Namespace) -> dict[str, Any]:
         "limits": rig.safety_limits() if rig is not None else None,
         "period_s": rig.control_period_s if rig is not None else 0.001,
     }
+
+
+def _emg_settings(emg: str | None, channels_flag: str | None, default: Any) -> tuple[Any, Any]:
+    """The checked ``--emg`` source and ``--emg-channels`` (the default without the flag)."""
+    channels = default
+    if channels_flag is not None:
+        from soie.data.streams import parse_emg_channels
+
+        if emg is None:
+            raise InputError("--emg-channels needs --emg lsl:NAME")
+        channels = parse_emg_channels(channels_flag)
+    if emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(emg)
+    return emg, channels
 
 
 def _report(args: argparse.Namespace, res: Any) -> int:
@@ -279,9 +299,19 @@ def _status(args: argparse.Namespace) -> int:
 def _recalibrate(args: argparse.Namespace) -> int:
     from soie.session import recalibrate_session
 
-    d = recalibrate_session(
-        args.store, args.participant, protocol=args.protocol, device=args.device
-    )
+    emg, channels = _emg_settings(args.emg, args.emg_channels, (0, 1))
+    try:
+        d = recalibrate_session(
+            args.store,
+            args.participant,
+            protocol=args.protocol,
+            device=args.device,
+            emg=emg,
+            emg_channels=channels,
+        )
+    except RuntimeError as exc:  # soie.device.lsl.StreamLost: the holds were cut short
+        sys.stderr.write(f"soie: calibration not stored: {exc}\n")
+        return 1
     if args.json:
         print_json(d)
         return 0

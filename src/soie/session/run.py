@@ -364,6 +364,9 @@ def recalibrate_session(
     *,
     protocol: str = "human-robot",
     device: str = "sim",
+    emg: str | None = None,
+    emg_channels: tuple[str | int, str | int] = (0, 1),
+    lsl_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Redo a session's calibration explicitly: a new version, the old ones kept.
 
@@ -380,12 +383,25 @@ def recalibrate_session(
         ``"human-robot"``.
     device : str
         ``"sim"`` or ``"udp://HOST:PORT"``, of the kind the session was created with.
+    emg : str, optional
+        ``lsl:NAME``: record the calibration holds from that LSL EMG stream, in real time,
+        announced on the marker stream, as ``run_session(..., emg=...)`` does
+        (:meth:`soie.session.lsl_link.LslSession.calibrate`).
+    emg_channels : (str or int, str or int)
+        Flexor and extensor channel of the EMG stream (labels or 0-based indices).
+    lsl_options : dict, optional
+        Further keywords of :class:`soie.session.lsl_link.LslSession`.
 
     Returns
     -------
     dict
         ``session_id``, ``version`` (the new one), ``versions`` (all), ``fit`` and
         ``quality`` of the new calibration.
+
+    Raises
+    ------
+    soie.device.lsl.StreamLost
+        When the EMG stream is lost during the calibration (nothing is stored).
     """
     st = store if isinstance(store, SessionStore) else open_store(store)
     sid = session_id(protocol, participant_id)
@@ -402,8 +418,22 @@ def recalibrate_session(
     )
     if plan.device_kind != cfg.get("device", plan.device_kind):
         raise InputError(f"session {sid} runs on a {cfg.get('device')} device: give its --device")
-    with _TrialSource(plan, device, False) as participant:
-        session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
+    link = None
+    if emg is not None:
+        from soie.session.lsl_link import LslSession
+
+        link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
+    try:
+        with _TrialSource(plan, device, False) as participant:
+            if link is not None:
+                link.marker("calibration_start", participant=plan.participant_id)
+                participant.calibrate = _stream_calibration(link, plan.participant_id)
+            session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
+            if link is not None:
+                link.marker("calibration_end", participant=plan.participant_id)
+    finally:
+        if link is not None:
+            link.close()
     cals = st.calibrations(sid)
     return {
         "session_id": sid,
