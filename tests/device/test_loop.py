@@ -168,3 +168,21 @@ def test_rt_command_over_udp_to_the_simulated_hi5(capsys) -> None:
     assert 0 < d["cycles"] <= 300
     for key in ("late_cycles", "period_p99_us", "compute_p99_us"):
         assert key in d
+
+
+def test_on_cycle_is_called_once_per_cycle_after_the_write() -> None:
+    from soie.control.controller import ImpedanceController
+    from soie.control.schedule import Gains
+    from soie.device.loop import open_device, run_loop
+
+    seen: list[tuple[float, float, float]] = []
+    ctrl = ImpedanceController(Gains(lambda_=0.5, rho_s=0.01))
+    r = run_loop(
+        ctrl,
+        open_device("sim"),
+        seconds=0.05,
+        on_cycle=lambda t, s, u: seen.append((t, s.interaction_torque_Nm, u)),
+    )
+    assert len(seen) == r.cycles
+    t = [x[0] for x in seen]
+    assert t[0] >= 0 and sorted(set(t)) == t

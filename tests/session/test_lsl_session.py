@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -266,3 +270,69 @@ def test_recalibrate_records_the_holds_from_the_emg_stream(tmp_path: Path) -> No
     k = np.rint((data["lsl_time_s"].to_numpy() - t0) * FS).astype(int)
     np.testing.assert_array_equal(data[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
     assert np.isfinite(d["fit"]["flexor"]["a"]) and np.isfinite(d["fit"]["extensor"]["a"])
+
+
+def _soie(args: list[str], cwd: Path) -> Any:
+    """``python -m soie ARGS`` in a subprocess, this test's code, LSL on loopback only."""
+    cfg = cwd / "lsl_api.cfg"  # the child's liblsl: this machine only, no multicast needed
+    cfg.write_text("[lab]\nKnownPeers = {127.0.0.1}\n\n[multicast]\nResolveScope = machine\n")
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    env = dict(os.environ, LSLAPICFG=str(cfg), MPLBACKEND="Agg")
+    env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])])
+    return subprocess.run(
+        [sys.executable, "-m", "soie", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=cwd,
+    )
+
+
+def test_session_run_emg_lsl_on_the_command_line(tmp_path: Path) -> None:
+    from soie.device.lsl_outlets import SimulatedEmgOutlet
+    from soie.session import run_session
+
+    store = tmp_path / "s"
+
+    class Stop(Exception):
+        pass
+
+    def stop(spec: Any, outcome: Any) -> None:
+        raise Stop
+
+    # Trial 0 and the calibration in this process (the paper's holds would take 61 s on
+    # LSL); the command resumes at trial 1, whose EMG it reads from the stream.
+    with pytest.raises(Stop):
+        run_session(store, "P01", speed=0, quick=True, trials=2, on_trial=stop)
+    name = _name("emg")
+    with SimulatedEmgOutlet(name, duration_s=60.0, fs_hz=FS) as outlet:
+        outlet.start()
+        p = _soie(
+            [
+                *("session", "run", "--store", str(store), "--participant", "P01"),
+                *("--quick", "--trials", "2", "--speed", "0", "--json"),
+                *("--emg", f"lsl:{name}", "--emg-channels", "FCR,ECRL"),
+            ],
+            tmp_path,
+        )
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""
+    d = json.loads(p.stdout)
+    assert d["recorded_now"] == 1 and d["calibration_reused"] and d["stopped"] is None
+    st = SessionStore(store)
+    assert st.read_trial_emg(SID, 0) is None  # recorded without --emg
+    emg = st.read_trial_emg(SID, 1)
+    assert emg is not None and len(emg) > 0.8 * FS  # the 1 s trial at 1 kHz
+    assert np.all(np.diff(emg["lsl_time_s"].to_numpy()) > 0)
+    assert np.all(np.isfinite(emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()))
+
+
+@pytest.mark.parametrize("action", ["run", "recalibrate"])
+def test_a_bad_emg_source_is_one_line_and_exit_2(tmp_path: Path, action: str) -> None:
+    p = _soie(
+        ["session", action, "--store", str(tmp_path / "s"), "--participant", "P01", "--emg", "foo"],
+        tmp_path,
+    )
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr.count("\n") == 1 and "foo" in p.stderr and "lsl:NAME" in p.stderr

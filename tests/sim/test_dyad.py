@@ -220,3 +220,24 @@ def test_motor_noise_enters_the_applied_torque_not_the_command_record() -> None:
     x0 = np.concatenate([r0.angle_rad[1, 0], r0.velocity_rad_s[1, 0]])
     x1 = np.concatenate([r1.angle_rad[1, 0], r1.velocity_rad_s[1, 0]])
     np.testing.assert_allclose(x1 - x0, plant.Gamma @ np.array([0.5, 0.0]), rtol=1e-12, atol=1e-18)
+
+
+def test_observe_steps_sees_every_control_cycle_and_changes_nothing() -> None:
+    from soie.sim.dyad import observe_steps
+
+    rng = [np.random.default_rng(i) for i in range(4)]
+    nu = draw_sensing_noise(rng, 2000, [[0.0, 7.0]], 0.05)
+    args = (ROBOT_ROBOT_TARGET.at(T0), K_PAIRS, 0.01 * K_PAIRS, nu)
+    seen: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+    with observe_steps(lambda t, q, tau, tr: seen.append((t, q.copy(), tau.copy(), tr.copy()))):
+        r = simulate_dyad(*args, duration_s=2.0)
+    plain = simulate_dyad(*args, duration_s=2.0)  # outside the block: no hook
+    assert len(seen) == 2000
+    np.testing.assert_array_equal(r.angle_rad, plain.angle_rad)
+    assert [s[0] for s in seen[:3]] == [0.0, 0.001, 0.002]
+    # Every tenth cycle is a recorded sample: the hook sees what the controllers used.
+    q = np.stack([s[1] for s in seen[::10]])
+    tau = np.stack([s[2] for s in seen[::10]])
+    np.testing.assert_array_equal(q, r.angle_rad)
+    np.testing.assert_array_equal(tau, r.sensed_torque_Nm)
+    assert not np.any(np.stack([s[3] for s in seen]))
