@@ -113,8 +113,30 @@ def test_schedule_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[
         capsys,
     )
     assert out["cost_time_varying"] <= out["cost_constant"]  # type: ignore[operator]
+    # The optimiser's own result beside the returned one; a 3 deg initial error is a case
+    # where it improves (tests/beyond/test_schedule.py), so the two agree here.
+    assert out["improved"] is True and out["fallback_used"] is False
+    assert out["cost_optimised"] == out["cost_time_varying"]
     assert len(out["knots_s"]) == len(out["lambda"]) == 20  # type: ignore[arg-type]
     assert (tmp_path / "schedule.png").stat().st_size > 0
+
+
+def test_schedule_text_says_whether_the_optimiser_improved(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    common = ["--horizon", "1", "--knots", "10"]
+    parser = argparse.ArgumentParser(prog="soie")
+    beyond_commands.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["schedule", "--own-bias", "7.01", "--initial-error", "3", *common])
+    assert args.handler(args) == 0
+    assert "the optimiser improved on the constant schedule" in capsys.readouterr().out
+    # No noise and no initial error: the constant lambda = 0 costs nothing, so nothing improves.
+    args = parser.parse_args(
+        ["schedule", "--own-std", "0", "--partner-std", "0", "--own-bias", "0", *common]
+    )
+    assert args.handler(args) == 0
+    text = capsys.readouterr().out
+    assert "did not improve" in text and "returned as a fallback" in text
 
 
 def test_adapt_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.linalg import expm_frechet
+from numpy.typing import ArrayLike
+from scipy.linalg import expm, expm_frechet
 
 from soie._errors import InputError
 from soie.beyond.schedule import (
+    IMPROVEMENT_RTOL,
+    Schedule,
     discrete_step_derivative,
     interpolation_matrix,
     knot_grid,
@@ -17,7 +20,8 @@ from soie.beyond.schedule import (
 )
 from soie.cost import exact_cost
 from soie.model import LinearAgent, NoiseModel
-from soie.params import HUMAN_ROBOT_CONDITIONS, CostParams, paper_defaults
+from soie.params import HUMAN_ROBOT_CONDITIONS, CostParams, SOIEParams, paper_defaults
+from soie.search import optimize_conditions
 
 SHORT = CostParams(horizon_s=1.0)  # 100 steps: covers the transient, keeps tests fast
 
@@ -91,17 +95,26 @@ def test_knot_gradient_through_interpolation() -> None:
 
 @pytest.mark.parametrize("name", list(HUMAN_ROBOT_CONDITIONS))
 @pytest.mark.parametrize("e0", [0.0, 3.0])
-def test_time_varying_never_costs_more(name: str, e0: float) -> None:
+def test_returned_schedule_never_costs_more_by_the_fallback(name: str, e0: float) -> None:
     own, partner = HUMAN_ROBOT_CONDITIONS[name]
     p = paper_defaults().with_(own_bias_deg=own, partner_bias_deg=partner, horizon_s=2.0)
     s = optimal_schedule(p, n_knots=20, initial_error_deg=e0, maxiter=200)
+    # The guarantee is the fallback's: the optimiser's point if it improved, else the constant.
+    if s.improved:
+        assert not s.fallback_used
+        assert s.cost_time_varying == s.cost_optimised < s.cost_constant
+        np.testing.assert_array_equal(s.lambda_, s.lambda_optimised)
+    else:
+        assert s.fallback_used
+        assert s.cost_time_varying == s.cost_constant
+        np.testing.assert_array_equal(s.lambda_, s.lambda_constant)
     assert s.cost_time_varying <= s.cost_constant
     assert np.all((s.lambda_ >= 0.0) & (s.lambda_ <= 1.0))
     # The stage costs add up to the totals (same recursion; rounding only).
     total = np.sum(s.error_time_varying + s.effort_time_varying)
     assert total == pytest.approx(s.cost_time_varying, rel=1e-10)
     if e0 > 0:
-        # An initial error is where a schedule pays: a stiff start removes it faster.
+        # An initial error is where a schedule pays, and the saving is early.
         assert s.reduction > 0.05 * s.cost_constant
         assert s.windows()["start"]["error"] > 0
 
@@ -150,3 +163,140 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError, match="one joint"):
         two = LinearAgent.from_matrices(inertia_kgm2=np.eye(2) * 0.008)
         time_varying_cost(two, noise, cost, np.ones(100))
+
+
+# The optimiser itself, without the fallback -------------------------------------------------
+
+RAD = 180.0 / np.pi  # deg per rad
+
+
+def reference_cost(p: SOIEParams, lam_steps: np.ndarray, m0: ArrayLike, P0: ArrayLike) -> float:
+    """Jbar of a per-step schedule by a plain moment loop, from the model's equations.
+
+    Written from the paper's one-joint model in degrees (not soie's matrices): ``I th'' =
+    -(K + Hk) th - (D + Hd) th' - lambda (th + rho th') + s`` with the torque noise
+    ``E[s] = -lambda nu_bias + Hk mu_bias``, ``Var(s) = lambda^2 nu_std^2 + Hk^2 mu_std^2 +
+    zeta^2`` (Hk in Nm/deg), and the zero-order hold ``[Phi, G] = expm([[Abar, B], [0, 0]]
+    dt)`` from :func:`scipy.linalg.expm`.
+    """
+    a, n, c = p.agent, p.noise, p.cost
+    inertia_deg = a.inertia_kgm2 / RAD  # Nm s^2 / deg
+    hk = a.coupling_stiffness_Nm_per_rad / RAD  # Nm / deg
+    hd = a.coupling_damping_Nms_per_rad / RAD
+    k, d = a.stiffness_Nm_per_rad / RAD, a.damping_Nms_per_rad / RAD
+    Q = np.diag([c.q_position, c.q_velocity])
+    QT = np.diag([c.q_terminal_position, c.q_terminal_velocity])
+    m = np.asarray(m0, dtype=float).copy()
+    P = np.asarray(P0, dtype=float).copy()
+    J = 0.0
+    for lam in lam_steps:
+        big = np.zeros((3, 3))
+        big[0, 1] = 1.0
+        big[1, 0] = -(k + hk + lam) / inertia_deg
+        big[1, 1] = -(d + hd + lam * a.rho_s) / inertia_deg
+        big[1, 2] = 1.0 / inertia_deg
+        E = expm(big * c.dt_s)
+        Phi, G = E[:2, :2], E[:2, 2]
+        s_mean = -lam * n.own_bias_deg + hk * n.partner_bias_deg
+        s_var = (lam * n.own_std_deg) ** 2 + (hk * n.partner_std_deg) ** 2 + n.motor_std_Nm**2
+        m = Phi @ m + G * s_mean
+        P = Phi @ P @ Phi.T + s_var * np.outer(G, G)
+        J += m @ Q @ m + np.trace(Q @ P) + c.effort_weight * lam**2
+    return float(J + m @ QT @ m + np.trace(QT @ P))
+
+
+NS = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56, horizon_s=2.0)
+
+
+def two_phase(s: Schedule, lam_rest: float, switch_s: float) -> np.ndarray:
+    """A hand-made schedule in the optimiser's own knot family: the constant optimum of the
+    initial state at the knots before ``switch_s``, the from-rest optimum after; shape (N,)."""
+    theta = np.where(s.knots_s < switch_s, s.lambda_constant, lam_rest)
+    return interpolation_matrix(s.knots_s, s.time_s) @ theta
+
+
+@pytest.mark.parametrize(
+    "m0, P0",
+    [
+        ([3.0, 0.0], np.zeros((2, 2))),  # 3 deg initial position error
+        ([0.0, 0.0], np.diag([9.0, 0.0])),  # initial position spread of 3 deg (std)
+    ],
+    ids=["initial-error", "initial-covariance"],
+)
+def test_optimiser_beats_the_constant_optimum_from_an_initial_state(
+    m0: list[float], P0: np.ndarray
+) -> None:
+    s = optimal_schedule(NS, n_knots=20, m0=m0, P0=P0, maxiter=200, fallback=False)
+    # Costs against the independent loop: scipy's Pade expm vs soie's batched exponential
+    # over 200 steps of a contracting map, rounding ~1e-14 relative; 1e-9 leaves room.
+    assert s.cost_constant == pytest.approx(
+        reference_cost(NS, np.full(NS.cost.n_steps, s.lambda_constant), m0, P0), rel=1e-9
+    )
+    assert s.cost_optimised == pytest.approx(reference_cost(NS, s.lambda_steps, m0, P0), rel=1e-9)
+    assert s.cost_time_varying == s.cost_optimised  # no fallback: the optimiser's point
+    # An improvement is known to exist without the optimiser. The constant optimum from an
+    # initial state compromises between the transient and the stationary rest, which wants
+    # the from-rest optimum; switching to that once the transient is over (0.5 s) costs
+    # 14 % (error) and 3.6 % (covariance) less in the reference loop.
+    agent, noise = LinearAgent.from_params(NS.agent), NoiseModel.from_params(NS.noise)
+    lam_rest = float(optimize_conditions(agent, noise, NS.cost).lam[0])
+    hand = reference_cost(NS, two_phase(s, lam_rest, 0.5), m0, P0)
+    assert hand < 0.97 * s.cost_constant
+    # The optimiser, started from the constant, must do at least as well as that point of
+    # its own knot family: a margin of >= 3 % of the cost, 3e7 times the improvement
+    # tolerance, which a stalled search (or one that returns its start) misses.
+    assert s.cost_optimised <= hand
+    assert s.improved and not s.fallback_used
+
+
+def test_nothing_to_gain_then_not_improved_and_the_constant_is_returned() -> None:
+    # No noise and no initial state: the error stays zero and Jbar = R sum lambda_k^2, whose
+    # minimum over every schedule in [0.3, 1] is lambda = 0.3 throughout, the constant one.
+    p = paper_defaults().with_(own_std_deg=0.0, partner_std_deg=0.0, lambda_min=0.3, horizon_s=2.0)
+    exact = p.cost.effort_weight * p.cost.n_steps * 0.3**2
+    for fallback in (True, False):
+        s = optimal_schedule(p, n_knots=20, fallback=fallback)
+        assert s.lambda_constant == pytest.approx(0.3, abs=1e-12)
+        assert s.cost_constant == pytest.approx(exact, rel=1e-12)  # sum of 200 equal terms
+        assert s.cost_optimised >= s.cost_constant * (1.0 - IMPROVEMENT_RTOL)
+        assert not s.improved
+        assert s.fallback_used == fallback
+    s = optimal_schedule(p, n_knots=20)
+    assert s.cost_time_varying == s.cost_constant
+    np.testing.assert_array_equal(s.lambda_, s.lambda_constant)
+
+
+def test_from_rest_the_optimiser_still_gains_a_little() -> None:
+    # Zero initial state under stationary noise: the constant optimum is near, not at, the
+    # optimum (the bias mean and the covariance build up from zero in the first ~0.1 s, and
+    # lambda can relax at the end), so `improved` is a finding here, and a small one.
+    s = optimal_schedule(NS, n_knots=20, maxiter=200, fallback=False)
+    assert s.cost_optimised == pytest.approx(
+        reference_cost(NS, s.lambda_steps, np.zeros(2), np.zeros((2, 2))), rel=1e-9
+    )
+    assert s.improved
+    assert 0.0 < s.reduction < 0.01 * s.cost_constant
+
+
+def test_fallback_returns_the_constant_when_the_optimiser_ends_worse(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import scipy.optimize
+
+    def worse(fun, x0, **kwargs):  # type: ignore[no-untyped-def]
+        # An optimiser that ends at lambda_max everywhere, far above the constant optimum.
+        return scipy.optimize.OptimizeResult(
+            x=np.ones_like(x0), success=False, message="stub", nit=1, nfev=1
+        )
+
+    monkeypatch.setattr(scipy.optimize, "minimize", worse)
+    on = optimal_schedule(NS, n_knots=20)
+    off = optimal_schedule(NS, n_knots=20, fallback=False)
+    worst = reference_cost(NS, np.ones(NS.cost.n_steps), np.zeros(2), np.zeros((2, 2)))
+    for s in (on, off):
+        assert s.cost_optimised == pytest.approx(worst, rel=1e-9)  # as above
+        assert s.cost_optimised > s.cost_constant and not s.improved
+    assert on.fallback_used and on.cost_time_varying == on.cost_constant
+    assert on.to_dict()["cost_optimised"] == on.cost_optimised
+    assert not off.fallback_used and off.cost_time_varying == off.cost_optimised
+    assert off.reduction < 0  # without the fallback the returned schedule can cost more

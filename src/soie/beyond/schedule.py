@@ -1,40 +1,18 @@
-"""Time-varying impedance lambda(t) over the exact moment equations (SPEC §3).
+"""Time-varying impedance lambda(t) optimised over the exact moment equations (SPEC §3).
 
 The paper fixes lambda within a trial and names continuous impedance adjustment as future
-work. Here lambda(t) is piecewise linear on K knots over [0, T] (20-40 in practice), and the
-cost is the Methods' sum over the exact one-step map with lambda_k = lambda(t_k) held over
-step k (t_k = k dt, k = 0 ... N - 1):
-
-``m_{k+1} = Phi_k m_k + G_k E[s_k]``, ``P_{k+1} = Phi_k P_k Phi_k' + G_k Var(s_k) G_k'``,
-``Jbar = sum_{i=1..N} [m_i' Q m_i + tr(Q P_i)] + m_N' Q_T m_N + tr(Q_T P_N) + R sum_k lambda_k^2``,
-
-``Phi_k = e^{Abar(lambda_k) dt}``, ``G_k = int_0^dt e^{Abar(lambda_k) s} ds B``. For a constant
-schedule this is exactly :func:`soie.cost.exact_cost` (tested).
-
-Gradient (hand-derived adjoint)
--------------------------------
-In the augmented second moment ``y = (vec M, m, 1)``, ``M = P + m m'``, one step is linear,
-``y_{k+1} = T_k y_k`` (:func:`soie.cost.transition` of (Phi_k, g_k, W_k) with
-``g_k = G_k E[s_k]``, ``W_k = G_k Var(s_k) G_k'``), and the error part of Jbar is
-``sum_i c' y_i + c_T' y_N``. The adjoint ``a_i = dJ/dy_i`` runs backwards:
-``a_N = c + c_T``, ``a_i = c + T_i' a_{i+1}``. With ``A = mat(a_{k+1})_M`` (symmetric) and
-``b = (a_{k+1})_m``, the sensitivities of step k are
-
-``dJ/dPhi_k = 2 A Phi M_k + 2 A g m_k' + b m_k'``, ``dJ/dg_k = 2 A (Phi m_k + g) + b``,
-``dJ/dW_k = A``,
-
-and ``dJ/dlambda_k = <dJ/dPhi_k, Phi'> + <dJ/dg_k, G' E[s] + G E[s]'> + <A, G' S G' + G S' G' +
-G S G''> + 2 R lambda_k`` (primes: d/dlambda_k). ``E[s] = -lambda delta_nu + h delta_mu`` is
-linear and ``Var(s) = lambda^2 sigma_nu^2 + ...`` quadratic in lambda. ``Phi'`` and ``G'`` are
-the Fréchet derivative of the augmented exponential ``exp([[Abar dt, B dt], [0, 0]])`` in
-the direction ``[[dAbar/dlambda dt, 0], [0, 0]]``, read off the upper-right block of the
-exponential of ``[[X, E], [0, X]]`` (Van Loan's block trick; tested against
-:func:`scipy.linalg.expm_frechet`). The knot gradient is ``B_interp' dJ/dlambda``.
+work. Here lambda(t) is piecewise linear on K knots over [0, T] (20-40 in practice); its exact
+cost and the adjoint gradient are :mod:`soie.beyond.schedule_cost` (re-exported here).
 
 The optimiser is L-BFGS-B with bounds [lambda_min, lambda_max] on the knots (a piecewise
 linear schedule then stays within them), started from the constant optimum, a feasible
-point, so the time-varying cost is never above the constant one (if the solver ended above,
-the constant schedule is returned).
+point. The result keeps the cost of the optimiser's final point (``cost_optimised``) apart
+from the cost of the schedule returned (``cost_time_varying``): by default the constant
+optimum is returned when the optimiser did not end below it by more than
+:data:`IMPROVEMENT_RTOL`. "The returned schedule is never costlier than the constant one" is
+therefore a guarantee of that fallback, not a finding; whether the optimiser itself improved
+on the constant schedule is ``Schedule.improved``. ``fallback=False`` returns the optimiser's
+point whatever its cost.
 """
 
 from __future__ import annotations
@@ -42,20 +20,29 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie.cost import exact_cost, transition, weight_matrices
+from soie.beyond.schedule_cost import (
+    SPACINGS,
+    Spacing,
+    discrete_step_derivative,
+    interpolation_matrix,
+    knot_grid,
+    stage_costs,
+    time_varying_cost,
+)
+from soie.cost import exact_cost
 from soie.methods import CostEstimate
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.moments import discrete_step, expm_batched
 from soie.params import CostParams, SOIEParams
 from soie.search import optimize_conditions
 
 __all__ = [
+    "IMPROVEMENT_RTOL",
     "SPACINGS",
     "Schedule",
     "discrete_step_derivative",
@@ -66,297 +53,12 @@ __all__ = [
     "time_varying_cost",
 ]
 
-#: Knot placements: uniform, or cosine-spaced (denser near t = 0 and t = T, where the
-#: transients of the mean and the end of the horizon are).
-SPACINGS = ("cosine", "uniform")
-
-Spacing = Literal["cosine", "uniform"]
-
-
-def knot_grid(
-    horizon_s: float, n_knots: int = 30, spacing: Spacing = "cosine"
-) -> NDArray[np.float64]:
-    """Knot times over [0, T], s; shape (n_knots,), first 0 and last T.
-
-    Parameters
-    ----------
-    horizon_s : float
-        T, s.
-    n_knots : int
-        K >= 2.
-    spacing : {"cosine", "uniform"}
-        ``"cosine"``: ``t_j = T (1 - cos(pi j / (K - 1))) / 2``; ``"uniform"``: equal steps.
-
-    Returns
-    -------
-    ndarray, shape (n_knots,)
-    """
-    if not (isinstance(n_knots, int | np.integer) and n_knots >= 2):
-        raise InputError(f"the schedule needs at least 2 knots, got {n_knots!r}")
-    if not (math.isfinite(horizon_s) and horizon_s > 0):
-        raise InputError(f"horizon must be > 0, got {horizon_s!r}")
-    u = np.linspace(0.0, 1.0, int(n_knots))
-    if spacing == "cosine":
-        u = 0.5 * (1.0 - np.cos(np.pi * u))
-    elif spacing != "uniform":
-        raise InputError(f"knot spacing must be one of {', '.join(SPACINGS)}, got {spacing!r}")
-    t = horizon_s * u
-    t[0], t[-1] = 0.0, float(horizon_s)
-    return t
-
-
-def interpolation_matrix(knots_s: ArrayLike, times_s: ArrayLike) -> NDArray[np.float64]:
-    """Hat-function matrix B with ``lambda(times) = B @ lambda_knots`` (piecewise linear).
-
-    Parameters
-    ----------
-    knots_s : array_like, shape (K,)
-        Strictly increasing knot times, s.
-    times_s : array_like, shape (N,)
-        Evaluation times within [knots[0], knots[-1]], s.
-
-    Returns
-    -------
-    ndarray, shape (N, K)
-        Each row has at most two non-zeros, summing to 1.
-    """
-    k = np.asarray(knots_s, dtype=float)
-    t = np.asarray(times_s, dtype=float)
-    if k.ndim != 1 or k.size < 2 or np.any(np.diff(k) <= 0):
-        raise InputError("knot times must be 1-D, at least 2, strictly increasing")
-    if t.ndim != 1 or np.any(t < k[0] - 1e-12) or np.any(t > k[-1] + 1e-12):
-        raise InputError("interpolation times must lie within the knot range")
-    j = np.clip(np.searchsorted(k, t, side="right") - 1, 0, k.size - 2)
-    w = np.clip((t - k[j]) / (k[j + 1] - k[j]), 0.0, 1.0)
-    B = np.zeros((t.size, k.size))
-    rows = np.arange(t.size)
-    B[rows, j] = 1.0 - w
-    B[rows, j + 1] += w
-    return B
-
-
-def discrete_step_derivative(
-    agent: LinearAgent, lam: ArrayLike, dt_s: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """d/dlambda of the one-step map (Phi, G) of a one-joint agent, batched.
-
-    The Fréchet derivative of ``exp(X)``, ``X = [[Abar dt, B dt / c], [0, 0]]``, in the
-    direction ``E = [[dAbar/dlambda dt, 0], [0, 0]]`` is the upper-right block of
-    ``exp([[X, E], [0, X]])``; ``dAbar/dlambda = -B [1, rho]``.
-
-    Parameters
-    ----------
-    agent : LinearAgent
-        One joint.
-    lam : array_like, shape (*batch,) or (*batch, 1)
-        Impedance parameters.
-    dt_s : float
-        Step, s.
-
-    Returns
-    -------
-    dPhi : ndarray, shape (*batch, 2, 2)
-        dPhi/dlambda, 1 per unit lambda.
-    dG : ndarray, shape (*batch, 2, 1)
-        dG/dlambda, deg per Nm per unit lambda.
-    """
-    if agent.n != 1:
-        raise InputError("the time-varying schedule is for one joint (n = 1)")
-    a = agent.as_lambda(lam)
-    Abar = agent.closed_loop(a)
-    dA = -agent.B @ agent.gain(np.ones(1))  # (2, 2): dAbar/dlambda, constant
-    d, n = agent.B.shape
-    batch = Abar.shape[:-2]
-    scale = float(np.max(np.abs(agent.B))) or 1.0
-    m = d + n
-    big = np.zeros((*batch, 2 * m, 2 * m))
-    big[..., :d, :d] = Abar * dt_s
-    big[..., :d, d:m] = agent.B * (dt_s / scale)
-    big[..., m : m + d, m : m + d] = Abar * dt_s
-    big[..., m : m + d, m + d :] = agent.B * (dt_s / scale)
-    big[..., :d, m : m + d] = dA * dt_s
-    E = expm_batched(big)
-    frechet = E[..., :m, m:]
-    return frechet[..., :d, :d], frechet[..., :d, d:m] * scale
-
-
-def _check_steps(lam_steps: ArrayLike, cost: CostParams) -> NDArray[np.float64]:
-    lam = np.asarray(lam_steps, dtype=float)
-    if lam.shape != (cost.n_steps,):
-        raise InputError(
-            f"a per-step schedule needs N = {cost.n_steps} values (one per step of dt), "
-            f"got shape {lam.shape}"
-        )
-    if not np.all(np.isfinite(lam)):
-        raise InputError("the schedule must be finite")
-    return lam
-
-
-def _initial(m0: ArrayLike | None, P0: ArrayLike | None) -> NDArray[np.float64]:
-    m = np.zeros(2) if m0 is None else np.asarray(m0, dtype=float)
-    P = np.zeros((2, 2)) if P0 is None else np.asarray(P0, dtype=float)
-    if m.shape != (2,) or P.shape != (2, 2):
-        raise InputError("initial mean and covariance must have shapes (2,) and (2, 2), deg")
-    return np.concatenate([(P + np.outer(m, m)).ravel(), m, [1.0]])
-
-
-@dataclass(frozen=True, eq=False)
-class _Forward:
-    Phi: NDArray[np.float64]
-    G: NDArray[np.float64]
-    s_mean: NDArray[np.float64]
-    s_cov: NDArray[np.float64]
-    g: NDArray[np.float64]
-    T: NDArray[np.float64]
-    Y: NDArray[np.float64]  # (N + 1, d^2 + d + 1)
-
-
-def _forward(
-    agent: LinearAgent,
-    noise: NoiseModel,
-    cost: CostParams,
-    lam: NDArray[np.float64],
-    y0: NDArray[np.float64],
-) -> _Forward:
-    a = lam[:, None]
-    Phi, G = discrete_step(agent, a, cost.dt_s)
-    s_mean, s_cov = noise.torque_moments(agent, a)
-    N = lam.size
-    s_mean = np.broadcast_to(s_mean, (N, 1))
-    s_cov = np.broadcast_to(s_cov, (N, 1, 1))
-    g = np.einsum("kij,kj->ki", G, s_mean)
-    W = G @ s_cov @ np.swapaxes(G, -1, -2)
-    T = transition(Phi, g, W)
-    Y = np.empty((N + 1, T.shape[-1]))
-    Y[0] = y = y0
-    for k in range(N):
-        y = T[k] @ y
-        Y[k + 1] = y
-    return _Forward(Phi=Phi, G=G, s_mean=s_mean, s_cov=s_cov, g=g, T=T, Y=Y)
-
-
-def _weights(cost: CostParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    Q, QT = weight_matrices(cost, 1)
-    pad = np.zeros(3)
-    return np.concatenate([Q.ravel(), pad]), np.concatenate([QT.ravel(), pad])
-
-
-def time_varying_cost(
-    agent: LinearAgent,
-    noise: NoiseModel,
-    cost: CostParams,
-    lam_steps: ArrayLike,
-    *,
-    m0: ArrayLike | None = None,
-    P0: ArrayLike | None = None,
-    gradient: bool = False,
-) -> tuple[float, NDArray[np.float64] | None]:
-    """Exact Jbar of a per-step schedule and, if asked, its gradient by the adjoint.
-
-    Parameters
-    ----------
-    agent : LinearAgent
-        One joint.
-    noise : NoiseModel
-        One condition (arrays of shape (1,)).
-    cost : CostParams
-        Weights, horizon and dt (N = T / dt steps).
-    lam_steps : array_like, shape (N,)
-        lambda_k held over step k.
-    m0, P0 : array_like, optional
-        Initial mean (2,) and covariance (2, 2), deg; zero by default.
-    gradient : bool
-        Also return dJbar/dlambda_k.
-
-    Returns
-    -------
-    cost : float
-        Jbar.
-    grad : ndarray, shape (N,), or None
-        dJbar/dlambda_k.
-    """
-    if agent.n != 1:
-        raise InputError("the time-varying schedule is for one joint (n = 1)")
-    lam = _check_steps(lam_steps, cost)
-    y0 = _initial(m0, P0)
-    fw = _forward(agent, noise, cost, lam, y0)
-    c, cT = _weights(cost)
-    R = cost.effort_weight
-    J = float(np.sum(fw.Y[1:] @ c) + fw.Y[-1] @ cT + R * np.sum(lam**2))
-    if not gradient:
-        return J, None
-    N = lam.size
-    d = 2
-    k2 = d * d
-    adj = np.empty_like(fw.Y)  # adj[i] = dJ/dy_i, i = 1 ... N (row 0 unused)
-    a = c + cT
-    adj[N] = a
-    TT = np.swapaxes(fw.T, -1, -2)
-    for i in range(N - 1, 0, -1):
-        a = c + TT[i] @ a
-        adj[i] = a
-    A = adj[1:, :k2].reshape(N, d, d)
-    A = 0.5 * (A + np.swapaxes(A, -1, -2))
-    b = adj[1:, k2 : k2 + d]
-    M = fw.Y[:-1, :k2].reshape(N, d, d)
-    m = fw.Y[:-1, k2 : k2 + d]
-    Phi, g = fw.Phi, fw.g
-    Phi_m = np.einsum("kij,kj->ki", Phi, m)
-    dJ_dPhi = (
-        2.0 * A @ Phi @ M
-        + 2.0 * np.einsum("kij,kj,kl->kil", A, g, m)
-        + np.einsum("ki,kj->kij", b, m)
-    )
-    dJ_dg = 2.0 * np.einsum("kij,kj->ki", A, Phi_m + g) + b
-    dPhi, dG = discrete_step_derivative(agent, lam[:, None], cost.dt_s)
-    # E[s] is linear and Var(s) quadratic in lambda (no cross terms, one joint).
-    s0_mean, s0_cov = noise.torque_moments(agent, np.zeros(1))
-    s1_mean, s1_cov = noise.torque_moments(agent, np.ones(1))
-    ds_mean = np.broadcast_to(s1_mean - s0_mean, (N, 1))
-    ds_cov = 2.0 * lam[:, None, None] * np.broadcast_to(s1_cov - s0_cov, (N, 1, 1))
-    G, S = fw.G, fw.s_cov
-    dg = np.einsum("kij,kj->ki", dG, fw.s_mean) + np.einsum("kij,kj->ki", G, ds_mean)
-    GT = np.swapaxes(G, -1, -2)
-    dGT = np.swapaxes(dG, -1, -2)
-    dW = dG @ S @ GT + G @ ds_cov @ GT + G @ S @ dGT
-    grad = (
-        np.einsum("kij,kij->k", dJ_dPhi, dPhi)
-        + np.einsum("ki,ki->k", dJ_dg, dg)
-        + np.einsum("kij,kij->k", A, dW)
-        + 2.0 * R * lam
-    )
-    return J, grad
-
-
-def stage_costs(
-    agent: LinearAgent,
-    noise: NoiseModel,
-    cost: CostParams,
-    lam_steps: ArrayLike,
-    *,
-    m0: ArrayLike | None = None,
-    P0: ArrayLike | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Per-step error and effort parts of Jbar (they sum to it).
-
-    Parameters
-    ----------
-    agent, noise, cost, lam_steps, m0, P0
-        As in :func:`time_varying_cost`.
-
-    Returns
-    -------
-    error : ndarray, shape (N,)
-        ``m_{k+1}' Q m_{k+1} + tr(Q P_{k+1})`` (the terminal term added to the last).
-    effort : ndarray, shape (N,)
-        ``R lambda_k^2``.
-    """
-    lam = _check_steps(lam_steps, cost)
-    fw = _forward(agent, noise, cost, lam, _initial(m0, P0))
-    c, cT = _weights(cost)
-    err = fw.Y[1:] @ c
-    err[-1] += fw.Y[-1] @ cT
-    return err, cost.effort_weight * lam**2
+#: Relative margin by which the optimiser's cost must fall below the constant optimum's to
+#: count as an improvement. Both costs come from the same step recursion, whose rounding is
+#: about N eps ~ 1e-13 of the cost for N = 2000; the constant optimum itself is polished in
+#: lambda, so re-polishing it moves the cost by far less. 1e-9 is well above both, and far
+#: below any gain worth reporting (the smallest measured, zero initial state, is ~4e-5).
+IMPROVEMENT_RTOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -386,8 +88,21 @@ class Schedule:
         lambda at the knots (piecewise linear in between).
     lambda_constant : float
         The constant optimum (from the same initial state), dimensionless.
-    cost_constant, cost_time_varying : float
-        Jbar of the constant optimum and of the schedule (``<=``), dimensionless.
+    cost_constant : float
+        Jbar of the constant optimum, dimensionless.
+    cost_time_varying : float
+        Jbar of the schedule returned (``lambda_``), dimensionless: ``cost_optimised`` when
+        the optimiser's point is returned, ``cost_constant`` when the constant is.
+    cost_optimised : float
+        Jbar of the optimiser's final point, returned or not, dimensionless.
+    improved : bool
+        ``cost_optimised < cost_constant - IMPROVEMENT_RTOL * |cost_constant|``: the
+        optimiser found a schedule strictly cheaper than the constant optimum.
+    fallback_used : bool
+        The constant optimum was returned in place of the optimiser's point (only with
+        ``fallback=True`` and ``improved`` False).
+    lambda_optimised : ndarray, shape (K,)
+        The optimiser's final knots (equal to ``lambda_`` unless ``fallback_used``).
     time_s : ndarray, shape (N,)
         Step start times t_k, s.
     lambda_steps : ndarray, shape (N,)
@@ -399,7 +114,7 @@ class Schedule:
     initial_error_deg : float
         Initial mean position error m0[0], deg.
     success : bool
-        The solver reported success.
+        L-BFGS-B reported success (about its own convergence, not about ``improved``).
     message : str
         The solver's message.
     iterations, evaluations : int
@@ -415,6 +130,10 @@ class Schedule:
     lambda_constant: float
     cost_constant: float
     cost_time_varying: float
+    cost_optimised: float
+    improved: bool
+    fallback_used: bool
+    lambda_optimised: NDArray[np.float64]
     time_s: NDArray[np.float64]
     lambda_steps: NDArray[np.float64]
     error_constant: NDArray[np.float64]
@@ -431,7 +150,7 @@ class Schedule:
 
     @property
     def reduction(self) -> float:
-        """cost_constant - cost_time_varying (>= 0)."""
+        """cost_constant - cost_time_varying (>= 0 when the fallback is on)."""
         return self.cost_constant - self.cost_time_varying
 
     def windows(self, edge_s: float = 1.0) -> dict[str, dict[str, float]]:
@@ -467,6 +186,10 @@ class Schedule:
         return {
             "cost_constant": self.cost_constant,
             "cost_time_varying": self.cost_time_varying,
+            "cost_optimised": self.cost_optimised,
+            "improved": self.improved,
+            "fallback_used": self.fallback_used,
+            "improvement_rtol": IMPROVEMENT_RTOL,
             "reduction": self.reduction,
             "reduction_fraction": self.reduction / self.cost_constant
             if self.cost_constant
@@ -475,6 +198,7 @@ class Schedule:
             "stiffness_constant_Nm_per_rad": self.lambda_constant * DEG_PER_RAD,
             "knots_s": self.knots_s,
             "lambda": self.lambda_,
+            "lambda_optimised": self.lambda_optimised,
             "stiffness_Nm_per_rad": self.lambda_ * DEG_PER_RAD,
             "initial_error_deg": self.initial_error_deg,
             "saved_by_window": self.windows(),
@@ -497,6 +221,7 @@ def optimal_schedule(
     P0: ArrayLike | None = None,
     maxiter: int = 500,
     grid_points: int = 101,
+    fallback: bool = True,
 ) -> Schedule:
     """Optimise a piecewise-linear lambda(t) by L-BFGS-B with the adjoint gradient.
 
@@ -516,10 +241,14 @@ def optimal_schedule(
         L-BFGS-B iteration limit.
     grid_points : int
         Grid of the constant optimum's search.
+    fallback : bool
+        Return the constant optimum when the optimiser did not improve on it (``improved``
+        False); ``False`` returns the optimiser's final point whatever its cost.
 
     Returns
     -------
     Schedule
+        ``cost_optimised`` and ``improved`` describe the optimiser's point either way.
     """
     from scipy.optimize import minimize
 
@@ -530,7 +259,8 @@ def optimal_schedule(
         raise InputError("the initial error must be finite")
     m_init = np.array([e0, 0.0]) if m0 is None else np.asarray(m0, dtype=float)
     P_init = np.zeros((2, 2)) if P0 is None else np.asarray(P0, dtype=float)
-    _initial(m_init, P_init)  # shape check
+    if m_init.shape != (2,) or P_init.shape != (2, 2):
+        raise InputError("initial mean and covariance must have shapes (2,) and (2, 2), deg")
     agent = LinearAgent.from_params(params.agent)
     noise = NoiseModel.from_params(params.noise)
     cost = params.cost
@@ -564,10 +294,12 @@ def optimal_schedule(
         options={"maxiter": int(maxiter), "ftol": 1e-13, "gtol": 1e-9},
     )
     solve_s = time.perf_counter() - t0
-    theta = np.clip(np.asarray(res.x, dtype=float), lo, hi)
-    cost_tv = time_varying_cost(agent, noise, cost, Bm @ theta, m0=m_init, P0=P_init)[0]
-    if not cost_tv <= cost_c:
-        theta, cost_tv = theta0, cost_c
+    theta_opt = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+    cost_opt = time_varying_cost(agent, noise, cost, Bm @ theta_opt, m0=m_init, P0=P_init)[0]
+    # A NaN cost is no improvement (the comparison is False).
+    improved = bool(cost_opt < cost_c - IMPROVEMENT_RTOL * abs(cost_c))
+    fallback_used = fallback and not improved
+    theta, cost_tv = (theta0, cost_c) if fallback_used else (theta_opt, cost_opt)
     lam_steps = Bm @ theta
     err_c, eff_c = stage_costs(
         agent, noise, cost, np.full(cost.n_steps, lam_c), m0=m_init, P0=P_init
@@ -579,6 +311,10 @@ def optimal_schedule(
         lambda_constant=lam_c,
         cost_constant=cost_c,
         cost_time_varying=float(cost_tv),
+        cost_optimised=float(cost_opt),
+        improved=improved,
+        fallback_used=fallback_used,
+        lambda_optimised=theta_opt,
         time_s=times,
         lambda_steps=lam_steps,
         error_constant=err_c,

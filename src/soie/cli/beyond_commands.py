@@ -130,7 +130,9 @@ def register(sub: Any) -> None:
         help="time-varying impedance lambda(t) against the constant optimum",
         description=(
             "lambda(t) piecewise linear on knots, optimised over the exact moment equations "
-            "with an adjoint gradient (L-BFGS-B, bounds [0, 1]), from the constant optimum."
+            "with an adjoint gradient (L-BFGS-B, bounds [0, 1]), from the constant optimum. "
+            "When the optimiser does not end below the constant optimum, the constant is "
+            "returned as a fallback; the output says which (JSON: improved, cost_optimised)."
         ),
     )
     add_model_flags(p)
@@ -365,9 +367,20 @@ def _schedule(args: argparse.Namespace) -> int:
         pct = 100 * s.reduction / s.cost_constant if s.cost_constant else 0.0
         print(f"constant optimum: lambda = {s.lambda_constant:.6f}, Jbar = {s.cost_constant:.6g}")
         print(
-            f"time-varying ({s.lambda_.size} knots, {s.spacing}): Jbar = {s.cost_time_varying:.6g} "
-            f"(-{pct:.3g} %), {s.iterations} iterations, {s.solve_s:.2f} s"
+            f"optimiser (L-BFGS-B, {s.lambda_.size} knots, {s.spacing}): "
+            f"Jbar = {s.cost_optimised:.6g}, {s.iterations} iterations, {s.solve_s:.2f} s, "
+            f"{'converged' if s.success else 'not converged'} ({s.message})"
         )
+        if s.improved:
+            print(
+                f"the optimiser improved on the constant schedule: returned Jbar = "
+                f"{s.cost_time_varying:.6g} (-{pct:.3g} %)"
+            )
+        else:
+            print(
+                "the optimiser did not improve on the constant schedule: the constant optimum "
+                f"is returned as a fallback (Jbar = {s.cost_time_varying:.6g})"
+            )
         for name, w in s.windows().items():
             print(f"  saved in {name:6s}: error {w['error']:+.4g}, effort {w['effort']:+.4g}")
         if args.out is not None:

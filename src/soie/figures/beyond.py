@@ -102,7 +102,8 @@ def schedule_figure(s: Schedule) -> Any:
     pct = 100 * s.reduction / s.cost_constant if s.cost_constant else 0.0
     ax1.set_title(
         f"Jbar constant {s.cost_constant:.5g} → time-varying {s.cost_time_varying:.5g} "
-        f"(−{pct:.2g} %), initial error {s.initial_error_deg:g} deg",
+        f"(−{pct:.2g} %{'' if s.improved else ', constant returned'}), "
+        f"initial error {s.initial_error_deg:g} deg",
         fontsize=9,
     )
     saved_err = np.cumsum(s.error_constant - s.error_time_varying)

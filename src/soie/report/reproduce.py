@@ -268,7 +268,13 @@ def _part_beyond(out: Path, run: _Run) -> _Part:
         Comparison(
             "time-varying lambda(t), NS with a 5 deg initial error: cost",
             "(the paper proposes it; not computed)",
-            f"{sched.cost_time_varying:.1f} vs constant {sched.cost_constant:.1f}",
+            f"{sched.cost_time_varying:.1f} vs constant {sched.cost_constant:.1f} ("
+            + (
+                "the optimiser improved on the constant"
+                if sched.improved
+                else "the optimiser did not improve: the constant is returned"
+            )
+            + ")",
             f"time-varying / constant cost = {1.0 - saving:.2f}",
         )
     )
@@ -282,7 +288,10 @@ def _part_beyond(out: Path, run: _Run) -> _Part:
             "Both agents modelled: the partner's haptic noise is its closed-loop error, and "
             "the robot's lambda is its best response to it (the table gives it beside the "
             "one-agent optimum). lambda(t) on a knot grid, optimised over the exact "
-            "moments with an adjoint gradient, starting from the constant optimum."
+            "moments with an adjoint gradient, starting from the constant optimum. The "
+            "returned schedule is never costlier than the constant one because the constant "
+            "optimum is returned when the optimiser does worse; whether the optimiser "
+            "improved is `improved` in the summary (with `cost_optimised`)."
         ),
     )
     return _Part(section, summary)
