@@ -86,7 +86,7 @@ def test_fit_recovers_the_synthetic_hyper_parameters(shipped: pd.DataFrame) -> N
     assert fit.hyper.sharp_bias_deg == pytest.approx(TRUTH.sharp_bias_deg, rel=1e-3)
     assert fit.hyper.noisy_bias_deg == pytest.approx(TRUTH.noisy_bias_deg, rel=1e-3)
     assert fit.hyper.effort_weight == pytest.approx(TRUTH.effort_weight, rel=1e-3)
-    assert fit.polished and fit.objective < 1e-8
+    assert fit.polished.improved and fit.objective < 1e-8
 
 
 def test_swarm_alone_recovers_the_hyper_parameters(shipped: pd.DataFrame) -> None:
@@ -96,7 +96,7 @@ def test_swarm_alone_recovers_the_hyper_parameters(shipped: pd.DataFrame) -> Non
     # seeds 0-4 it ends within 4 % of the truth on every parameter. 8 % is twice that.
     for got, want in zip(fit.hyper.as_array(), TRUTH.as_array(), strict=True):
         assert got == pytest.approx(want, rel=0.08)
-    assert not fit.polished
+    assert not fit.polished.improved and not fit.polished.ran
 
 
 def test_fit_on_a_subset_of_conditions(shipped: pd.DataFrame) -> None:

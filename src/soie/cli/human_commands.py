@@ -19,10 +19,18 @@ def register(sub: Any) -> None:
         help="fit the SOIE hyper-parameters (sharp and noisy sensing bias, effort weight) "
         "to human-human data",
         description=(
-            "Particle swarm fit of the three SOIE hyper-parameters to the condition means of a "
-            "CSV with columns condition, cocontraction_mean_Nm, cocontraction_sd_Nm, "
-            "error_mean_deg, error_sd_deg (docs/human_data.md). Writes prediction.csv, "
-            "fit_prediction.csv, the Fig. 3 figure and summary.json."
+            "Particle swarm fit of the SOIE hyper-parameters (by default the paper's three; "
+            "--free picks any of sharp_bias_deg, noisy_bias_deg, effort_weight, "
+            "stiffness_gain_per_rad) to the condition means of a CSV with columns condition, "
+            "cocontraction_mean_Nm, cocontraction_sd_Nm, error_mean_deg, error_sd_deg "
+            "(docs/human_data.md), then a least-squares polish; the swarm's own result and "
+            "the polished one are reported separately. Also runs the swarm alone with seeds "
+            "N..N+4 (the seed spread) and the identifiability checks (Hessian in log "
+            "parameters, profiles over R and kappa). Cost: 5 swarms of 24 particles x 60 "
+            "iterations (--quick: 12 x 25) plus about 50 least-squares re-optimisations for "
+            "the profiles, about 1-2 min on 2 cores (--quick about 30 s). Writes "
+            "prediction.csv, fit_prediction.csv, the Fig. 3 figure, profiles.png and "
+            "summary.json."
         ),
     )
     p.add_argument(
@@ -34,6 +42,22 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--quick", action="store_true", help="a smaller swarm (12 particles, 25 iterations)"
+    )
+    p.add_argument(
+        "--free",
+        default="sharp_bias_deg,noisy_bias_deg,effort_weight",
+        metavar="NAMES",
+        help="comma list of the fitted parameters among sharp_bias_deg, noisy_bias_deg, "
+        "effort_weight, stiffness_gain_per_rad (or kappa); the others stay at Table I and "
+        "--kappa (default %(default)s)",
+    )
+    p.add_argument(
+        "--kappa",
+        type=float,
+        default=None,
+        metavar="VALUE",
+        help="the fixed cocontraction gain kappa, Nm/rad of stiffness per Nm (default 10; "
+        "not allowed when kappa is free)",
     )
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=_fit_human)
@@ -101,11 +125,30 @@ def register(sub: Any) -> None:
 
 
 def _fit_human(args: argparse.Namespace) -> int:
-    from soie.experiments.human_human import run_human_human
-    from soie.figures.fig3_human_human import result_figure
+    import math
 
-    result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
+    from soie._io import write_figure
+    from soie.experiments.human_human import run_human_human
+    from soie.figures.fig3_human_human import profile_figure, result_figure
+    from soie.fit.human_human import parse_free
+
+    free = parse_free(args.free)
+    if args.kappa is not None:
+        if not (math.isfinite(args.kappa) and args.kappa > 0):
+            raise InputError(f"--kappa must be a finite number > 0, got {args.kappa}")
+        if "stiffness_gain_per_rad" in free:
+            raise InputError("--kappa fixes kappa; leave it out when --free includes kappa")
+    result = run_human_human(
+        seed=args.seed,
+        data=args.data,
+        quick=args.quick,
+        free=free,
+        kappa=args.kappa,
+        n_seeds=5,
+        identify=True,
+    )
     result.save(args.out, figure=result_figure(result))
+    write_figure(profile_figure(result.summary["identifiability"]), args.out / "profiles.png")
     return _report_human(result.summary, args)
 
 
@@ -129,11 +172,33 @@ def _report_human(summary: dict[str, Any], args: argparse.Namespace) -> int:
         else ""
     )
     print(f"data: {summary['data']}{tag}")
-    print(
-        f"fit: sharp bias {fit['sharp_bias_deg']:.4g} deg, "
-        f"noisy bias {fit['noisy_bias_deg']:.4g} deg, "
-        f"effort weight {fit['effort_weight']:.4g} (objective {fit['objective']:.3g})"
-    )
+    sw, po = fit["swarm"], fit["polished"]
+    print(f"swarm alone (seed {sw['seed']}, {sw['n_iter']} iterations): {_values(sw)}")
+    if po["ran"]:
+        moved = "improved on the swarm" if po["improved"] else "did not improve; swarm kept"
+        print(f"after least-squares polish ({moved}): {_values(po)}")
+    if fit["fixed"]:
+        print("fixed: " + ", ".join(f"{_SHORT[k]} {v:.4g}" for k, v in fit["fixed"].items()))
+    if "seed_spread" in fit:
+        ss = fit["seed_spread"]
+        print(f"swarm alone over seeds {ss['seeds'][0]}-{ss['seeds'][-1]} (mean, sd, min-max):")
+        for k, st in ss["parameters"].items():
+            print(
+                f"  {_SHORT[k]}: {st['mean']:.4g}, {st['sd']:.2g}, {st['min']:.4g}-{st['max']:.4g}"
+            )
+    if "identifiability" in fit:
+        idf = fit["identifiability"]
+        print(f"identifiability ({idf['criterion']}):")
+        for line in idf["summary"]:
+            print(f"  {line}")
+        for k, pr in idf["profiles"].items():
+            held = ", ".join(f"{_SHORT[q]} {v:.4g}" for q, v in pr["held"].items())
+            print(
+                f"  {pr['kind']} over {_SHORT[k]} ({held} held; re-optimised: "
+                f"{', '.join(_SHORT[q] for q in pr['reoptimised']) or 'none'}): minimum at "
+                f"{pr['argmin']:.4g}, fit {pr['fit']:.4g}, grid step "
+                f"{pr['log10_step']:.3g} decades"
+            )
     if "truth" in summary:
         t = summary["truth"]
         print(
@@ -153,6 +218,19 @@ def _report_human(summary: dict[str, Any], args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out}")
     return 0
+
+
+_SHORT = {
+    "sharp_bias_deg": "sharp bias",
+    "noisy_bias_deg": "noisy bias",
+    "effort_weight": "R",
+    "stiffness_gain_per_rad": "kappa",
+}
+
+
+def _values(d: dict[str, Any]) -> str:
+    parts = [f"{_SHORT.get(k, k)} {d[k]:.4g}" for k in _SHORT if k in d]
+    return ", ".join(parts) + f" (objective {d['objective']:.3g})"
 
 
 def _human_robot(args: argparse.Namespace) -> int:

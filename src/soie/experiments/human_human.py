@@ -32,8 +32,7 @@ is drawn by :mod:`soie.figures.fig3_human_human`.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,16 +44,27 @@ from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
 from soie.experiments.human_data import (
     CONDITIONS,
-    check_conditions,
-    condition_biases,
     is_synthetic,
     noise_pattern,
     read_human_data,
     validate_human_data,
 )
-from soie.fit.human_human import FitBounds, fit_hyper
+from soie.experiments.human_model import (
+    condition_predictor,
+    noise_masks,
+    predict_conditions,
+    predict_human_human,
+)
+from soie.fit.human_human import (
+    PAPER_FREE,
+    FitBounds,
+    ParameterFit,
+    fit_parameters,
+    parse_free,
+    targets,
+)
 from soie.fit.pso import SwarmResult
-from soie.model import DEG_PER_RAD
+from soie.fit.results import PolishFit
 from soie.params import CostParams
 from soie.sim.human import (
     HumanHyper,
@@ -83,118 +93,6 @@ SYNTHETIC_SOURCE = (
     "SYNTHETIC: made by the soie SOIE model (sharp bias 2.56 deg, noisy bias 3.67 deg, "
     "effort weight 4.02); not experimental data"
 )
-
-
-def _masks(conditions: tuple[str, ...]) -> tuple[FloatArray, FloatArray]:
-    own_noisy = np.array([c[0] == "N" for c in conditions], dtype=float)
-    partner_noisy = np.array([c[1] == "N" for c in conditions], dtype=float)
-    return own_noisy, partner_noisy
-
-
-def predict_conditions(
-    sharp_bias_deg: ArrayLike,
-    noisy_bias_deg: ArrayLike,
-    effort_weight: ArrayLike,
-    conditions: tuple[str, ...],
-    *,
-    wrist: WristParams,
-    cost: CostParams,
-    reading: str = "paper",
-) -> tuple[FloatArray, FloatArray]:
-    """lambda* and predicted error of P hyper-parameter sets in C conditions, batched.
-
-    Condition XY gives the own bias of feedback X and the haptic bias of feedback Y
-    (:func:`~soie.experiments.human_data.condition_biases`); all P x C impedance choices are one
-    batched SOIE optimisation (:func:`soie.sim.human.soie_lambda`).
-
-    Parameters
-    ----------
-    sharp_bias_deg, noisy_bias_deg : array_like, shape (P,)
-        The sensing biases of each set, deg.
-    effort_weight : array_like, shape (P,)
-        R of each set (dimensionless), > 0.
-    conditions : tuple of str
-        Upper-case conditions of :data:`~soie.experiments.human_data.CONDITIONS`.
-    wrist : WristParams
-        The human SOIE agent.
-    cost : CostParams
-        The cost (Q, horizon).
-    reading : {"paper", "plant"}
-        The one-agent reading of the model (:func:`soie.sim.human.soie_lambda`).
-
-    Returns
-    -------
-    lam, error_deg : ndarray, shape (P, C)
-        lambda* (dimensionless) and the RMS error over the horizon
-        (:func:`soie.sim.human.predicted_error_deg`), deg.
-    """
-    own_n, par_n = _masks(conditions)
-    s = np.asarray(sharp_bias_deg, dtype=float)[:, None]
-    n = np.asarray(noisy_bias_deg, dtype=float)[:, None]
-    own = s + (n - s) * own_n
-    partner = s + (n - s) * par_n
-    r = np.broadcast_to(np.asarray(effort_weight, dtype=float)[:, None], own.shape)
-    lam = soie_lambda(own, partner, r, wrist=wrist, cost=cost, reading=reading)
-    err = predicted_error_deg(own, partner, lam, wrist=wrist, cost=cost, reading=reading)
-    return lam, err
-
-
-def predict_human_human(
-    hyper: HumanHyper | None = None,
-    *,
-    wrist: WristParams | None = None,
-    cost: CostParams | None = None,
-    conditions: tuple[str, ...] = CONDITIONS,
-    reading: str = "paper",
-) -> pd.DataFrame:
-    """SOIE's cocontraction and tracking error in each human-human condition.
-
-    Parameters
-    ----------
-    hyper : HumanHyper, optional
-        Sensing biases and effort weight (Table I: 2.56, 3.67 deg, 4.02).
-    wrist : WristParams, optional
-        The human SOIE agent and the cocontraction gain kappa.
-    cost : CostParams, optional
-        Paper defaults.
-    conditions : tuple of str
-        A subset of :data:`~soie.experiments.human_data.CONDITIONS`.
-    reading : {"paper", "plant"}
-        The one-agent reading of the model (:func:`soie.sim.human.soie_lambda`).
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per condition: ``condition``, ``own_bias_deg``, ``partner_bias_deg``,
-        ``lambda``, ``stiffness_Nm_per_rad``, ``cocontraction_Nm``, ``error_deg``.
-    """
-    h = HumanHyper() if hyper is None else hyper
-    w = WristParams() if wrist is None else wrist
-    c = CostParams() if cost is None else cost
-    conds = check_conditions(conditions)
-    lam, err = predict_conditions(
-        np.array([h.sharp_bias_deg]),
-        np.array([h.noisy_bias_deg]),
-        np.array([h.effort_weight]),
-        conds,
-        wrist=w,
-        cost=c,
-        reading=reading,
-    )
-    own = [condition_biases(k, h.sharp_bias_deg, h.noisy_bias_deg) for k in conds]
-    return pd.DataFrame(
-        {
-            "condition": list(conds),
-            "own_bias_deg": [o for o, _ in own],
-            "partner_bias_deg": [p for _, p in own],
-            "lambda": lam[0],
-            "stiffness_Nm_per_rad": lam[0] * DEG_PER_RAD,
-            "cocontraction_Nm": cocontraction_from_lambda(
-                lam[0], gain_per_rad=w.stiffness_gain_per_rad
-            ),
-            "error_deg": err[0],
-        }
-    )
 
 
 def make_synthetic_dataset(
@@ -245,7 +143,7 @@ def make_synthetic_dataset(
     b = np.exp(pop.bias_spread * rng.standard_normal(m))
     r = h.effort_weight * np.exp(pop.effort_weight_spread * rng.standard_normal(m))
     partner_of = np.arange(m) ^ 1  # 0-1, 2-3, ... are pairs
-    own_n, par_n = _masks(CONDITIONS)
+    own_n, par_n = noise_masks(CONDITIONS)
     s, n = h.sharp_bias_deg, h.noisy_bias_deg
     own = b[:, None] * (s + (n - s) * own_n)
     partner = b[partner_of][:, None] * (s + (n - s) * par_n)
@@ -280,7 +178,7 @@ class HumanFit:
     Attributes
     ----------
     hyper : HumanHyper
-        The fitted sensing biases and effort weight.
+        The fitted (or, for parameters not free, fixed) sensing biases and effort weight.
     objective : float
         Mean squared scaled residual at the fit (dimensionless).
     prediction : pandas.DataFrame
@@ -289,13 +187,10 @@ class HumanFit:
         The validated data.
     scales : dict
         The residual scale of each measure (``cocontraction_Nm``, ``error_deg``).
-    swarm : SwarmResult
-        The particle swarm run (its best point is in ``to_dict()["swarm_best"]``).
+    result : ParameterFit
+        The fit of :func:`soie.fit.human_human.fit_parameters`: the swarm's own result, the
+        polish, the seed spread and the identifiability checks.
     seed : int
-    polished : bool
-        Whether the least-squares polish improved on the swarm's best point.
-    bounds : FitBounds
-        The search box.
     """
 
     hyper: HumanHyper
@@ -303,42 +198,62 @@ class HumanFit:
     prediction: pd.DataFrame
     data: pd.DataFrame
     scales: dict[str, float]
-    swarm: SwarmResult
+    result: ParameterFit
     seed: int
-    polished: bool = False
-    bounds: FitBounds = field(default_factory=FitBounds)
+
+    @property
+    def swarm(self) -> SwarmResult:
+        """The particle swarm run, in search coordinates."""
+        return self.result.swarm.result
+
+    @property
+    def polished(self) -> PolishFit:
+        """The least-squares polish (``improved``: whether it moved the fit)."""
+        return self.result.polished
+
+    @property
+    def bounds(self) -> FitBounds:
+        """The search box."""
+        return self.result.bounds
+
+    @property
+    def stiffness_gain_per_rad(self) -> float:
+        """kappa at the fit (fitted or fixed), Nm/rad per Nm."""
+        return self.result.values["stiffness_gain_per_rad"]
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary of the fit."""
-        return {
+        """JSON-ready summary of the fit.
+
+        The fitted values (polished when the polish improved) with ``objective``; ``free``,
+        ``fixed``; ``swarm`` (the swarm's own best point, objective, ``n_iter``,
+        ``n_evals``, ``converged``, ``trace``) and ``polished`` (the polished point,
+        objective, ``ran``, ``improved``); ``seed_spread`` and ``identifiability`` when
+        computed. ``swarm_best``, ``n_iter``, ``n_evals`` and ``converged`` repeat the swarm's.
+        """
+        r = self.result
+        out: dict[str, Any] = {
             "sharp_bias_deg": self.hyper.sharp_bias_deg,
             "noisy_bias_deg": self.hyper.noisy_bias_deg,
             "effort_weight": self.hyper.effort_weight,
+            "stiffness_gain_per_rad": self.stiffness_gain_per_rad,
             "objective": self.objective,
+            "free": list(r.free),
+            "fixed": dict(r.fixed),
             "scales": dict(self.scales),
             "n_iter": self.swarm.n_iter,
             "n_evals": self.swarm.n_evals,
             "converged": self.swarm.converged,
-            "swarm_best": dict(
-                zip(
-                    ("sharp_bias_deg", "noisy_bias_deg", "effort_weight"),
-                    (float(v) for v in self.bounds.to_hyper(np.asarray(self.swarm.x))),
-                    strict=True,
-                ),
-                objective=float(self.swarm.fun),
-            ),
-            "polished": self.polished,
+            "swarm_best": {**r.swarm.values, "objective": r.swarm.objective},
+            "swarm": r.swarm.to_dict(),
+            "polished": r.polished.to_dict(),
             "seed": self.seed,
             "conditions": list(self.data["condition"]),
         }
-
-
-def _scale(mean: FloatArray, sd: FloatArray) -> float:
-    s = math.sqrt(float(np.mean(sd**2)))
-    if s > 0:
-        return s
-    m = float(np.mean(np.abs(mean)))
-    return m if m > 0 else 1.0
+        if r.seed_spread is not None:
+            out["seed_spread"] = r.seed_spread.to_dict()
+        if r.identifiability is not None:
+            out["identifiability"] = r.identifiability
+        return out
 
 
 def fit_human(
@@ -351,14 +266,19 @@ def fit_human(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     polish: bool = True,
+    free: str | tuple[str, ...] = PAPER_FREE,
+    hyper: HumanHyper | None = None,
+    n_seeds: int = 1,
+    identify: bool = False,
 ) -> HumanFit:
-    """Fit the three hyper-parameters to condition means by particle swarm optimisation.
+    """Fit the human model's parameters to condition means by particle swarm optimisation.
 
     The objective is the mean over conditions and the two measures of the squared
     residual ``(model - data mean) / scale``, the scale of a measure being the RMS of its
     sds over conditions (the typical participant spread; the mean of its means when every
     sd is 0). Every particle's conditions are one batched SOIE optimisation. The swarm, its
-    search coordinates and the least-squares polish are :func:`soie.fit.human_human.fit_hyper`'s.
+    search coordinates, the least-squares polish and the checks are
+    :func:`soie.fit.human_human.fit_parameters`'s, with :func:`condition_predictor`.
 
     Parameters
     ----------
@@ -372,10 +292,18 @@ def fit_human(
     bounds : FitBounds, optional
         The search box.
     wrist, cost : optional
-        The model (defaults as :func:`predict_human_human`).
+        The model (defaults as :func:`predict_human_human`); kappa, when not free, is the
+        wrist's ``stiffness_gain_per_rad``.
     polish : bool
         Refine the swarm's best point by least squares; False gives the swarm alone, as in
         the paper.
+    free : str or tuple of str
+        The free parameters (:data:`~soie.fit.human_human.PARAMETERS`, comma list or
+        tuple); default the paper's three.
+    hyper : HumanHyper, optional
+        Values of the biases and R that are not free (Table I by default).
+    n_seeds, identify : optional
+        As :func:`soie.fit.human_human.fit_parameters` (default: no seed spread, no checks).
 
     Returns
     -------
@@ -384,38 +312,47 @@ def fit_human(
     df = validate_human_data(data)
     w = WristParams() if wrist is None else wrist
     c = CostParams() if cost is None else cost
+    h0 = HumanHyper() if hyper is None else hyper
     conds = tuple(df["condition"])
-    coc_mean = df["cocontraction_mean_Nm"].to_numpy(dtype=float)
-    err_mean = df["error_mean_deg"].to_numpy(dtype=float)
-    s_coc = _scale(coc_mean, df["cocontraction_sd_Nm"].to_numpy(dtype=float))
-    s_err = _scale(err_mean, df["error_sd_deg"].to_numpy(dtype=float))
-    kappa = w.stiffness_gain_per_rad
-
-    def residuals(h: FloatArray) -> FloatArray:
-        """Scaled residuals, shape (P, 2 C), for hyper-parameter sets h of shape (P, 3)."""
-        lam, err = predict_conditions(h[:, 0], h[:, 1], h[:, 2], conds, wrist=w, cost=c)
-        coc = cocontraction_from_lambda(lam, gain_per_rad=kappa)
-        return np.concatenate([(coc - coc_mean) / s_coc, (err - err_mean) / s_err], axis=1)
-
-    found = fit_hyper(
-        residuals,
+    names = parse_free(free)
+    start = {
+        "sharp_bias_deg": h0.sharp_bias_deg,
+        "noisy_bias_deg": h0.noisy_bias_deg,
+        "effort_weight": h0.effort_weight,
+        "stiffness_gain_per_rad": w.stiffness_gain_per_rad,
+    }
+    fixed = {n: v for n, v in start.items() if n not in names}
+    predict = condition_predictor(conds, (*names, *fixed), wrist=w, cost=c)
+    found = fit_parameters(
+        predict,
+        df,
+        names,
+        fixed=fixed,
         bounds=bounds,
         seed=seed,
         n_particles=n_particles,
         n_iter=n_iter,
         polish=polish,
+        n_seeds=n_seeds,
+        identify=identify,
     )
-    pred = predict_human_human(found.hyper, wrist=w, cost=c, conditions=conds)
+    v = found.values
+    hyper_fit = HumanHyper(
+        sharp_bias_deg=v["sharp_bias_deg"],
+        noisy_bias_deg=v["noisy_bias_deg"],
+        effort_weight=v["effort_weight"],
+    )
+    w_fit = replace(w, stiffness_gain_per_rad=v["stiffness_gain_per_rad"])
+    pred = predict_human_human(hyper_fit, wrist=w_fit, cost=c, conditions=conds)
+    t = targets(df)
     return HumanFit(
-        hyper=found.hyper,
+        hyper=hyper_fit,
         objective=found.objective,
         prediction=pred,
         data=df,
-        scales={"cocontraction_Nm": s_coc, "error_deg": s_err},
-        swarm=found.swarm,
+        scales={"cocontraction_Nm": t.cocontraction_scale_Nm, "error_deg": t.error_scale_deg},
+        result=found,
         seed=int(seed),
-        polished=found.polished,
-        bounds=found.bounds,
     )
 
 
@@ -462,7 +399,13 @@ class HumanHumanResult:
 
     @property
     def summary(self) -> dict[str, Any]:
-        """The content of ``summary.json``."""
+        """The content of ``summary.json``.
+
+        ``fit`` is :meth:`HumanFit.to_dict`; when the fit computed its seed spread and
+        identifiability checks, ``swarm``, ``polished``, ``seed_spread`` and
+        ``identifiability`` are also at the top level.
+        """
+        fit = self.fit.to_dict()
         out: dict[str, Any] = {
             "data": self.data_label,
             "synthetic_data": self.synthetic,
@@ -470,7 +413,8 @@ class HumanHumanResult:
             "cocontraction_unit": (
                 "Nm: c = lambda (180/pi) / kappa with kappa = "
                 f"{WristParams().stiffness_gain_per_rad:g} Nm/rad of stiffness "
-                "per Nm of cocontraction"
+                "per Nm of cocontraction in the prediction; the fit's kappa is "
+                "fit.stiffness_gain_per_rad"
             ),
             "hyper": {
                 "sharp_bias_deg": self.hyper.sharp_bias_deg,
@@ -480,7 +424,7 @@ class HumanHumanResult:
             "prediction": _table_dict(self.prediction),
             "pattern": noise_pattern(self.prediction, "cocontraction_Nm"),
             "error_pattern": noise_pattern(self.prediction, "error_deg"),
-            "fit": self.fit.to_dict(),
+            "fit": fit,
             "fitted_prediction": _table_dict(self.fit.prediction),
         }
         if self.truth is not None:
@@ -497,6 +441,10 @@ class HumanHumanResult:
             "table_I_visual_noise_deg": {"sharp": 2.56, "noisy": 3.67},
             "effort_weight": 4.02,
         }
+        if "seed_spread" in fit or "identifiability" in fit:
+            for key in ("swarm", "polished", "seed_spread", "identifiability"):
+                if key in fit:
+                    out[key] = fit[key]
         out.update(self.extra)
         return out
 
@@ -538,6 +486,10 @@ def run_human_human(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     reading: str = "paper",
+    free: str | tuple[str, ...] = PAPER_FREE,
+    kappa: float | None = None,
+    n_seeds: int = 1,
+    identify: bool = False,
 ) -> HumanHumanResult:
     """Fig. 3: the SOIE prediction and its fit to human-human data.
 
@@ -558,6 +510,13 @@ def run_human_human(
         The one-agent reading of the prediction (:func:`predict_human_human`); the fit to
         the data keeps the paper's model (the shipped synthetic set was made with it). The
         summary carries it under ``reading``.
+    free : str or tuple of str
+        The fitted parameters (:func:`fit_human`); default the paper's three.
+    kappa : float, optional
+        The fixed cocontraction gain kappa of the fit, Nm/rad per Nm (default the wrist's,
+        10); ignored when kappa is free.
+    n_seeds, identify : optional
+        The seed spread and the identifiability checks of the fit (:func:`fit_human`).
 
     Returns
     -------
@@ -579,7 +538,20 @@ def run_human_human(
         label = str(data)
     pred = predict_human_human(h, wrist=wrist, cost=cost, reading=reading)
     n_particles, n_iter = (12, 25) if quick else (24, 60)
-    fit = fit_human(df, seed=seed, n_particles=n_particles, n_iter=n_iter, wrist=wrist, cost=cost)
+    w_fit = WristParams() if wrist is None else wrist
+    if kappa is not None:
+        w_fit = replace(w_fit, stiffness_gain_per_rad=float(kappa))
+    fit = fit_human(
+        df,
+        seed=seed,
+        n_particles=n_particles,
+        n_iter=n_iter,
+        wrist=w_fit,
+        cost=cost,
+        free=free,
+        n_seeds=n_seeds,
+        identify=identify,
+    )
     return HumanHumanResult(
         prediction=pred,
         hyper=h,

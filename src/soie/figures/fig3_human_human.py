@@ -17,7 +17,7 @@ import pandas as pd
 from soie._io import pyplot
 from soie.experiments.human_data import CONDITIONS
 
-__all__ = ["figure", "result_figure"]
+__all__ = ["figure", "profile_figure", "result_figure"]
 
 
 def figure(
@@ -26,6 +26,7 @@ def figure(
     prediction: pd.DataFrame,
     *,
     synthetic: bool = False,
+    fit_label: str = "SOIE, fitted",
 ) -> Any:
     """Fig. 3: tracking error (A) and cocontraction (B) per condition, model vs data.
 
@@ -42,6 +43,8 @@ def figure(
         The same at Table I's hyper-parameters, drawn as circles.
     synthetic : bool
         Label the data (and the title) as synthetic.
+    fit_label : str
+        Legend of the crosses (say whether they are the swarm's or the polished fit).
 
     Returns
     -------
@@ -80,7 +83,7 @@ def figure(
             alpha=0.5,
             label=f"{label}: mean ± sd",
         )
-        ax.plot(x, fitted.loc[conds, model], "x", color="C3", ms=9, mew=2, label="SOIE, fitted")
+        ax.plot(x, fitted.loc[conds, model], "x", color="C3", ms=9, mew=2, label=fit_label)
         ax.plot(
             x,
             pred.loc[conds, model],
@@ -114,6 +117,50 @@ def result_figure(result: Any) -> Any:
     matplotlib.figure.Figure
         :func:`figure` of the result's tables, to pass to its ``save(..., figure=)``.
     """
+    po = result.fit.polished
+    how = "swarm + least-squares polish" if po.improved else "swarm alone"
     return figure(
-        result.fit.data, result.fit.prediction, result.prediction, synthetic=result.synthetic
+        result.fit.data,
+        result.fit.prediction,
+        result.prediction,
+        synthetic=result.synthetic,
+        fit_label=f"SOIE, fitted ({how})",
     )
+
+
+def profile_figure(identifiability: dict[str, Any]) -> Any:
+    """The objective's profiles over R and kappa (``identifiability["profiles"]``).
+
+    Parameters
+    ----------
+    identifiability : dict
+        The ``identifiability`` of a fit's summary
+        (:func:`soie.fit.identifiability.report`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per profiled parameter: the objective (dimensionless, log scale) over the
+        parameter (log scale), the fit marked; titled profile (others re-optimised) or
+        slice (others held).
+    """
+    plt = pyplot()
+    profiles = identifiability.get("profiles", {})
+    n = max(len(profiles), 1)
+    fig, axes = plt.subplots(1, n, figsize=(4.5 * n, 3.4), squeeze=False)
+    for ax, (name, pr) in zip(axes[0], profiles.items(), strict=False):
+        obj = np.maximum(np.asarray(pr["objective"], dtype=float), 1e-16)  # log axis
+        ax.loglog(pr["grid"], obj, "o-", ms=3, color="C0")
+        ax.axvline(pr["fit"], color="C3", lw=1, label=f"fit {pr['fit']:.4g}")
+        held = ", ".join(f"{k} = {v:.3g}" for k, v in pr["held"].items())
+        how = (
+            f"{', '.join(pr['reoptimised'])} re-optimised"
+            if pr["reoptimised"]
+            else "others held at the fit"
+        )
+        ax.set_title(f"{pr['kind']}: {held} held;\n{how}", fontsize=7, loc="left")
+        ax.set_xlabel(name)
+        ax.set_ylabel("objective (mean squared scaled residual)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
