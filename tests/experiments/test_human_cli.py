@@ -71,13 +71,40 @@ def test_fit_human_on_the_shipped_csv(tmp_path: Path, capsys: pytest.CaptureFixt
     assert rc == 0
     s = json.loads(capsys.readouterr().out)
     assert s["synthetic_data"] is True
+    assert {"swarm", "polished", "seed_spread", "identifiability"} <= set(s)
+    assert s["fit"]["swarm"] == s["swarm"] and isinstance(s["polished"]["improved"], bool)
+    assert len(s["seed_spread"]["seeds"]) == 5
+    assert set(s["identifiability"]["verdict"]) == {
+        "sharp_bias_deg",
+        "noisy_bias_deg",
+        "effort_weight",
+    }
     # Swarm plus least squares on exact model output: see test_human_human for the tolerance.
     assert s["fit"]["noisy_bias_deg"] == pytest.approx(3.67, rel=1e-3)
     assert {p.name for p in out.iterdir()} >= {
         "summary.json",
         "fig3_synthetic.png",
         "prediction.csv",
+        "profiles.png",
     }
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--free", "bogus"], "unknown parameter 'bogus'"),
+        (["--free", "effort_weight,kappa", "--kappa", "5"], "--kappa fixes kappa"),
+        (["--kappa", "0"], "--kappa must be"),
+    ],
+)
+def test_fit_human_bad_free_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    data = dataset_path("synthetic_human_human")
+    rc = _main(["fit-human", "--data", str(data), "--out", str(tmp_path / "o"), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
 
 
 def test_human_human_default_data(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -85,7 +112,10 @@ def test_human_human_default_data(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert rc == 0
     text = capsys.readouterr().out
     assert "SYNTHETIC" in text and "pattern" in text
-    assert json.loads((tmp_path / "summary.json").read_text())["truth"]["effort_weight"] == 4.02
+    assert "swarm alone" in text and "after least-squares polish" in text
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["truth"]["effort_weight"] == 4.02
+    assert s["fit"]["polished"]["objective"] <= s["fit"]["swarm"]["objective"]
 
 
 def test_human_robot_flags(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

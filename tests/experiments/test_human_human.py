@@ -78,6 +78,12 @@ def test_hyper_parameters_are_identifiable() -> None:
 
 
 def test_fit_recovers_the_synthetic_hyper_parameters(shipped: pd.DataFrame) -> None:
+    """Self-consistency check, not a validation: the data were made by this very model.
+
+    The shipped means are the closed-form model's own output at Table I, so recovering
+    Table I shows only that the swarm, the polish and the search coordinates reach the
+    minimum of the model's objective; it says nothing about whether the model fits humans.
+    """
     fit = fit_human(shipped, seed=0, n_particles=12, n_iter=25)
     # Swarm, then least squares. The data are the model's output rounded to 6 significant
     # digits (relative 5e-7); with a condition number of about 20 that moves the optimum
@@ -90,6 +96,7 @@ def test_fit_recovers_the_synthetic_hyper_parameters(shipped: pd.DataFrame) -> N
 
 
 def test_swarm_alone_recovers_the_hyper_parameters(shipped: pd.DataFrame) -> None:
+    """Self-consistency of the swarm alone on data made by the same model (see above)."""
     fit = fit_human(shipped, seed=0, polish=False)
     # The swarm alone (24 particles, 60 iterations, as the paper fits by PSO only) stops
     # short along the weak direction of test_hyper_parameters_are_identifiable: over
@@ -120,3 +127,45 @@ def test_run_human_human_is_deterministic_and_saves(tmp_path: Path) -> None:
     paths = a.save(tmp_path, figure=result_figure(a))
     assert paths["figure"].name == "fig3_synthetic.png" and paths["figure"].stat().st_size > 0
     assert json.loads((tmp_path / "summary.json").read_text())["fit"]["seed"] == 2
+
+
+def test_fit_reports_swarm_polish_and_seed_spread(shipped: pd.DataFrame) -> None:
+    fit = fit_human(shipped, seed=3, n_particles=8, n_iter=12, n_seeds=5)
+    d = fit.to_dict()
+    sw, po, ss = d["swarm"], d["polished"], d["seed_spread"]
+    # The swarm's own best is the run's, before the polish; the polish never makes it worse.
+    assert sw["objective"] == fit.swarm.fun and po["objective"] <= sw["objective"]
+    assert po["ran"] and po["improved"] == (po["objective"] < sw["objective"])
+    assert d["swarm_best"]["effort_weight"] == sw["effort_weight"]
+    trace = np.asarray(sw["trace"])
+    assert trace.size == sw["n_iter"] + 1 and np.all(np.diff(trace) <= 0)
+    assert trace[-1] == sw["objective"]
+    assert ss["seeds"] == [3, 4, 5, 6, 7]
+    for name in ("sharp_bias_deg", "noisy_bias_deg", "effort_weight"):
+        st = ss["parameters"][name]
+        v = np.asarray(st["values"])
+        assert v.size == 5 and v[0] == sw[name]  # seed 3 is the main run's swarm
+        # The same numbers through numpy: exact up to summation order (1e-12 relative).
+        np.testing.assert_allclose(
+            [st["mean"], st["sd"], st["min"], st["max"]],
+            [v.mean(), v.std(ddof=1), v.min(), v.max()],
+            rtol=1e-12,
+        )
+    # Each seed's swarm is its own run: seed 4 alone gives seed_spread's second value.
+    one = fit_human(shipped, seed=4, n_particles=8, n_iter=12, polish=False)
+    assert one.hyper.effort_weight == ss["parameters"]["effort_weight"]["values"][1]
+
+
+def test_fit_with_kappa_free_and_biases_fixed(shipped: pd.DataFrame) -> None:
+    fit = fit_human(
+        shipped, seed=0, n_particles=8, n_iter=15, free="effort_weight,kappa", identify=True
+    )
+    assert fit.result.free == ("effort_weight", "stiffness_gain_per_rad")
+    assert fit.result.fixed == {"sharp_bias_deg": 2.56, "noisy_bias_deg": 3.67}
+    assert fit.hyper.sharp_bias_deg == 2.56
+    # Self-consistency again (the data are this model's at R = 4.02, kappa = 10); see
+    # tests/fit for the tolerance of the polish.
+    assert fit.hyper.effort_weight == pytest.approx(4.02, rel=1e-3)
+    assert fit.stiffness_gain_per_rad == pytest.approx(10.0, rel=1e-3)
+    assert fit.result.identifiability is not None
+    assert fit.result.identifiability["profiles"]["effort_weight"]["kind"] == "slice"
