@@ -28,7 +28,8 @@ def register(sub: Any) -> None:
             "N..N+4 (the seed spread) and the identifiability checks (Hessian in log "
             "parameters, profiles over R and kappa). Cost: 5 swarms of 24 particles x 60 "
             "iterations (--quick: 12 x 25) plus about 50 least-squares re-optimisations for "
-            "the profiles, about 1-2 min on 2 cores (--quick about 30 s). Writes "
+            "the profiles: about 1 CPU-minute, 2.4 min wall on a loaded 2-core machine (--quick: "
+            "about 25 s CPU). Writes "
             "prediction.csv, fit_prediction.csv, the Fig. 3 figure, profiles.png and "
             "summary.json."
         ),

@@ -180,12 +180,21 @@ def _part_human_human(out: Path, run: _Run) -> _Part:
         *_verdicts("human_human", s, reading),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
-            "swarm fit of (sharp noise, noisy noise, effort weight) to the synthetic data",
+            "swarm fit alone of (sharp noise, noisy noise, effort weight) to the synthetic data",
             "fitted to Börner et al. (not public)",
-            f"{fit['sharp_bias_deg']:.3f} deg, {fit['noisy_bias_deg']:.3f} deg, "
-            f"{fit['effort_weight']:.3f}",
+            f"{fit['swarm']['sharp_bias_deg']:.3f} deg, {fit['swarm']['noisy_bias_deg']:.3f} deg, "
+            f"{fit['swarm']['effort_weight']:.3f}",
             f"true {hyper['sharp_bias_deg']}, {hyper['noisy_bias_deg']}, "
             f"{hyper['effort_weight']} (SYNTHETIC data)",
+        ),
+        Comparison(
+            "swarm fit + least-squares polish of the same",
+            "the paper fits by swarm only",
+            f"{fit['sharp_bias_deg']:.3f} deg, {fit['noisy_bias_deg']:.3f} deg, "
+            f"{fit['effort_weight']:.3f}",
+            "polish improved the swarm"
+            if fit["polished"]["improved"]
+            else "polish did not improve; swarm kept",
         ),
     ]
     section = ReportSection(
