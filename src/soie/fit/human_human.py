@@ -148,7 +148,13 @@ class FitBounds:
                 )
 
     def get(self, name: str) -> tuple[float, float]:
-        """(low, high) of a parameter of :data:`PARAMETERS`."""
+        """(low, high) of a parameter of :data:`PARAMETERS`, in its units.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`PARAMETERS`.
+        """
         if name not in PARAMETERS:
             raise InputError(f"no bounds for {name!r}: FitBounds has {', '.join(PARAMETERS)}")
         lo, hi = getattr(self, name)

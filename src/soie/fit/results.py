@@ -25,7 +25,15 @@ FloatArray = NDArray[np.float64]
 
 
 def named(names: Sequence[str], values: ArrayLike) -> dict[str, float]:
-    """``{name: float(value)}`` for parallel sequences of names and values."""
+    """``{name: float(value)}`` for parallel sequences of names and values.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Parameter names, length k.
+    values : array_like, shape (k,)
+        Their values.
+    """
     return {n: float(v) for n, v in zip(names, np.asarray(values, dtype=float), strict=True)}
 
 
@@ -163,7 +171,13 @@ class FitTargets:
             raise InputError("the residual scales must be > 0")
 
     def residuals(self, coc: FloatArray, err: FloatArray) -> FloatArray:
-        """Scaled residuals ``[(coc - mean) / s_c, (err - mean) / s_e]``, shape (P, 2 C)."""
+        """Scaled residuals ``[(coc - mean) / s_c, (err - mean) / s_e]``, shape (P, 2 C).
+
+        Parameters
+        ----------
+        coc, err : ndarray, shape (P, C)
+            Predicted cocontraction (Nm) and error (deg) of P parameter sets.
+        """
         return np.concatenate(
             [
                 (np.asarray(coc) - self.cocontraction_Nm) / self.cocontraction_scale_Nm,
