@@ -28,7 +28,7 @@ Measures per trial
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -46,10 +46,12 @@ from soie.readings import check_reading
 from soie.sim.dyad import DyadParams, simulate_dyad
 from soie.sim.emg import muscle_torques, synthetic_muscle_emg
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
-from soie.sim.human import dyad_reference_noise_rad, effective_partner_bias_deg, soie_lambda
+from soie.sim.human import effective_partner_bias_deg, soie_lambda
 from soie.sim.population import SimulatedHuman
+from soie.sim.senses import HapticSense, RunningMean, felt_haptics, sensed_lambda, visual_sense
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
 from soie.sim.visual import DotCloud, SharpDisk
+from soie.sim.wrist_trial import wrist_noise
 
 __all__ = ["HumanRobotSettings", "TrialBatch", "simulate_trials"]
 
@@ -78,6 +80,14 @@ class HumanRobotSettings:
         The HIC stiffness: SN's SOIE stiffness (``"sn"``, the paper's HIC) or the largest
         stiffness of the 0-7 x 0-7 deg impedance map (``"map_max"``); see
         :func:`soie.experiments.human_robot.robot_gains`.
+    human : {"senses", "formula"}
+        How the simulated human picks its cocontraction. ``"senses"`` (default): SOIE on what
+        it senses, learnt over the trials of a block (:mod:`soie.sim.senses`): own bias 0,
+        the cloud as a Gauss-Markov disturbance, the haptic bias and std felt as ``tau / k``
+        in the previous trials. ``"formula"``: the former labelled comparison, SOIE on the
+        own bias of its hyper-parameters and a haptic bias computed from the robot's bias
+        and stiffness (:func:`soie.sim.human.effective_partner_bias_deg`), with the extra
+        cocontraction of :class:`soie.sim.human.LearningCurve`.
     reading : {"paper", "plant", "dyad"}
         The reading of the model that picks the robot's SOIE impedance (and the HIC, which
         is derived from it): :mod:`soie.readings`; ``"paper"`` by default.
@@ -99,6 +109,7 @@ class HumanRobotSettings:
     cloud: DotCloud = field(default_factory=DotCloud)
     soie: SOIEParams = field(default_factory=paper_defaults)
     hic: Literal["sn", "map_max"] = "sn"
+    human: Literal["senses", "formula"] = "senses"
     reading: str = "paper"
     chunk_trials: int = 360
     emg_fs_hz: float = 100.0
@@ -108,6 +119,8 @@ class HumanRobotSettings:
         if self.hic not in ("sn", "map_max"):
             raise InputError(f"hic must be 'sn' or 'map_max', got {self.hic!r}")
         check_reading(self.reading)
+        if self.human not in ("senses", "formula"):
+            raise InputError(f"human must be 'senses' or 'formula', got {self.human!r}")
         if self.samples not in ("figure", "all", "none"):
             raise InputError(f"samples must be 'figure', 'all' or 'none', got {self.samples!r}")
         if (
@@ -165,6 +178,63 @@ def _human_lambdas(
     return out
 
 
+def _sensing_rounds(
+    hs: Mapping[int, SimulatedHuman],
+    specs: list[TrialSpec],
+    solo: list[int],
+    inter: list[int],
+    s: HumanRobotSettings,
+    run: Callable[[list[int], FloatArray, float], list[dict[str, Any]]],
+) -> list[dict[str, Any]]:
+    """Trials of sensing humans (:mod:`soie.sim.senses`), round by round of a block.
+
+    Every block (participant, interaction block) starts from the prior of a perfect partner
+    and learns only from its own trials, so round j simulates trial j of every block at
+    once. Solo trials have no partner: they keep the prior.
+    """
+    rows: list[dict[str, Any]] = []
+    prior_std = {p: h.wrist.partner_std_deg for p, h in hs.items()}
+
+    def lambdas(idx: list[int], est: FloatArray) -> FloatArray:
+        out = np.empty(len(idx))
+        by_p: dict[int, list[int]] = {}
+        for k, i in enumerate(idx):
+            by_p.setdefault(specs[i].participant, []).append(k)
+        for p, ks in by_p.items():
+            h = hs[p]
+            vis = [visual_sense(specs[idx[k]].human_noisy, cloud=s.cloud) for k in ks]
+            out[ks] = sensed_lambda(
+                vis, est[ks, 0], est[ks, 1], h.hyper.effort_weight, wrist=h.wrist
+            )
+        return out
+
+    def record(new: list[dict[str, Any]], est: FloatArray) -> None:
+        for r, e in zip(new, est, strict=True):
+            r["haptic_bias_estimate_deg"] = float(e[0])
+            r["haptic_std_estimate_deg"] = float(e[1])
+        rows.extend(new)
+
+    if solo:
+        est = np.array([[0.0, prior_std[specs[i].participant]] for i in solo])
+        record(run(solo, lambdas(solo, est), 0.0), est)
+    blocks: dict[tuple[int, int], list[int]] = {}
+    for i in sorted(
+        inter, key=lambda i: (specs[i].participant, specs[i].block, specs[i].trial_in_block)
+    ):
+        blocks.setdefault((specs[i].participant, specs[i].block), []).append(i)
+    keys = list(blocks)
+    learner = RunningMean([[0.0, prior_std[p]] for p, _ in keys])
+    for j in range(max((len(v) for v in blocks.values()), default=0)):
+        live = [b for b, k in enumerate(keys) if len(blocks[k]) > j]
+        idx = [blocks[keys[b]][j] for b in live]
+        est = learner.value[live].copy()
+        new = run(idx, lambdas(idx, est), s.spring_Nm_per_rad)
+        record(new, est)
+        felt = np.array([[r["felt_haptic_bias_deg"], r["felt_haptic_std_deg"]] for r in new])
+        learner.update(felt, live)
+    return rows
+
+
 def _keep_samples(t: TrialSpec, mode: str, per_block: int) -> bool:
     if mode == "all":
         return True
@@ -209,21 +279,35 @@ def simulate_trials(
             and math.isfinite(t.robot_damping_Nms_per_rad)
         ):
             raise InputError(f"trial {t.index} of participant {t.participant} has no robot gains")
-    lam = _human_lambdas(hs, specs, s.spring_Nm_per_rad)
     per_block = max(t.trial_in_block for t in specs) + 1
     rows: list[dict[str, Any]] = []
     samples: list[pd.DataFrame] = []
-    groups = {"solo": [i for i, t in enumerate(specs) if t.phase == "solo"]}
-    groups["interaction"] = [i for i, t in enumerate(specs) if t.phase != "solo"]
-    for phase, idx in groups.items():
-        spring = 0.0 if phase == "solo" else s.spring_Nm_per_rad
+    solo = [i for i, t in enumerate(specs) if t.phase == "solo"]
+    inter = [i for i, t in enumerate(specs) if t.phase != "solo"]
+
+    def run(idx: list[int], lam: FloatArray, spring: float) -> list[dict[str, Any]]:
+        out: list[dict[str, Any]] = []
         for c0 in range(0, len(idx), s.chunk_trials):
             chunk = idx[c0 : c0 + s.chunk_trials]
             r, smp = _simulate_chunk(
-                hs, [specs[i] for i in chunk], lam[chunk], calibrations, s, spring, per_block
+                hs,
+                [specs[i] for i in chunk],
+                lam[c0 : c0 + len(chunk)],
+                calibrations,
+                s,
+                spring,
+                per_block,
             )
-            rows.extend(r)
+            out.extend(r)
             samples.extend(smp)
+        return out
+
+    if s.human == "formula":
+        lam = _human_lambdas(hs, specs, s.spring_Nm_per_rad)
+        rows += run(solo, lam[solo], 0.0)
+        rows += run(inter, lam[inter], s.spring_Nm_per_rad)
+    else:
+        rows += _sensing_rounds(hs, specs, solo, inter, s, run)
     trials = (
         pd.DataFrame.from_records(rows).sort_values(["participant", "index"]).reset_index(drop=True)
     )
@@ -264,21 +348,21 @@ def _simulate_chunk(
     humans = [hs[t.participant] for t in specs]
     gens = [h.rng(2, t.index) for h, t in zip(humans, specs, strict=True)]
     # 1. the wrist in this trial (each trial's first draw: its cocontraction variation).
+    # The sensing human learns through its estimates alone: no extra cocontraction curve.
+    extra = s.human == "formula"
     coc = np.array(
         [
-            float(h.cocontraction_Nm(lam_star[i], t.trial_in_block, g.standard_normal()))
+            float(
+                h.cocontraction_Nm(
+                    lam_star[i], t.trial_in_block if extra else math.inf, g.standard_normal()
+                )
+            )
             for i, (h, t, g) in enumerate(zip(humans, specs, gens, strict=True))
         ]
     )
     # 2. target start phase.
     zeros = s.target.zeros()
     t0 = np.array([zeros[int(g.integers(0, zeros.size))] for g in gens])
-    k_h = np.array(
-        [float(h.wrist.stiffness_Nm_per_rad(c)) for h, c in zip(humans, coc, strict=True)]
-    )
-    d_h = np.array(
-        [float(h.wrist.damping_Nms_per_rad(c)) for h, c in zip(humans, coc, strict=True)]
-    )
     lag = np.array(
         [
             float(h.learning.lag(t.trial_in_block, h.wrist.lag_s))
@@ -287,46 +371,30 @@ def _simulate_chunk(
             for h, t in zip(humans, specs, strict=True)
         ]
     )
-    # 3. visual feedback (second draw).
-    time_grid = np.arange(n_steps) * dt
-    offset = np.zeros((n_steps, n))
-    offset_v = np.zeros((n_steps, n))
+    # 3.-4. visual feedback and motor noise (second and third draws).
     noisy = np.array([t.human_noisy for t in specs])
-    sharp_i = np.flatnonzero(~noisy)
-    noisy_i = np.flatnonzero(noisy)
-    if sharp_i.size:
-        disk = s.disk.draw([gens[i] for i in sharp_i])
-        offset[:, sharp_i] = disk.bias_deg[None, :]
-    if noisy_i.size:
-        cloud = s.cloud.draw([gens[i] for i in noisy_i], duration_s=T)
-        offset[:, noisy_i] = cloud.offset_deg(time_grid)
-        offset_v[:, noisy_i] = cloud.offset_velocity_deg_s(time_grid)
-    # 4. motor noise, one sample per hold (third draw).
-    motor = np.empty((n_steps, n))
-    for i, (h, g, c) in enumerate(zip(humans, gens, coc, strict=True)):
-        hold = max(1, round(h.wrist.motor_noise_hold_s / dt))
-        z = g.standard_normal(-(-n_steps // hold))
-        motor[:, i] = np.repeat(z, hold)[:n_steps] * float(h.wrist.motor_noise_std(c))
+    nu_h, k_h, d_h = wrist_noise(
+        humans,
+        gens,
+        coc,
+        noisy,
+        lag,
+        target=s.target,
+        t0_s=t0,
+        dt_s=dt,
+        inertia_kgm2=hi5.inertia_kgm2,
+        disk=s.disk,
+        cloud=s.cloud,
+    )
     # 5. the robot's sensing noise per control sample (fourth draw).
     nu = np.empty((n_steps, n, 2))
     for i, (g, t) in enumerate(zip(gens, specs, strict=True)):
         nu[:, i, 0] = (
             t.robot_bias_deg + s.robot_std_deg * g.standard_normal(n_steps)
         ) / DEG_PER_RAD
+    nu[:, :, 1] = nu_h
+    del nu_h
     target = MultisineTarget(s.target, t0)
-    kin = np.stack(target.kinematics(time_grid), axis=-1)
-    lagged = np.stack(MultisineTarget(s.target, t0 - lag).kinematics(time_grid), axis=-1)
-    nu[:, :, 1] = dyad_reference_noise_rad(
-        target_rad=kin,
-        lagged_target_rad=lagged,
-        offset_deg=offset,
-        offset_velocity_deg_s=offset_v,
-        motor_noise_Nm=motor,
-        stiffness_Nm_per_rad=k_h,
-        damping_Nms_per_rad=d_h,
-        inertia_kgm2=hi5.inertia_kgm2,
-    )
-    del kin, lagged, offset, offset_v, motor
     k_r = np.array([t.robot_stiffness_Nm_per_rad for t in specs])
     d_r = np.array([t.robot_damping_Nms_per_rad for t in specs])
     res = simulate_dyad(
@@ -346,6 +414,11 @@ def _simulate_chunk(
     pred_err = np.asarray(rms_error(tgt_deg, pred_deg, axis=0))
     tau_rms = np.asarray(rms(res.interaction_torque_Nm[:, :, 0], axis=0))
     u_h = res.motor_torque_Nm[:, :, 1]  # the wrist's net active torque, Nm
+    felt = (
+        felt_haptics(res.interaction_torque_Nm[:, :, 1], spring)
+        if spring > 0
+        else HapticSense(bias_deg=np.full(n, math.nan), std_deg=np.full(n, math.nan))
+    )
     rows: list[dict[str, Any]] = []
     keep: list[pd.DataFrame] = []
     fs = s.emg_fs_hz
@@ -368,6 +441,8 @@ def _simulate_chunk(
             robot_noise="N" if t.robot_noisy else "S",
             t0_s=float(t0[i]),
             human_lambda_star=float(lam_star[i]),
+            felt_haptic_bias_deg=float(felt.bias_deg[i]),
+            felt_haptic_std_deg=float(felt.std_deg[i]),
             cocontraction_Nm=float(coc[i]),
             human_stiffness_Nm_per_rad=float(k_h[i]),
             human_damping_Nms_per_rad=float(d_h[i]),
