@@ -52,6 +52,12 @@ from soie.experiments.human_data import (
     read_human_data,
     validate_human_data,
 )
+from soie.experiments.human_human_dyad import (
+    DyadSettings,
+    HumanHumanDyad,
+    pair_effects,
+    simulate_human_human,
+)
 from soie.fit.human_human import FitBounds, fit_hyper
 from soie.fit.pso import SwarmResult
 from soie.model import DEG_PER_RAD
@@ -69,6 +75,7 @@ __all__ = [
     "SYNTHETIC_SOURCE",
     "HumanFit",
     "HumanHumanResult",
+    "dyad_summary",
     "fit_human",
     "make_synthetic_dataset",
     "predict_conditions",
@@ -450,6 +457,8 @@ class HumanHumanResult:
         The known hyper-parameters, for the shipped synthetic set.
     extra : dict
         More entries for ``summary.json``.
+    dyad : HumanHumanDyad or None
+        The time-domain experiment (:mod:`soie.experiments.human_human_dyad`), if run.
     """
 
     prediction: pd.DataFrame
@@ -459,6 +468,7 @@ class HumanHumanResult:
     synthetic: bool
     truth: HumanHyper | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    dyad: HumanHumanDyad | None = None
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -497,6 +507,8 @@ class HumanHumanResult:
             "table_I_visual_noise_deg": {"sharp": 2.56, "noisy": 3.67},
             "effort_weight": 4.02,
         }
+        if self.dyad is not None:
+            out.update(dyad_summary(self.dyad, self.prediction))
         out.update(self.extra)
         return out
 
@@ -523,6 +535,9 @@ class HumanHumanResult:
             "prediction": write_frame(self.prediction, out / "prediction.csv"),
             "fit_prediction": write_frame(self.fit.prediction, out / "fit_prediction.csv"),
         }
+        if self.dyad is not None:
+            paths["dyad_trials"] = write_frame(self.dyad.trials, out / "dyad_trials.parquet")
+            paths["dyad_conditions"] = write_frame(self.dyad.table, out / "dyad_conditions.csv")
         if figure is not None:
             paths["figure"] = write_figure(figure, out / self.figure_name)
         paths["summary"] = atomic_write_json(out / "summary.json", self.summary)
@@ -538,6 +553,8 @@ def run_human_human(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     reading: str = "paper",
+    dyad: bool = True,
+    pairs: int | None = None,
 ) -> HumanHumanResult:
     """Fig. 3: the SOIE prediction and its fit to human-human data.
 
@@ -558,6 +575,12 @@ def run_human_human(
         The one-agent reading of the prediction (:func:`predict_human_human`); the fit to
         the data keeps the paper's model (the shipped synthetic set was made with it). The
         summary carries it under ``reading``.
+    dyad : bool
+        Also run the time-domain experiment, two sensing humans per pair on the simulated
+        Hi5 (:func:`soie.experiments.human_human_dyad.simulate_human_human`, seeded by
+        ``seed``); its table is the summary's ``dyad``.
+    pairs : int, optional
+        Its simulated pairs: 22 by default (Börner et al.), 6 when ``quick``.
 
     Returns
     -------
@@ -580,6 +603,10 @@ def run_human_human(
     pred = predict_human_human(h, wrist=wrist, cost=cost, reading=reading)
     n_particles, n_iter = (12, 25) if quick else (24, 60)
     fit = fit_human(df, seed=seed, n_particles=n_particles, n_iter=n_iter, wrist=wrist, cost=cost)
+    sim = None
+    if dyad:
+        n_pairs = (6 if quick else 22) if pairs is None else pairs
+        sim = simulate_human_human(seed=seed, settings=DyadSettings(pairs=n_pairs))
     return HumanHumanResult(
         prediction=pred,
         hyper=h,
@@ -588,4 +615,65 @@ def run_human_human(
         synthetic=is_synthetic(df),
         truth=truth,
         extra={"reading": reading},
+        dyad=sim,
     )
+
+
+def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, Any]:
+    """The time-domain experiment's entries of ``summary.json``, beside the closed form.
+
+    Parameters
+    ----------
+    dyad : HumanHumanDyad
+        The simulated pairs.
+    prediction : pandas.DataFrame
+        The closed-form prediction (:func:`predict_human_human`).
+
+    Returns
+    -------
+    dict
+        ``dyad`` (per condition ``error_deg`` and ``cocontraction_Nm``, each ``mean`` and
+        ``se`` over pairs, and ``pairs``), ``dyad_pattern`` and ``dyad_error_pattern`` (the
+        Fig. 3 effects of :func:`~soie.experiments.human_data.noise_pattern` on the means,
+        with the per-pair standard errors and t-test p values of
+        :func:`~soie.experiments.human_human_dyad.pair_effects`), ``dyad_vs_closed_form``
+        (per condition both values and their ratio) and ``dyad_settings``.
+    """
+    table = dyad.table.rename(
+        columns={"error_mean_deg": "error_deg", "cocontraction_mean_Nm": "cocontraction_Nm"}
+    )
+    effects = pair_effects(dyad.trials, dyad.settings.last_trials)
+    coc_pat = {**noise_pattern(table, "cocontraction_Nm"), **effects["cocontraction_Nm"]}
+    err_pat = {**noise_pattern(table, "error_deg"), **effects["error_deg"]}
+    closed = prediction.set_index("condition")
+    comparison: dict[str, Any] = {}
+    for row in table.to_dict(orient="records"):
+        c = str(row["condition"])
+        if c not in closed.index:
+            continue
+        comparison[c] = {
+            "error_deg": {
+                "dyad": float(row["error_deg"]),
+                "closed_form": float(closed.loc[c, "error_deg"]),
+                "ratio": float(row["error_deg"]) / float(closed.loc[c, "error_deg"]),
+            },
+            "cocontraction_Nm": {
+                "dyad": float(row["cocontraction_Nm"]),
+                "closed_form": float(closed.loc[c, "cocontraction_Nm"]),
+                "ratio": float(row["cocontraction_Nm"]) / float(closed.loc[c, "cocontraction_Nm"]),
+            },
+        }
+    s = dyad.settings
+    return {
+        "dyad": dyad.to_dict(),
+        "dyad_pattern": coc_pat,
+        "dyad_error_pattern": err_pat,
+        "dyad_vs_closed_form": comparison,
+        "dyad_settings": {
+            "pairs": s.pairs,
+            "trials_per_block": s.trials_per_block,
+            "last_trials": s.last_trials,
+            "seed": dyad.seed,
+            "wall_time_s": dyad.wall_time_s,
+        },
+    }
