@@ -8,6 +8,10 @@ constant lambda the map of y = (vec M, m, 1) is linear, ``y+ = T y``, the whole 
 ``c' (T + T^2 + ... + T^N) y_0``. :func:`exact_cost` evaluates the power sum by repeated
 doubling, O(log N) small matrix products batched over lambda and conditions, instead of a
 per-step loop.
+
+With a Gauss-Markov sensing disturbance (:mod:`soie.disturbance`) the state is augmented
+to X = [z; d_own; d_partner] (:func:`soie.moments.augmented_step`) and y = (vec M_X, m_X,
+1); the cost still sums tr(Q M) over the z block only.
 """
 
 from __future__ import annotations
@@ -15,8 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from soie.disturbance import GaussMarkov
 from soie.model import LinearAgent, NoiseModel
-from soie.moments import discrete_step
+from soie.moments import augmented_initial, augmented_step, discrete_step
 from soie.params import CostParams
 
 __all__ = ["cost_from_moments", "effort_term", "exact_cost", "transition", "weight_matrices"]
@@ -169,6 +174,7 @@ def exact_cost(
     *,
     m0: ArrayLike | None = None,
     P0: ArrayLike | None = None,
+    disturbance: GaussMarkov | None = None,
 ) -> NDArray[np.float64]:
     """Exact Jbar for a batch of lambda (and of noise conditions), no per-step loop.
 
@@ -184,6 +190,10 @@ def exact_cost(
         Impedance parameters.
     m0, P0 : array_like, optional
         Initial mean (2n,) and covariance (2n, 2n); zero by default.
+    disturbance : GaussMarkov, optional
+        A Gauss-Markov sensing disturbance, arrays broadcast with the batch: the state is
+        augmented with it (started stationary, uncorrelated with z). None, or stds of 0
+        everywhere: today's white-noise cost, the same bits.
 
     Returns
     -------
@@ -192,6 +202,8 @@ def exact_cost(
     """
     a = agent.as_lambda(lam)
     n = agent.n
+    if disturbance is not None and not disturbance.is_zero:
+        return _disturbed_cost(agent, noise, cost, a, m0, P0, disturbance)
     Phi, G = discrete_step(agent, a, cost.dt_s)
     s_mean, s_cov = noise.torque_moments(agent, a)
     g = np.einsum("...ij,...j->...i", G, s_mean)
@@ -211,5 +223,38 @@ def exact_cost(
     cT = np.concatenate([QT.ravel(), np.zeros(d + 1)])
     run = np.einsum("k,...kl,l->...", c, SN, y0)
     term = np.einsum("k,...kl,l->...", cT, TN, y0)
+    a_b = np.broadcast_to(a, (*batch, n))
+    return np.asarray(run + term + effort_term(a_b, cost))
+
+
+def _disturbed_cost(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    cost: CostParams,
+    a: NDArray[np.float64],
+    m0: ArrayLike | None,
+    P0: ArrayLike | None,
+    disturbance: GaussMarkov,
+) -> NDArray[np.float64]:
+    """:func:`exact_cost` of the state augmented with the disturbance (z block summed)."""
+    n = agent.n
+    d, D = 2 * n, 4 * n
+    Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance)
+    batch = g.shape[:-1]
+    T = transition(Phi, g, W)
+    TN, SN = _power_and_sum(T, cost.n_steps)
+    m_init, P_init = augmented_initial(disturbance, batch, n, m0, P0)
+    second = P_init + m_init[..., :, None] * m_init[..., None, :]
+    y0 = np.concatenate([second.reshape(*batch, D * D), m_init, np.ones((*batch, 1))], axis=-1)
+    Q, QT = weight_matrices(cost, n)
+    # Q on the z block of M_X, zero on the d blocks: the disturbance is no error itself.
+    QX = np.zeros((D, D))
+    QX[:d, :d] = Q
+    QTX = np.zeros((D, D))
+    QTX[:d, :d] = QT
+    c = np.concatenate([QX.ravel(), np.zeros(D + 1)])
+    cT = np.concatenate([QTX.ravel(), np.zeros(D + 1)])
+    run = np.einsum("k,...kl,...l->...", c, SN, y0)
+    term = np.einsum("k,...kl,...l->...", cT, TN, y0)
     a_b = np.broadcast_to(a, (*batch, n))
     return np.asarray(run + term + effort_term(a_b, cost))

@@ -17,11 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from soie.disturbance import GaussMarkov
 from soie.model import LinearAgent, NoiseModel
 
 __all__ = [
     "Moments",
     "SteadyState",
+    "augmented_initial",
+    "augmented_step",
     "discrete_step",
     "expm_batched",
     "propagate",
@@ -104,6 +107,124 @@ def step_moments(
     return Phi, g, W
 
 
+def augmented_step(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    lam: ArrayLike,
+    dt_s: float,
+    disturbance: GaussMarkov,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """One step of the moments of X = [z; d_own; d_partner] with a Gauss-Markov disturbance.
+
+    ``X+ = Phi_X X + w``, with (n joints, d = 2n)::
+
+        Phi_X = [[Phi, -G L'_pos, G H_pos],
+                 [0,   diag(a_own), 0     ],
+                 [0,   0,  diag(a_partner)]]
+
+    the signs of :meth:`~soie.model.NoiseModel.torque_moments` (``-L' nu + H mu``), the mean
+    of w ``(g, 0, 0)`` and its covariance ``blockdiag(W, diag(q_own^2), diag(q_partner^2))``
+    (:meth:`~soie.disturbance.GaussMarkov.coefficients`). The disturbance is held over the
+    step like the white noise: its value at the start of a step drives the whole step. The
+    sign of a channel does not change the moments of z (it flips only the z-d cross
+    covariance), so the plant reading, whose own channel enters with ``+L'``, shares them.
+
+    Parameters
+    ----------
+    agent : LinearAgent
+        The closed loop, state in degrees.
+    noise : NoiseModel
+        The white noise and biases; batch shape broadcasts with ``lam``'s.
+    lam : array_like, shape (*batch, n), or (*batch,) for n = 1
+        Impedance parameters lambda, dimensionless.
+    dt_s : float
+        Step of the hold, s.
+    disturbance : GaussMarkov
+        The disturbance; arrays broadcast to (*batch, n).
+
+    Returns
+    -------
+    Phi : ndarray, shape (*batch, 4n, 4n)
+        Phi_X; the z block dimensionless, the d blocks of z in deg (or deg/s) per deg.
+    g : ndarray, shape (*batch, 4n)
+        Mean added per step, deg (z) and 0 (d).
+    W : ndarray, shape (*batch, 4n, 4n)
+        Covariance added per step, deg^2.
+    """
+    Phi, G = discrete_step(agent, lam, dt_s)
+    s_mean, s_cov = noise.torque_moments(agent, lam)
+    g = np.einsum("...ij,...j->...i", G, s_mean)
+    W = G @ s_cov @ np.swapaxes(G, -1, -2)
+    n = agent.n
+    d = 2 * n
+    Lp = agent.gain(lam)[..., :, :n]  # (*b, n, n), Nm/deg
+    Hp = agent.H[:, :n]
+    a_o, a_p, q_o, q_p = disturbance.coefficients(dt_s)
+    batch = np.broadcast_shapes(
+        Phi.shape[:-2],
+        g.shape[:-1],
+        W.shape[:-2],
+        *(x.shape[:-1] for x in (a_o, a_p, q_o, q_p)),
+    )
+    D = 4 * n
+    PhiX = np.zeros((*batch, D, D))
+    PhiX[..., :d, :d] = Phi
+    PhiX[..., :d, d : d + n] = -(G @ Lp)
+    PhiX[..., :d, d + n :] = G @ Hp
+    idx_o = np.arange(d, d + n)
+    idx_p = np.arange(d + n, D)
+    PhiX[..., idx_o, idx_o] = a_o
+    PhiX[..., idx_p, idx_p] = a_p
+    gX = np.zeros((*batch, D))
+    gX[..., :d] = g
+    WX = np.zeros((*batch, D, D))
+    WX[..., :d, :d] = W
+    WX[..., idx_o, idx_o] = q_o**2
+    WX[..., idx_p, idx_p] = q_p**2
+    return PhiX, gX, WX
+
+
+def augmented_initial(
+    disturbance: GaussMarkov,
+    batch: tuple[int, ...],
+    n: int,
+    m0: ArrayLike | None = None,
+    P0: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Initial mean and covariance of X = [z; d_own; d_partner]: d stationary, apart from z.
+
+    Parameters
+    ----------
+    disturbance : GaussMarkov
+        The disturbance; its stds broadcast to (*batch, n).
+    batch : tuple of int
+        The batch shape.
+    n : int
+        Number of joints.
+    m0, P0 : array_like, optional
+        Initial mean (2n,) and covariance (2n, 2n) of z, deg; zero by default.
+
+    Returns
+    -------
+    m : ndarray, shape (*batch, 4n)
+        ``(m0, 0, 0)``, deg.
+    P : ndarray, shape (*batch, 4n, 4n)
+        ``blockdiag(P0, diag(sigma_own^2), diag(sigma_partner^2))``, deg^2.
+    """
+    d, D = 2 * n, 4 * n
+    m = np.zeros((*batch, D))
+    P = np.zeros((*batch, D, D))
+    if m0 is not None:
+        m[..., :d] = np.asarray(m0, dtype=float)
+    if P0 is not None:
+        P[..., :d, :d] = np.asarray(P0, dtype=float)
+    idx_o = np.arange(d, d + n)
+    idx_p = np.arange(d + n, D)
+    P[..., idx_o, idx_o] = disturbance.own_std_deg**2
+    P[..., idx_p, idx_p] = disturbance.partner_std_deg**2
+    return m, P
+
+
 def expm_batched(X: ArrayLike, *, order: int = 14) -> NDArray[np.float64]:
     """Matrix exponential of a stack of small matrices, shape (..., k, k).
 
@@ -167,6 +288,7 @@ def propagate(
     n_steps: int,
     m0: ArrayLike | None = None,
     P0: ArrayLike | None = None,
+    disturbance: GaussMarkov | None = None,
 ) -> Moments:
     """Propagate (m, P) step by step with the exact one-step map.
 
@@ -182,12 +304,17 @@ def propagate(
         Number of steps N.
     m0, P0 : array_like, optional
         Initial mean (2n,) and covariance (2n, 2n); zero by default (SPEC §2).
+    disturbance : GaussMarkov, optional
+        A Gauss-Markov sensing disturbance (:func:`augmented_step`), started stationary
+        and uncorrelated with z. None (default): today's white-noise model.
 
     Returns
     -------
     Moments
-        Mean and covariance at the N + 1 times 0, dt, ..., N dt.
+        Mean and covariance of z at the N + 1 times 0, dt, ..., N dt.
     """
+    if disturbance is not None:
+        return _propagate_disturbed(agent, noise, lam, dt_s, n_steps, m0, P0, disturbance)
     Phi, g, W = step_moments(agent, noise, lam, dt_s)
     batch, d = g.shape[:-1], g.shape[-1]
     PhiT = np.swapaxes(Phi, -1, -2)
@@ -202,6 +329,34 @@ def propagate(
         P = Phi @ P @ PhiT + W
         mean[..., i, :] = m
         cov[..., i, :, :] = P
+    return Moments(time_s=np.arange(n_steps + 1, dtype=float) * dt_s, mean=mean, cov=cov)
+
+
+def _propagate_disturbed(
+    agent: LinearAgent,
+    noise: NoiseModel,
+    lam: ArrayLike,
+    dt_s: float,
+    n_steps: int,
+    m0: ArrayLike | None,
+    P0: ArrayLike | None,
+    disturbance: GaussMarkov,
+) -> Moments:
+    """:func:`propagate` of the augmented state; the z blocks are kept."""
+    Phi, g, W = augmented_step(agent, noise, lam, dt_s, disturbance)
+    batch = g.shape[:-1]
+    d = 2 * agent.n
+    m, P = augmented_initial(disturbance, batch, agent.n, m0, P0)
+    PhiT = np.swapaxes(Phi, -1, -2)
+    mean = np.empty((*batch, n_steps + 1, d))
+    cov = np.empty((*batch, n_steps + 1, d, d))
+    mean[..., 0, :] = m[..., :d]
+    cov[..., 0, :, :] = P[..., :d, :d]
+    for i in range(1, n_steps + 1):
+        m = np.einsum("...ij,...j->...i", Phi, m) + g
+        P = Phi @ P @ PhiT + W
+        mean[..., i, :] = m[..., :d]
+        cov[..., i, :, :] = P[..., :d, :d]
     return Moments(time_s=np.arange(n_steps + 1, dtype=float) * dt_s, mean=mean, cov=cov)
 
 
