@@ -238,9 +238,8 @@ def _disturbed_cost(
 ) -> NDArray[np.float64]:
     """:func:`exact_cost` of the state augmented with the disturbance (z block summed)."""
     n = agent.n
-    d, D = 2 * n, 4 * n
     Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance)
-    batch = g.shape[:-1]
+    batch, d, D = g.shape[:-1], 2 * n, g.shape[-1]
     T = transition(Phi, g, W)
     TN, SN = _power_and_sum(T, cost.n_steps)
     m_init, P_init = augmented_initial(disturbance, batch, n, m0, P0)

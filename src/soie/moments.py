@@ -116,7 +116,8 @@ def augmented_step(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """One step of the moments of X = [z; d_own; d_partner] with a Gauss-Markov disturbance.
 
-    ``X+ = Phi_X X + w``, with (n joints, d = 2n)::
+    ``X+ = Phi_X X + w``, with (n joints, d = 2n; a channel whose std is 0 across the whole
+    batch is left out of X, its rows and columns being zero)::
 
         Phi_X = [[Phi, -G L'_pos, G H_pos],
                  [0,   diag(a_own), 0     ],
@@ -144,11 +145,12 @@ def augmented_step(
 
     Returns
     -------
-    Phi : ndarray, shape (*batch, 4n, 4n)
-        Phi_X; the z block dimensionless, the d blocks of z in deg (or deg/s) per deg.
-    g : ndarray, shape (*batch, 4n)
+    Phi : ndarray, shape (*batch, D, D)
+        Phi_X, D = 2n + n k with k = 1 or 2 channels kept; the z block dimensionless, the
+        couplings of z to d in deg (or deg/s) per deg.
+    g : ndarray, shape (*batch, D)
         Mean added per step, deg (z) and 0 (d).
-    W : ndarray, shape (*batch, 4n, 4n)
+    W : ndarray, shape (*batch, D, D)
         Covariance added per step, deg^2.
     """
     Phi, G = discrete_step(agent, lam, dt_s)
@@ -166,22 +168,33 @@ def augmented_step(
         W.shape[:-2],
         *(x.shape[:-1] for x in (a_o, a_p, q_o, q_p)),
     )
-    D = 4 * n
+    # Couplings to z of the channels that have a disturbance somewhere in the batch: a
+    # channel with std 0 everywhere is left out, which keeps T small (13x13, not 21x21).
+    inputs = {"own": (-(G @ Lp), a_o, q_o), "partner": (G @ Hp, a_p, q_p)}
+    chans = [inputs[c] for c in _active_channels(disturbance)]
+    D = d + n * len(chans)
     PhiX = np.zeros((*batch, D, D))
     PhiX[..., :d, :d] = Phi
-    PhiX[..., :d, d : d + n] = -(G @ Lp)
-    PhiX[..., :d, d + n :] = G @ Hp
-    idx_o = np.arange(d, d + n)
-    idx_p = np.arange(d + n, D)
-    PhiX[..., idx_o, idx_o] = a_o
-    PhiX[..., idx_p, idx_p] = a_p
-    gX = np.zeros((*batch, D))
-    gX[..., :d] = g
     WX = np.zeros((*batch, D, D))
     WX[..., :d, :d] = W
-    WX[..., idx_o, idx_o] = q_o**2
-    WX[..., idx_p, idx_p] = q_p**2
+    for j, (coupling, a, q) in enumerate(chans):
+        idx = np.arange(d + j * n, d + (j + 1) * n)
+        PhiX[..., :d, idx] = coupling
+        PhiX[..., idx, idx] = a
+        WX[..., idx, idx] = q**2
+    gX = np.zeros((*batch, D))
+    gX[..., :d] = g
     return PhiX, gX, WX
+
+
+def _active_channels(disturbance: GaussMarkov) -> list[str]:
+    """The channels, own before partner, whose std is nonzero somewhere in the batch."""
+    out = []
+    if np.any(disturbance.own_std_deg):
+        out.append("own")
+    if np.any(disturbance.partner_std_deg):
+        out.append("partner")
+    return out
 
 
 def augmented_initial(
@@ -191,7 +204,9 @@ def augmented_initial(
     m0: ArrayLike | None = None,
     P0: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Initial mean and covariance of X = [z; d_own; d_partner]: d stationary, apart from z.
+    """Initial mean and covariance of X = [z; d]: d stationary, uncorrelated with z.
+
+    X holds the channels of :func:`augmented_step` (those with a nonzero std), in its order.
 
     Parameters
     ----------
@@ -206,22 +221,24 @@ def augmented_initial(
 
     Returns
     -------
-    m : ndarray, shape (*batch, 4n)
-        ``(m0, 0, 0)``, deg.
-    P : ndarray, shape (*batch, 4n, 4n)
+    m : ndarray, shape (*batch, D)
+        ``(m0, 0, ...)``, deg.
+    P : ndarray, shape (*batch, D, D)
         ``blockdiag(P0, diag(sigma_own^2), diag(sigma_partner^2))``, deg^2.
     """
-    d, D = 2 * n, 4 * n
+    stds = {"own": disturbance.own_std_deg, "partner": disturbance.partner_std_deg}
+    chans = [stds[c] for c in _active_channels(disturbance)]
+    d = 2 * n
+    D = d + n * len(chans)
     m = np.zeros((*batch, D))
     P = np.zeros((*batch, D, D))
     if m0 is not None:
         m[..., :d] = np.asarray(m0, dtype=float)
     if P0 is not None:
         P[..., :d, :d] = np.asarray(P0, dtype=float)
-    idx_o = np.arange(d, d + n)
-    idx_p = np.arange(d + n, D)
-    P[..., idx_o, idx_o] = disturbance.own_std_deg**2
-    P[..., idx_p, idx_p] = disturbance.partner_std_deg**2
+    for j, std in enumerate(chans):
+        idx = np.arange(d + j * n, d + (j + 1) * n)
+        P[..., idx, idx] = std**2
     return m, P
 
 

@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from soie._errors import InputError
+from soie.cost import exact_cost
+from soie.disturbance import GaussMarkov
 from soie.methods import CostMethod, Exact
 from soie.model import LinearAgent, NoiseModel
 from soie.params import CostParams
@@ -63,6 +65,7 @@ def optimize_conditions(
     grid_points: int = 101,
     zoom_points: int = 21,
     zoom_levels: int = 2,
+    disturbance: GaussMarkov | None = None,
 ) -> BatchOptimum:
     """lambda* for a batch of C noise conditions of a one-joint agent.
 
@@ -82,6 +85,10 @@ def optimize_conditions(
         Local grid size and number of zoom levels of the refine; the final resolution
         is the grid spacing times (2 / (zoom_points - 1)) ** zoom_levels before the
         parabolic polish.
+    disturbance : GaussMarkov, optional
+        A Gauss-Markov sensing disturbance per condition (arrays of shape (C, 1) or (1,)),
+        searched with the exact cost (:func:`soie.cost.exact_cost`); other methods raise
+        :class:`~soie.InputError`. None (default): today's search, the same bits.
 
     Returns
     -------
@@ -96,6 +103,8 @@ def optimize_conditions(
     if grid_points < 3 or zoom_points < 3 or zoom_levels < 0:
         raise InputError("grid_points and zoom_points must be >= 3 and zoom_levels >= 0")
     cost_method: CostMethod = Exact() if method is None else method
+    if disturbance is not None and not isinstance(cost_method, Exact):
+        raise InputError("a Gauss-Markov disturbance is searched with the exact cost only")
     lo, hi = cost.lambda_min, cost.lambda_max
 
     def as_batch(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -108,22 +117,30 @@ def optimize_conditions(
         partner_std_deg=as_batch(noise.partner_std_deg)[:, None, :],
         motor_std_Nm=as_batch(noise.motor_std_Nm)[:, None, :],
     )
-    C = int(
-        np.broadcast_shapes(
-            *(
-                a.shape[:-2]
-                for a in (
-                    nz.own_bias_deg,
-                    nz.own_std_deg,
-                    nz.partner_bias_deg,
-                    nz.partner_std_deg,
-                    nz.motor_std_Nm,
-                )
-            )
-        )[0]
-    )
+    arrays = [
+        nz.own_bias_deg,
+        nz.own_std_deg,
+        nz.partner_bias_deg,
+        nz.partner_std_deg,
+        nz.motor_std_Nm,
+    ]
+    dz = None
+    if disturbance is not None:
+        dz = GaussMarkov(
+            own_std_deg=as_batch(disturbance.own_std_deg)[:, None, :],
+            own_tau_s=as_batch(disturbance.own_tau_s)[:, None, :],
+            partner_std_deg=as_batch(disturbance.partner_std_deg)[:, None, :],
+            partner_tau_s=as_batch(disturbance.partner_tau_s)[:, None, :],
+        )
+        arrays += [dz.own_std_deg, dz.own_tau_s, dz.partner_std_deg, dz.partner_tau_s]
+    C = int(np.broadcast_shapes(*(a.shape[:-2] for a in arrays))[0])
 
     def evaluate(lam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if dz is not None:
+            v = np.broadcast_to(
+                exact_cost(agent, nz, cost, lam[..., None], disturbance=dz), (C, lam.shape[-1])
+            )
+            return np.where(np.isfinite(v), v, np.inf), np.zeros_like(v)
         est = cost_method.cost(agent, nz, cost, lam[..., None])
         v = np.broadcast_to(est.value, (C, lam.shape[-1]))
         s = np.broadcast_to(est.se, (C, lam.shape[-1]))

@@ -52,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 from soie._errors import InputError
 from soie._validate import check_fields, nonneg, positive
 from soie.cost import exact_cost
+from soie.disturbance import GaussMarkov
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.params import AgentParams, CostParams
 from soie.readings import check_reading, one_agent_noise
@@ -314,6 +315,21 @@ def _noise(
     )
 
 
+def _cloud(cloud: tuple[FloatArray, ...], scale: FloatArray) -> GaussMarkov | None:
+    """The Gauss-Markov disturbance of (own std, own tau, partner std, partner tau), flat
+    arrays; None when no channel has one, so that the white-noise path keeps its bits."""
+    own_std, own_tau, partner_std, partner_tau = cloud
+    if not (np.any(own_std) or np.any(partner_std)):
+        GaussMarkov.create(own_tau_s=own_tau, partner_tau_s=partner_tau)  # still validated
+        return None
+    return GaussMarkov.create(
+        own_std_deg=(own_std * scale)[..., None],
+        own_tau_s=own_tau[..., None],
+        partner_std_deg=(partner_std * scale)[..., None],
+        partner_tau_s=partner_tau[..., None],
+    )
+
+
 def _reading_noise(noise: NoiseModel, reading: str) -> NoiseModel:
     if check_reading(reading) == "dyad":
         raise InputError(
@@ -330,6 +346,10 @@ def soie_lambda(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     reading: str = "paper",
+    own_cloud_std_deg: ArrayLike = 0.0,
+    own_cloud_tau_s: ArrayLike = 0.4,
+    partner_cloud_std_deg: ArrayLike = 0.0,
+    partner_cloud_tau_s: ArrayLike = 0.4,
 ) -> FloatArray:
     """lambda* of the human SOIE model for a batch of conditions and effort weights.
 
@@ -339,7 +359,8 @@ def soie_lambda(
     ``Jbar(lambda; s noise, R_ref)`` with ``s = sqrt(R_ref / R)``, and both have the same
     minimiser. Each condition's noise is scaled by its ``s`` and one batched optimisation
     with ``R_ref = cost.effort_weight`` gives every lambda* (tested against one-by-one
-    optimisation).
+    optimisation). A Gauss-Markov cloud disturbance (:mod:`soie.disturbance`) is a noise
+    amplitude like the others: its std is scaled by ``s`` too, its tau is not.
 
     Parameters
     ----------
@@ -355,6 +376,11 @@ def soie_lambda(
     reading : {"paper", "plant"}
         The one-agent reading of the model (:func:`soie.readings.one_agent_noise`):
         eq_mean as written (default) or with the plant's signs.
+    own_cloud_std_deg, partner_cloud_std_deg : array_like
+        Stationary std of a Gauss-Markov disturbance of the own (visual) and the haptic
+        position sensing, deg, >= 0; 0 (default) for none. Broadcast with the biases.
+    own_cloud_tau_s, partner_cloud_tau_s : array_like
+        Its correlation time, s, > 0; 0.4 by default. Broadcast with the biases.
 
     Returns
     -------
@@ -363,10 +389,19 @@ def soie_lambda(
     """
     w = WristParams() if wrist is None else wrist
     c = CostParams() if cost is None else cost
-    own, partner, r = np.broadcast_arrays(
+    own, partner, r, *cloud = np.broadcast_arrays(
         np.asarray(own_bias_deg, dtype=float),
         np.asarray(partner_bias_deg, dtype=float),
         np.asarray(effort_weight, dtype=float),
+        *(
+            np.asarray(x, dtype=float)
+            for x in (
+                own_cloud_std_deg,
+                own_cloud_tau_s,
+                partner_cloud_std_deg,
+                partner_cloud_tau_s,
+            )
+        ),
     )
     if not (np.all(np.isfinite(own)) and np.all(np.isfinite(partner))):
         raise InputError("sensing biases must be finite")
@@ -380,7 +415,8 @@ def soie_lambda(
     scale = np.sqrt(r_ref / r.ravel())
     agent = LinearAgent.from_params(w.agent())
     noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), scale), reading)
-    res = optimize_conditions(agent, noise, cost_ref)
+    dist = _cloud(tuple(x.ravel() for x in cloud), scale)
+    res = optimize_conditions(agent, noise, cost_ref, disturbance=dist)
     return np.asarray(res.lam, dtype=float).reshape(shape)
 
 
@@ -392,6 +428,10 @@ def predicted_error_deg(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     reading: str = "paper",
+    own_cloud_std_deg: ArrayLike = 0.0,
+    own_cloud_tau_s: ArrayLike = 0.4,
+    partner_cloud_std_deg: ArrayLike = 0.0,
+    partner_cloud_tau_s: ArrayLike = 0.4,
 ) -> FloatArray:
     """Predicted RMS tracking error over the horizon, ``sqrt(mean_i (m_i^2 + P_i))``, deg.
 
@@ -409,6 +449,8 @@ def predicted_error_deg(
         As :func:`soie_lambda`.
     reading : {"paper", "plant"}
         As :func:`soie_lambda`.
+    own_cloud_std_deg, own_cloud_tau_s, partner_cloud_std_deg, partner_cloud_tau_s : array_like
+        The Gauss-Markov disturbances, deg and s, as :func:`soie_lambda`.
 
     Returns
     -------
@@ -416,10 +458,19 @@ def predicted_error_deg(
     """
     w = WristParams() if wrist is None else wrist
     c = CostParams() if cost is None else cost
-    own, partner, a = np.broadcast_arrays(
+    own, partner, a, *cloud = np.broadcast_arrays(
         np.asarray(own_bias_deg, dtype=float),
         np.asarray(partner_bias_deg, dtype=float),
         np.asarray(lam, dtype=float),
+        *(
+            np.asarray(x, dtype=float)
+            for x in (
+                own_cloud_std_deg,
+                own_cloud_tau_s,
+                partner_cloud_std_deg,
+                partner_cloud_tau_s,
+            )
+        ),
     )
     shape = own.shape
     if own.size == 0:
@@ -433,8 +484,10 @@ def predicted_error_deg(
         effort_weight=0.0,
     )
     agent = LinearAgent.from_params(w.agent())
-    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), np.ones(own.size)), reading)
-    j = exact_cost(agent, noise, err_cost, a.ravel()[:, None])
+    ones = np.ones(own.size)
+    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), ones), reading)
+    dist = _cloud(tuple(x.ravel() for x in cloud), ones)
+    j = exact_cost(agent, noise, err_cost, a.ravel()[:, None], disturbance=dist)
     return np.sqrt(np.maximum(j, 0.0) / c.n_steps).reshape(shape)
 
 
