@@ -257,16 +257,15 @@ def pair_effects(trials: pd.DataFrame, last_trials: int) -> dict[str, dict[str, 
 def _lambdas(
     humans: list[SimulatedHuman], noisy: NDArray[np.bool_], est: FloatArray, cloud: DotCloud
 ) -> FloatArray:
-    """lambda* of each (human, block) from its visual sense and haptic estimate."""
-    out = np.empty(len(humans))
-    by_p: dict[int, list[int]] = {}
-    for k, h in enumerate(humans):
-        by_p.setdefault(h.participant, []).append(k)
-    for ks in by_p.values():
-        h = humans[ks[0]]
-        vis = [visual_sense(bool(noisy[k]), cloud=cloud) for k in ks]
-        out[ks] = sensed_lambda(vis, est[ks, 0], est[ks, 1], h.hyper.effort_weight, wrist=h.wrist)
-    return out
+    """lambda* of each (human, block) from its visual sense and haptic estimate, batched."""
+    vis = [visual_sense(bool(x), cloud=cloud) for x in noisy]
+    return sensed_lambda(
+        vis,
+        est[:, 0],
+        est[:, 1],
+        np.array([h.hyper.effort_weight for h in humans]),
+        wrist=[h.wrist for h in humans],
+    )
 
 
 def _simulate_round(

@@ -196,17 +196,14 @@ def _sensing_rounds(
     prior_std = {p: h.wrist.partner_std_deg for p, h in hs.items()}
 
     def lambdas(idx: list[int], est: FloatArray) -> FloatArray:
-        out = np.empty(len(idx))
-        by_p: dict[int, list[int]] = {}
-        for k, i in enumerate(idx):
-            by_p.setdefault(specs[i].participant, []).append(k)
-        for p, ks in by_p.items():
-            h = hs[p]
-            vis = [visual_sense(specs[idx[k]].human_noisy, cloud=s.cloud) for k in ks]
-            out[ks] = sensed_lambda(
-                vis, est[ks, 0], est[ks, 1], h.hyper.effort_weight, wrist=h.wrist
-            )
-        return out
+        who = [hs[specs[i].participant] for i in idx]
+        return sensed_lambda(
+            [visual_sense(specs[i].human_noisy, cloud=s.cloud) for i in idx],
+            est[:, 0],
+            est[:, 1],
+            np.array([h.hyper.effort_weight for h in who]),
+            wrist=[h.wrist for h in who],
+        )
 
     def record(new: list[dict[str, Any]], est: FloatArray) -> None:
         for r, e in zip(new, est, strict=True):

@@ -44,6 +44,7 @@ Noise and learning
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -304,14 +305,30 @@ def lambda_from_cocontraction(
 
 
 def _noise(
-    wrist: WristParams, own: FloatArray, partner: FloatArray, scale: FloatArray
+    wrist: WristParams,
+    own: FloatArray,
+    partner: FloatArray,
+    scale: FloatArray,
+    stds: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> NoiseModel:
+    own_std = wrist.own_std_deg if stds[0] is None else stds[0]
+    partner_std = wrist.partner_std_deg if stds[1] is None else stds[1]
     return NoiseModel.create(
         own_bias_deg=(own * scale)[..., None],
-        own_std_deg=(wrist.own_std_deg * scale)[..., None],
+        own_std_deg=(own_std * scale)[..., None],
         partner_bias_deg=(partner * scale)[..., None],
-        partner_std_deg=(wrist.partner_std_deg * scale)[..., None],
+        partner_std_deg=(partner_std * scale)[..., None],
         motor_std_Nm=0.0,
+    )
+
+
+def _stds(
+    shape: tuple[int, ...], own_std: ArrayLike | None, partner_std: ArrayLike | None
+) -> tuple[FloatArray | None, FloatArray | None]:
+    """Per-condition white stds broadcast to the batch and flattened (None: the wrist's)."""
+    return tuple(  # type: ignore[return-value]
+        None if x is None else np.broadcast_to(np.asarray(x, dtype=float), shape).ravel()
+        for x in (own_std, partner_std)
     )
 
 
@@ -338,18 +355,38 @@ def _reading_noise(noise: NoiseModel, reading: str) -> NoiseModel:
     return one_agent_noise(noise, reading)
 
 
+def _batched_agent(wrists: Sequence[WristParams]) -> LinearAgent:
+    """One agent whose A carries a batch axis, one per wrist, shape (C, 1, 2, 2).
+
+    Only A (the relaxed wrist's K_0, D_0) may differ: inertia, H and rho must be the same,
+    as B, H and rho have no batch axis. A of shape (C, 1, 2, 2) broadcasts against the
+    lambda grids of :func:`soie.search.optimize_conditions`, (C, G).
+    """
+    agents = [LinearAgent.from_params(x.agent()) for x in wrists]
+    if not agents:
+        raise InputError("give at least one wrist")
+    a0 = agents[0]
+    for a in agents[1:]:
+        if not (np.array_equal(a.B, a0.B) and np.array_equal(a.H, a0.H) and a.rho_s == a0.rho_s):
+            raise InputError("wrists batched together must share inertia, coupling and rho")
+    A = np.stack([a.A for a in agents])[:, None]
+    return LinearAgent(A=A, B=a0.B, H=a0.H, rho_s=a0.rho_s)
+
+
 def soie_lambda(
     own_bias_deg: ArrayLike,
     partner_bias_deg: ArrayLike,
     effort_weight: ArrayLike,
     *,
-    wrist: WristParams | None = None,
+    wrist: WristParams | Sequence[WristParams] | None = None,
     cost: CostParams | None = None,
     reading: str = "paper",
     own_cloud_std_deg: ArrayLike = 0.0,
     own_cloud_tau_s: ArrayLike = 0.4,
     partner_cloud_std_deg: ArrayLike = 0.0,
     partner_cloud_tau_s: ArrayLike = 0.4,
+    own_std_deg: ArrayLike | None = None,
+    partner_std_deg: ArrayLike | None = None,
 ) -> FloatArray:
     """lambda* of the human SOIE model for a batch of conditions and effort weights.
 
@@ -369,8 +406,10 @@ def soie_lambda(
     effort_weight : array_like
         R, the weight of lambda^2 per step (dimensionless), > 0; broadcast together with
         the biases.
-    wrist : WristParams, optional
-        The SOIE agent (K_0, D_0, H, rho) and the noise stds.
+    wrist : WristParams or sequence of WristParams, optional
+        The SOIE agent (K_0, D_0, H, rho) and the noise stds; or one wrist per condition of
+        a flat batch (their K_0, D_0 may differ; the first one's noise stds are used unless
+        ``own_std_deg`` / ``partner_std_deg`` are given).
     cost : CostParams, optional
         Q, horizon and grid (paper defaults); its ``effort_weight`` is only the reference.
     reading : {"paper", "plant"}
@@ -381,13 +420,21 @@ def soie_lambda(
         position sensing, deg, >= 0; 0 (default) for none. Broadcast with the biases.
     own_cloud_tau_s, partner_cloud_tau_s : array_like
         Its correlation time, s, > 0; 0.4 by default. Broadcast with the biases.
+    own_std_deg, partner_std_deg : array_like, optional
+        White sensing stds sigma_nu, sigma_mu per condition, deg (broadcast to the batch);
+        None: the wrist's ``own_std_deg`` / ``partner_std_deg``.
 
     Returns
     -------
     ndarray, shape of the broadcast inputs
         lambda*, in [cost.lambda_min, cost.lambda_max].
     """
-    w = WristParams() if wrist is None else wrist
+    if isinstance(wrist, Sequence):
+        agent = _batched_agent(wrist)
+        w = wrist[0]
+    else:
+        w = WristParams() if wrist is None else wrist
+        agent = LinearAgent.from_params(w.agent())
     c = CostParams() if cost is None else cost
     own, partner, r, *cloud = np.broadcast_arrays(
         np.asarray(own_bias_deg, dtype=float),
@@ -413,8 +460,10 @@ def soie_lambda(
     r_ref = c.effort_weight if c.effort_weight > 0 else 1.0
     cost_ref = replace(c, effort_weight=r_ref)
     scale = np.sqrt(r_ref / r.ravel())
-    agent = LinearAgent.from_params(w.agent())
-    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), scale), reading)
+    if agent.A.ndim > 2 and agent.A.shape[0] != own.size:
+        raise InputError(f"give one wrist per condition ({own.size}), got {agent.A.shape[0]}")
+    stds = _stds(shape, own_std_deg, partner_std_deg)
+    noise = _reading_noise(_noise(w, own.ravel(), partner.ravel(), scale, stds), reading)
     dist = _cloud(tuple(x.ravel() for x in cloud), scale)
     res = optimize_conditions(agent, noise, cost_ref, disturbance=dist)
     return np.asarray(res.lam, dtype=float).reshape(shape)

@@ -52,6 +52,7 @@ comparison ``human="formula"`` of the human-robot experiment.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -232,7 +233,7 @@ def sensed_lambda(
     haptic_std_deg: ArrayLike,
     effort_weight: ArrayLike,
     *,
-    wrist: WristParams | None = None,
+    wrist: WristParams | Sequence[WristParams] | None = None,
     cost: CostParams | None = None,
 ) -> FloatArray:
     """lambda* of a human from what it senses, batched.
@@ -250,8 +251,9 @@ def sensed_lambda(
         The haptic estimate, deg.
     effort_weight : array_like, shape (n,)
         R of each human (dimensionless, > 0).
-    wrist : WristParams, optional
-        The SOIE agent (K_0, D_0, H, rho).
+    wrist : WristParams or sequence of WristParams, optional
+        The SOIE agent (K_0, D_0, H, rho); or one per condition (one batched optimisation,
+        :func:`soie.sim.human.soie_lambda`).
     cost : CostParams, optional
         Q, horizon and grid.
 
