@@ -58,7 +58,21 @@ def register(sub: Any) -> None:
         metavar="FILE.csv",
         help="data to fit instead of the shipped synthetic set",
     )
-    p.add_argument("--quick", action="store_true", help="a smaller swarm")
+    p.add_argument(
+        "--quick", action="store_true", help="a smaller swarm; 6 simulated pairs unless --pairs"
+    )
+    p.add_argument(
+        "--pairs",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="pairs of the time-domain experiment, >= 2 (default 22, as in Börner et al.)",
+    )
+    p.add_argument(
+        "--no-dyad",
+        action="store_true",
+        help="skip the time-domain experiment (two sensing humans per pair on the simulated Hi5)",
+    )
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
     p.set_defaults(handler=_human_human)
 
@@ -90,6 +104,14 @@ def register(sub: Any) -> None:
         help="HIC stiffness: SN's SOIE value or the impedance map's maximum (default %(default)s)",
     )
     p.add_argument(
+        "--human",
+        choices=("senses", "formula"),
+        default="senses",
+        help="how the simulated human picks its cocontraction: SOIE on what it senses, learnt "
+        "over a block, or the former formula for the haptic bias, kept as a labelled "
+        "comparison (default %(default)s)",
+    )
+    p.add_argument(
         "--samples",
         choices=("figure", "all", "none"),
         default="figure",
@@ -113,9 +135,35 @@ def _human_human(args: argparse.Namespace) -> int:
     from soie.experiments.human_human import run_human_human
     from soie.figures.fig3_human_human import result_figure
 
-    result = run_human_human(seed=args.seed, data=args.data, quick=args.quick)
+    result = run_human_human(
+        seed=args.seed, data=args.data, quick=args.quick, dyad=not args.no_dyad, pairs=args.pairs
+    )
     result.save(args.out, figure=result_figure(result))
+    if not args.json and result.dyad is not None:
+        _report_dyad(result.summary)
     return _report_human(result.summary, args)
+
+
+def _report_dyad(summary: dict[str, Any]) -> None:
+    d = summary["dyad"]
+    n = summary["dyad_settings"]["pairs"]
+    print(f"time-domain dyad ({n} simulated pairs of sensing humans, mean +- se over pairs):")
+    for cond, row in d.items():
+        cf = summary["dyad_vs_closed_form"].get(cond, {})
+        print(
+            f"  {cond}: error {row['error_deg']['mean']:.3f} +- {row['error_deg']['se']:.3f} deg"
+            f" (closed form {cf.get('error_deg', {}).get('closed_form', float('nan')):.3f}), "
+            f"cocontraction {row['cocontraction_Nm']['mean']:.3f} +- "
+            f"{row['cocontraction_Nm']['se']:.3f} Nm"
+            f" (closed form {cf.get('cocontraction_Nm', {}).get('closed_form', float('nan')):.3f})"
+        )
+    for key, what in (("dyad_error_pattern", "error"), ("dyad_pattern", "cocontraction")):
+        p = summary[key]
+        print(
+            f"  {what}: own-noise effect {p['own_noise_effect']:+.3f} "
+            f"(se {p['own_noise_effect_se']:.3f}), partner-noise effect "
+            f"{p['partner_noise_effect']:+.3f} (se {p['partner_noise_effect_se']:.3f})"
+        )
 
 
 def _report_human(summary: dict[str, Any], args: argparse.Namespace) -> int:
@@ -163,7 +211,7 @@ def _human_robot(args: argparse.Namespace) -> int:
         raise InputError(
             f"--participants must be >= 2 for the paired tests, got {args.participants}"
         )
-    settings = HumanRobotSettings(hic=args.hic, samples=args.samples)
+    settings = HumanRobotSettings(hic=args.hic, samples=args.samples, human=args.human)
     result = run_human_robot(
         participants=args.participants,
         seed=args.seed,

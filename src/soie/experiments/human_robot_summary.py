@@ -106,6 +106,7 @@ def summarise(
         "quick": quick,
         "hic": settings.hic,
         "reading": settings.reading,
+        "human": settings.human,
         "stiffness_Nm_per_rad": stiff,
         "hic_stiffness_Nm_per_rad": stiff_of[("HIC", "SN")],
         "robot_error_reduction_deg": {c: robot_red[c] for c in ("NS", "NN")},
