@@ -233,6 +233,9 @@ _TT = "robot_robot.ttest"
 _W = "human_robot.wilcoxon"
 _HHP = "human_human.pattern"
 _HHE = "human_human.error_pattern"
+_HHDP = "human_human.dyad_pattern"
+_HHDE = "human_human.dyad_error_pattern"
+_HHDE = "human_human.dyad_error_pattern"
 _F2A, _F2B, _F2C, _F2D = (f"{RR} (Fig. 2{x})" for x in "ABCD")
 _F3A, _F3B = f"{HH} (Fig. 3A)", f"{HH} (Fig. 3B)"
 _F4A, _F4B, _F4C = (f"{HR} (Fig. 4{x})" for x in "ABC")
@@ -411,6 +414,64 @@ _CLAIMS: tuple[Claim, ...] = (
         _F3A,
         HH_MODEL,
         reading=_MORE + " (partner-noisy minus partner-sharp conditions > 0)",
+    ),
+    *(
+        Claim(
+            f"human_human.dyad_{name}",
+            f"{what} (time-domain dyad)",
+            crit,
+            printed,
+            fig,
+            HH_MODEL if fig == _F3A else HH_BOTH,
+            reading=f"22 simulated pairs of sensing humans on the 1 kHz Hi5; {how}",
+        )
+        for name, what, crit, printed, fig, how in (
+            (
+                "cocontraction_falls_with_own_noise",
+                "cocontraction falls with own noise",
+                Sign(f"{_HHDP}.own_noise_effect"),
+                "decreases with own visual noise",
+                _F3B,
+                "own-sharp minus own-noisy conditions > 0",
+            ),
+            (
+                "cocontraction_rises_with_partner_noise",
+                "cocontraction rises with partner noise",
+                Sign(f"{_HHDP}.partner_noise_effect"),
+                "increases with the partner's noise",
+                _F3B,
+                "partner-noisy minus partner-sharp conditions > 0",
+            ),
+            (
+                "cocontraction_own_effect_larger",
+                "own noise has the larger effect on cocontraction",
+                Order(
+                    (f"{_HHDP}.own_noise_effect", f"{_HHDP}.partner_noise_effect"),
+                    True,
+                    True,
+                    ("own", "partner"),
+                ),
+                "own visual noise had a larger effect",
+                _F3B,
+                "|own effect| > |partner effect|",
+            ),
+            (
+                "error_rises_with_own_noise",
+                "tracking error rises with own noise",
+                Sign(f"{_HHDE}.own_noise_effect", positive=False),
+                "influenced by both sources of noise",
+                _F3A,
+                _MORE + " (own-sharp minus own-noisy conditions < 0)",
+            ),
+            (
+                "error_rises_with_partner_noise",
+                "tracking error rises with partner noise",
+                Sign(f"{_HHDE}.partner_noise_effect"),
+                "influenced by both sources of noise",
+                _F3A,
+                _MORE + " (partner-noisy minus partner-sharp conditions > 0)",
+            ),
+        )
     ),
     *(
         _within(f"human_robot.stiffness.{c}", f"SOIE stiffness {c}", f"{_M}.{c}", k, t)

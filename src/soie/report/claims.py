@@ -28,6 +28,7 @@ paths. :func:`part_verdicts` judges the claims of one part on one summary, which
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -247,10 +248,19 @@ def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) 
     return run_robot_robot(seed=seed, quick=quick, reading=reading, hand=hand, impedance_map=imap)
 
 
-def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
-    from soie.experiments.human_human import run_human_human
+@functools.lru_cache(maxsize=4)
+def _dyad(seed: int, quick: bool) -> Any:
+    """The time-domain human-human experiment: it does not depend on the robot's reading."""
+    from soie.experiments.human_human_dyad import DyadSettings, simulate_human_human
 
-    return run_human_human(seed=seed, quick=quick, reading=reading).summary
+    return simulate_human_human(seed=seed, settings=DyadSettings(pairs=6 if quick else 22))
+
+
+def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
+    from soie.experiments.human_human import dyad_summary, run_human_human
+
+    res = run_human_human(seed=seed, quick=quick, reading=reading, dyad=False)
+    return {**res.summary, **dyad_summary(_dyad(seed, quick), res.prediction)}
 
 
 def _human_robot(reading: str, seed: int, quick: bool) -> dict[str, Any]:
