@@ -20,6 +20,16 @@ Keys of :func:`bench_sim` and their targets:
   <= 90 on 2 cores.
 - ``validate_8x8_peak_MiB``: peak resident memory of that process (interpreter and
   imports included), MiB; target <= 2048.
+- ``human_robot_12_s``: wall time of the 12-participant human-robot experiment with the
+  sensing human (:func:`soie.experiments.human_robot.run_human_robot`, seed 0, files not
+  written), s; target <= 70, three times the 23.5 s the formula human took before the
+  sensing human existed (``soie human-robot --participants 12 --seed 0`` on a 2-core
+  machine). ``human_robot_12_formula_s`` times the formula human in the same run, and
+  ``human_robot_12_ratio`` is the quotient.
+- ``human_human_dyad_s``: wall time of the time-domain human-human experiment (22 pairs,
+  :func:`soie.experiments.human_human_dyad.simulate_human_human`, seed 0), s; target <= 33,
+  three times the 10.9 s that ``soie human-human`` took before it. ``human_human_closed_s``
+  times ``run_human_human`` without the dyad (prediction and swarm fit) in the same run.
 """
 
 from __future__ import annotations
@@ -29,7 +39,7 @@ import statistics
 import time
 from typing import Any
 
-__all__ = ["TARGETS", "bench_sim", "bench_validate", "validate_child"]
+__all__ = ["TARGETS", "bench_humans", "bench_sim", "bench_validate", "validate_child"]
 
 #: The targets of each benchmark key (upper bounds).
 TARGETS: dict[str, float] = {
@@ -39,6 +49,8 @@ TARGETS: dict[str, float] = {
     "rt_5s_compute_p99_us": 200.0,
     "validate_8x8_s": 90.0,
     "validate_8x8_peak_MiB": 2048.0,
+    "human_robot_12_s": 70.0,
+    "human_human_dyad_s": 33.0,
 }
 
 
@@ -88,6 +100,40 @@ def bench_validate(paths: int = 100) -> dict[str, float]:
     return {"validate_8x8_s": wall, "validate_8x8_peak_MiB": peak}
 
 
+def bench_humans() -> dict[str, float]:
+    """``human_robot_12_s`` and ``human_human_dyad_s``, with their in-run references.
+
+    Returns
+    -------
+    dict
+        ``human_robot_12_s``, ``human_robot_12_formula_s``, ``human_robot_12_ratio``,
+        ``human_human_dyad_s``, ``human_human_closed_s`` (s, one run each).
+    """
+    from soie.experiments.human_human import run_human_human
+    from soie.experiments.human_human_dyad import simulate_human_human
+    from soie.experiments.human_robot import run_human_robot
+    from soie.experiments.human_robot_sim import HumanRobotSettings
+
+    def wall(fn: Any) -> float:
+        t = time.perf_counter()
+        fn()
+        return time.perf_counter() - t
+
+    senses = wall(lambda: run_human_robot(participants=12, seed=0))
+    formula = wall(
+        lambda: run_human_robot(
+            participants=12, seed=0, settings=HumanRobotSettings(human="formula")
+        )
+    )
+    return {
+        "human_robot_12_s": senses,
+        "human_robot_12_formula_s": formula,
+        "human_robot_12_ratio": senses / formula,
+        "human_human_dyad_s": wall(lambda: simulate_human_human(seed=0)),
+        "human_human_closed_s": wall(lambda: run_human_human(seed=0, dyad=False)),
+    }
+
+
 def _update_us(calls: int) -> float:
     from soie.control.controller import ImpedanceController, Sensors
     from soie.control.schedule import Gains
@@ -112,7 +158,11 @@ def _update_us(calls: int) -> float:
 
 
 def bench_sim(
-    *, runs: int = 3, update_calls: int = 100_000, rt_seconds: float = 5.0
+    *,
+    runs: int = 3,
+    update_calls: int = 100_000,
+    rt_seconds: float = 5.0,
+    humans_too: bool = True,
 ) -> dict[str, Any]:
     """Run the simulation benchmarks.
 
@@ -124,11 +174,13 @@ def bench_sim(
         Controller updates timed (in 10 blocks; median of the per-call block means).
     rt_seconds : float
         Length of the wall-clock run, s (the key names say 5 s, the default).
+    humans_too : bool
+        Also time the human experiments (:func:`bench_humans`, about two minutes).
 
     Returns
     -------
     dict
-        The six keys of the module docstring, plus ``robot_robot_runs_s`` (every run),
+        The keys of the module docstring, plus ``robot_robot_runs_s`` (every run),
         ``rt_realtime``, ``rt`` (the full :class:`soie.device.loop.RTResult` dict) and ``targets``.
     """
     from soie.device.loop import run_rt
@@ -142,6 +194,7 @@ def bench_sim(
     update_us = _update_us(int(update_calls))
     validate = bench_validate()
     rt = run_rt(device="sim", seconds=rt_seconds, realtime=True).to_dict()
+    humans = bench_humans() if humans_too else {}
     return {
         "robot_robot_192_s": statistics.median(walls),
         "robot_robot_runs_s": walls,
@@ -150,6 +203,7 @@ def bench_sim(
         "rt_5s_compute_p99_us": rt["compute_p99_us"],
         "rt_realtime": rt["realtime"],
         **validate,
+        **humans,
         "rt": rt,
         "targets": dict(TARGETS),
     }
