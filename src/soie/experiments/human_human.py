@@ -33,7 +33,7 @@ is drawn by :mod:`soie.figures.fig3_human_human`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +75,7 @@ __all__ = [
     "SYNTHETIC_SOURCE",
     "HumanFit",
     "HumanHumanResult",
+    "dyad_settings",
     "dyad_summary",
     "fit_human",
     "make_synthetic_dataset",
@@ -580,7 +581,8 @@ def run_human_human(
         Hi5 (:func:`soie.experiments.human_human_dyad.simulate_human_human`, seeded by
         ``seed``); its table is the summary's ``dyad``.
     pairs : int, optional
-        Its simulated pairs: 22 by default (Börner et al.), 6 when ``quick``.
+        Its simulated pairs: 22 by default (Börner et al.); ``quick`` runs 4 pairs of
+        6 trials per block (:func:`dyad_settings`).
 
     Returns
     -------
@@ -605,8 +607,7 @@ def run_human_human(
     fit = fit_human(df, seed=seed, n_particles=n_particles, n_iter=n_iter, wrist=wrist, cost=cost)
     sim = None
     if dyad:
-        n_pairs = (6 if quick else 22) if pairs is None else pairs
-        sim = simulate_human_human(seed=seed, settings=DyadSettings(pairs=n_pairs))
+        sim = simulate_human_human(seed=seed, settings=dyad_settings(quick, pairs))
     return HumanHumanResult(
         prediction=pred,
         hyper=h,
@@ -617,6 +618,24 @@ def run_human_human(
         extra={"reading": reading},
         dyad=sim,
     )
+
+
+def dyad_settings(quick: bool = False, pairs: int | None = None) -> DyadSettings:
+    """The time-domain experiment's set-up: 22 pairs, or the quick 4 pairs x 6 trials.
+
+    Parameters
+    ----------
+    quick : bool
+        4 pairs, 6 trials per block of which the last 3 are measured (same code path).
+    pairs : int, optional
+        Overrides the number of pairs.
+
+    Returns
+    -------
+    DyadSettings
+    """
+    s = DyadSettings(pairs=4, trials_per_block=6, last_trials=3) if quick else DyadSettings()
+    return s if pairs is None else replace(s, pairs=pairs)
 
 
 def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, Any]:
@@ -674,6 +693,5 @@ def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, An
             "trials_per_block": s.trials_per_block,
             "last_trials": s.last_trials,
             "seed": dyad.seed,
-            "wall_time_s": dyad.wall_time_s,
         },
     }

@@ -251,9 +251,10 @@ def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) 
 @functools.lru_cache(maxsize=4)
 def _dyad(seed: int, quick: bool) -> Any:
     """The time-domain human-human experiment: it does not depend on the robot's reading."""
-    from soie.experiments.human_human_dyad import DyadSettings, simulate_human_human
+    from soie.experiments.human_human import dyad_settings
+    from soie.experiments.human_human_dyad import simulate_human_human
 
-    return simulate_human_human(seed=seed, settings=DyadSettings(pairs=6 if quick else 22))
+    return simulate_human_human(seed=seed, settings=dyad_settings(quick))
 
 
 def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
