@@ -49,6 +49,12 @@ from soie.experiments.human_data import (
     read_human_data,
     validate_human_data,
 )
+from soie.experiments.human_human_dyad import (
+    HumanHumanDyad,
+    dyad_settings,
+    dyad_summary,
+    simulate_human_human,
+)
 from soie.experiments.human_model import (
     condition_predictor,
     noise_masks,
@@ -79,6 +85,8 @@ __all__ = [
     "SYNTHETIC_SOURCE",
     "HumanFit",
     "HumanHumanResult",
+    "dyad_settings",
+    "dyad_summary",
     "fit_human",
     "make_synthetic_dataset",
     "predict_conditions",
@@ -387,6 +395,8 @@ class HumanHumanResult:
         The known hyper-parameters, for the shipped synthetic set.
     extra : dict
         More entries for ``summary.json``.
+    dyad : HumanHumanDyad or None
+        The time-domain experiment (:mod:`soie.experiments.human_human_dyad`), if run.
     """
 
     prediction: pd.DataFrame
@@ -396,6 +406,7 @@ class HumanHumanResult:
     synthetic: bool
     truth: HumanHyper | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    dyad: HumanHumanDyad | None = None
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -445,6 +456,8 @@ class HumanHumanResult:
             for key in ("swarm", "polished", "seed_spread", "identifiability"):
                 if key in fit:
                     out[key] = fit[key]
+        if self.dyad is not None:
+            out.update(dyad_summary(self.dyad, self.prediction))
         out.update(self.extra)
         return out
 
@@ -471,6 +484,9 @@ class HumanHumanResult:
             "prediction": write_frame(self.prediction, out / "prediction.csv"),
             "fit_prediction": write_frame(self.fit.prediction, out / "fit_prediction.csv"),
         }
+        if self.dyad is not None:
+            paths["dyad_trials"] = write_frame(self.dyad.trials, out / "dyad_trials.parquet")
+            paths["dyad_conditions"] = write_frame(self.dyad.table, out / "dyad_conditions.csv")
         if figure is not None:
             paths["figure"] = write_figure(figure, out / self.figure_name)
         paths["summary"] = atomic_write_json(out / "summary.json", self.summary)
@@ -490,6 +506,8 @@ def run_human_human(
     kappa: float | None = None,
     n_seeds: int = 1,
     identify: bool = False,
+    dyad: bool = True,
+    pairs: int | None = None,
 ) -> HumanHumanResult:
     """Fig. 3: the SOIE prediction and its fit to human-human data.
 
@@ -517,6 +535,13 @@ def run_human_human(
         10); ignored when kappa is free.
     n_seeds, identify : optional
         The seed spread and the identifiability checks of the fit (:func:`fit_human`).
+    dyad : bool
+        Also run the time-domain experiment, two sensing humans per pair on the simulated
+        Hi5 (:func:`soie.experiments.human_human_dyad.simulate_human_human`, seeded by
+        ``seed``); its table is the summary's ``dyad``.
+    pairs : int, optional
+        Its simulated pairs: 22 by default (Börner et al.); ``quick`` runs 4 pairs of
+        6 trials per block (:func:`dyad_settings`).
 
     Returns
     -------
@@ -552,6 +577,9 @@ def run_human_human(
         n_seeds=n_seeds,
         identify=identify,
     )
+    sim = None
+    if dyad:
+        sim = simulate_human_human(seed=seed, settings=dyad_settings(quick, pairs))
     return HumanHumanResult(
         prediction=pred,
         hyper=h,
@@ -560,4 +588,5 @@ def run_human_human(
         synthetic=is_synthetic(df),
         truth=truth,
         extra={"reading": reading},
+        dyad=sim,
     )
