@@ -444,24 +444,20 @@ def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, An
     effects = pair_effects(dyad.trials, dyad.settings.last_trials)
     coc_pat = {**noise_pattern(table, "cocontraction_Nm"), **effects["cocontraction_Nm"]}
     err_pat = {**noise_pattern(table, "error_deg"), **effects["error_deg"]}
-    closed = prediction.set_index("condition")
+    closed = {
+        m: dict(zip(prediction["condition"], prediction[m].astype(float), strict=True))
+        for m in ("error_deg", "cocontraction_Nm")
+    }
     comparison: dict[str, Any] = {}
     for row in table.to_dict(orient="records"):
         c = str(row["condition"])
-        if c not in closed.index:
+        if c not in closed["error_deg"]:
             continue
-        comparison[c] = {
-            "error_deg": {
-                "dyad": float(row["error_deg"]),
-                "closed_form": float(closed.loc[c, "error_deg"]),
-                "ratio": float(row["error_deg"]) / float(closed.loc[c, "error_deg"]),
-            },
-            "cocontraction_Nm": {
-                "dyad": float(row["cocontraction_Nm"]),
-                "closed_form": float(closed.loc[c, "cocontraction_Nm"]),
-                "ratio": float(row["cocontraction_Nm"]) / float(closed.loc[c, "cocontraction_Nm"]),
-            },
-        }
+        comparison[c] = {}
+        for m in ("error_deg", "cocontraction_Nm"):
+            d, cf = float(row[m]), float(closed[m][c])
+            # A closed-form value of 0 (no cocontraction) has no ratio.
+            comparison[c][m] = {"dyad": d, "closed_form": cf, "ratio": d / cf if cf else math.nan}
     s = dyad.settings
     return {
         "dyad": dyad.to_dict(),

@@ -95,10 +95,10 @@ def wrist_noise(
     sharp_i = np.flatnonzero(~noisy)
     noisy_i = np.flatnonzero(noisy)
     if sharp_i.size:
-        drawn = disk.draw([gens[i] for i in sharp_i])
+        drawn = disk.draw([gens[int(i)] for i in sharp_i])
         offset[:, sharp_i] = drawn.bias_deg[None, :]
     if noisy_i.size:
-        dots = cloud.draw([gens[i] for i in noisy_i], duration_s=T)
+        dots = cloud.draw([gens[int(i)] for i in noisy_i], duration_s=T)
         offset[:, noisy_i] = dots.offset_deg(time_grid)
         offset_v[:, noisy_i] = dots.offset_velocity_deg_s(time_grid)
     motor = np.empty((n_steps, n))
