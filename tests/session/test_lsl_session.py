@@ -203,7 +203,9 @@ def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path
     assert np.all(np.isfinite(x[:, 1]))  # tau: the measured interaction torque, never NaN
     assert set(np.unique(x[:, 3])) == {0.0}  # no watchdog trip in a simulated trial
     assert np.all(lag > -0.02)  # never sent before its cycle's time: live
-    assert np.median(lag) < 1.0  # and while the trial runs, not after it
+    # ... and while the trial runs: pulled every <= 0.2 s, a live sample is late by about
+    # 0.1 s at the median, whereas cycles pushed after each 1 s trial would be 0.6 s late.
+    assert np.median(lag) < 0.35
     st = SessionStore(tmp_path / "s")
     for i in range(2):
         spec = st.planned(SID)[i]

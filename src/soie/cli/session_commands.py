@@ -297,6 +297,7 @@ def _status(args: argparse.Namespace) -> int:
 
 
 def _recalibrate(args: argparse.Namespace) -> int:
+    from soie.device.lsl import StreamLost
     from soie.session import recalibrate_session
 
     emg, channels = _emg_settings(args.emg, args.emg_channels, (0, 1))
@@ -309,7 +310,7 @@ def _recalibrate(args: argparse.Namespace) -> int:
             emg=emg,
             emg_channels=channels,
         )
-    except RuntimeError as exc:  # soie.device.lsl.StreamLost: the holds were cut short
+    except StreamLost as exc:  # the holds were cut short
         sys.stderr.write(f"soie: calibration not stored: {exc}\n")
         return 1
     if args.json:
