@@ -132,4 +132,4 @@ def test_paper_is_core_it_imports_only_private_helpers() -> None:
         if a.name.startswith("soie")
     }
     # The quoted sentences and the criteria of the claims are core modules too.
-    assert imported <= {"soie._errors", "soie._sentences", "soie.claims"}
+    assert imported <= {"soie._errors", "soie._paper_entries", "soie._sentences", "soie.claims"}

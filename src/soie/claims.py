@@ -24,6 +24,7 @@ imports nothing else of soie.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -41,6 +42,7 @@ __all__ = [
     "Within",
     "evaluate",
     "evaluate_cases",
+    "retarget",
     "summarise",
     "verdict_mark",
     "verdict_word",
@@ -406,6 +408,35 @@ class Claim:
     def keys(self) -> tuple[str, ...]:
         """The measured keys the criterion reads."""
         return self.criterion.reads()
+
+
+def retarget(
+    claim: Claim, prefixes: Mapping[str, str], *, key: str, title: str, reading: str
+) -> Claim:
+    """The same claim judged on other measured values: each key read is moved by prefix.
+
+    Parameters
+    ----------
+    claim : Claim
+        The claim to copy.
+    prefixes : mapping of str to str
+        ``{old prefix: new prefix}`` of the dotted keys its criterion reads.
+    key, title, reading : str
+        The new claim's key, title and reading.
+    """
+
+    def move(k: str) -> str:
+        head, _, tail = k.rpartition(".")
+        return f"{prefixes.get(head, head)}.{tail}"
+
+    crit: Any = claim.criterion
+    names = {f.name for f in dataclasses.fields(crit)}
+    crit = dataclasses.replace(
+        crit,
+        **({"key": move(crit.key)} if "key" in names else {}),
+        **({"keys": tuple(move(k) for k in crit.keys)} if "keys" in names else {}),
+    )
+    return dataclasses.replace(claim, key=key, title=title, reading=reading, criterion=crit)
 
 
 def evaluate(claim: Claim | Criterion, measured: Mapping[str, float]) -> Verdict:

@@ -25,11 +25,11 @@ imports the rest of soie but :mod:`soie.claims` (the criteria).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TypeVar
 
 from soie._errors import InputError
+from soie._paper_entries import PaperStatement, PaperValue
 from soie._sentences import (
     HH,
     HH_BOTH,
@@ -52,7 +52,10 @@ from soie._sentences import (
     RR_TTEST,
     STIFF,
 )
-from soie.claims import Claim, Least, Order, PBound, Sign, Within
+from soie.claims import Claim, Least, Order, PBound, Sign, Within, retarget
+
+# Defined in a private module, documented (and cross-referenced) here.
+PaperValue.__module__ = PaperStatement.__module__ = __name__
 
 __all__ = [
     "CLAIMS",
@@ -64,54 +67,6 @@ __all__ = [
     "value",
     "values",
 ]
-
-
-@dataclass(frozen=True)
-class PaperValue:
-    """One number the paper reports.
-
-    Attributes
-    ----------
-    key : str
-        Dotted name, ``<experiment>.<measure>[.<controller or condition>]``
-        (``"robot_robot.pearson_r.soie"``).
-    value : float
-        The number as printed (an ``int`` for counts), in ``unit``.
-    unit : str
-        Its unit (``"Nm/rad"``, ``"deg"``, ``"dB"``, ``"s"``); ``""`` when dimensionless.
-    source : str
-        Where it is: section, and the figure or table it describes.
-    sentence : str
-        The sentence that reports it, quoted (see the module docstring).
-    """
-
-    key: str
-    value: float
-    unit: str
-    source: str
-    sentence: str
-
-
-@dataclass(frozen=True)
-class PaperStatement:
-    """A result the paper states in words rather than as one number.
-
-    Attributes
-    ----------
-    key : str
-        Dotted name, as for :class:`PaperValue`.
-    text : str
-        The result in soie's words (the text ``summary.json`` carries).
-    source : str
-        Where it is: section, and the figure it describes.
-    sentence : str
-        The sentence(s) that state it, quoted (see the module docstring).
-    """
-
-    key: str
-    text: str
-    source: str
-    sentence: str
 
 
 # In the order the paper gives them within each prefix: values() keeps it.
@@ -233,8 +188,6 @@ _TT = "robot_robot.ttest"
 _W = "human_robot.wilcoxon"
 _HHP = "human_human.pattern"
 _HHE = "human_human.error_pattern"
-_HHDP = "human_human.dyad_pattern"
-_HHDE = "human_human.dyad_error_pattern"
 _HHDE = "human_human.dyad_error_pattern"
 _F2A, _F2B, _F2C, _F2D = (f"{RR} (Fig. 2{x})" for x in "ABCD")
 _F3A, _F3B = f"{HH} (Fig. 3A)", f"{HH} (Fig. 3B)"
@@ -416,64 +369,6 @@ _CLAIMS: tuple[Claim, ...] = (
         reading=_MORE + " (partner-noisy minus partner-sharp conditions > 0)",
     ),
     *(
-        Claim(
-            f"human_human.dyad_{name}",
-            f"{what} (time-domain dyad)",
-            crit,
-            printed,
-            fig,
-            HH_MODEL if fig == _F3A else HH_BOTH,
-            reading=f"22 simulated pairs of sensing humans on the 1 kHz Hi5; {how}",
-        )
-        for name, what, crit, printed, fig, how in (
-            (
-                "cocontraction_falls_with_own_noise",
-                "cocontraction falls with own noise",
-                Sign(f"{_HHDP}.own_noise_effect"),
-                "decreases with own visual noise",
-                _F3B,
-                "own-sharp minus own-noisy conditions > 0",
-            ),
-            (
-                "cocontraction_rises_with_partner_noise",
-                "cocontraction rises with partner noise",
-                Sign(f"{_HHDP}.partner_noise_effect"),
-                "increases with the partner's noise",
-                _F3B,
-                "partner-noisy minus partner-sharp conditions > 0",
-            ),
-            (
-                "cocontraction_own_effect_larger",
-                "own noise has the larger effect on cocontraction",
-                Order(
-                    (f"{_HHDP}.own_noise_effect", f"{_HHDP}.partner_noise_effect"),
-                    True,
-                    True,
-                    ("own", "partner"),
-                ),
-                "own visual noise had a larger effect",
-                _F3B,
-                "|own effect| > |partner effect|",
-            ),
-            (
-                "error_rises_with_own_noise",
-                "tracking error rises with own noise",
-                Sign(f"{_HHDE}.own_noise_effect", positive=False),
-                "influenced by both sources of noise",
-                _F3A,
-                _MORE + " (own-sharp minus own-noisy conditions < 0)",
-            ),
-            (
-                "error_rises_with_partner_noise",
-                "tracking error rises with partner noise",
-                Sign(f"{_HHDE}.partner_noise_effect"),
-                "influenced by both sources of noise",
-                _F3A,
-                _MORE + " (partner-noisy minus partner-sharp conditions > 0)",
-            ),
-        )
-    ),
-    *(
         _within(f"human_robot.stiffness.{c}", f"SOIE stiffness {c}", f"{_M}.{c}", k, t)
         for c, t in (("SN", "40.93"), ("SS", "29.12"), ("NS", "8.74"), ("NN", "11.20"))
         for k in (f"human_robot.soie_stiffness_Nm_per_rad.{c}",)
@@ -576,6 +471,21 @@ _CLAIMS: tuple[Claim, ...] = (
 )
 
 #: Every claim soie measures, by key, in the order of the paper's sections.
+
+
+# The same claims on the time-domain human-human experiment (docs/humans.md).
+_CLAIMS += tuple(
+    retarget(
+        c,
+        {_HHP: "human_human.dyad_pattern", _HHE: "human_human.dyad_error_pattern"},
+        key=c.key.replace("human_human.", "human_human.dyad_"),
+        title=f"{c.title} (time-domain dyad)",
+        reading="22 simulated pairs of sensing humans on the 1 kHz Hi5"
+        + (f"; {c.reading}" if c.reading else ""),
+    )
+    for c in _CLAIMS
+    if c.key.startswith(("human_human.cocontraction_", "human_human.error_rises"))
+)
 CLAIMS: Mapping[str, Claim] = _register(_CLAIMS)
 
 

@@ -18,12 +18,12 @@ from soie.sim.human import (
     LearningCurve,
     WristParams,
     cocontraction_from_lambda,
-    dyad_reference_noise_rad,
     effective_partner_bias_deg,
     lambda_from_cocontraction,
     predicted_error_deg,
     soie_lambda,
 )
+from soie.sim.wrist_trial import dyad_reference_noise_rad
 
 
 def test_batched_effort_weights_equal_one_by_one_optimisation() -> None:

@@ -12,7 +12,7 @@ Simulation
     zero-order-hold step, saturation and the watchdog, recording at 100 Hz. Handle 0 is the
     robot (the controller law of :mod:`soie.control.controller`); handle 1 is the wrist,
     whose command about its own reference is passed as an equivalent sensing noise
-    (:func:`soie.sim.human.dyad_reference_noise_rad`, exact sample by sample). Solo trials
+    (:func:`soie.sim.wrist_trial.dyad_reference_noise_rad`, exact sample by sample). Solo trials
     have no spring. Every trial draws its noise from its own stream
     (``SeedSequence(seed, spawn_key=(participant, 2, trial))``), so the results do not
     depend on how trials are batched.

@@ -64,7 +64,6 @@ __all__ = [
     "LearningCurve",
     "WristParams",
     "cocontraction_from_lambda",
-    "dyad_reference_noise_rad",
     "effective_partner_bias_deg",
     "lambda_from_cocontraction",
     "predicted_error_deg",
@@ -570,56 +569,3 @@ def effective_partner_bias_deg(
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(kr + k > 0, kr / (kr + k), 0.0)
     return np.asarray(floor_deg + np.abs(d) * share, dtype=float)
-
-
-def dyad_reference_noise_rad(
-    *,
-    target_rad: FloatArray,
-    lagged_target_rad: FloatArray,
-    offset_deg: FloatArray,
-    offset_velocity_deg_s: FloatArray,
-    motor_noise_Nm: FloatArray,
-    stiffness_Nm_per_rad: ArrayLike,
-    damping_Nms_per_rad: ArrayLike,
-    inertia_kgm2: float,
-) -> FloatArray:
-    """The human's command as a sensing noise of an impedance-controlled handle, rad.
-
-    :func:`soie.sim.dyad.simulate_dyad` commands each handle
-    ``u = I eta_ddot - K (q - eta - nu) - D (qdot - eta_dot)`` with the true target
-    ``eta``. The wrist commands ``I r_ddot - K (q - r) - D (qdot - r_dot) + zeta`` about its
-    reference ``r = eta(t - ell) + o(t)`` (lagged target plus visual offset). The two are
-    equal, sample by sample, for
-
-    ``nu = (r - eta) + [D (r_dot - eta_dot) + I (r_ddot - eta_ddot) + zeta] / K``,
-
-    which this returns (K = K_0 + kappa c > 0 always, the relaxed wrist being stiff).
-
-    Parameters
-    ----------
-    target_rad : ndarray, shape (n_steps, n_trials, 3)
-        True target position, velocity, acceleration (rad, rad/s, rad/s^2) on the
-        control grid (last axis).
-    lagged_target_rad : ndarray, shape (n_steps, n_trials, 3)
-        The same at ``t - ell``.
-    offset_deg, offset_velocity_deg_s : ndarray, shape (n_steps, n_trials)
-        Visual offset o and its rate (:mod:`soie.sim.visual`), deg, deg/s.
-    motor_noise_Nm : ndarray, shape (n_steps, n_trials)
-        zeta, Nm.
-    stiffness_Nm_per_rad, damping_Nms_per_rad : array_like, shape (n_trials,)
-        K and D of the wrist in each trial.
-    inertia_kgm2 : float
-        I of the controller's feed-forward (the handle with the wrist).
-
-    Returns
-    -------
-    ndarray, shape (n_steps, n_trials)
-    """
-    k = np.asarray(stiffness_Nm_per_rad, dtype=float)
-    d = np.asarray(damping_Nms_per_rad, dtype=float)
-    if np.any(k <= 0) or not np.all(np.isfinite(k)):
-        raise InputError("wrist stiffness must be finite and > 0")
-    dp = lagged_target_rad[..., 0] - target_rad[..., 0] + offset_deg / DEG_PER_RAD
-    dv = lagged_target_rad[..., 1] - target_rad[..., 1] + offset_velocity_deg_s / DEG_PER_RAD
-    da = lagged_target_rad[..., 2] - target_rad[..., 2]
-    return np.asarray(dp + (d * dv + inertia_kgm2 * da + motor_noise_Nm) / k, dtype=float)
