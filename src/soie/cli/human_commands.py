@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import add_executor_flags, nonneg_int, print_json
+from soie.cli._flags import add_executor_flags, nonneg_int, positive_int, print_json
 
 __all__ = ["register"]
 
@@ -102,6 +102,27 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=_human_human)
 
     p = sub.add_parser(
+        "recover-human",
+        help="fit R and kappa to the time-domain human-human experiment of several seeds",
+        description=(
+            "Simulate the time-domain human-human experiment (22 pairs of sensing humans on the "
+            "1 kHz Hi5) for each seed, fit the effort weight R and the cocontraction gain kappa "
+            "of the stimulus model to its condition means (with and without the error means) "
+            "and judge the recovery: each within 10 %% of its generating value in every seed "
+            "(docs/humans.md). About 40 s per seed on 2 cores."
+        ),
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--seeds", type=positive_int, default=5, metavar="N", help="seeds 0..N-1 (default 5)"
+    )
+    p.add_argument(
+        "--pairs", type=positive_int, default=22, metavar="N", help="pairs, >= 2 (default 22)"
+    )
+    p.add_argument("--json", action="store_true", help="print recovery.json as one JSON line")
+    p.set_defaults(handler=_recover_human)
+
+    p = sub.add_parser(
         "human-robot",
         help="Fig. 4 and S1: the human-robot protocol with simulated participants",
         description=(
@@ -194,6 +215,40 @@ def _human_human(args: argparse.Namespace) -> int:
     if not args.json and result.dyad is not None:
         _report_dyad(result.summary)
     return _report_human(result.summary, args)
+
+
+def _recover_human(args: argparse.Namespace) -> int:
+    from soie._io import atomic_write_json
+    from soie.experiments.human_human_dyad import DyadSettings
+    from soie.experiments.human_recovery import FITS, recover_from_dyad
+
+    if args.pairs < 2:
+        raise InputError(f"--pairs must be >= 2, got {args.pairs}")
+    rec = recover_from_dyad(range(args.seeds), settings=DyadSettings(pairs=args.pairs))
+    d = rec.to_dict()
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.out / "recovery.json", d)
+    if args.json:
+        print_json(d)
+        return 0
+    t = d["truth"]
+    print(f"generating values: R {t['effort_weight']:g}, kappa {t['stiffness_gain_per_rad']:g}")
+    for kind in FITS:
+        e = d[kind]
+        what = "cocontraction" if kind.endswith("_cocontraction") else "cocontraction + error"
+        model = kind.split("_")[0]
+        print(f"{model} model, {what} means: {'passed' if e['passed'] else 'failed'}")
+        for name, v in e["parameters"].items():
+            vals = ", ".join(f"{x:.3g}" for x in v["polished"])
+            print(f"  {name}: {vals} (relative bias {v['relative_bias']:+.1%}, sd {v['sd']:.3g})")
+        obj = ", ".join(f"{x:.3g}" for x in e["objective"])
+        print(f"  objective at the fit: {obj}")
+        if e["identifiability"]:
+            for line in e["identifiability"].get("summary", []):
+                print(f"  {line}")
+    print(f"recovery ({FITS[0]} model, the stated test): {'passed' if d['passed'] else 'failed'}")
+    print(f"wrote {args.out / 'recovery.json'}")
+    return 0
 
 
 def _report_dyad(summary: dict[str, Any]) -> None:

@@ -21,10 +21,14 @@ closed form's RMS error over the horizon (:func:`soie.sim.human.predicted_error_
 fit is :func:`soie.fit.human_human.fit_parameters` with free ``effort_weight`` and
 ``stiffness_gain_per_rad``.
 
-Two fits per seed
-    ``cocontraction_and_error``, the fit of Fig. 3 (both measures' condition means); and
-    ``cocontraction``, the cocontraction means alone (the error residuals set to 0), because
-    the closed form's error is structurally unlike the time-domain error (``docs/humans.md``).
+Four fits per seed (:data:`FITS`)
+    ``stimulus``: the model above, fitted to both measures' condition means as in Fig. 3; the
+    recovery's verdict is this fit's. Three diagnostics say why it fails when it does:
+    ``stimulus_cocontraction`` fits the cocontraction means alone (the error residuals set to
+    0), because the closed form's error is structurally unlike the time-domain error
+    (``docs/humans.md``); ``felt`` and ``felt_cocontraction`` replace the haptic channel by
+    the white std the hands felt (``haptic_std_deg`` of :func:`dyad_data`, which a lab can
+    measure with the torque sensor), the noise the simulated humans chose from.
 
 Pass criterion (stated before any run)
     Each of R and kappa comes within 10 % of its generating value in every one of the seeds
@@ -78,6 +82,7 @@ def stimulus_predictor(
     wrist: WristParams | None = None,
     cost: CostParams | None = None,
     cloud: DotCloud | None = None,
+    haptic_std_deg: Sequence[float] | None = None,
 ) -> Callable[[FloatArray], tuple[FloatArray, FloatArray]]:
     """The closed form of a sensing human whose noise is the stimulus's.
 
@@ -89,6 +94,9 @@ def stimulus_predictor(
         The SOIE agent and cost (defaults as :func:`soie.sim.human.soie_lambda`).
     cloud : DotCloud, optional
         The noisy stimulus (the paper's).
+    haptic_std_deg : sequence of float, optional
+        Per condition, a white haptic std in place of the partner's stimulus (the ``felt``
+        model: what the hands felt, as a lab measures it from the torque sensor), deg.
 
     Returns
     -------
@@ -103,7 +111,7 @@ def stimulus_predictor(
         [visual_sense(c[1] == "N", cloud=cloud).cloud_std_deg for c in conditions], dtype=float
     )
     tau = visual_sense(True, cloud=cloud).cloud_tau_s
-    kw = dict(
+    kw: dict[str, Any] = dict(
         own_cloud_std_deg=own,
         own_cloud_tau_s=tau,
         partner_cloud_std_deg=partner,
@@ -111,13 +119,21 @@ def stimulus_predictor(
         wrist=wrist,
         cost=cost,
     )
+    lam_kw = dict(kw)
+    if haptic_std_deg is not None:
+        felt = np.asarray(haptic_std_deg, dtype=float)
+        if felt.shape != (len(conditions),):
+            raise InputError("give one haptic std per condition")
+        kw["partner_cloud_std_deg"] = lam_kw["partner_cloud_std_deg"] = np.zeros(felt.size)
+        lam_kw["partner_std_deg"] = felt
     zeros = np.zeros(len(conditions))
 
     def predict(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         t = np.asarray(theta, dtype=float)
         r = np.broadcast_to(t[:, :1], (t.shape[0], zeros.size))
-        lam = soie_lambda(zeros, zeros, r, **kw)  # type: ignore[arg-type]
-        err = predicted_error_deg(zeros, zeros, lam, **kw)  # type: ignore[arg-type]
+        lam = soie_lambda(zeros, zeros, r, **lam_kw)
+        # The error's haptic white std stays Table I's: predicted_error_deg takes the wrist's.
+        err = predicted_error_deg(zeros, zeros, lam, **kw)
         return lam * DEG_PER_RAD / t[:, 1:2], err
 
     return predict
@@ -134,9 +150,14 @@ def dyad_data(dyad: HumanHumanDyad) -> pd.DataFrame:
     -------
     pandas.DataFrame
         ``condition``, ``cocontraction_mean_Nm``, ``cocontraction_sd_Nm``, ``error_mean_deg``,
-        ``error_sd_deg`` (sds over pairs), ``n`` (pairs) and ``source`` (which says simulated).
+        ``error_sd_deg`` (sds over pairs), ``n`` (pairs), ``haptic_std_deg`` (the mean haptic
+        std estimate the humans chose from in the measured trials) and ``source`` (which says
+        simulated).
     """
     t = dyad.table
+    tr = dyad.trials
+    last = tr[tr["trial_in_block"] >= tr["trial_in_block"].max() + 1 - dyad.settings.last_trials]
+    felt = last.groupby("condition")["haptic_std_estimate_deg"].mean()
     return pd.DataFrame(
         {
             "condition": t["condition"],
@@ -145,13 +166,16 @@ def dyad_data(dyad: HumanHumanDyad) -> pd.DataFrame:
             "error_mean_deg": t["error_mean_deg"],
             "error_sd_deg": t["error_sd_deg"],
             "n": t["pairs"],
+            "haptic_std_deg": [float(felt[c]) for c in t["condition"]],
             "source": f"SIMULATED: time-domain dyad, seed {dyad.seed}",
         }
     )
 
 
-#: The fits of each seed: which measures' means are fitted.
-FITS: tuple[str, ...] = ("cocontraction_and_error", "cocontraction")
+#: The fits of each seed: the model (``stimulus``: the haptic noise is the partner's
+#: stimulus; ``felt``: the haptic std the hands felt) and the means fitted (``_cocontraction``:
+#: the cocontraction alone, the error residuals set to 0).
+FITS: tuple[str, ...] = ("stimulus", "stimulus_cocontraction", "felt", "felt_cocontraction")
 
 
 def _cocontraction_only(
@@ -220,7 +244,8 @@ class Recovery:
             entry["objective"] = [f.objective for f in fits]
             entry["identifiability"] = fits[0].identifiability
             out[kind] = entry
-        out["passed"] = bool(all(out[k]["passed"] for k in self.fits))
+        # The verdict is the stated fit's; the other three are diagnostics of why.
+        out["passed"] = bool(out[FITS[0]]["passed"])
         out["data"] = [d.drop(columns="source").to_dict(orient="records") for d in self.data]
         return out
 
@@ -263,9 +288,14 @@ def recover_from_dyad(
     data: list[pd.DataFrame] = []
     for i, seed in enumerate(ss):
         table = dyad_data(simulate_human_human(seed=seed, settings=s))
-        predict = stimulus_predictor(tuple(table["condition"]), wrist=pop.wrist, cloud=s.cloud)
+        conds = tuple(table["condition"])
         err = table["error_mean_deg"].to_numpy(dtype=float)
-        for kind, model in zip(FITS, (predict, _cocontraction_only(predict, err)), strict=True):
+        stim = stimulus_predictor(conds, wrist=pop.wrist, cloud=s.cloud)
+        felt = stimulus_predictor(
+            conds, wrist=pop.wrist, cloud=s.cloud, haptic_std_deg=table["haptic_std_deg"].tolist()
+        )
+        models = (stim, _cocontraction_only(stim, err), felt, _cocontraction_only(felt, err))
+        for kind, model in zip(FITS, models, strict=True):
             fits[kind].append(
                 fit_parameters(
                     model,
