@@ -134,6 +134,7 @@ def run_loop(
     clock: Callable[[], int] = time.perf_counter_ns,
     sleep: Callable[[float], None] = time.sleep,
     on_cycle: Callable[[float, Sensors, float], None] | None = None,
+    on_start: Callable[[int], None] | None = None,
 ) -> RTResult:
     """Run ``controller`` against ``device`` in real time for ``seconds``.
 
@@ -161,6 +162,11 @@ def run_loop(
         cycle's start from the loop's start, s; its readings; the torque written, Nm): a
         live stream of the state (:mod:`soie.session.lsl_link`). Its time is not in the
         cycle's compute time but delays the next deadline's wait: keep it short.
+    on_start : callable, optional
+        ``on_start(start_ns)``, called once with the loop's time 0 (the ``clock`` reading
+        that every cycle's time and deadline count from) right after it is read, before the
+        first cycle: after the garbage collection and the scheduling policy change, so a
+        caller can stamp the loop's true start on another clock (LSL's, in a session).
 
     Returns
     -------
@@ -188,6 +194,8 @@ def run_loop(
         stack.callback(gc.enable)
         granted = stack.enter_context(realtime_policy(realtime))
         start = clock()
+        if on_start is not None:
+            on_start(start)
         prev = start
         k = 0
         while k < n:

@@ -47,7 +47,11 @@ class TrialState:
     """One trial's controller state on the state stream, a sample per control cycle.
 
     :meth:`cycle` is the trial's per-cycle hook (:data:`soie.session.record.CycleHook`):
-    it stamps the cycle ``t0_s + t_s`` on the LSL clock and queues it; every
+    it stamps the cycle ``t0_s + t_s`` on the LSL clock and queues it, ``t_s`` being the
+    cycle's start from the trial's time 0. :meth:`start` is the trial's ``on_start``: it sets
+    ``t0_s`` to the LSL clock at that time 0, which on a device is the control loop's start
+    (after the device's reset and the loop's set-up), so that a cycle's stamp is the LSL time
+    at which it started, never earlier; every
     :data:`_PUSH_EVERY` cycles, the queued cycles whose stamps have come (all of them on a
     device, which runs in real time) are pushed as one chunk with their own timestamps.
     A simulated trial runs ahead of the clock: its cycles are pushed by :meth:`flush` as
@@ -58,7 +62,7 @@ class TrialState:
     outlet : soie.device.lsl_outlets.StateOutlet
         The state stream.
     t0_s : float
-        The trial's start on the local LSL clock, s.
+        The trial's start on the local LSL clock, s, until :meth:`start` sets it.
     lambda_ : float
         The trial's impedance parameter (dimensionless).
     """
@@ -76,13 +80,17 @@ class TrialState:
         """Cycles pushed so far."""
         return self._sent
 
+    def start(self) -> None:
+        """Stamp the trial's time 0 now: ``t0_s`` becomes the local LSL clock (s)."""
+        self.t0_s = local_clock_s()
+
     def cycle(self, t_s: float, q_rad: float, tau_Nm: float, tripped: bool) -> None:
         """Queue one control cycle (the hook of :func:`soie.session.record.run_device_trial`).
 
         Parameters
         ----------
         t_s : float
-            The cycle's time from the trial's start, s.
+            The cycle's start from the trial's time 0, s.
         q_rad : float
             The robot's measured angle, rad.
         tau_Nm : float
@@ -133,6 +141,9 @@ class LslSession:
         Names of the marker and the controller-state streams.
     wait_s : float
         Wait up to this long (s) for a consumer of the markers (a recorder) before going on.
+    state_wait_s : float
+        Wait up to this long (s) for a consumer of the state stream before going on: the
+        samples pushed before one connects are not seen by it. 0: no wait.
     calibration : soie.analysis.emg.CalibrationProtocol, optional
         The holds of :meth:`calibrate` (default: the session's).
     control_period_s : float
@@ -154,6 +165,7 @@ class LslSession:
         marker_name: str = MARKER_STREAM_NAME,
         state_name: str = "soie-state",
         wait_s: float = 0.0,
+        state_wait_s: float = 0.0,
         calibration: CalibrationProtocol | None = None,
         control_period_s: float = 0.001,
     ) -> None:
@@ -165,6 +177,8 @@ class LslSession:
         )
         if wait_s > 0:
             self.markers.wait_for_consumers(wait_s)
+        if state_wait_s > 0:
+            self.state.wait_for_consumers(state_wait_s)
         self.lost_reason: str | None = None
         self._inlet: EmgInlet | None = None
         self._chunks: list[tuple[np.ndarray, np.ndarray]] = []

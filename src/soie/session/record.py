@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
@@ -51,8 +50,9 @@ __all__ = [
 ]
 
 #: ``hook(t_s, q_rad, tau_Nm, tripped)``, once per control cycle of a trial: the cycle's time
-#: from the trial's start (s), the robot's measured angle (rad), the measured interaction
-#: torque its controller used (Nm) and whether its watchdog is tripped.
+#: from the trial's time 0 (s; on a device, the control loop's start, :func:`run_device_trial`),
+#: the robot's measured angle (rad), the measured interaction torque its controller used (Nm)
+#: and whether its watchdog is tripped.
 CycleHook = Callable[[float, float, float, bool], None]
 
 _DEVICE_STREAM = 10  # spawn-key stream of the robot's sensing noise on a device
@@ -96,7 +96,6 @@ class _Recorder:
         self.invalid = 0
         self.trip_reasons: dict[str, int] = {}
         self._trips = 0
-        self._t0: int | None = None
         self._row = -1
         self.cols: dict[str, np.ndarray] = {
             name: np.full(n, math.nan)
@@ -120,9 +119,6 @@ class _Recorder:
 
     def read(self) -> Any:
         s = self.device.read()
-        now = time.perf_counter_ns()
-        if self._t0 is None:
-            self._t0 = now
         k = self.cycles
         self.cycles += 1
         p = self.device.last_packet
@@ -134,7 +130,6 @@ class _Recorder:
         i = self._row = self.n
         self.n += 1
         c = self.cols
-        c["time_s"][i] = (now - self._t0) * 1e-9
         if p is not None:
             self.valid[i] = True
             self.seq[i] = p.seq
@@ -147,6 +142,11 @@ class _Recorder:
             c["interaction_torque_Nm"][i] = p.interaction_torque_Nm
             c["motor_torque_Nm"][i] = p.motor_torque_Nm
         return s
+
+    def stamp(self, t_s: float) -> None:
+        """The time of this cycle's start from the loop's time 0, s (after its write)."""
+        if self._row >= 0:
+            self.cols["time_s"][self._row] = t_s
 
     def write(self, torque_Nm: float) -> None:
         self.device.write(torque_Nm)
@@ -193,6 +193,7 @@ def run_device_trial(
     realtime: bool = False,
     limits: dict[str, float] | None = None,
     on_cycle: CycleHook | None = None,
+    on_start: Callable[[], None] | None = None,
 ) -> TrialOutcome:
     """Run one trial of the robot's controller against a device, in real time.
 
@@ -200,6 +201,14 @@ def run_device_trial(
     robot is passive); the device gets the trial's sensing noise and is reset
     (:meth:`soie.device.udp.UdpDevice.start_trial`); then
     :func:`soie.device.loop.run_loop` runs for ``spec.duration_s``.
+
+    Time base
+        The trial's time 0 is the control loop's start (``run_loop``'s time 0, after the
+        reset, the recorder's set-up and the garbage collection): the recorded ``time_s``
+        of a sample is its cycle's start from it (the time the controller was given), and
+        ``on_cycle``'s ``t_s`` is the same number for the same cycle. ``on_start`` is
+        called at that moment, so a caller can read another clock then (the session
+        stamps LSL's, :class:`soie.session.lsl_link.TrialState`).
 
     Parameters
     ----------
@@ -226,6 +235,8 @@ def run_device_trial(
     on_cycle : callable, optional
         ``on_cycle(t_s, q_rad, tau_Nm, tripped)`` once per control cycle (:data:`CycleHook`):
         the handle angle and the measured interaction torque the controller used.
+    on_start : callable, optional
+        ``on_start()``, called once at the trial's time 0 (above), before its first cycle.
 
     Returns
     -------
@@ -243,12 +254,17 @@ def run_device_trial(
     device.start_trial()
     n_cycles = max(1, round(spec.duration_s / period_s))
     rec = _Recorder(device, controller, n_cycles, max(1, int(record_every)))
-    hook = None
-    if on_cycle is not None:
-        cb = on_cycle
+    stamp = rec.stamp
+    cb = on_cycle
 
-        def hook(t_s: float, s: Sensors, torque_Nm: float) -> None:
+    def hook(t_s: float, s: Sensors, torque_Nm: float) -> None:
+        stamp(t_s)
+        if cb is not None:
             cb(t_s, s.angle_rad, s.interaction_torque_Nm, controller.tripped)
+
+    def started(start_ns: int) -> None:
+        if on_start is not None:
+            on_start()
 
     rt = run_loop(
         controller,
@@ -258,6 +274,7 @@ def run_device_trial(
         spin_s=spin_s,
         realtime=realtime,
         on_cycle=hook,
+        on_start=started,
     )
     device.write(0.0)  # leave the motor at rest until the next trial
     link = device.stats()
@@ -377,7 +394,12 @@ class DeviceParticipant:
         key = (self.participant, _DEVICE_STREAM, int(index))
         return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
 
-    def run_trial(self, spec: TrialSpec, on_cycle: CycleHook | None = None) -> TrialOutcome:
+    def run_trial(
+        self,
+        spec: TrialSpec,
+        on_cycle: CycleHook | None = None,
+        on_start: Callable[[], None] | None = None,
+    ) -> TrialOutcome:
         """Run one trial on the device (:func:`run_device_trial`).
 
         Parameters
@@ -385,6 +407,8 @@ class DeviceParticipant:
         spec : TrialSpec
         on_cycle : callable, optional
             Called once per control cycle, live (:data:`CycleHook`).
+        on_start : callable, optional
+            Called once at the trial's time 0, the control loop's start.
         """
         return run_device_trial(
             self.device,
@@ -395,6 +419,7 @@ class DeviceParticipant:
             limits=self.limits,
             period_s=self.period_s,
             on_cycle=on_cycle,
+            on_start=on_start,
         )
 
     def run_trials(self, trials: Sequence[TrialSpec]) -> pd.DataFrame:
@@ -439,15 +464,24 @@ def simulated_participant(human: Any, settings: HumanRobotSettings) -> Any:
         ``watchdog_trips`` and ``saturated_steps``. ``run_trial(spec, on_cycle)`` also calls
         ``on_cycle`` (:data:`CycleHook`) once per simulated control cycle
         (:func:`soie.sim.dyad.observe_steps`), faster than real time: the simulation runs
-        ahead of the clock.
+        ahead of the clock. ``run_trial(spec, on_cycle, on_start)`` calls ``on_start`` first:
+        a simulated trial's time 0 is the call itself (no device to reset, no loop to
+        start), and its cycles' times count from it.
     """
     from soie.experiments.human_robot_sim import simulate_trials
     from soie.experiments.participant import SimulatedParticipant
     from soie.sim.dyad import observe_steps
 
     class _Recorded(SimulatedParticipant):
-        def run_trial(self, spec: TrialSpec, on_cycle: CycleHook | None = None) -> TrialOutcome:
+        def run_trial(
+            self,
+            spec: TrialSpec,
+            on_cycle: CycleHook | None = None,
+            on_start: Callable[[], None] | None = None,
+        ) -> TrialOutcome:
             assert self.calibration is not None
+            if on_start is not None:
+                on_start()  # a simulated trial's time 0 is this call: nothing comes before
             p = self.human.participant
             with contextlib.ExitStack() as stack:
                 if on_cycle is not None:

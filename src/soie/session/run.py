@@ -332,9 +332,12 @@ def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutco
     link.marker(
         "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
     )
-    t0 = link.now()
-    state = link.trial_state(t0, float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
-    outcome = participant.run_trial(spec, on_cycle=state.cycle)
+    state = link.trial_state(link.now(), float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
+    outcome = participant.run_trial(spec, on_cycle=state.cycle, on_start=state.start)
+    # The trial's time 0 on LSL's clock: on a device the control loop's start, after the
+    # device's reset; the cycles' stamps, the samples' lsl_time_s and the EMG window count
+    # from it.
+    t0 = state.t0_s
     deadline = t0 + float(spec.duration_s)
     for _ in range(1_000_000):  # a simulated trial takes its real time too
         now = link.now()
