@@ -170,7 +170,10 @@ def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path
         outlet.start()
         th = threading.Thread(
             target=lambda: out.update(
-                res=_run(tmp_path / "s", name, lsl_options={"state_name": state})
+                # The first trial waits for this inlet (bounded), not on the calibration's 5 s.
+                res=_run(
+                    tmp_path / "s", name, lsl_options={"state_name": state, "state_wait_s": 30.0}
+                )
             )
         )
         th.start()
@@ -319,6 +322,8 @@ def test_session_run_emg_lsl_on_the_command_line(tmp_path: Path) -> None:
             tmp_path,
         )
     assert p.returncode == 0, p.stderr
+    # Nothing at all: the child's lsl_api.cfg has no [log], so soie sets liblsl's level to
+    # -3 (fatal only), which prints none of liblsl's INFO lines (at level 0 it prints two).
     assert p.stderr == ""
     d = json.loads(p.stdout)
     assert d["recorded_now"] == 1 and d["calibration_reused"] and d["stopped"] is None

@@ -143,3 +143,30 @@ def test_the_device_participant_draws_one_stream_per_trial() -> None:
     assert cal.duration_s == 0.0 and math.isnan(cal.flexor.a)
     table = part.run_trials([_spec(duration_s=0.05)])
     assert len(table) == 1 and "robot_error_deg" in table.columns
+
+
+def test_the_trial_time_counts_from_the_loops_start_on_start_and_the_record() -> None:
+    link = FakeLink(bad_every=10_000)
+    events: list[tuple[str, float]] = []
+
+    def on_start() -> None:
+        events.append(("start", math.nan))
+
+    def on_cycle(t_s: float, q: float, tau: float, tripped: bool) -> None:
+        events.append(("cycle", t_s))
+
+    out = run_device_trial(
+        link,  # type: ignore[arg-type]
+        _spec(duration_s=0.05),
+        rng=np.random.default_rng(0),
+        on_cycle=on_cycle,
+        on_start=on_start,
+    )
+    # on_start once, after the device's reset and before the first cycle.
+    assert link.resets == 1 and events[0][0] == "start"
+    assert [e for e, _ in events].count("start") == 1
+    cycle_t = [t for e, t in events[1:]]
+    assert 0.0 <= cycle_t[0] < 0.002 and np.all(np.diff(cycle_t) > 0)
+    # The record's time_s is the recorded cycle's t_s (every tenth cycle), not a later read.
+    t = out.samples["time_s"].to_numpy()
+    assert t[0] == cycle_t[0] and t[1] == cycle_t[10] and t[2] == cycle_t[20]

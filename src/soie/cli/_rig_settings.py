@@ -4,13 +4,19 @@ Both simulate the rig's handles: its inertia, torque limit, sensor range and noi
 and record periods (:meth:`soie.rig.Rig.hi5_params`), the spring between the handles (the
 coupling stiffness) and the robot's sensing noise std (``[noise] own_std_deg``). The SOIE
 model that picks the robot's impedance is the rig's (:meth:`soie.rig.Rig.soie_params`:
-inertia, coupling). Flags given on the command line override the file.
+inertia, coupling). Flags given on the command line override the file: ``--sensing-std``
+sets the simulated sensing noise std over the rig's ``own_std_deg`` (the map's model keeps
+the rig's noise condition). ``robot-robot --motor-std`` always sets sigma_zeta (its default
+is the paper's reading, not the rig's ``[noise] motor_std_Nm``).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
+
+from soie._errors import InputError
 
 __all__ = ["human_robot_rig_settings", "robot_robot_rig_settings"]
 
@@ -20,8 +26,21 @@ def _any(kw: dict[str, float]) -> dict[str, Any]:
     return dict(kw)
 
 
+def _sensing_std(value: float | None) -> float | None:
+    """``--sensing-std``, checked: None, or a finite std of 0..180 deg."""
+    if value is None:
+        return None
+    if not (math.isfinite(value) and 0 <= value <= 180):
+        raise InputError(f"--sensing-std must be a std in 0..180 deg, got {value!r}")
+    return float(value)
+
+
 def robot_robot_rig_settings(
-    rig_path: Path | None, *, motor_std_Nm: float, reading: str
+    rig_path: Path | None,
+    *,
+    motor_std_Nm: float,
+    reading: str,
+    sensing_std_deg: float | None = None,
 ) -> dict[str, Any]:
     """Keywords of :func:`soie.experiments.robot_robot.run_robot_robot` from a rig file.
 
@@ -33,16 +52,25 @@ def robot_robot_rig_settings(
         sigma_zeta of the run, Nm (``--motor-std``): the rig's map is made with it.
     reading : str
         The reading of the run (``--reading``): the rig's map is made under it.
+    sensing_std_deg : float, optional
+        ``--sensing-std``, deg: the robots' sensing noise std, over the rig's.
 
     Returns
     -------
     dict
         ``dyad`` (:class:`soie.sim.dyad.DyadParams`: the rig's handles, spring and safety
-        limits), ``sigma_deg`` (deg: the rig's ``own_std_deg``) and ``impedance_map`` (the
-        0..7 x 0..7 deg map of the rig's SOIE model); empty without a rig.
+        limits), ``sigma_deg`` (deg: ``sensing_std_deg``, else the rig's ``own_std_deg``)
+        and ``impedance_map`` (the 0..7 x 0..7 deg map of the rig's SOIE model); without a
+        rig, only ``sigma_deg`` when ``sensing_std_deg`` is given.
+
+    Raises
+    ------
+    InputError
+        For a bad rig file or ``sensing_std_deg``.
     """
+    std = _sensing_std(sensing_std_deg)
     if rig_path is None:
-        return {}
+        return {} if std is None else {"sigma_deg": std}
     import numpy as np
 
     from soie.control.safety import SafetyLimits
@@ -61,29 +89,40 @@ def robot_robot_rig_settings(
             spring_Nm_per_rad=rig.spring_Nm_per_rad,
             limits=SafetyLimits(**_any(rig.safety_limits())),
         ),
-        "sigma_deg": rig.own_std_deg,
+        "sigma_deg": rig.own_std_deg if std is None else std,
         "impedance_map": impedance_map(full, full, params, reading=reading),
     }
 
 
-def human_robot_rig_settings(rig_path: Path | None) -> dict[str, Any]:
+def human_robot_rig_settings(
+    rig_path: Path | None, *, sensing_std_deg: float | None = None
+) -> dict[str, Any]:
     """Keywords of :class:`soie.experiments.human_robot_sim.HumanRobotSettings` from a rig.
 
     Parameters
     ----------
     rig_path : path or None
         The ``--rig`` file; None gives no keywords (the defaults).
+    sensing_std_deg : float, optional
+        ``--sensing-std``, deg: the robot's sensing noise std, over the rig's.
 
     Returns
     -------
     dict
         ``hi5`` (:class:`soie.sim.hi5.Hi5Params`: the rig's handle; its torque limit clips
-        the robot's command), ``spring_Nm_per_rad`` (Nm/rad), ``robot_std_deg`` (deg: the
-        rig's ``own_std_deg``) and ``soie`` (the rig's :class:`soie.params.SOIEParams`);
-        empty without a rig.
+        the robot's command), ``spring_Nm_per_rad`` (Nm/rad), ``robot_std_deg`` (deg:
+        ``sensing_std_deg``, else the rig's ``own_std_deg``) and ``soie`` (the rig's
+        :class:`soie.params.SOIEParams`); without a rig, only ``robot_std_deg`` when
+        ``sensing_std_deg`` is given.
+
+    Raises
+    ------
+    InputError
+        For a bad rig file or ``sensing_std_deg``.
     """
+    std = _sensing_std(sensing_std_deg)
     if rig_path is None:
-        return {}
+        return {} if std is None else {"robot_std_deg": std}
     from soie.rig import load_rig
     from soie.sim.hi5 import Hi5Params
 
@@ -91,6 +130,6 @@ def human_robot_rig_settings(rig_path: Path | None) -> dict[str, Any]:
     return {
         "hi5": Hi5Params(**_any(rig.hi5_params())),
         "spring_Nm_per_rad": rig.spring_Nm_per_rad,
-        "robot_std_deg": rig.own_std_deg,
+        "robot_std_deg": rig.own_std_deg if std is None else std,
         "soie": rig.soie_params(),
     }

@@ -143,6 +143,14 @@ def register(sub: Any) -> None:
         help="trials whose 100 Hz samples are written (default %(default)s)",
     )
     p.add_argument(
+        "--sensing-std",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="the robot's position sensing noise std per control sample, deg (default 0.05, "
+        "or the rig's own_std_deg)",
+    )
+    p.add_argument(
         "--rig",
         type=Path,
         default=None,
@@ -300,7 +308,7 @@ def _human_robot(args: argparse.Namespace) -> int:
         )
     from soie.cli._rig_settings import human_robot_rig_settings
 
-    rig = human_robot_rig_settings(args.rig)
+    rig = human_robot_rig_settings(args.rig, sensing_std_deg=args.sensing_std)
     settings = HumanRobotSettings(hic=args.hic, samples=args.samples, human=args.human, **rig)
     result = run_human_robot(
         participants=args.participants,

@@ -53,6 +53,14 @@ def register(subparsers: Any) -> None:
         "relaxed wrist; 0 for none)",
     )
     p.add_argument(
+        "--sensing-std",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="the robots' position sensing noise std per control sample, deg (default 0.05, "
+        "or the rig's own_std_deg)",
+    )
+    p.add_argument(
         "--rig",
         type=Path,
         default=None,
@@ -121,7 +129,12 @@ def robot_robot_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file: give a folder")
-    rig = robot_robot_rig_settings(args.rig, motor_std_Nm=args.motor_std, reading=args.reading)
+    rig = robot_robot_rig_settings(
+        args.rig,
+        motor_std_Nm=args.motor_std,
+        reading=args.reading,
+        sensing_std_deg=args.sensing_std,
+    )
     result = run_robot_robot(
         seed=args.seed,
         quick=args.quick,
