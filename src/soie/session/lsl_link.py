@@ -5,7 +5,8 @@ With ``soie session run ... --emg lsl:NAME [--emg-channels F,E]`` the session op
 pulls it without blocking the trials. Each trial's EMG (the samples whose LSL timestamps
 fall in the trial) is recorded with the trial in the store
 (:meth:`soie.data.store.SessionStore.record_trial`'s ``emg``), on LSL's clock; the trial's
-device samples get ``lsl_time_s``, stamped from ``pylsl.local_clock`` at the trial's start.
+device samples get ``lsl_time_s``, stamped from ``pylsl.local_clock`` at the trial's start
+(on a device, its control loop's start, after the device's reset: :class:`TrialState`).
 The session also publishes a marker stream (:class:`soie.device.lsl_outlets.MarkerOutlet`:
 session, participant, calibration phases, trial start and end with condition and
 controller) and a controller-state stream (:class:`soie.device.lsl_outlets.StateOutlet`:
