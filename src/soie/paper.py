@@ -477,10 +477,10 @@ _CLAIMS: tuple[Claim, ...] = (
 _CLAIMS += tuple(
     retarget(
         c,
-        {_HHP: "human_human.dyad_pattern", _HHE: "human_human.dyad_error_pattern"},
-        key=c.key.replace("human_human.", "human_human.dyad_"),
+        {_HHP: "human_human_dyad.pattern", _HHE: "human_human_dyad.error_pattern"},
+        key=c.key.replace("human_human.", "human_human_dyad."),
         title=f"{c.title} (time-domain dyad)",
-        reading="22 simulated pairs of sensing humans on the 1 kHz Hi5"
+        reading="simulated pairs of sensing humans on the 1 kHz Hi5 (22; 4 with --quick)"
         + (f"; {c.reading}" if c.reading else ""),
     )
     for c in _CLAIMS

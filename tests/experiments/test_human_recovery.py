@@ -22,6 +22,7 @@ from soie.experiments.human_recovery import (
 )
 from soie.model import DEG_PER_RAD
 from soie.sim.human import predicted_error_deg, soie_lambda
+from soie.sim.senses import cloud_correlation_time_s
 from soie.sim.target import HUMAN_ROBOT_TARGET
 from soie.sim.visual import cloud_offset_rms_deg
 
@@ -41,7 +42,13 @@ def test_the_stimulus_model_against_a_direct_computation() -> None:
         for c, cond in enumerate(conds):
             own = cloud if cond[0] == "N" else 0.0
             partner = cloud if cond[1] == "N" else 0.0
-            kw = dict(own_cloud_std_deg=own, partner_cloud_std_deg=partner)
+            tau = cloud_correlation_time_s()
+            kw = dict(
+                own_cloud_std_deg=own,
+                partner_cloud_std_deg=partner,
+                own_cloud_tau_s=tau,
+                partner_cloud_tau_s=tau,
+            )
             lam = soie_lambda(0.0, 0.0, r, **kw)
             assert coc[p, c] == pytest.approx(float(lam) * DEG_PER_RAD / kappa, rel=1e-6)
             assert err[p, c] == pytest.approx(
@@ -56,7 +63,10 @@ def test_the_felt_model_uses_the_felt_haptic_std() -> None:
     cloud = cloud_offset_rms_deg()
     for c, cond in enumerate(conds):
         own = cloud if cond[0] == "N" else 0.0
-        lam = soie_lambda(0.0, 0.0, 4.02, own_cloud_std_deg=own, partner_std_deg=felt[c])
+        tau = cloud_correlation_time_s()
+        lam = soie_lambda(
+            0.0, 0.0, 4.02, own_cloud_std_deg=own, own_cloud_tau_s=tau, partner_std_deg=felt[c]
+        )
         assert coc[0, c] == pytest.approx(float(lam) * DEG_PER_RAD / 10.0, rel=1e-6)
     with pytest.raises(InputError, match="one haptic std"):
         stimulus_predictor(conds, haptic_std_deg=[0.3])

@@ -84,7 +84,9 @@ def register(sub: Any) -> None:
         help="data to fit instead of the shipped synthetic set",
     )
     p.add_argument(
-        "--quick", action="store_true", help="a smaller swarm; 6 simulated pairs unless --pairs"
+        "--quick",
+        action="store_true",
+        help="a smaller swarm; 4 simulated pairs of 6 trials per block unless --pairs",
     )
     p.add_argument(
         "--pairs",
@@ -92,6 +94,13 @@ def register(sub: Any) -> None:
         default=None,
         metavar="N",
         help="pairs of the time-domain experiment, >= 2 (default 22, as in Börner et al.)",
+    )
+    p.add_argument(
+        "--haptic",
+        choices=("white", "markov"),
+        default="white",
+        help="how a simulated human models the felt std of tau/k: white per step, or a "
+        "Gauss-Markov disturbance with the felt time scale (default %(default)s)",
     )
     p.add_argument(
         "--no-dyad",
@@ -158,6 +167,13 @@ def register(sub: Any) -> None:
         "comparison (default %(default)s)",
     )
     p.add_argument(
+        "--haptic",
+        choices=("white", "markov"),
+        default="white",
+        help="how the sensing human models the felt std of tau/k: white per step, or a "
+        "Gauss-Markov disturbance with the felt time scale (default %(default)s)",
+    )
+    p.add_argument(
         "--samples",
         choices=("figure", "all", "none"),
         default="figure",
@@ -217,7 +233,12 @@ def _human_human(args: argparse.Namespace) -> int:
     from soie.figures.fig3_human_human import result_figure
 
     result = run_human_human(
-        seed=args.seed, data=args.data, quick=args.quick, dyad=not args.no_dyad, pairs=args.pairs
+        seed=args.seed,
+        data=args.data,
+        quick=args.quick,
+        dyad=not args.no_dyad,
+        pairs=args.pairs,
+        haptic=args.haptic,
     )
     result.save(args.out, figure=result_figure(result))
     if not args.json and result.dyad is not None:
@@ -247,7 +268,10 @@ def _recover_human(args: argparse.Namespace) -> int:
         model = kind.split("_")[0]
         print(f"{model} model, {what} means: {'passed' if e['passed'] else 'failed'}")
         for name, v in e["parameters"].items():
-            vals = ", ".join(f"{x:.3g}" for x in v["polished"])
+            vals = ", ".join(
+                f"{x:.3g}{' (bound)' if b else ''}"
+                for x, b in zip(v["polished"], v["at_bound"], strict=True)
+            )
             print(f"  {name}: {vals} (relative bias {v['relative_bias']:+.1%}, sd {v['sd']:.3g})")
         obj = ", ".join(f"{x:.3g}" for x in e["objective"])
         print(f"  objective at the fit: {obj}")
@@ -364,7 +388,9 @@ def _human_robot(args: argparse.Namespace) -> int:
     from soie.cli._rig_settings import human_robot_rig_settings
 
     rig = human_robot_rig_settings(args.rig, sensing_std_deg=args.sensing_std)
-    settings = HumanRobotSettings(hic=args.hic, samples=args.samples, human=args.human, **rig)
+    settings = HumanRobotSettings(
+        hic=args.hic, samples=args.samples, human=args.human, haptic=args.haptic, **rig
+    )
     result = run_human_robot(
         participants=args.participants,
         seed=args.seed,

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -508,6 +508,7 @@ def run_human_human(
     identify: bool = False,
     dyad: bool = True,
     pairs: int | None = None,
+    haptic: Literal["white", "markov"] = "white",
 ) -> HumanHumanResult:
     """Fig. 3: the SOIE prediction and its fit to human-human data.
 
@@ -542,6 +543,9 @@ def run_human_human(
     pairs : int, optional
         Its simulated pairs: 22 by default (Börner et al.); ``quick`` runs 4 pairs of
         6 trials per block (:func:`dyad_settings`).
+    haptic : {"white", "markov"}
+        How its humans model what they feel
+        (:class:`~soie.experiments.human_human_dyad.DyadSettings`).
 
     Returns
     -------
@@ -579,7 +583,9 @@ def run_human_human(
     )
     sim = None
     if dyad:
-        sim = simulate_human_human(seed=seed, settings=dyad_settings(quick, pairs))
+        sim = simulate_human_human(
+            seed=seed, settings=replace(dyad_settings(quick, pairs), haptic=haptic)
+        )
     return HumanHumanResult(
         prediction=pred,
         hyper=h,

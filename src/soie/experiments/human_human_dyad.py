@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -95,6 +95,9 @@ class DyadSettings:
         The spread of the simulated participants.
     chunk_trials : int
         Trials simulated together (memory vs speed; results do not depend on it).
+    haptic : {"white", "markov"}
+        How a human models what it feels (:func:`soie.sim.senses.sensed_lambda`): white
+        (default) or Gauss-Markov with the felt time scale.
     """
 
     pairs: int = 22
@@ -107,6 +110,7 @@ class DyadSettings:
     cloud: DotCloud = field(default_factory=DotCloud)
     population: HumanPopulation = field(default_factory=HumanPopulation)
     chunk_trials: int = 176
+    haptic: Literal["white", "markov"] = "white"
 
     def __post_init__(self) -> None:
         for name, low in (("pairs", 2), ("trials_per_block", 1), ("chunk_trials", 1)):
@@ -116,6 +120,8 @@ class DyadSettings:
         lt = self.last_trials
         if isinstance(lt, bool) or not isinstance(lt, int) or not 1 <= lt <= self.trials_per_block:
             raise InputError(f"last_trials must be an integer in [1, trials_per_block], got {lt!r}")
+        if self.haptic not in ("white", "markov"):
+            raise InputError(f"haptic must be 'white' or 'markov', got {self.haptic!r}")
         k = float(self.spring_Nm_per_rad)
         if not (math.isfinite(k) and k > 0):
             raise InputError(f"spring_Nm_per_rad must be finite and > 0, got {k!r}")
@@ -258,7 +264,11 @@ def pair_effects(trials: pd.DataFrame, last_trials: int) -> dict[str, dict[str, 
 
 
 def _lambdas(
-    humans: list[SimulatedHuman], noisy: NDArray[np.bool_], est: FloatArray, cloud: DotCloud
+    humans: list[SimulatedHuman],
+    noisy: NDArray[np.bool_],
+    est: FloatArray,
+    cloud: DotCloud,
+    markov: bool = False,
 ) -> FloatArray:
     """lambda* of each (human, block) from its visual sense and haptic estimate, batched."""
     vis = [visual_sense(bool(x), cloud=cloud) for x in noisy]
@@ -268,6 +278,7 @@ def _lambdas(
         est[:, 1],
         np.array([h.hyper.effort_weight for h in humans]),
         wrist=[h.wrist for h in humans],
+        haptic_tau_s=est[:, 2] if markov else None,
     )
 
 
@@ -320,7 +331,9 @@ def _simulate_round(
     rows: list[dict[str, Any]] = []
     for i in range(2):
         err = np.asarray(rms_error(tgt, res.angle_rad[:, :, i] * DEG_PER_RAD, axis=0))
-        felt = felt_haptics(res.interaction_torque_Nm[:, :, i], s.spring_Nm_per_rad)
+        felt = felt_haptics(
+            res.interaction_torque_Nm[:, :, i], s.spring_Nm_per_rad, dt_s=hi5.record_period_s
+        )
         for k, (pair_h, b) in enumerate(zip(pairs, blocks, strict=True)):
             own, other = BLOCKS[b][i], BLOCKS[b][1 - i]
             rows.append(
@@ -336,6 +349,7 @@ def _simulate_round(
                     "error_deg": float(err[k]),
                     "felt_haptic_bias_deg": float(felt.bias_deg[k]),
                     "felt_haptic_std_deg": float(felt.std_deg[k]),
+                    "felt_haptic_tau_s": float(felt.tau_s[k]),
                     "saturated_steps": int(res.saturated_steps[k].sum()),
                 }
             )
@@ -365,24 +379,29 @@ def simulate_human_human(*, seed: int = 0, settings: DyadSettings | None = None)
     blocks = [b for _, b in keys]
     noisy = np.array([[BLOCKS[b][i] == "N" for i in range(2)] for b in blocks])
     # One learner per (pair, block, partner): the haptic bias and std it has felt.
-    prior = [[0.0, pr[i].wrist.partner_std_deg] for pr in pairs for i in range(2)]
+    prior = [[0.0, pr[i].wrist.partner_std_deg, 0.1] for pr in pairs for i in range(2)]
     learner = RunningMean(prior)
     rows: list[dict[str, Any]] = []
     for j in range(s.trials_per_block):
         est = learner.value.copy()
         flat_h = [pr[i] for pr in pairs for i in range(2)]
-        lam = _lambdas(flat_h, noisy.ravel(), est, s.cloud).reshape(-1, 2)
+        lam = _lambdas(flat_h, noisy.ravel(), est, s.cloud, s.haptic == "markov").reshape(-1, 2)
         new: list[dict[str, Any]] = []
         for c0 in range(0, len(keys), s.chunk_trials):
             sl = slice(c0, c0 + s.chunk_trials)
             new += _simulate_round(pairs[sl], blocks[sl], j, lam[sl], s)
         # Rows come side by side per chunk; index each by its learner (pair, block, partner).
-        felt = np.full((len(prior), 2), math.nan)
+        felt = np.full((len(prior), 3), math.nan)
         for r in new:
             learner_i = 2 * (r["pair"] * len(BLOCKS) + BLOCKS.index(r["block"])) + r["partner"]
             r["haptic_bias_estimate_deg"] = float(est[learner_i, 0])
             r["haptic_std_estimate_deg"] = float(est[learner_i, 1])
-            felt[learner_i] = (r["felt_haptic_bias_deg"], r["felt_haptic_std_deg"])
+            r["haptic_tau_estimate_s"] = float(est[learner_i, 2])
+            felt[learner_i] = (
+                r["felt_haptic_bias_deg"],
+                r["felt_haptic_std_deg"],
+                r["felt_haptic_tau_s"],
+            )
         learner.update(felt)
         rows += new
     trials = (
@@ -468,6 +487,7 @@ def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, An
             "pairs": s.pairs,
             "trials_per_block": s.trials_per_block,
             "last_trials": s.last_trials,
+            "haptic": s.haptic,
             "seed": dyad.seed,
         },
     }

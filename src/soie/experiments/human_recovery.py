@@ -230,6 +230,9 @@ class Recovery:
                 swarm = np.array([f.swarm.values[name] for f in fits])
                 rel = pol / self.truth[name] - 1.0
                 ok = bool(np.all(np.abs(rel) <= TOLERANCE))
+                lo, hi = fits[0].bounds.get(name)
+                # On the box's edge the local curvature says nothing about identifiability.
+                edge = [bool(min(abs(v / lo - 1), abs(v / hi - 1)) < 1e-6) for v in pol]
                 passed &= ok
                 entry["parameters"][name] = {
                     "polished": pol.tolist(),
@@ -238,6 +241,8 @@ class Recovery:
                     "bias": float(pol.mean() - self.truth[name]),
                     "relative_bias": float(pol.mean() / self.truth[name] - 1.0),
                     "sd": float(pol.std(ddof=1)) if pol.size > 1 else math.nan,
+                    "at_bound": edge,
+                    "bounds": [lo, hi],
                     "passed": ok,
                 }
             entry["passed"] = passed

@@ -88,6 +88,10 @@ class HumanRobotSettings:
         own bias of its hyper-parameters and a haptic bias computed from the robot's bias
         and stiffness (:func:`soie.sim.human.effective_partner_bias_deg`), with the extra
         cocontraction of :class:`soie.sim.human.LearningCurve`.
+    haptic : {"white", "markov"}
+        How the sensing human models what it feels (:func:`soie.sim.senses.sensed_lambda`):
+        the std of ``tau / k`` as white noise per step (default), or as a Gauss-Markov
+        disturbance with the felt time scale (the comparison without that choice).
     reading : {"paper", "plant", "dyad"}
         The reading of the model that picks the robot's SOIE impedance (and the HIC, which
         is derived from it): :mod:`soie.readings`; ``"paper"`` by default.
@@ -110,6 +114,7 @@ class HumanRobotSettings:
     soie: SOIEParams = field(default_factory=paper_defaults)
     hic: Literal["sn", "map_max"] = "sn"
     human: Literal["senses", "formula"] = "senses"
+    haptic: Literal["white", "markov"] = "white"
     reading: str = "paper"
     chunk_trials: int = 360
     emg_fs_hz: float = 100.0
@@ -121,6 +126,8 @@ class HumanRobotSettings:
         check_reading(self.reading)
         if self.human not in ("senses", "formula"):
             raise InputError(f"human must be 'senses' or 'formula', got {self.human!r}")
+        if self.haptic not in ("white", "markov"):
+            raise InputError(f"haptic must be 'white' or 'markov', got {self.haptic!r}")
         if self.samples not in ("figure", "all", "none"):
             raise InputError(f"samples must be 'figure', 'all' or 'none', got {self.samples!r}")
         if (
@@ -178,6 +185,11 @@ def _human_lambdas(
     return out
 
 
+#: The prior time scale of the haptic fluctuation, s: a perfect partner's (std 0) has none
+#: that matters; the first felt trial replaces it (weight 1/j).
+_PRIOR_TAU_S = 0.1
+
+
 def _sensing_rounds(
     hs: Mapping[int, SimulatedHuman],
     specs: list[TrialSpec],
@@ -203,16 +215,18 @@ def _sensing_rounds(
             est[:, 1],
             np.array([h.hyper.effort_weight for h in who]),
             wrist=[h.wrist for h in who],
+            haptic_tau_s=est[:, 2] if s.haptic == "markov" else None,
         )
 
     def record(new: list[dict[str, Any]], est: FloatArray) -> None:
         for r, e in zip(new, est, strict=True):
             r["haptic_bias_estimate_deg"] = float(e[0])
             r["haptic_std_estimate_deg"] = float(e[1])
+            r["haptic_tau_estimate_s"] = float(e[2])
         rows.extend(new)
 
     if solo:
-        est = np.array([[0.0, prior_std[specs[i].participant]] for i in solo])
+        est = np.array([[0.0, prior_std[specs[i].participant], _PRIOR_TAU_S] for i in solo])
         record(run(solo, lambdas(solo, est), 0.0), est)
     blocks: dict[tuple[int, int], list[int]] = {}
     for i in sorted(
@@ -220,14 +234,19 @@ def _sensing_rounds(
     ):
         blocks.setdefault((specs[i].participant, specs[i].block), []).append(i)
     keys = list(blocks)
-    learner = RunningMean([[0.0, prior_std[p]] for p, _ in keys])
+    learner = RunningMean([[0.0, prior_std[p], _PRIOR_TAU_S] for p, _ in keys])
     for j in range(max((len(v) for v in blocks.values()), default=0)):
         live = [b for b, k in enumerate(keys) if len(blocks[k]) > j]
         idx = [blocks[keys[b]][j] for b in live]
         est = learner.value[live].copy()
         new = run(idx, lambdas(idx, est), s.spring_Nm_per_rad)
         record(new, est)
-        felt = np.array([[r["felt_haptic_bias_deg"], r["felt_haptic_std_deg"]] for r in new])
+        felt = np.array(
+            [
+                [r["felt_haptic_bias_deg"], r["felt_haptic_std_deg"], r["felt_haptic_tau_s"]]
+                for r in new
+            ]
+        )
         learner.update(felt, live)
     return rows
 
@@ -412,9 +431,9 @@ def _simulate_chunk(
     tau_rms = np.asarray(rms(res.interaction_torque_Nm[:, :, 0], axis=0))
     u_h = res.motor_torque_Nm[:, :, 1]  # the wrist's net active torque, Nm
     felt = (
-        felt_haptics(res.interaction_torque_Nm[:, :, 1], spring)
+        felt_haptics(res.interaction_torque_Nm[:, :, 1], spring, dt_s=hi5.record_period_s)
         if spring > 0
-        else HapticSense(bias_deg=np.full(n, math.nan), std_deg=np.full(n, math.nan))
+        else HapticSense(*(np.full(n, math.nan) for _ in range(3)))
     )
     rows: list[dict[str, Any]] = []
     keep: list[pd.DataFrame] = []
@@ -440,6 +459,7 @@ def _simulate_chunk(
             human_lambda_star=float(lam_star[i]),
             felt_haptic_bias_deg=float(felt.bias_deg[i]),
             felt_haptic_std_deg=float(felt.std_deg[i]),
+            felt_haptic_tau_s=float(felt.tau_s[i]),
             cocontraction_Nm=float(coc[i]),
             human_stiffness_Nm_per_rad=float(k_h[i]),
             human_damping_Nms_per_rad=float(d_h[i]),

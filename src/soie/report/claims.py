@@ -54,6 +54,7 @@ __all__ = [
     "ClaimsResult",
     "case_ids",
     "claims_table",
+    "dyad_part",
     "flatten",
     "map_summary",
     "measure",
@@ -63,11 +64,12 @@ __all__ = [
 ]
 
 #: The experiments measured, in the order of the paper (the first part of a claim's key).
-PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_robot")
+PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_human_dyad", "human_robot")
 #: Robot-robot variants: the relaxed hand in handle 2, or no hand (the setup before it).
 VARIANTS: tuple[str, ...] = ("hand", "no_hand")
-#: (reading, experiment) pairs a reading does not model: the human-human prediction is a
-#: one-agent model (paper and plant readings); a two-human dyad is not built yet.
+#: (reading, experiment) pairs a reading does not model: the human-human closed form is a
+#: one-agent model (paper and plant readings). The time-domain human-human experiment
+#: (``human_human_dyad``) does not use the robot's reading: the same numbers under each.
 UNMODELLED: frozenset[tuple[str, str]] = frozenset({("dyad", "human_human")})
 #: Experiments measured once per variant (the others once per reading, variant "").
 VARIANT_PARTS: frozenset[str] = frozenset({"robot_robot"})
@@ -249,19 +251,40 @@ def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) 
 
 
 @functools.lru_cache(maxsize=4)
-def _dyad(seed: int, quick: bool) -> Any:
-    """The time-domain human-human experiment: it does not depend on the robot's reading."""
-    from soie.experiments.human_human import dyad_settings
-    from soie.experiments.human_human_dyad import simulate_human_human
+def _dyad(seed: int, quick: bool) -> dict[str, Any]:
+    """The time-domain human-human part: it does not depend on the robot's reading."""
+    from soie.experiments.human_human import dyad_settings, predict_human_human
+    from soie.experiments.human_human_dyad import dyad_summary, simulate_human_human
 
-    return simulate_human_human(seed=seed, settings=dyad_settings(quick))
+    d = simulate_human_human(seed=seed, settings=dyad_settings(quick))
+    return dyad_part(dyad_summary(d, predict_human_human()))
+
+
+def dyad_part(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``human_human_dyad`` part of a human-human summary, as its claims read it.
+
+    Parameters
+    ----------
+    summary : mapping
+        A ``soie human-human`` summary with the time-domain entries (``dyad``,
+        ``dyad_pattern``, ``dyad_error_pattern``).
+
+    Returns
+    -------
+    dict
+        ``{"pattern", "error_pattern", "conditions"}``.
+    """
+    return {
+        "pattern": summary["dyad_pattern"],
+        "error_pattern": summary["dyad_error_pattern"],
+        "conditions": summary["dyad"],
+    }
 
 
 def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
-    from soie.experiments.human_human import dyad_summary, run_human_human
+    from soie.experiments.human_human import run_human_human
 
-    res = run_human_human(seed=seed, quick=quick, reading=reading, dyad=False)
-    return {**res.summary, **dyad_summary(_dyad(seed, quick), res.prediction)}
+    return run_human_human(seed=seed, quick=quick, reading=reading, dyad=False).summary
 
 
 def _human_robot(reading: str, seed: int, quick: bool) -> dict[str, Any]:
@@ -337,6 +360,8 @@ def measure(
         if (reading, "human_human") not in UNMODELLED:
             hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
             base.update(flatten(hh, "human_human"))
+        dy = step(f"human_human_dyad {reading}", partial(_dyad, seed, quick))
+        base.update(flatten(dy, "human_human_dyad"))
         hr = step(f"human_robot {reading}", partial(_human_robot, reading, seed, quick))
         base.update(flatten(hr, "human_robot"))
         cases[(reading, "")] = base

@@ -41,6 +41,10 @@ _PARTS = (
     ("map", "The robot-robot SOIE map (Fig. 2A)"),
     ("robot_robot", "Robot-robot experiment (Fig. 2)"),
     ("human_human", "Human-human prediction (Fig. 3; the model at Table I's hyper-parameters)"),
+    (
+        "human_human_dyad",
+        "Human-human in the time domain (Fig. 3; simulated pairs of sensing humans)",
+    ),
     ("human_robot", "Human-robot experiment (Fig. 4; simulated participants)"),
 )
 _VARIANT = {"hand": "hand", "no_hand": "no hand"}

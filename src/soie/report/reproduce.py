@@ -176,8 +176,11 @@ def _part_human_human(out: Path, run: _Run) -> _Part:
     pat = s["pattern"]
     fit = s["fit"]
     hyper = s["hyper"]
+    from soie.report.claims import dyad_part
+
     rows = [
         *_verdicts("human_human", s, reading),
+        *(_verdicts("human_human_dyad", dyad_part(s), reading) if "dyad" in s else []),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
             "swarm fit alone of (sharp noise, noisy noise, effort weight) to the synthetic data",

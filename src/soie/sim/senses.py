@@ -19,9 +19,13 @@ What it sees (own channel)
     - std = the angular spread of one dot over its life divided by sqrt(8):
       :func:`soie.sim.visual.cloud_offset_rms_deg`, 2.97 deg for the paper's cloud (the
       dots' 7.01 deg offsets and their 10.01 deg/s drift over ages uniform on [0, 0.8) s);
-    - time constant = half a dot's lifetime, 0.4 s: the centroid's autocorrelation is the
-      fraction of dots two instants share, ``1 - |Delta| / 0.8 s``, whose integral over
-      Delta > 0 (0.4 s) is that of ``exp(-Delta / tau)``.
+    - time constant = the centroid error's integral time scale, the tau whose
+      ``exp(-Delta / tau)`` has the same integral over Delta > 0 as the centroid's
+      autocorrelation (:func:`cloud_correlation_time_s`). Two instants Delta apart share a
+      fraction ``1 - Delta / L`` of their dots (L = 0.8 s, the dots' life), and a shared dot
+      has drifted ``w u`` and ``w (u + Delta)``, so the integral is
+      ``(sigma_a^2 L / 2 + sigma_w^2 L^3 / 8) / (sigma_a^2 + sigma_w^2 L^2 / 3)``: half a
+      dot's life (0.4 s) without drift, 0.370 s with the paper's 10.01 deg/s drift.
 
     Both come from the stimulus; neither is fitted. The disk adds no disturbance; both
     feedbacks keep the model's white sensing std (Table I's 0.05 deg).
@@ -54,6 +58,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -69,7 +74,9 @@ __all__ = [
     "HapticSense",
     "RunningMean",
     "VisualSense",
+    "cloud_correlation_time_s",
     "felt_haptics",
+    "partner_offset_deg",
     "sensed_lambda",
     "visual_sense",
 ]
@@ -90,7 +97,7 @@ class VisualSense:
     cloud_std_deg : float
         Stationary std of the cloud centroid's error, deg; 0 for the disk.
     cloud_tau_s : float
-        Its time constant, s (half a dot's lifetime).
+        Its time constant, s (:func:`cloud_correlation_time_s`).
     """
 
     bias_deg: float = 0.0
@@ -105,6 +112,22 @@ class VisualSense:
             default=nonneg,
             numbers_only=True,
         )
+
+
+def cloud_correlation_time_s(cloud: DotCloud | None = None) -> float:
+    """Integral time scale of the cloud centroid's error, s (module docstring).
+
+    ``(sigma_a^2 L / 2 + sigma_w^2 L^3 / 8) / (sigma_a^2 + sigma_w^2 L^2 / 3)`` with the
+    dots' angular std sigma_a (deg), drift std sigma_w (deg/s) and life L (s).
+
+    Parameters
+    ----------
+    cloud : DotCloud, optional
+        The cloud (the paper's by default: 0.370 s).
+    """
+    c = DotCloud() if cloud is None else cloud
+    a2, w2, L = c.angular_std_deg**2, c.angular_velocity_std_deg_s**2, c.lifetime_s
+    return (a2 * L / 2.0 + w2 * L**3 / 8.0) / (a2 + w2 * L**2 / 3.0)
 
 
 def visual_sense(
@@ -125,36 +148,78 @@ def visual_sense(
     -------
     VisualSense
         Bias 0; for the cloud, std :func:`~soie.sim.visual.cloud_offset_rms_deg` and
-        time constant ``lifetime / 2``.
+        time constant :func:`cloud_correlation_time_s`.
     """
     c = DotCloud() if cloud is None else cloud
     if not noisy:
-        return VisualSense(white_std_deg=white_std_deg, cloud_tau_s=c.lifetime_s / 2.0)
+        return VisualSense(white_std_deg=white_std_deg, cloud_tau_s=cloud_correlation_time_s(c))
     return VisualSense(
         white_std_deg=white_std_deg,
         cloud_std_deg=cloud_offset_rms_deg(c),
-        cloud_tau_s=c.lifetime_s / 2.0,
+        cloud_tau_s=cloud_correlation_time_s(c),
     )
 
 
 @dataclass(frozen=True, eq=False)
 class HapticSense:
-    """Haptic bias and std, one per trial (or per estimate), deg.
+    """Haptic bias, std and correlation time, one per trial (or per estimate).
 
     Attributes
     ----------
     bias_deg : ndarray, shape (n,)
-        Mean of ``tau / k``: the partner's mean angle relative to the own hand.
+        Mean of ``tau / k``: the partner's mean angle relative to the own hand, deg.
     std_deg : ndarray, shape (n,)
-        Its standard deviation.
+        Its standard deviation, deg.
+    tau_s : ndarray, shape (n,)
+        Its integral time scale, s: the sum of its autocorrelation up to the first lag where
+        it is no longer positive, times the sample interval (used by ``haptic="markov"``).
     """
 
     bias_deg: FloatArray
     std_deg: FloatArray
+    tau_s: FloatArray
 
 
-def felt_haptics(interaction_torque_Nm: ArrayLike, spring_Nm_per_rad: float) -> HapticSense:
-    """What a hand feels of its partner over a trial: mean and std of ``tau / k``, deg.
+def partner_offset_deg(interaction_torque_Nm: ArrayLike, spring_Nm_per_rad: float) -> FloatArray:
+    """The partner's angle relative to the own hand, ``tau / k``, deg.
+
+    The exact first step of what a hand (or the robot's
+    :class:`soie.control.adaptive.NoiseEstimator`) decodes from the spring's torque.
+
+    Parameters
+    ----------
+    interaction_torque_Nm : array_like
+        The spring's torque on this hand, ``k (q_partner - q_own)``, Nm.
+    spring_Nm_per_rad : float
+        k, Nm/rad (> 0).
+    """
+    k = positive("spring stiffness", spring_Nm_per_rad)
+    return np.asarray(interaction_torque_Nm, dtype=float) / k * DEG_PER_RAD
+
+
+def _integral_time(x: FloatArray, dt_s: float) -> FloatArray:
+    """Integral time scale of each column (mean removed, NaN as 0), s."""
+    x = np.where(np.isfinite(x), x - np.nanmean(x, axis=0), 0.0)
+    n = x.shape[0]
+    f = np.fft.rfft(x, 2 * n, axis=0)
+    acf = np.fft.irfft(f * np.conj(f), axis=0)[:n]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        acf = acf / acf[0]
+    out = np.empty(x.shape[1])
+    for j in range(x.shape[1]):
+        a = acf[:, j]
+        if not np.isfinite(a[0]):
+            out[j] = dt_s  # a constant signal: no correlation to speak of
+            continue
+        stop = int(np.argmax(a <= 0)) if np.any(a <= 0) else n
+        out[j] = dt_s * max(0.5, float(a[:stop].sum()) - 0.5)  # trapezoid from lag 0
+    return out
+
+
+def felt_haptics(
+    interaction_torque_Nm: ArrayLike, spring_Nm_per_rad: float, *, dt_s: float = 0.01
+) -> HapticSense:
+    """What a hand feels of its partner over a trial: mean, std, time scale of ``tau / k``.
 
     Samples that are NaN are left out (a torque sensor's dropped samples).
 
@@ -164,26 +229,31 @@ def felt_haptics(interaction_torque_Nm: ArrayLike, spring_Nm_per_rad: float) -> 
         The spring's torque on this hand, ``k (q_partner - q_own)``, Nm.
     spring_Nm_per_rad : float
         k, Nm/rad (> 0).
+    dt_s : float
+        Sample interval, s (0.01: the 100 Hz record).
 
     Returns
     -------
     HapticSense
-        Per trial, deg.
+        Per trial: deg, deg and s.
     """
-    k = positive("spring stiffness", spring_Nm_per_rad)
     tau = np.asarray(interaction_torque_Nm, dtype=float)
     if tau.ndim == 1:
         tau = tau[:, None]
     if tau.ndim != 2 or tau.shape[0] < 2:
         raise InputError("interaction torque must have shape (n_samples >= 2, n_trials)")
-    offset = tau / k * DEG_PER_RAD
+    offset = partner_offset_deg(tau, spring_Nm_per_rad)
     ok = np.isfinite(offset)
     if not np.all(ok.sum(axis=0) >= 2):
         raise InputError("every trial needs at least 2 finite torque samples")
     with np.errstate(invalid="ignore"):
         mean = np.nanmean(offset, axis=0)
         std = np.nanstd(offset, axis=0)
-    return HapticSense(bias_deg=np.asarray(mean), std_deg=np.asarray(std))
+    return HapticSense(
+        bias_deg=np.asarray(mean),
+        std_deg=np.asarray(std),
+        tau_s=_integral_time(offset, positive("sample interval", dt_s)),
+    )
 
 
 class RunningMean:
@@ -235,6 +305,7 @@ def sensed_lambda(
     *,
     wrist: WristParams | Sequence[WristParams] | None = None,
     cost: CostParams | None = None,
+    haptic_tau_s: ArrayLike | None = None,
 ) -> FloatArray:
     """lambda* of a human from what it senses, batched.
 
@@ -256,6 +327,11 @@ def sensed_lambda(
         :func:`soie.sim.human.soie_lambda`).
     cost : CostParams, optional
         Q, horizon and grid.
+    haptic_tau_s : array_like, shape (n,), optional
+        None (default, ``haptic="white"``): the felt std is a white std per step, as SOIE
+        models the haptic channel. Given (``haptic="markov"``): the felt fluctuation is a
+        Gauss-Markov disturbance of that std and this time scale (s) on the haptic channel,
+        beside Table I's white 0.05 deg.
 
     Returns
     -------
@@ -267,6 +343,11 @@ def sensed_lambda(
     vs = [visual] * bias.size if isinstance(visual, VisualSense) else list(visual)
     if len(vs) != bias.size or std.shape != bias.shape:
         raise InputError("give one visual sense, haptic bias and std per condition")
+    markov: dict[str, Any] = {}
+    if haptic_tau_s is not None:
+        tau = np.broadcast_to(np.asarray(haptic_tau_s, dtype=float), bias.shape)
+        markov = {"partner_cloud_std_deg": std, "partner_cloud_tau_s": tau}
+        std = np.full(bias.shape, 0.05)
     return soie_lambda(
         np.array([v.bias_deg for v in vs]),
         bias,
@@ -277,4 +358,5 @@ def sensed_lambda(
         partner_std_deg=std,
         own_cloud_std_deg=np.array([v.cloud_std_deg for v in vs]),
         own_cloud_tau_s=np.array([v.cloud_tau_s for v in vs]),
+        **markov,
     )
