@@ -12,7 +12,7 @@ The model fitted (:func:`stimulus_predictor`) is the one-agent closed form of a 
 with its noise from the stimulus alone:
 
 - the own channel: bias 0, Table I's white 0.05 deg, and for the cloud the Gauss-Markov
-  disturbance of :func:`soie.sim.senses.visual_sense` (2.97 deg, 0.4 s);
+  disturbance of :func:`soie.sim.senses.visual_sense` (2.97 deg, 0.370 s);
 - the haptic channel: the partner's stimulus in the same way, as the paper uses the partner's
   visual noise for the haptic noise.
 

@@ -97,7 +97,8 @@ class VisualSense:
     cloud_std_deg : float
         Stationary std of the cloud centroid's error, deg; 0 for the disk.
     cloud_tau_s : float
-        Its time constant, s (:func:`cloud_correlation_time_s`).
+        Its time constant, s; :func:`visual_sense` gives :func:`cloud_correlation_time_s`
+        (0.370 s for the paper's cloud; the default 0.4 s is the value without drift).
     """
 
     bias_deg: float = 0.0
