@@ -178,7 +178,9 @@ def test_claims_cover_the_issue_list() -> None:
 def test_each_claim_quotes_its_sentence_and_states_its_criterion(key: str) -> None:
     c = paper.CLAIMS[key]
     assert c.key == key and c.title and c.paper and c.source and c.sentence.endswith(".")
-    assert re.fullmatch(r"(map|robot_robot|human_human|human_human_dyad|human_robot)(\.\w+)+", key), key
+    assert re.fullmatch(
+        r"(map|robot_robot|human_human|human_human_dyad|human_robot)(\.\w+)+", key
+    ), key
     assert c.criterion.describe() and c.criterion.kind
     assert all(k.startswith(c.experiment + ".") for k in c.keys), (key, c.keys)
     if isinstance(c.criterion, Within):
