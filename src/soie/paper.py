@@ -470,8 +470,6 @@ _CLAIMS: tuple[Claim, ...] = (
     ),
 )
 
-#: Every claim soie measures, by key, in the order of the paper's sections.
-
 
 # The same claims on the time-domain human-human experiment (docs/humans.md).
 _CLAIMS += tuple(
@@ -486,6 +484,7 @@ _CLAIMS += tuple(
     for c in _CLAIMS
     if c.key.startswith(("human_human.cocontraction_", "human_human.error_rises"))
 )
+#: Every claim soie measures, by key, in the order of the paper's sections.
 CLAIMS: Mapping[str, Claim] = _register(_CLAIMS)
 
 

@@ -286,7 +286,8 @@ def fit_human(
     sds over conditions (the typical participant spread; the mean of its means when every
     sd is 0). Every particle's conditions are one batched SOIE optimisation. The swarm, its
     search coordinates, the least-squares polish and the checks are
-    :func:`soie.fit.human_human.fit_parameters`'s, with :func:`condition_predictor`.
+    :func:`soie.fit.human_human.fit_parameters`'s, with
+    :func:`soie.experiments.human_model.condition_predictor`.
 
     Parameters
     ----------

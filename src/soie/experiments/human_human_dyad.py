@@ -10,7 +10,7 @@ joined by the virtual spring (17.2 Nm/rad) and simulated at 1 kHz
 
 Protocol (our choices, stated; Börner et al.'s own protocol is not in the paper)
     Each pair runs four blocks, one per feedback pair (partner 0, partner 1): (S, N),
-    (S, S), (N, S), (N, N), of :attr:`DyadSettings.trials_per_block` trials (10) of the
+    (S, S), (N, S), (N, N), of ``DyadSettings.trials_per_block`` trials (10) of the
     human-robot target (``18.5 sin(3.04 t*) sin(2.51 t*)`` deg, 20 s). A participant's
     condition is *self-partner*: in block (S, N) partner 0 is in SN and partner 1 in NS.
     Every block starts from the prior of a perfect partner, as in the human-robot
@@ -20,7 +20,7 @@ Measures
     Per participant and trial: tracking error (RMS of the handle's angle minus the target
     over the trial, deg) and cocontraction (the wrist's c, Nm, the model's true value, not an
     EMG estimate). A participant's value in a condition is the mean over the last
-    :attr:`DyadSettings.last_trials` trials (4) of its blocks in that condition; a pair's
+    ``DyadSettings.last_trials`` trials (4) of its blocks in that condition; a pair's
     value is the mean over its two participants' values in that condition (SS and NN: both
     partners of that block; SN and NS: one partner of each asymmetric block). The table
     gives the mean over pairs and its standard error (sd / sqrt(pairs)).
@@ -176,7 +176,7 @@ def condition_table(trials: pd.DataFrame, last_trials: int) -> pd.DataFrame:
     Parameters
     ----------
     trials : pandas.DataFrame
-        :attr:`HumanHumanDyad.trials`.
+        ``HumanHumanDyad.trials``.
     last_trials : int
         The measured trials at the end of each block.
 
@@ -232,7 +232,7 @@ def pair_effects(trials: pd.DataFrame, last_trials: int) -> dict[str, dict[str, 
     Parameters
     ----------
     trials : pandas.DataFrame
-        :attr:`HumanHumanDyad.trials`.
+        ``HumanHumanDyad.trials``.
     last_trials : int
         The measured trials at the end of each block.
 
@@ -445,7 +445,7 @@ def dyad_summary(dyad: HumanHumanDyad, prediction: pd.DataFrame) -> dict[str, An
     dyad : HumanHumanDyad
         The simulated pairs.
     prediction : pandas.DataFrame
-        The closed-form prediction (:func:`predict_human_human`).
+        The closed-form prediction (:func:`soie.experiments.human_human.predict_human_human`).
 
     Returns
     -------

@@ -53,7 +53,7 @@ class TrialState:
     ``t0_s`` to the LSL clock at that time 0, which on a device is the control loop's start
     (after the device's reset and the loop's set-up), so that a cycle's stamp is the LSL time
     at which it started, never earlier; every
-    :data:`_PUSH_EVERY` cycles, the queued cycles whose stamps have come (all of them on a
+    ``_PUSH_EVERY`` cycles, the queued cycles whose stamps have come (all of them on a
     device, which runs in real time) are pushed as one chunk with their own timestamps.
     A simulated trial runs ahead of the clock: its cycles are pushed by :meth:`flush` as
     their times come, while the session waits out the trial's real duration.

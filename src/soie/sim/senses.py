@@ -8,7 +8,7 @@ What it sees (own channel)
     (one replaced every 100 ms, each living 800 ms). Its visual estimate of the target is
     the centroid of the visible dots (the disk's centre when sharp). Its own perceptual
     bias is not observable to it, so its estimate of that bias is **0**
-    (:attr:`VisualSense.bias_deg`). With an own bias of 0 the ``paper`` and ``plant``
+    (``VisualSense.bias_deg``). With an own bias of 0 the ``paper`` and ``plant``
     readings of :mod:`soie.readings` coincide for the human: they differ only in the sign
     of the own bias against the partner's (the cost is even in a common sign flip).
 
