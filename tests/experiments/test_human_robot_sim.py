@@ -52,3 +52,35 @@ def test_a_trial_needs_its_participant_and_robot_gains(
     spec = TrialSpec(**{k: row[k] for k in fields})
     with pytest.raises(InputError, match="not given"):
         simulate_trials([], [spec], {}, settings=short[0])
+
+
+def test_trials_one_call_at_a_time_learn_as_a_block_does(
+    short: tuple[HumanRobotSettings, ProtocolSpec], short_cohort: HumanRobotResult
+) -> None:
+    # A session simulates one trial per call; with `felt` carried between the calls, each
+    # trial's haptic estimate (and so its lambda) is the block's running mean, as in one call.
+    from soie.experiments.protocol import CalibrationResult
+    from soie.sim.population import draw_humans
+
+    settings, _ = short
+    fields = {f.name for f in dataclasses.fields(TrialSpec)}
+    tr = short_cohort.trials
+    block = tr[(tr["participant"] == 0) & (tr["block"] == 0)].sort_values("trial_in_block")
+    specs = [TrialSpec(**{k: r[k] for k in fields}) for r in block.to_dict(orient="records")]
+    human = draw_humans(3, seed=5)[0]
+    # The calibration only maps EMG to effort, which is not compared here.
+    cal = {0: CalibrationResult(flexor=human.flexor, extensor=human.extensor, duration_s=0.0)}
+    felt: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
+    got = [
+        simulate_trials({0: human}, [s], cal, settings=settings, felt=felt).trials.iloc[0]
+        for s in specs
+    ]
+    for g, (_, want) in zip(got, block.iterrows(), strict=True):
+        for col in ("haptic_std_estimate_deg", "human_lambda_star", "cocontraction_Nm"):
+            assert g[col] == pytest.approx(want[col], rel=1e-8), col
+    assert len(felt[(0, 0)]) == len(specs)
+    # Without it every trial starts from the prior: the estimates are not the block's.
+    alone = simulate_trials({0: human}, [specs[-1]], cal, settings=settings).trials.iloc[0]
+    assert alone["haptic_std_estimate_deg"] != pytest.approx(
+        block.iloc[-1]["haptic_std_estimate_deg"], rel=1e-3
+    )

@@ -28,7 +28,7 @@ Measures per trial
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -197,6 +197,7 @@ def _sensing_rounds(
     inter: list[int],
     s: HumanRobotSettings,
     run: Callable[[list[int], FloatArray, float], list[dict[str, Any]]],
+    felt: MutableMapping[tuple[int, int], list[tuple[float, float, float]]],
 ) -> list[dict[str, Any]]:
     """Trials of sensing humans (:mod:`soie.sim.senses`), round by round of a block.
 
@@ -235,19 +236,24 @@ def _sensing_rounds(
         blocks.setdefault((specs[i].participant, specs[i].block), []).append(i)
     keys = list(blocks)
     learner = RunningMean([[0.0, prior_std[p], _PRIOR_TAU_S] for p, _ in keys])
+    for b, k in enumerate(keys):  # what the block's earlier trials (other calls) felt
+        for x in felt.get(k, []):
+            learner.update([x], [b])
     for j in range(max((len(v) for v in blocks.values()), default=0)):
         live = [b for b, k in enumerate(keys) if len(blocks[k]) > j]
         idx = [blocks[keys[b]][j] for b in live]
         est = learner.value[live].copy()
         new = run(idx, lambdas(idx, est), s.spring_Nm_per_rad)
         record(new, est)
-        felt = np.array(
+        now = np.array(
             [
                 [r["felt_haptic_bias_deg"], r["felt_haptic_std_deg"], r["felt_haptic_tau_s"]]
                 for r in new
             ]
         )
-        learner.update(felt, live)
+        learner.update(now, live)
+        for b, x in zip(live, now, strict=True):
+            felt.setdefault(keys[b], []).append((float(x[0]), float(x[1]), float(x[2])))
     return rows
 
 
@@ -265,6 +271,7 @@ def simulate_trials(
     calibrations: Mapping[int, CalibrationResult],
     *,
     settings: HumanRobotSettings | None = None,
+    felt: MutableMapping[tuple[int, int], list[tuple[float, float, float]]] | None = None,
 ) -> TrialBatch:
     """Simulate trials of simulated participants against the robot, batched.
 
@@ -277,6 +284,12 @@ def simulate_trials(
     calibrations : mapping of CalibrationResult
         Each participant's fitted EMG calibration (for the effort).
     settings : HumanRobotSettings, optional
+    felt : mutable mapping, optional
+        What the sensing humans felt in earlier trials of their blocks, by
+        ``(participant, block)``: one ``(bias_deg, std_deg, tau_s)`` per trial, in order.
+        Read before and extended after the trials simulated here, so that trials run one
+        call at a time (a session) learn as a block run in one call does. The trials given
+        must then follow those already felt in each block. None: nothing felt before.
 
     Returns
     -------
@@ -323,7 +336,7 @@ def simulate_trials(
         rows += run(solo, lam[solo], 0.0)
         rows += run(inter, lam[inter], s.spring_Nm_per_rad)
     else:
-        rows += _sensing_rounds(hs, specs, solo, inter, s, run)
+        rows += _sensing_rounds(hs, specs, solo, inter, s, run, {} if felt is None else felt)
     trials = (
         pd.DataFrame.from_records(rows).sort_values(["participant", "index"]).reset_index(drop=True)
     )

@@ -18,6 +18,7 @@ On ``sim``, :func:`simulated_participant` is the simulated participant of
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields
@@ -473,6 +474,38 @@ def simulated_participant(human: Any, settings: HumanRobotSettings) -> Any:
     from soie.sim.dyad import observe_steps
 
     class _Recorded(SimulatedParticipant):
+        _felt: dict[tuple[int, int], list[tuple[float, float, float]]]
+
+        def _felt_before(
+            self, spec: TrialSpec
+        ) -> dict[tuple[int, int], list[tuple[float, float, float]]]:
+            """What the human felt in this block's earlier trials (its learning).
+
+            Kept across trials; after a resume it is rebuilt by simulating the block's
+            earlier trials again, each from its own random stream (the same bits).
+            """
+            if not hasattr(self, "_felt"):
+                self._felt = {}
+            key = (self.human.participant, spec.block)
+            done = len(self._felt.get(key, []))
+            if spec.phase != "solo" and done < spec.trial_in_block:
+                earlier = [
+                    dataclasses.replace(
+                        spec, index=spec.index - spec.trial_in_block + j, trial_in_block=j
+                    )
+                    for j in range(done, spec.trial_in_block)
+                ]
+                assert self.calibration is not None
+                for e in earlier:
+                    simulate_trials(
+                        {self.human.participant: self.human},
+                        [e],
+                        {self.human.participant: self.calibration},
+                        settings=dataclasses.replace(self.settings, samples="none"),
+                        felt=self._felt,
+                    )
+            return self._felt
+
         def run_trial(
             self,
             spec: TrialSpec,
@@ -493,7 +526,11 @@ def simulated_participant(human: Any, settings: HumanRobotSettings) -> Any:
 
                     stack.enter_context(observe_steps(hook))
                 batch = simulate_trials(
-                    {p: self.human}, [spec], {p: self.calibration}, settings=self.settings
+                    {p: self.human},
+                    [spec],
+                    {p: self.calibration},
+                    settings=self.settings,
+                    felt=self._felt_before(spec),
                 )
             row = batch.trials.iloc[0].to_dict()
             samples = batch.samples.drop(columns=["participant", "index"]).reset_index(drop=True)
