@@ -138,5 +138,5 @@ def test_full_run_matches_reported_directions(tmp_path: Path) -> None:
     s = r.summary
     assert s["participants"] == 12 and s["trials"] == 1080
     assert s["human_cost_difference"]["NS"] < 0 and s["human_cost_difference"]["NN"] < 0
-    assert s["wall_time_s"] < 60
+    # Its speed is a benchmark, not a test: `soie bench --suite sim`, human_robot_12_s.
     r.save(tmp_path)
