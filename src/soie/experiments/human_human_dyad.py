@@ -49,7 +49,7 @@ from soie.model import DEG_PER_RAD
 from soie.sim.dyad import DyadParams, simulate_dyad
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
 from soie.sim.population import HumanPopulation, SimulatedHuman, draw_humans
-from soie.sim.senses import RunningMean, felt_haptics, sensed_lambda, visual_sense
+from soie.sim.senses import PRIOR_TAU_S, RunningMean, felt_haptics, sensed_lambda, visual_sense
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
 from soie.sim.visual import DotCloud, SharpDisk
 from soie.sim.wrist_trial import wrist_noise
@@ -379,7 +379,7 @@ def simulate_human_human(*, seed: int = 0, settings: DyadSettings | None = None)
     blocks = [b for _, b in keys]
     noisy = np.array([[BLOCKS[b][i] == "N" for i in range(2)] for b in blocks])
     # One learner per (pair, block, partner): the haptic bias and std it has felt.
-    prior = [[0.0, pr[i].wrist.partner_std_deg, 0.1] for pr in pairs for i in range(2)]
+    prior = [[0.0, pr[i].wrist.partner_std_deg, PRIOR_TAU_S] for pr in pairs for i in range(2)]
     learner = RunningMean(prior)
     rows: list[dict[str, Any]] = []
     for j in range(s.trials_per_block):

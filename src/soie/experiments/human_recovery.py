@@ -54,7 +54,6 @@ from soie.fit.human_human import ParameterFit, fit_parameters
 from soie.model import DEG_PER_RAD
 from soie.params import CostParams
 from soie.sim.human import WristParams, predicted_error_deg, soie_lambda
-from soie.sim.population import HumanPopulation
 from soie.sim.senses import visual_sense
 from soie.sim.visual import DotCloud
 
@@ -284,7 +283,7 @@ def recover_from_dyad(
     if not ss:
         raise InputError("give at least one seed")
     s = DyadSettings() if settings is None else settings
-    pop = s.population if isinstance(s.population, HumanPopulation) else HumanPopulation()
+    pop = s.population
     truth = {
         "effort_weight": float(pop.hyper.effort_weight),
         "stiffness_gain_per_rad": float(pop.wrist.stiffness_gain_per_rad),

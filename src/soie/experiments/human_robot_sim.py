@@ -48,7 +48,14 @@ from soie.sim.emg import muscle_torques, synthetic_muscle_emg
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
 from soie.sim.human import effective_partner_bias_deg, soie_lambda
 from soie.sim.population import SimulatedHuman
-from soie.sim.senses import HapticSense, RunningMean, felt_haptics, sensed_lambda, visual_sense
+from soie.sim.senses import (
+    PRIOR_TAU_S,
+    HapticSense,
+    RunningMean,
+    felt_haptics,
+    sensed_lambda,
+    visual_sense,
+)
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
 from soie.sim.visual import DotCloud, SharpDisk
 from soie.sim.wrist_trial import wrist_noise
@@ -185,11 +192,6 @@ def _human_lambdas(
     return out
 
 
-#: The prior time scale of the haptic fluctuation, s: a perfect partner's (std 0) has none
-#: that matters; the first felt trial replaces it (weight 1/j).
-_PRIOR_TAU_S = 0.1
-
-
 def _sensing_rounds(
     hs: Mapping[int, SimulatedHuman],
     specs: list[TrialSpec],
@@ -227,7 +229,7 @@ def _sensing_rounds(
         rows.extend(new)
 
     if solo:
-        est = np.array([[0.0, prior_std[specs[i].participant], _PRIOR_TAU_S] for i in solo])
+        est = np.array([[0.0, prior_std[specs[i].participant], PRIOR_TAU_S] for i in solo])
         record(run(solo, lambdas(solo, est), 0.0), est)
     blocks: dict[tuple[int, int], list[int]] = {}
     for i in sorted(
@@ -235,7 +237,7 @@ def _sensing_rounds(
     ):
         blocks.setdefault((specs[i].participant, specs[i].block), []).append(i)
     keys = list(blocks)
-    learner = RunningMean([[0.0, prior_std[p], _PRIOR_TAU_S] for p, _ in keys])
+    learner = RunningMean([[0.0, prior_std[p], PRIOR_TAU_S] for p, _ in keys])
     for b, k in enumerate(keys):  # what the block's earlier trials (other calls) felt
         for x in felt.get(k, []):
             learner.update([x], [b])

@@ -71,6 +71,7 @@ from soie.sim.human import WristParams, soie_lambda
 from soie.sim.visual import DotCloud, cloud_offset_rms_deg
 
 __all__ = [
+    "PRIOR_TAU_S",
     "HapticSense",
     "RunningMean",
     "VisualSense",
@@ -82,6 +83,10 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+#: The prior time scale of the haptic fluctuation, s: a perfect partner's (std 0.05 deg) has
+#: none that matters; the first felt trial replaces it (weight 1/j).
+PRIOR_TAU_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -348,7 +353,9 @@ def sensed_lambda(
     if haptic_tau_s is not None:
         tau = np.broadcast_to(np.asarray(haptic_tau_s, dtype=float), bias.shape)
         markov = {"partner_cloud_std_deg": std, "partner_cloud_tau_s": tau}
-        std = np.full(bias.shape, 0.05)
+        # The white part stays the wrist's Table I std (the model's haptic channel).
+        first = wrist[0] if isinstance(wrist, Sequence) else (wrist or WristParams())
+        std = np.full(bias.shape, first.partner_std_deg)
     return soie_lambda(
         np.array([v.bias_deg for v in vs]),
         bias,
