@@ -165,14 +165,10 @@ def test_adapt_json_and_figure(tmp_path: Path, capsys: pytest.CaptureFixture[str
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["two-agent", "--relaxation", "0"], "relaxation"),
         (["two-agent", "--method", "montecarlo"], "exact moments only"),
         (["two-agent", "--fix-partner", "3"], "fix-partner"),
-        (["schedule", "--initial-error", "nan"], "initial-error"),
         (["schedule", "--knots", "1", "--horizon", "1"], "at least 2 knots"),
-        (["adapt", "--seconds", "0"], "seconds"),
         (["adapt", "--partner-bias-after", "3"], "change-at"),
-        (["adapt", "--reference", "target", "--rate-limit", "-1"], "rate_limit"),
     ],
 )
 def test_bad_input_is_an_input_error(argv: list[str], match: str) -> None:
@@ -182,6 +178,27 @@ def test_bad_input_is_an_input_error(argv: list[str], match: str) -> None:
     args = parser.parse_args(argv)
     with pytest.raises(InputError, match=match):
         args.handler(args)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["two-agent", "--relaxation", "0"], "argument --relaxation: 0 is outside (0, 1]"),
+        (["schedule", "--initial-error", "nan"], "argument --initial-error: nan is outside"),
+        (["adapt", "--seconds", "0"], "argument --seconds: 0 is outside (0, 3600] s"),
+        (["adapt", "--rate-limit=-1"], "argument --rate-limit: -1 is outside (0, 1000] 1/s"),
+    ],
+)
+def test_out_of_range_flags_are_refused_when_parsed(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from soie.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and message in err, err
 
 
 def test_main_cli_reports_one_line(capsys: pytest.CaptureFixture[str]) -> None:

@@ -27,15 +27,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie._validate import at_least, finite, positive
+from soie._validate import at_least, finite, in_range, positive
 from soie.control.adaptive import AdaptationSettings, AdaptiveController
 from soie.control.controller import Sensors, impedance_torque
 from soie.impedance_map import ImpedanceMap, impedance_map
 from soie.model import DEG_PER_RAD
 from soie.optimize import optimal_impedance
-from soie.params import SOIEParams
+from soie.params import RANGES, SOIEParams
 from soie.sim.dyad import DyadParams, DyadPlant
 from soie.sim.target import HUMAN_ROBOT_TARGET, MultisineTarget, TargetSpec
+
+_SECONDS = RANGES["horizon_s"]
 
 __all__ = [
     "AdaptationResult",
@@ -297,7 +299,10 @@ def simulate_adaptation(
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     finite("own bias", own_bias_deg)
     finite("partner bias", partner_bias_deg)
-    T = target.duration_s if seconds is None else positive("seconds", seconds)
+    # At most an hour, the horizon's range: the trial's per-step arrays are allocated up front.
+    T = target.duration_s if seconds is None else in_range("seconds", seconds, *_SECONDS)
+    if T <= 0.0:
+        raise InputError(f"seconds must be > 0, got {T:g}")
     dt = dyad.hi5.control_period_s
     n_steps = round(T / dt)
     if n_steps < 1 or abs(n_steps * dt - T) > 1e-9 * max(T, 1.0):

@@ -17,7 +17,6 @@ point whatever its cost.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -26,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
+from soie._validate import in_range
 from soie.beyond.schedule_cost import (
     SPACINGS,
     Spacing,
@@ -38,7 +38,7 @@ from soie.beyond.schedule_cost import (
 from soie.cost import exact_cost
 from soie.methods import CostEstimate
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
-from soie.params import CostParams, SOIEParams
+from soie.params import RANGES, CostParams, SOIEParams
 from soie.search import optimize_conditions
 
 __all__ = [
@@ -52,6 +52,10 @@ __all__ = [
     "stage_costs",
     "time_varying_cost",
 ]
+
+#: The most steps a schedule's horizon may have: the schedule keeps a (steps, knots)
+#: interpolation matrix and per-step moments (200 000 steps: 20 s at 0.1 ms, about 50 MB).
+MAX_SCHEDULE_STEPS = 200_000
 
 #: Relative margin by which the optimiser's cost must fall below the constant optimum's to
 #: count as an improvement. Both costs come from the same step recursion, whose rounding is
@@ -254,9 +258,14 @@ def optimal_schedule(
 
     if maxiter < 1:
         raise InputError(f"maxiter must be >= 1, got {maxiter}")
-    e0 = float(initial_error_deg)
-    if not math.isfinite(e0):
-        raise InputError("the initial error must be finite")
+    # An angle within half a turn, as the parameter objects bound every angle: far past it
+    # the moment recursion overflows before any check on the result could catch it.
+    e0 = in_range("initial error", initial_error_deg, *RANGES["bias_deg"], "deg")
+    if params.cost.n_steps > MAX_SCHEDULE_STEPS:
+        raise InputError(
+            f"the schedule evaluates every step: horizon/dt = {params.cost.n_steps:.3g} steps "
+            f"is more than {MAX_SCHEDULE_STEPS}; give a larger --dt or a shorter --horizon"
+        )
     m_init = np.array([e0, 0.0]) if m0 is None else np.asarray(m0, dtype=float)
     P_init = np.zeros((2, 2)) if P0 is None else np.asarray(P0, dtype=float)
     if m_init.shape != (2,) or P_init.shape != (2, 2):

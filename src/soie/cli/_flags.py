@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ __all__ = [
     "params_from_args",
     "positive_int",
     "print_json",
+    "ranged_float",
 ]
 
 _D_AGENT = AgentParams()
@@ -64,6 +66,61 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
     return v
+
+
+class ranged_float:
+    """argparse type: a finite float in a physical range, refused before any arithmetic.
+
+    argparse turns the ``ArgumentTypeError`` into one line that names the flag
+    (``soie: error: argument --initial-error: ...``) and exit status 2.
+
+    Parameters
+    ----------
+    low, high : float
+        The range, in the flag's units.
+    unit : str
+        The unit, for the message.
+    low_open, high_open : bool
+        Whether ``low`` (``high``) itself is refused.
+    """
+
+    def __init__(
+        self,
+        low: float,
+        high: float,
+        unit: str = "",
+        *,
+        low_open: bool = False,
+        high_open: bool = False,
+    ) -> None:
+        self.low, self.high, self.unit = float(low), float(high), unit
+        self.low_open, self.high_open = low_open, high_open
+        self.__name__ = "float"  # argparse's name for the type in its messages
+
+    @property
+    def text(self) -> str:
+        """The range as a person writes it, e.g. ``[-180, 180] deg`` or ``(0, 1]``."""
+        lo = "(" if self.low_open else "["
+        hi = ")" if self.high_open else "]"
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{lo}{self.low:g}, {self.high:g}{hi}{unit}"
+
+    def __call__(self, text: str) -> float:
+        """Parse ``text``; ``ArgumentTypeError`` when it is not a number in the range."""
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        below = v <= self.low if self.low_open else v < self.low
+        above = v >= self.high if self.high_open else v > self.high
+        if not math.isfinite(v) or below or above:
+            raise argparse.ArgumentTypeError(
+                f"{text} is outside {self.text}: give a finite value in that range"
+            )
+        return v
+
+    def __repr__(self) -> str:
+        return f"ranged_float({self.text})"
 
 
 def add_model_flags(p: argparse.ArgumentParser, *, biases: bool = True) -> None:

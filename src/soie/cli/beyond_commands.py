@@ -3,14 +3,34 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import add_model_flags, params_from_args, positive_int, print_json
+from soie.cli._flags import (
+    add_model_flags,
+    params_from_args,
+    positive_int,
+    print_json,
+    ranged_float,
+)
+from soie.params import RANGES
 
 __all__ = ["register"]
+
+#: The ranges of the command-specific float flags (those of the model flags are the
+#: parameter objects' :data:`soie.params.RANGES`): applied by argparse before any arithmetic.
+_ANGLE = ranged_float(*RANGES["bias_deg"], "deg")
+_STD = ranged_float(*RANGES["std_deg"], "deg")
+_MOTOR = ranged_float(*RANGES["motor_std_Nm"], "Nm")
+_INERTIA = ranged_float(*RANGES["inertia_kgm2"], "kg m^2")
+_WEIGHT = ranged_float(*RANGES["weight"])
+_LAMBDA = ranged_float(*RANGES["lambda_Nm_per_deg"], "Nm/deg")
+_STIFF = ranged_float(*RANGES["stiffness_Nm_per_rad"], "Nm/rad")
+_SECONDS = ranged_float(*RANGES["horizon_s"], "s", low_open=True)
+#: A fraction of lambda's range [0, 1] per s; 1000/s is a full swing in one 1 ms cycle.
+_RATE = ranged_float(0.0, 1e3, "1/s", low_open=True)
+_UNIT_OPEN = ranged_float(0.0, 1.0, low_open=True)
 
 _TWO_AGENT_PARTNER_BIAS = (
     "two-agent reading: the partner's OWN SENSING bias (its visual noise), deg, not a haptic "
@@ -42,7 +62,7 @@ def register(sub: Any) -> None:
     g = p.add_argument_group("two agents")
     g.add_argument(
         "--haptic-std",
-        type=float,
+        type=_STD,
         default=0.05,
         metavar="DEG",
         help="haptic channel noise std on the spring, deg (default %(default)s)",
@@ -56,35 +76,35 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--partner-motor-std",
-        type=float,
+        type=_MOTOR,
         default=None,
         metavar="NM",
         help="partner's motor noise std, Nm (default: --motor-std)",
     )
     g.add_argument(
         "--partner-inertia",
-        type=float,
+        type=_INERTIA,
         default=None,
         metavar="KGM2",
         help="partner's inertia, kg m^2 (default: --inertia)",
     )
     g.add_argument(
         "--partner-effort-weight",
-        type=float,
+        type=_WEIGHT,
         default=None,
         metavar="R",
         help="partner's effort weight (default: --effort-weight)",
     )
     g.add_argument(
         "--fix-partner",
-        type=float,
+        type=_LAMBDA,
         default=None,
         metavar="LAMBDA",
         help="hold the partner's lambda at this value (one best response)",
     )
     g.add_argument(
         "--relaxation",
-        type=float,
+        type=_UNIT_OPEN,
         default=1.0,
         metavar="OMEGA",
         help="lambda <- (1 - omega) lambda + omega BR(lambda), 0 < omega <= 1 "
@@ -99,7 +119,7 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--tol",
-        type=float,
+        type=_UNIT_OPEN,
         default=1e-6,
         metavar="TOL",
         help="fixed-point tolerance on lambda (default %(default)s)",
@@ -139,7 +159,7 @@ def register(sub: Any) -> None:
     g = p.add_argument_group("schedule")
     g.add_argument(
         "--initial-error",
-        type=float,
+        type=_ANGLE,
         default=0.0,
         metavar="DEG",
         help="initial mean position error m0, deg (default %(default)s)",
@@ -193,28 +213,28 @@ def register(sub: Any) -> None:
     g = p.add_argument_group("adaptation")
     g.add_argument(
         "--seconds",
-        type=float,
+        type=_SECONDS,
         default=None,
         metavar="S",
         help="trial length, s (default 20, the human-robot trial)",
     )
     g.add_argument(
         "--change-at",
-        type=float,
+        type=_SECONDS,
         default=None,
         metavar="S",
         help="the condition changes at this time, s",
     )
     g.add_argument(
         "--own-bias-after",
-        type=float,
+        type=_ANGLE,
         default=None,
         metavar="DEG",
         help="own bias after the change, deg",
     )
     g.add_argument(
         "--partner-bias-after",
-        type=float,
+        type=_ANGLE,
         default=None,
         metavar="DEG",
         help="partner bias after the change, deg",
@@ -228,7 +248,7 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--partner-stiffness",
-        type=float,
+        type=_STIFF,
         default=None,
         metavar="NM_PER_RAD",
         help="partner's constant stiffness (default: its own offline SOIE optimum)",
@@ -240,21 +260,22 @@ def register(sub: Any) -> None:
     )
     g.add_argument(
         "--rate-limit",
-        type=float,
+        type=_RATE,
         default=1.0,
         metavar="PER_S",
         help="largest |d lambda/dt|, 1/s (default %(default)s)",
     )
     g.add_argument(
         "--hysteresis",
-        type=float,
+        type=ranged_float(0.0, 1.0, high_open=True),
         default=0.02,
         metavar="FRACTION",
         help="relative band in which map lookups are ignored (default %(default)s)",
     )
     g.add_argument(
         "--time-constant",
-        type=float,
+        # At least one 1 kHz control period (soie.control.adaptive.MIN_TIME_CONSTANT_S).
+        type=ranged_float(1e-3, RANGES["horizon_s"][1], "s"),
         default=0.25,
         metavar="S",
         help="time constant of each of the estimator's 3 low-pass stages, s (default %(default)s)",
@@ -344,8 +365,6 @@ def _schedule(args: argparse.Namespace) -> int:
     from soie.figures.beyond import schedule_figure
 
     _exact_only(args, "schedule")
-    if not math.isfinite(args.initial_error):
-        raise InputError("--initial-error must be a finite number of degrees")
     params = params_from_args(args)
     s = optimal_schedule(
         params,

@@ -3,19 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, positive_int, print_json
+from soie.cli._flags import nonneg_int, positive_int, print_json, ranged_float
 
 __all__ = ["register", "validate_command"]
 
 
 def register(subparsers: Any) -> None:
     """Add ``validate`` to an argparse subparsers object."""
+    from soie.params import RANGES
     from soie.readings import DEFAULT_MOTOR_STD_NM, READINGS
 
     p = subparsers.add_parser(
@@ -49,7 +49,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--motor-std",
-        type=float,
+        type=ranged_float(*RANGES["motor_std_Nm"], "Nm"),
         default=DEFAULT_MOTOR_STD_NM,
         metavar="NM",
         help="motor noise sigma_zeta of the plant and the models, Nm (default %(default).4g; "
@@ -69,8 +69,6 @@ def validate_command(args: argparse.Namespace) -> int:
         raise InputError(f"--out {out} is a file: give a folder")
     if args.paths < 3:
         raise InputError(f"--paths must be >= 3 (standard errors need it), got {args.paths}")
-    if not (math.isfinite(args.motor_std) and args.motor_std >= 0):
-        raise InputError(f"--motor-std must be a finite number of Nm >= 0, got {args.motor_std}")
     readings = None
     if args.reading is not None and "all" not in args.reading:
         readings = args.reading

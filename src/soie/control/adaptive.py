@@ -73,6 +73,7 @@ from soie.impedance_map import ImpedanceMap
 from soie.model import DEG_PER_RAD
 
 __all__ = [
+    "MIN_TIME_CONSTANT_S",
     "REFERENCES",
     "AdaptationSettings",
     "AdaptiveController",
@@ -110,6 +111,15 @@ class TargetTrajectory(Protocol):
         ...
 
 
+#: The shortest filter time constant, s: one 1 kHz control period. A shorter first-order
+#: stage is no filter at the device's rate, and the bias estimate divides by tau^2.
+MIN_TIME_CONSTANT_S = 1e-3
+
+
+def _time_constant(name: str, value: float) -> float:
+    return at_least(name, value, MIN_TIME_CONSTANT_S)
+
+
 @dataclass(frozen=True)
 class AdaptationSettings:
     """How the estimator filters and how lambda follows it.
@@ -117,7 +127,8 @@ class AdaptationSettings:
     Attributes
     ----------
     time_constant_s : float
-        tau_f of each of the two first-order stages of the estimator's low-pass, s.
+        tau_f of each of the two first-order stages of the estimator's low-pass, s; at least
+        :data:`MIN_TIME_CONSTANT_S`.
     start_window_s : float
         Window of the own-bias fit at the start of the trial (``reference="start"``), s.
     warmup_s : float
@@ -132,7 +143,7 @@ class AdaptationSettings:
     hysteresis_floor : float
         Absolute floor of that band, in units of lambda (dimensionless).
     std_time_constant_s : float
-        Time constant of the own-std estimate, s.
+        Time constant of the own-std estimate, s; at least :data:`MIN_TIME_CONSTANT_S`.
     reference : {"start", "target"}
         Absolute reference of the own bias.
     """
@@ -151,14 +162,14 @@ class AdaptationSettings:
         check_fields(
             self,
             {
-                "time_constant_s": positive,
+                "time_constant_s": _time_constant,
                 "start_window_s": positive,
                 "warmup_s": at_least,
                 "update_period_s": positive,
                 "rate_limit_per_s": positive,
                 "hysteresis": at_least,
                 "hysteresis_floor": at_least,
-                "std_time_constant_s": positive,
+                "std_time_constant_s": _time_constant,
             },
             default=None,
         )
