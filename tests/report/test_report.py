@@ -98,6 +98,66 @@ def test_every_image_loads_in_headless_chromium(report_dir: Path) -> None:
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
 
 
+#: The first screen a reader sees (issue: the report opens with its summary on one screen).
+SCREEN = (1400, 900)
+
+
+def test_the_summary_figure_is_on_the_first_screen(report_dir: Path) -> None:
+    browser = _browser()
+    url = (report_dir / "report.html").resolve().as_uri()
+    w, h = SCREEN
+    with tempfile.TemporaryDirectory() as profile:
+        dom = subprocess.run(
+            [
+                browser,
+                *BROWSER_FLAGS,
+                f"--user-data-dir={profile}",
+                f"--window-size={w},{h}",
+                "--virtual-time-budget=10000",
+                "--dump-dom",
+                url,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        ).stdout
+    # The page's own script measured the claims matrix's box where the browser laid it out.
+    m = re.search(r'data-summary-figure="(-?\d+),(-?\d+),(\d+),(\d+)"', dom)
+    assert m, "the summary figure was not laid out"
+    left, top, width, height = map(int, m.groups())
+    assert width > 300 and height > 300  # a figure one can see, not a speck
+    assert left >= 0 and top >= 0 and left + width <= w and top + height <= h
+    # The verdict paragraphs and the thumbnails come before the long tables.
+    page = (report_dir / "report.html").read_text()
+    assert page.index("What reproduces, per reading") < page.index("side by side")
+    assert page.index("class='thumbs'") < page.index("side by side")
+    assert page.index("version of numpy") > page.index("id='part-claims'")
+    shot = Path(os.environ.get("SOIE_DOCS_SCREENSHOTS", report_dir)) / "report_first_screen.png"
+    with tempfile.TemporaryDirectory() as profile:
+        subprocess.run(
+            [
+                browser,
+                *BROWSER_FLAGS,
+                f"--user-data-dir={profile}",
+                f"--window-size={w},{h}",
+                f"--screenshot={shot}",
+                url,
+            ],
+            capture_output=True,
+            timeout=120,
+        )
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000
+
+
+def test_the_committed_first_screen_is_a_screenshot_of_that_size() -> None:
+    # Written by the test above with SOIE_DOCS_SCREENSHOTS=docs/img (docs/howto/report.md).
+    png = Path(__file__).parents[2] / "docs" / "img" / "report_first_screen.png"
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    assert (width, height) == SCREEN
+
+
 def test_reproduce_rejects_bad_input(tmp_path, capsys) -> None:
     afile = tmp_path / "file"
     afile.write_text("x")

@@ -36,11 +36,26 @@ class ArgumentParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+class _TopParser(ArgumentParser):
+    """The ``soie`` parser: its help lists the commands by task (:mod:`soie.cli._groups`)."""
+
+    def format_help(self) -> str:
+        """Usage, description, options, then the commands under their headings."""
+        from soie.cli._groups import grouped_commands
+
+        text = super().format_help()
+        sub = next(a for a in self._actions if isinstance(a, argparse._SubParsersAction))
+        # argparse's own flat list of commands is replaced by the grouped one.
+        head = text.split("\npositional arguments:")[0]
+        options = text[text.index("\noptions:") :] if "\noptions:" in text else ""
+        return head + options + grouped_commands(sub)
+
+
 def build_parser() -> ArgumentParser:
     """The parser with every subcommand registered."""
     from soie.cli import core_commands
 
-    parser = ArgumentParser(
+    parser = _TopParser(
         prog="soie",
         description="SOIE: stochastic-optimal-information-and-effort impedance control.",
     )
@@ -98,6 +113,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         Exit status: 0 on success, 2 on bad input (one line on stderr), 130 on Ctrl-C.
     """
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:
+        from soie.cli._groups import START
+
+        sys.stdout.write("\n".join(START) + "\n")
+        sys.stderr.write("soie: error: give a command (see `soie --help`)\n")
+        return 2
     args = parser.parse_args(argv)
     try:
         rc = args.handler(args)

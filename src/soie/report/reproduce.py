@@ -74,6 +74,8 @@ class _Run:
 class _Part:
     section: ReportSection
     summary: dict[str, Any]
+    #: The claims table's records (the claims part only): the report's first screen counts them.
+    rows: list[dict[Any, Any]] | None = None
 
 
 # ---------------------------------------------------------------------------- the parts
@@ -337,7 +339,11 @@ def _part_claims(out: Path, run: _Run) -> _Part:
             "claims.parquet beside this report."
         ),
     )
-    return _Part(section, {"summary": r.summary, "settings": r.settings})
+    return _Part(
+        section,
+        {"summary": r.summary, "settings": r.settings},
+        rows=r.table.to_dict(orient="records"),
+    )
 
 
 # ---------------------------------------------------------------------------- the driver
@@ -440,7 +446,15 @@ def reproduce(
             part = fn(out / name, _Run(int(seed), bool(quick), reading))
             timings[name] = time.perf_counter() - t0
             results[name] = _Part(
-                ReportSection(**{**part.section.__dict__, "seconds": timings[name]}), part.summary
+                ReportSection(
+                    **{
+                        **part.section.__dict__,
+                        "seconds": timings[name],
+                        "anchor": f"part-{name}",
+                    }
+                ),
+                part.summary,
+                part.rows,
             )
             bar.update(task, completed=1)
             bar.update(overall, advance=1)
@@ -455,7 +469,15 @@ def reproduce(
         **{f"version of {k}": v for k, v in versions.items()},
     }
     sections = [results[n].section for n in names]
-    page = render_report(sections, title="soie: the SOIE paper and soie", meta=meta)
+    from soie.report.summary import summary_of
+
+    claims_rows = results["claims"].rows if "claims" in results else None
+    page = render_report(
+        sections,
+        title="soie: the SOIE paper and soie",
+        meta=meta,
+        summary=summary_of({n: results[n].section for n in names}, claims_rows),
+    )
     report = atomic_write_text(out / "report.html", page)
     summary = {
         "seed": seed,
