@@ -42,8 +42,9 @@ def overview_data() -> dict[str, Any]:
     soie: dict[str, dict[str, float]] = {}
     for reading in READINGS:
         g = robot_gains(HumanRobotSettings(reading=reading))
-        g = g[g["controller"] == "SOIE"].set_index("condition")["stiffness_Nm_per_rad"]
-        soie[reading] = {c: float(g[c]) for c in _CONDITIONS}
+        rows = g[g["controller"] == "SOIE"].to_dict(orient="records")
+        k = {str(r["condition"]): float(r["stiffness_Nm_per_rad"]) for r in rows}
+        soie[reading] = {c: k[c] for c in _CONDITIONS}
     return {
         "own_bias_deg": grid.tolist(),
         "partner_bias_deg": grid.tolist(),
