@@ -111,13 +111,20 @@ def test_unknown_keys_say_what_exists() -> None:
 
 def test_paper_is_core_it_imports_only_private_helpers() -> None:
     import soie.claims
+    import soie.criteria
 
     tree = ast.parse(Path(soie.claims.__file__).read_text(encoding="utf-8"))
+    assert [
+        n.module
+        for n in ast.walk(tree)
+        if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
+    ] == ["soie.criteria"], "soie.claims imports nothing of soie but its criteria"
+    tree = ast.parse(Path(soie.criteria.__file__).read_text(encoding="utf-8"))
     assert not [
         n
         for n in ast.walk(tree)
         if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
-    ], "soie.claims imports nothing of soie"
+    ], "soie.criteria imports nothing of soie"
     tree = ast.parse(Path(paper.__file__).read_text(encoding="utf-8"))
     imported = {
         n.module
@@ -132,4 +139,14 @@ def test_paper_is_core_it_imports_only_private_helpers() -> None:
         if a.name.startswith("soie")
     }
     # The quoted sentences and the criteria of the claims are core modules too.
-    assert imported <= {"soie._errors", "soie._paper_entries", "soie._sentences", "soie.claims"}
+    assert imported <= {"soie._errors", "soie.paper_entries", "soie._sentences", "soie.claims"}
+
+
+def test_entry_classes_live_in_their_public_module() -> None:
+    # No __module__ reassignment: the classes say where they are defined.
+    from soie import paper_entries
+
+    assert paper.PaperValue is paper_entries.PaperValue
+    assert paper.PaperValue.__module__ == "soie.paper_entries"
+    assert paper.PaperStatement.__module__ == "soie.paper_entries"
+    assert "__module__" not in Path(paper.__file__).read_text(encoding="utf-8")

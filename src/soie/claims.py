@@ -1,37 +1,53 @@
 """The paper's claims as data, and the evaluator that judges soie's measurements against them.
 
 A :class:`Claim` is one result the paper states: its sentence (quoted), its figure or table,
-what the paper prints (``paper``) and a **criterion** as data, one of
+what the paper prints (``paper``) and a **criterion** as data (:mod:`soie.criteria`), one of
 
-- :class:`Sign`: a measured value has a sign (a direction: "falls with", "lower with");
-- :class:`Order`: measured values are strictly ordered (``a > b > c``), optionally by
-  magnitude (``|a| > |b|``: "has the larger effect"); two keys make a larger-than;
-- :class:`Least`: one measured value is below every other one ("lowest");
-- :class:`Within`: a measured value equals a printed number within a tolerance (the paper's
-  own precision: half a unit of its last printed digit);
-- :class:`PBound`: p values are below a bound (significant) or above it (similar).
+- :class:`~soie.criteria.Sign`: a measured value has a sign ("falls with", "lower with");
+- :class:`~soie.criteria.Order`: measured values are strictly ordered (``a > b > c``),
+  optionally by magnitude ("has the larger effect"); two keys make a larger-than;
+- :class:`~soie.criteria.Least`: one measured value is below every other one ("lowest");
+- :class:`~soie.criteria.Within`: a measured value equals a printed number within a
+  tolerance (the paper's own precision: half a unit of its last printed digit);
+- :class:`~soie.criteria.PBound`: p values are below a bound (significant) or above it.
 
-Each criterion reads its numbers from a **flat dict of measured values** keyed by dotted
-names (``"robot_robot.effort_rms_Nm.low"``; see :mod:`soie.report.claims` for how soie's
-experiment summaries are flattened into one). :func:`evaluate` is pure: the same dict and
-claim give the same :class:`Verdict`, and nothing is typed by hand. :func:`evaluate_cases`
-judges every claim in every case (a model reading and an experiment variant), and
-:func:`summarise` counts what holds.
+Each criterion reads its numbers, with their standard errors and resolutions, from a **flat
+dict of measured values** keyed by dotted names (see :mod:`soie.criteria` and
+:mod:`soie.report.claims`) and gives one of six verdicts (:data:`~soie.criteria.VERDICTS`):
+``held``, ``failed``, ``unresolved``, ``by_design``, ``not_testable``, ``not_modelled``.
+:func:`evaluate` is pure: the same dict and claim give the same
+:class:`~soie.criteria.Verdict`, and nothing is typed by hand. :func:`evaluate_cases`
+judges every claim in every case (a model reading and a variant of the modelling choices)
+and gives one row per claim and reading, with its verdict under every variant, whether it
+is ``robust`` and what it ``depends_on``; :func:`summarise` counts the verdicts, each claim
+once. The rules are in ``docs/claims.md``.
 
 The claims themselves, with the sentences, are :data:`soie.paper.CLAIMS`. This module
-imports nothing else of soie.
+imports nothing else of soie but :mod:`soie.criteria`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from soie.criteria import (
+    VERDICTS,
+    Criterion,
+    Least,
+    Order,
+    PBound,
+    Sign,
+    Verdict,
+    Within,
+)
+
 __all__ = [
+    "INDEPENDENT",
+    "VERDICTS",
     "Claim",
     "Criterion",
     "Least",
@@ -48,321 +64,8 @@ __all__ = [
     "verdict_word",
 ]
 
-
-def _num(measured: Mapping[str, float], key: str) -> float:
-    """The measured value under ``key`` as a float (NaN for None); KeyError names it."""
-    if key not in measured:
-        raise KeyError(f"no measured value {key!r}")
-    v = measured[key]
-    return math.nan if v is None else float(v)
-
-
-def _fmt(x: float) -> str:
-    """Four significant digits (``nan`` as is)."""
-    return "nan" if not math.isfinite(x) else f"{x:.4g}"
-
-
-def _label(key: str) -> str:
-    """The last part of a dotted key (``"robot_robot.snr_db.soie"`` -> ``"soie"``)."""
-    return key.rsplit(".", 1)[-1]
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """What a criterion gives on one dict of measured values.
-
-    Attributes
-    ----------
-    holds : bool
-        Whether the criterion is met. A NaN measurement never holds.
-    measured : float
-        The number the verdict rests on, in the unit of the measured keys: the value itself
-        (:class:`Sign`, :class:`Within`), the smallest gap of an order (positive when it
-        holds; :class:`Order`, :class:`Least`), or the p value nearest the bound
-        (:class:`PBound`).
-    text : str
-        The measured values as the matrix and the tables print them.
-    """
-
-    holds: bool
-    measured: float
-    text: str
-
-
-@dataclass(frozen=True)
-class Sign:
-    """A measured value is positive (``positive=True``) or negative.
-
-    Attributes
-    ----------
-    key : str
-        The measured key.
-    positive : bool
-        The sign the claim states.
-    """
-
-    key: str
-    positive: bool = True
-
-    kind = "sign"
-
-    def reads(self) -> tuple[str, ...]:
-        """The measured keys it reads."""
-        return (self.key,)
-
-    def describe(self) -> str:
-        """The criterion in one line (``"robot_robot.x > 0"``)."""
-        return f"{self.key} {'>' if self.positive else '<'} 0"
-
-    def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured`` (see :class:`Verdict`).
-
-        Parameters
-        ----------
-        measured : mapping of str to float
-            Flat measured values by dotted key.
-
-        Returns
-        -------
-        Verdict
-        """
-        v = _num(measured, self.key)
-        holds = bool(v > 0) if self.positive else bool(v < 0)
-        return Verdict(holds, v, _fmt(v))
-
-
-@dataclass(frozen=True)
-class Order:
-    """Measured values in a strict order: ``keys[0] > keys[1] > ...`` (or ``<``).
-
-    Attributes
-    ----------
-    keys : tuple of str
-        The measured keys, in the order the claim states (two or more).
-    descending : bool
-        ``>`` between neighbours (True) or ``<``.
-    magnitude : bool
-        Compare absolute values (an effect size regardless of its sign).
-    labels : tuple of str, optional
-        Names of the keys in the text (default: the last part of each key).
-    """
-
-    keys: tuple[str, ...]
-    descending: bool = True
-    magnitude: bool = False
-    labels: tuple[str, ...] = ()
-
-    kind = "ordering"
-
-    def __post_init__(self) -> None:
-        if len(self.keys) < 2:
-            raise ValueError("an Order needs two keys or more")
-        if self.labels and len(self.labels) != len(self.keys):
-            raise ValueError("an Order needs one label per key")
-
-    def reads(self) -> tuple[str, ...]:
-        """The measured keys it reads."""
-        return self.keys
-
-    def _names(self) -> tuple[str, ...]:
-        return self.labels or tuple(_label(k) for k in self.keys)
-
-    def describe(self) -> str:
-        """The criterion in one line (``"|own| > |partner|"``)."""
-        rel = " > " if self.descending else " < "
-        wrap = (lambda s: f"|{s}|") if self.magnitude else (lambda s: s)
-        return rel.join(wrap(k) for k in self.keys)
-
-    def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the smallest gap in the stated order.
-
-        Parameters
-        ----------
-        measured : mapping of str to float
-            Flat measured values by dotted key.
-
-        Returns
-        -------
-        Verdict
-        """
-        vals = [_num(measured, k) for k in self.keys]
-        if self.magnitude:
-            vals = [abs(v) for v in vals]
-        sign = 1.0 if self.descending else -1.0
-        gaps = [sign * (a - b) for a, b in itertools.pairwise(vals)]
-        gap = min(gaps) if all(math.isfinite(g) for g in gaps) else math.nan
-        bars = "|" if self.magnitude else ""
-        parts = [f"{bars}{n}{bars} {_fmt(v)}" for n, v in zip(self._names(), vals, strict=True)]
-        text = parts[0]
-        for (a, b), p in zip(itertools.pairwise(vals), parts[1:], strict=True):
-            rel = ">" if a > b else "<" if a < b else "=" if a == b else "?"
-            text += f" {rel} {p}"
-        return Verdict(bool(gap > 0), gap, text)
-
-
-@dataclass(frozen=True)
-class Least:
-    """One measured value below every other one (``key < min(others)``).
-
-    Attributes
-    ----------
-    key : str
-        The value stated to be lowest.
-    others : tuple of str
-        The values it must be below.
-    """
-
-    key: str
-    others: tuple[str, ...]
-
-    kind = "lowest"
-
-    def reads(self) -> tuple[str, ...]:
-        """The measured keys it reads."""
-        return (self.key, *self.others)
-
-    def describe(self) -> str:
-        """The criterion in one line (``"a < min(b, c)"``)."""
-        return f"{self.key} < min({', '.join(self.others)})"
-
-    def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is ``min(others) - key``.
-
-        Parameters
-        ----------
-        measured : mapping of str to float
-            Flat measured values by dotted key.
-
-        Returns
-        -------
-        Verdict
-        """
-        v = _num(measured, self.key)
-        o = [_num(measured, k) for k in self.others]
-        gap = min(o) - v if all(math.isfinite(x) for x in (v, *o)) else math.nan
-        text = f"{_label(self.key)} {_fmt(v)}; " + ", ".join(
-            f"{_label(k)} {_fmt(x)}" for k, x in zip(self.others, o, strict=True)
-        )
-        return Verdict(bool(gap > 0), gap, text)
-
-
-@dataclass(frozen=True)
-class Within:
-    """A measured value equal to a printed number within a tolerance.
-
-    Attributes
-    ----------
-    key : str
-        The measured key.
-    value : float
-        The paper's number.
-    tolerance : float
-        The largest accepted ``|measured - value|``, in the same unit; by default half a
-        unit of the last digit the paper prints (:meth:`printed`).
-    """
-
-    key: str
-    value: float
-    tolerance: float
-
-    kind = "value"
-
-    @classmethod
-    def printed(cls, key: str, text: str) -> Within:
-        """The criterion for a number as printed: its value, and half its last digit.
-
-        ``Within.printed(k, "11.20")`` is ``Within(k, 11.2, 0.005)``.
-
-        Parameters
-        ----------
-        key : str
-            The measured key.
-        text : str
-            The number as the paper prints it (``"-2.76"``, ``"0.958"``, ``"12"``).
-
-        Returns
-        -------
-        Within
-        """
-        decimals = len(text.split(".", 1)[1]) if "." in text else 0
-        return cls(key, float(text), 0.5 * 10.0**-decimals)
-
-    def reads(self) -> tuple[str, ...]:
-        """The measured keys it reads."""
-        return (self.key,)
-
-    def describe(self) -> str:
-        """The criterion in one line (``"k = 40.93 +- 0.005"``)."""
-        return f"{self.key} = {self.value:g} +- {self.tolerance:g}"
-
-    def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the measured value.
-
-        Parameters
-        ----------
-        measured : mapping of str to float
-            Flat measured values by dotted key.
-
-        Returns
-        -------
-        Verdict
-        """
-        v = _num(measured, self.key)
-        return Verdict(bool(abs(v - self.value) <= self.tolerance), v, _fmt(v))
-
-
-@dataclass(frozen=True)
-class PBound:
-    """Every p value below a bound (``below=True``: significant) or above it (similar).
-
-    Attributes
-    ----------
-    keys : tuple of str
-        The measured p values.
-    bound : float
-        The paper's bound (0.001, 0.05).
-    below : bool
-        ``p < bound`` for every key (True) or ``p > bound``.
-    """
-
-    keys: tuple[str, ...]
-    bound: float
-    below: bool = True
-
-    kind = "p-bound"
-
-    def reads(self) -> tuple[str, ...]:
-        """The measured keys it reads."""
-        return self.keys
-
-    def describe(self) -> str:
-        """The criterion in one line (``"p(a), p(b) < 0.05"``)."""
-        return f"{', '.join(self.keys)} {'<' if self.below else '>'} {self.bound:g}"
-
-    def judge(self, measured: Mapping[str, float]) -> Verdict:
-        """The verdict on ``measured``: its number is the p value nearest the bound.
-
-        Parameters
-        ----------
-        measured : mapping of str to float
-            Flat measured values by dotted key.
-
-        Returns
-        -------
-        Verdict
-        """
-        ps = [_num(measured, k) for k in self.keys]
-        if not all(math.isfinite(p) for p in ps):
-            worst = math.nan
-        else:
-            worst = max(ps) if self.below else min(ps)
-        holds = bool(worst < self.bound) if self.below else bool(worst > self.bound)
-        text = ", ".join(f"p {_fmt(p)}" for p in ps)
-        return Verdict(holds, worst, text)
-
-
-#: Any criterion.
-Criterion = Sign | Order | Least | Within | PBound
+#: The reading of the rows of claims that do not depend on the model reading.
+INDEPENDENT = "any"
 
 
 @dataclass(frozen=True)
@@ -388,6 +91,9 @@ class Claim:
         The paper's number when there is one (NaN otherwise).
     reading : str
         How soie reads the sentence where the words leave a choice ("" when they do not).
+    by_design : str
+        Why the claim's outcome follows from the experiment's design, in one line ("" when
+        it does not): such a claim's verdict is ``by_design``, never a finding.
     """
 
     key: str
@@ -398,6 +104,7 @@ class Claim:
     sentence: str
     paper_value: float = math.nan
     reading: str = ""
+    by_design: str = ""
 
     @property
     def experiment(self) -> str:
@@ -435,19 +142,24 @@ def retarget(
         crit,
         **({"key": move(crit.key)} if "key" in names else {}),
         **({"keys": tuple(move(k) for k in crit.keys)} if "keys" in names else {}),
+        **({"others": tuple(move(k) for k in crit.others)} if "others" in names else {}),
+        **({"effects": tuple(move(k) for k in crit.effects)} if "effects" in names else {}),
     )
     return dataclasses.replace(claim, key=key, title=title, reading=reading, criterion=crit)
 
 
-def evaluate(claim: Claim | Criterion, measured: Mapping[str, float]) -> Verdict:
+def evaluate(claim: Claim | Criterion, measured: Mapping[str, Any]) -> Verdict:
     """Judge one claim (or a bare criterion) on a dict of measured values.
+
+    A claim marked :attr:`Claim.by_design` keeps its measurement and contrast and gets the
+    verdict ``by_design``, its reason as the note.
 
     Parameters
     ----------
     claim : Claim or criterion
         What to judge.
-    measured : mapping of str to float
-        Flat measured values by dotted key.
+    measured : mapping of str to float or array
+        Flat measured values by dotted key (see :mod:`soie.criteria`).
 
     Returns
     -------
@@ -459,110 +171,167 @@ def evaluate(claim: Claim | Criterion, measured: Mapping[str, float]) -> Verdict
         If a key the criterion reads is not in ``measured``.
     """
     criterion = claim.criterion if isinstance(claim, Claim) else claim
-    return criterion.judge(measured)
+    v = criterion.judge(measured)
+    if isinstance(claim, Claim) and claim.by_design:
+        return dataclasses.replace(v, verdict="by_design", note=claim.by_design)
+    return v
 
 
-def verdict_word(holds: bool | None) -> str:
-    """``"holds"``, ``"fails"`` or ``"not modelled"``: the only place the words are written.
+_WORDS = {
+    "held": "holds",
+    "failed": "fails",
+    "unresolved": "unresolved",
+    "by_design": "by design",
+    "not_testable": "not testable",
+    "not_modelled": "not modelled",
+}
+_MARKS = {
+    "held": "✓",
+    "failed": "✗",
+    "unresolved": "?",
+    "by_design": "◇",
+    "not_testable": "∅",
+    "not_modelled": "–",
+}
+
+
+def _name(verdict: bool | str | None) -> str:
+    if verdict is None:
+        return "not_modelled"
+    if isinstance(verdict, bool):
+        return "held" if verdict else "failed"
+    if verdict not in VERDICTS:
+        raise ValueError(f"unknown verdict {verdict!r}: one of {', '.join(VERDICTS)}")
+    return verdict
+
+
+def verdict_word(verdict: bool | str | None) -> str:
+    """The verdict in words (``"holds"``, ``"fails"``, ``"unresolved"``, ``"by design"``, ...).
+
+    The only place the words are written.
 
     Parameters
     ----------
-    holds : bool or None
-        ``Verdict.holds``; None where the reading does not model the experiment.
+    verdict : str, bool or None
+        One of :data:`~soie.criteria.VERDICTS`; or ``Verdict.holds`` (True: held, False:
+        failed, None: not modelled), as before the six verdicts.
 
     Returns
     -------
     str
     """
-    return "not modelled" if holds is None else "holds" if holds else "fails"
+    return _WORDS[_name(verdict)]
 
 
-def verdict_mark(holds: bool | None) -> str:
-    """``"✓"``, ``"✗"`` or ``"–"`` (not modelled): the mark of a verdict in tables.
+def verdict_mark(verdict: bool | str | None) -> str:
+    """The mark of a verdict in tables: ✓ held, ✗ failed, ? unresolved, ◇ by design,
+    ∅ not testable, – not modelled.
 
     Parameters
     ----------
-    holds : bool or None
-        ``Verdict.holds``; None where the reading does not model the experiment.
+    verdict : str, bool or None
+        As :func:`verdict_word`.
 
     Returns
     -------
     str
     """
-    return "–" if holds is None else "✓" if holds else "✗"
+    return _MARKS[_name(verdict)]
 
 
 def evaluate_cases(
     claims: Iterable[Claim],
-    cases: Mapping[tuple[str, str], Mapping[str, float]],
+    cases: Mapping[tuple[str, str], Mapping[str, Any]],
     *,
     unmodelled: Iterable[tuple[str, str]] = (),
+    independent: Iterable[str] = (),
 ) -> list[dict[str, Any]]:
-    """Judge every claim in every case whose measurement has all its keys.
+    """Judge every claim per reading, under the default choices and under each variant.
 
-    A case is ``(reading, variant)``: the model reading that chose the impedance and the
-    experiment variant (``"hand"`` / ``"no_hand"`` for the robot-robot experiment; ``""``
-    where there is none). A claim is judged in each case whose dict has every key it reads;
-    each reading must give it at least one case, unless ``(reading, experiment)`` is in
-    ``unmodelled``: then its one row has ``holds`` None and ``measured_text``
-    ``"not modelled"`` (neither held nor failed).
+    A case is ``(reading, variant)``: the model reading and a variant of the modelling
+    choices (``""``: the defaults; ``"no_hand"``, ``"markov"``, ... each one choice
+    changed). Each reading's default case must have every key a claim reads; a variant
+    case judges the claims whose keys it has (the experiments the choice applies to). A
+    claim is **robust** when its verdict is the same in every case that judges it;
+    ``depends_on`` lists the variants whose verdict differs from the default.
+
+    ``(reading, experiment)`` pairs in ``unmodelled`` give one row ``not_modelled``. A
+    claim whose experiment is in ``independent`` does not depend on the reading: it is
+    judged once, in the cases of the reading :data:`INDEPENDENT`, and its row has that
+    reading.
 
     Parameters
     ----------
     claims : iterable of Claim
         What to judge.
-    cases : mapping of (str, str) to mapping of str to float
+    cases : mapping of (str, str) to mapping
         The measured values of each case.
     unmodelled : iterable of (str, str)
         ``(reading, experiment)`` pairs that the reading does not model.
+    independent : iterable of str
+        Experiments that do not depend on the reading.
 
     Returns
     -------
     list of dict
-        One row per (claim, case) in claim order, then case order: ``claim``, ``title``,
-        ``experiment``, ``reading``, ``variant``, ``measured``, ``measured_text``,
-        ``paper``, ``paper_value``, ``holds``, ``criterion``, ``kind``, ``source``.
+        One row per (claim, reading) in claim order, then reading order: ``claim``,
+        ``title``, ``experiment``, ``reading``, ``measured``, ``measured_text``,
+        ``paper``, ``paper_value``, ``verdict``, ``holds`` (True held, False failed, None
+        otherwise), ``contrast``, ``contrast_se``, ``robust``, ``depends_on`` (list),
+        ``verdicts`` (``{variant: verdict}``, the default under ``""``), ``note``,
+        ``criterion``, ``kind``, ``source``.
 
     Raises
     ------
     KeyError
-        If, for some reading, no case has every key a claim reads (naming the claim and the
-        keys missing from that reading's cases).
+        If a reading's default case lacks a key a claim reads (naming both).
     """
     readings = list(dict.fromkeys(r for r, _ in cases))
     skip = set(unmodelled)
+    alone = set(independent)
     rows: list[dict[str, Any]] = []
     for claim in claims:
-        for reading in readings:
-            mine = [(v, m) for (r, v), m in cases.items() if r == reading]
-            hit = [(v, m) for v, m in mine if all(k in m for k in claim.keys)]
+        mine = [INDEPENDENT] if claim.experiment in alone else readings
+        for reading in (r for r in mine if r != INDEPENDENT or claim.experiment in alone):
             if (reading, claim.experiment) in skip:
-                rows.append(_row(claim, reading, "", Verdict(False, math.nan, "not modelled")))
-                rows[-1]["holds"] = None
+                v = Verdict(None, math.nan, "not modelled", "not_modelled")
+                rows.append(_row(claim, reading, v, {"": v.verdict}))
                 continue
-            if not hit:
-                have = set().union(*(set(m) for _, m in mine)) if mine else set()
-                missing = [k for k in claim.keys if k not in have]
+            default = cases.get((reading, ""))
+            missing = [k for k in claim.keys if default is None or k not in default]
+            if default is None or missing:
                 raise KeyError(
-                    f"claim {claim.key!r}: reading {reading!r} has no case with "
-                    f"{', '.join(missing) or 'all its keys together'}"
+                    f"claim {claim.key!r}: reading {reading!r} has no default case with "
+                    f"{', '.join(missing) or 'all its keys'}"
                 )
-            rows += [_row(claim, reading, v, evaluate(claim, m)) for v, m in hit]
+            v0 = evaluate(claim, default)
+            verdicts = {"": v0.verdict}
+            for (r, variant), m in cases.items():
+                if r == reading and variant and all(k in m for k in claim.keys):
+                    verdicts[variant] = evaluate(claim, m).verdict
+            rows.append(_row(claim, reading, v0, verdicts))
     return rows
 
 
-def _row(claim: Claim, reading: str, variant: str, v: Verdict) -> dict[str, Any]:
+def _row(claim: Claim, reading: str, v: Verdict, verdicts: dict[str, str]) -> dict[str, Any]:
+    depends = [k for k, w in verdicts.items() if k and w != v.verdict]
     return {
         "claim": claim.key,
         "title": claim.title,
         "experiment": claim.experiment,
         "reading": reading,
-        "variant": variant,
         "measured": v.measured,
         "measured_text": v.text,
         "paper": claim.paper,
         "paper_value": claim.paper_value,
+        "verdict": v.verdict,
         "holds": v.holds,
+        "contrast": v.contrast,
+        "contrast_se": v.contrast_se,
+        "robust": not depends,
+        "depends_on": depends,
+        "verdicts": verdicts,
+        "note": v.note,
         "criterion": claim.criterion.describe(),
         "kind": claim.criterion.kind,
         "source": claim.source,
@@ -570,30 +339,37 @@ def _row(claim: Claim, reading: str, variant: str, v: Verdict) -> dict[str, Any]
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Claims held and failed per reading, and per variant within it.
+    """Each claim counted once per reading, by verdict; held only when robust.
 
     Parameters
     ----------
     rows : sequence of mapping
-        Rows of :func:`evaluate_cases`.
+        Rows of :func:`evaluate_cases` (``verdict``, ``robust``; rows of an older table
+        with only ``holds`` count True as held, False as failed, None as not modelled).
 
     Returns
     -------
     dict
-        ``{reading: {"held", "failed", "not_modelled", "variants": {variant: {...}}}}``
-        (counts of rows) where a variant counts its own rows and the rows without a variant
-        (``""``), so each variant's counts cover every claim once.
+        ``{reading: {"claims", "held", "held_not_robust", "failed", "unresolved",
+        "by_design", "not_testable", "not_modelled", "not_robust"}}``: counts of claims,
+        where ``held`` counts the robust held claims and ``held_not_robust`` the others;
+        ``not_robust`` lists the claims whose verdict depends on a modelling choice. The
+        reading-independent claims are under :data:`INDEPENDENT`.
     """
-
-    def count(sel: list[Mapping[str, Any]]) -> dict[str, int]:
-        judged = [r["holds"] for r in sel if r["holds"] is not None]
-        held = sum(bool(h) for h in judged)
-        return {"held": held, "failed": len(judged) - held, "not_modelled": len(sel) - len(judged)}
-
     out: dict[str, dict[str, Any]] = {}
     for reading in dict.fromkeys(str(r["reading"]) for r in rows):
-        mine = [r for r in rows if r["reading"] == reading]
-        variants = [v for v in dict.fromkeys(str(r["variant"]) for r in mine) if v]
-        per = {v: count([r for r in mine if r["variant"] in ("", v)]) for v in variants}
-        out[reading] = {**count(mine), "variants": per}
+        mine = [r for r in rows if str(r["reading"]) == reading]
+        counts: dict[str, Any] = {"claims": len(mine), "held_not_robust": 0}
+        counts.update({v: 0 for v in VERDICTS})
+        counts["not_robust"] = []
+        for r in mine:
+            word = _name(r["verdict"]) if r.get("verdict") else _name(r.get("holds"))
+            robust = bool(r.get("robust", True))
+            if word == "held" and not robust:
+                counts["held_not_robust"] += 1
+            else:
+                counts[word] += 1
+            if not robust:
+                counts["not_robust"].append(str(r["claim"]))
+        out[reading] = counts
     return out

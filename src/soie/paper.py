@@ -12,7 +12,7 @@ from its LaTeX source with the markup written out: math as plain text (``$r=0.89
 ``r=0.89``), ``\\ref`` as the figure number (``f:rr`` is Fig. 2, ``f:hrperformance``
 Fig. 4), citations as ``[key]``, LaTeX comments left out, typos kept.
 
-Keys are dotted names, ``<experiment>.<measure>[.<controller or condition>]``:
+The entry classes are :mod:`soie.paper_entries`'s, re-exported here. Keys are dotted names, ``<experiment>.<measure>[.<controller or condition>]``:
 :func:`values` gives the entries under a prefix as a dict in the paper's order (the
 layout the experiments' summaries use). Every result soie can measure is also a
 :class:`~soie.claims.Claim` in :data:`CLAIMS`: the sentence, the figure, and the criterion
@@ -29,7 +29,7 @@ from types import MappingProxyType
 from typing import TypeVar
 
 from soie._errors import InputError
-from soie._paper_entries import PaperStatement, PaperValue
+from soie.paper_entries import PaperStatement, PaperValue
 from soie._sentences import (
     HH,
     HH_BOTH,
@@ -53,9 +53,6 @@ from soie._sentences import (
     STIFF,
 )
 from soie.claims import Claim, Least, Order, PBound, Sign, Within, retarget
-
-# Defined in a private module, documented (and cross-referenced) here.
-PaperValue.__module__ = PaperStatement.__module__ = __name__
 
 __all__ = [
     "CLAIMS",
@@ -245,6 +242,7 @@ _CLAIMS: tuple[Claim, ...] = (
         "low < SOIE < high",
         _F2B,
         RR_TTEST,
+        by_design="constant low / high are the least / largest lambda of the same map SOIE uses",
     ),
     Claim(
         "robot_robot.error_lowest",
@@ -467,6 +465,7 @@ _CLAIMS: tuple[Claim, ...] = (
         _F4A,
         HR_SHARP_SIMILAR,
         reading="the human error and effort in SN and SS; " + _HOLM,
+        by_design="HIC is SOIE's SN impedance: in SN the two controllers are one",
     ),
 )
 

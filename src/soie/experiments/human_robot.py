@@ -13,7 +13,10 @@ Robot
     (Table I). **SOIE** uses lambda* of that condition (paper defaults, one-agent model);
     **HIC** a constant high impedance: SN's SOIE stiffness (``hic="sn"``, default: the
     paper's HIC equals SN's 40.93 Nm/rad) or the largest stiffness of the 0-7 x 0-7 deg
-    impedance map (``hic="map_max"``).
+    impedance map (``hic="map_max"``). Under the ``dyad`` reading the robot's lambda is
+    that of its fixed point with the modelled human
+    (:class:`~soie.experiments.human_partner.HumanPartner`: the participant's relaxed
+    wrist, effort weight and motor noise), not with a copy of itself.
 
 The run
     :func:`run_human_robot` draws the cohort, schedules it, calibrates every participant
@@ -28,6 +31,7 @@ The run
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -40,6 +44,7 @@ import pandas as pd
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
 from soie.experiments.human_analysis import HumanRobotAnalysis, analyse
+from soie.experiments.human_partner import partner_fixed_point
 from soie.experiments.human_robot_sim import HumanRobotSettings, TrialBatch, simulate_trials
 from soie.experiments.human_robot_summary import summarise
 from soie.experiments.participant import SimulatedParticipant
@@ -79,19 +84,31 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
     -------
     pandas.DataFrame
         ``controller``, ``condition``, ``own_bias_deg``, ``partner_bias_deg``, ``lambda``,
-        ``stiffness_Nm_per_rad``, ``damping_Nms_per_rad``, ``at_bound``.
+        ``stiffness_Nm_per_rad``, ``damping_Nms_per_rad``, ``at_bound``, and under the
+        ``dyad`` reading the modelled human's ``partner_lambda`` at the fixed point and
+        whether it is ``degenerate``
+        (:func:`~soie.experiments.human_partner.partner_fixed_point`; NaN and False under
+        the one-agent readings, which model no partner lambda).
     """
     s = HumanRobotSettings() if settings is None else settings
     rows = []
     soie: dict[str, Any] = {}
+    partner: dict[str, Any] = {}
+    lo, hi = s.soie.cost.lambda_min, s.soie.cost.lambda_max
     for cond in CONDITIONS:
-        own, partner = HUMAN_ROBOT_CONDITIONS[cond]
-        r = optimal_impedance(
-            s.soie.with_(own_bias_deg=own, partner_bias_deg=partner), reading=s.reading
-        )
-        soie[cond] = (own, partner, r)
+        own, mu = HUMAN_ROBOT_CONDITIONS[cond]
+        if s.reading == "dyad":
+            fp = partner_fixed_point(cond, robot=s.soie)
+            partner[cond] = fp
+            bound = fp.robot_lambda <= lo or fp.robot_lambda >= hi
+            soie[cond] = (own, mu, fp.robot_lambda, bound)
+        else:
+            r = optimal_impedance(
+                s.soie.with_(own_bias_deg=own, partner_bias_deg=mu), reading=s.reading
+            )
+            soie[cond] = (own, mu, r.lambda_, r.at_bound)
     if s.hic == "sn":
-        hic_lambda = soie["SN"][2].lambda_
+        hic_lambda = soie["SN"][2]
     else:
         from soie.impedance_map import impedance_map
 
@@ -99,19 +116,22 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
         hic_lambda = impedance_map(grid, grid, s.soie, reading=s.reading).lambda_max
     rho = s.soie.agent.rho_s
     for cond in CONDITIONS:
-        own, partner, r = soie[cond]
-        for ctrl, lam, bound in (("SOIE", r.lambda_, r.at_bound), ("HIC", hic_lambda, False)):
+        own, mu, lam_soie, at_bound = soie[cond]
+        fp = partner.get(cond)
+        for ctrl, lam, bound in (("SOIE", lam_soie, at_bound), ("HIC", hic_lambda, False)):
             k = lam * DEG_PER_RAD
             rows.append(
                 {
                     "controller": ctrl,
                     "condition": cond,
                     "own_bias_deg": own,
-                    "partner_bias_deg": partner,
+                    "partner_bias_deg": mu,
                     "lambda": lam,
                     "stiffness_Nm_per_rad": k,
                     "damping_Nms_per_rad": rho * k,
                     "at_bound": bool(bound),
+                    "partner_lambda": math.nan if fp is None else fp.partner_lambda,
+                    "degenerate": False if fp is None else fp.degenerate,
                 }
             )
     return pd.DataFrame(rows)

@@ -1,4 +1,8 @@
-"""The two kinds of entry of :mod:`soie.paper`: a printed number and a result in words."""
+"""The two kinds of entry of :mod:`soie.paper`: a printed number and a result in words.
+
+:mod:`soie.paper` holds the entries (:data:`soie.paper.VALUES`, :data:`soie.paper.STATEMENTS`)
+and re-exports both classes; the criteria of its claims are :mod:`soie.criteria`.
+"""
 
 from __future__ import annotations
 
