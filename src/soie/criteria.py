@@ -8,6 +8,10 @@ Beside a key ``k`` the dict may carry:
 
 - ``k:se`` (or ``k_se``): the standard error of ``k``, in its unit (a deterministic output's
   uncertainty from its fitted inputs; an experiment's SE where no units are given);
+- ``k:dirs``: for a deterministic output, its change (half the central difference) when
+  each fitted input is moved by its spread, one entry per input: its SE is their norm, and
+  two outputs moved by the same inputs are paired (the SE of a gap is the norm of the
+  differences);
 - ``k:resolution``: the smallest gap the measure resolves, in its unit (one sample of a
   delay; the solver's tolerance of a deterministic output); a gap below it is not counted;
 - ``k:floor``: the smallest p value the design can give (``PBound`` only);
@@ -153,7 +157,15 @@ def standard_error(measured: Measured, key: str) -> float:
         In the unit of the value.
     """
     a = _units(measured, key)
-    return _se_units(a) if a is not None else _extra(measured, key, "se")
+    if a is not None:
+        return _se_units(a)
+    d = _dirs(measured, key)
+    return float(np.sqrt(np.sum(d * d))) if d is not None else _extra(measured, key, "se")
+
+
+def _dirs(measured: Measured, key: str) -> np.ndarray | None:
+    v = measured.get(f"{key}:dirs")
+    return None if v is None else np.asarray(v, dtype=float)
 
 
 def _resolution(measured: Measured, *keys: str) -> float:
@@ -179,6 +191,9 @@ def _gap(measured: Measured, a: str, b: str, sign: float, magnitude: bool) -> tu
     ua, ub = _units(measured, a), _units(measured, b)
     if ua is not None and ub is not None and ua.size == ub.size:
         return gap, _se_units(sign * (sa * ua - sb * ub))
+    da, db = _dirs(measured, a), _dirs(measured, b)
+    if da is not None and db is not None and da.size == db.size:
+        return gap, float(np.sqrt(np.sum((sa * da - sb * db) ** 2)))
     ea, eb = standard_error(measured, a), standard_error(measured, b)
     return gap, math.hypot(ea, eb)
 
@@ -285,7 +300,10 @@ def _gaps_verdict(
 ) -> tuple[str, str, float, float]:
     """The verdict of a set of gaps ``sign * (a - b)``: each must clear its own 2 SE."""
     gaps = [_gap(measured, a, b, sign, magnitude) for a, b in pairs]
-    outs = [gap_verdict(g, s, _resolution(measured, a, b)) for (g, s), (a, b) in zip(gaps, pairs)]
+    outs = [
+        gap_verdict(g, s, _resolution(measured, a, b))
+        for (g, s), (a, b) in zip(gaps, pairs, strict=True)
+    ]
     word, note = _combine(outs)
     finite = [(g, s) for g, s in gaps if math.isfinite(g)]
     if len(finite) < len(gaps):

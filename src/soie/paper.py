@@ -12,7 +12,8 @@ from its LaTeX source with the markup written out: math as plain text (``$r=0.89
 ``r=0.89``), ``\\ref`` as the figure number (``f:rr`` is Fig. 2, ``f:hrperformance``
 Fig. 4), citations as ``[key]``, LaTeX comments left out, typos kept.
 
-The entry classes are :mod:`soie.paper_entries`'s, re-exported here. Keys are dotted names, ``<experiment>.<measure>[.<controller or condition>]``:
+The entry classes are :mod:`soie.paper_entries`'s, re-exported here. Keys are dotted
+names, ``<experiment>.<measure>[.<controller or condition>]``:
 :func:`values` gives the entries under a prefix as a dict in the paper's order (the
 layout the experiments' summaries use). Every result soie can measure is also a
 :class:`~soie.claims.Claim` in :data:`CLAIMS`: the sentence, the figure, and the criterion
@@ -29,7 +30,6 @@ from types import MappingProxyType
 from typing import TypeVar
 
 from soie._errors import InputError
-from soie.paper_entries import PaperStatement, PaperValue
 from soie._sentences import (
     HH,
     HH_BOTH,
@@ -53,6 +53,7 @@ from soie._sentences import (
     STIFF,
 )
 from soie.claims import Claim, Least, Order, PBound, Sign, Within, retarget
+from soie.paper_entries import PaperStatement, PaperValue
 
 __all__ = [
     "CLAIMS",

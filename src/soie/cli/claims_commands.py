@@ -10,7 +10,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.cli._flags import nonneg_int, print_json
 
-__all__ = ["claims_command", "register"]
+__all__ = ["claims_command", "register", "summary_line"]
 
 
 def register(sub: Any) -> None:
@@ -21,9 +21,11 @@ def register(sub: Any) -> None:
         "claims",
         help="judge every claim of the paper per model reading (claims.csv, claims_matrix.png)",
         description=(
-            "Runs the SOIE map, the robot-robot experiment (with and without the relaxed hand), "
-            "the human-human prediction and the human-robot experiment under each model "
-            "reading, and judges every claim of soie.paper.CLAIMS. Writes claims.csv, "
+            "Runs the SOIE map, the robot-robot experiment, the human-human prediction and "
+            "pairs, and the human-robot experiment under each model reading and each "
+            "robustness variant (no hand; motor noise half and double; markov haptics), and "
+            "judges every claim of soie.paper.CLAIMS: held, failed, unresolved, by design, "
+            "not testable or not modelled (docs/claims.md). Writes claims.csv, "
             "claims.parquet, claims_matrix.png, measured.json and claims.json to DIR. "
             "With --from CSV it reads a claims table instead of running."
         ),
@@ -32,7 +34,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="smaller designs through the same code paths (<= 3 min)",
+        help="smaller designs through the same code paths",
     )
     p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="seed (default 0)")
     p.add_argument(
@@ -46,10 +48,10 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--variant",
         nargs="+",
-        choices=list(VARIANTS),
+        choices=[*VARIANTS, "none"],
         default=None,
         metavar="NAME",
-        help=f"robot-robot variants (default: {' and '.join(VARIANTS)})",
+        help=f"robustness variants (default: all of {', '.join(VARIANTS)}; 'none': defaults only)",
     )
     p.add_argument(
         "--from",
@@ -75,6 +77,31 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the rows and summary as JSON")
     p.set_defaults(handler=claims_command)
+
+
+def _variants(chosen: list[str] | None, known: Any) -> tuple[str, ...]:
+    if not chosen:
+        return tuple(known)
+    if "none" in chosen:
+        if len(chosen) > 1:
+            raise InputError("--variant none cannot be given with other variants")
+        return ()
+    return tuple(dict.fromkeys(chosen))
+
+
+def summary_line(reading: str, counts: Any) -> str:
+    """One line per reading: robust held / failed / unresolved / by design / not testable."""
+    from soie.claims import INDEPENDENT
+
+    name = "reading-independent" if reading == INDEPENDENT else reading
+    extra = f", {counts['not_modelled']} not modelled" if counts.get("not_modelled") else ""
+    shaky = counts.get("held_not_robust", 0)
+    return (
+        f"{name}: {counts['held']} held (robust), {counts['failed']} failed, "
+        f"{counts['unresolved']} unresolved, {counts['by_design']} by design, "
+        f"{counts['not_testable']} not testable{extra}"
+        + (f"; {shaky} held but not robust" if shaky else "")
+    )
 
 
 def _say(label: str) -> None:
@@ -104,7 +131,7 @@ def claims_command(args: argparse.Namespace) -> int:
             reading_names=args.reading,
             quick=args.quick,
             seed=args.seed,
-            variants=tuple(args.variant or VARIANTS),
+            variants=_variants(args.variant, VARIANTS),
             progress=None if args.json else _say,
         )
         result.save(out, figure=matrix_figure(result.table))
@@ -117,11 +144,7 @@ def claims_command(args: argparse.Namespace) -> int:
     if args.json:
         print_json(payload)
         return 0
-    lines = [
-        f"{r}: {s['held']} held, {s['failed']} failed, {s['not_modelled']} not modelled"
-        + "".join(f"; {v}: {c['held']}/{c['held'] + c['failed']}" for v, c in s["variants"].items())
-        for r, s in summary.items()
-    ]
+    lines = [summary_line(r, s) for r, s in summary.items()]
     if args.out is not None and args.from_table is None:
         lines.append(f"wrote {Path(args.out) / 'claims.csv'} and claims_matrix.png")
     sys.stdout.write("\n".join(lines) + "\n")

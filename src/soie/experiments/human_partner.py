@@ -141,6 +141,7 @@ def partner_fixed_point(
     *,
     robot: SOIEParams | None = None,
     partner: HumanPartner | None = None,
+    biases_deg: tuple[float, float] | None = None,
 ) -> PartnerFixedPoint:
     """The robot's and the human's lambdas at their fixed point in one human-robot condition.
 
@@ -152,6 +153,8 @@ def partner_fixed_point(
         The robot's model (paper defaults: Table I, no motor noise).
     partner : HumanPartner, optional
         The human (defaults: Table I / SPEC).
+    biases_deg : (float, float), optional
+        (robot bias, human bias), deg, in place of the condition's (to move a fitted bias).
 
     Returns
     -------
@@ -159,7 +162,7 @@ def partner_fixed_point(
     """
     r = paper_defaults() if robot is None else robot
     h = HumanPartner() if partner is None else partner
-    own, mu = HUMAN_ROBOT_CONDITIONS[condition]
+    own, mu = HUMAN_ROBOT_CONDITIONS[condition] if biases_deg is None else biases_deg
     params = r.with_(own_bias_deg=own, partner_bias_deg=mu)
     fp = fixed_points(h.dyad(params), [own], [mu])
     lam_r, lam_h = float(fp.lam[0, 0]), float(fp.lam[0, 1])

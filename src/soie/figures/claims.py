@@ -13,16 +13,22 @@ import pandas as pd
 
 from soie._io import pyplot
 
-__all__ = ["cell_label", "matrix_figure"]
+__all__ = ["COLOURS", "cell_label", "matrix_figure"]
 
-_HOLDS = "#4caf50"
-_FAILS = "#e57373"
-_NONE = "#d0d0d0"
-_VARIANT_LABEL = {"hand": "hand", "no_hand": "no hand"}
+#: Colour of each verdict's cells (the mark, :func:`soie.claims.verdict_mark`, tells them
+#: apart without colour).
+COLOURS: dict[str, str] = {
+    "held": "#4caf50",
+    "failed": "#e57373",
+    "unresolved": "#ffd54f",
+    "by_design": "#90caf9",
+    "not_testable": "#ce93d8",
+    "not_modelled": "#d0d0d0",
+}
 
 
-def cell_label(kind: str, measured: float) -> str:
-    """The text of one cell: the number the verdict rests on.
+def cell_label(kind: str, measured: float, contrast: float = math.nan, se: float = math.nan) -> str:
+    """The text of one cell: the number the verdict rests on, and the contrast ± SE.
 
     Parameters
     ----------
@@ -31,82 +37,110 @@ def cell_label(kind: str, measured: float) -> str:
         ``"p-bound"``).
     measured : float
         The verdict's number: the value, the smallest gap of an order, or the p value.
+    contrast, se : float
+        The contrast in the claim's direction and its SE (left out when NaN).
 
     Returns
     -------
     str
-        ``"0.141"``, ``"gap 0.116"``, ``"p 0.002"`` (``"nan"`` when not finite).
+        ``"0.141"``, ``"gap 0.116"``, ``"p 0.002"`` (``"nan"`` when not finite), then
+        ``" (0.12 ± 0.03)"``.
     """
     if not math.isfinite(measured):
-        return "nan"
-    text = f"{measured:.4g}"
-    if kind in ("ordering", "lowest"):
-        return f"gap {text}"
-    if kind == "p-bound":
-        return f"p {text}"
+        text = "nan"
+    else:
+        text = f"{measured:.4g}"
+        if kind in ("ordering", "lowest"):
+            text = f"gap {text}"
+        elif kind == "p-bound":
+            text = f"p {text}"
+    if math.isfinite(contrast) and math.isfinite(se) and kind != "p-bound":
+        text += f" ({contrast:.3g} ± {se:.2g})"
     return text
 
 
 def matrix_figure(table: pd.DataFrame, *, title: str | None = None) -> Any:
-    """Claims (rows) x readings (columns), each cell coloured holds / fails.
+    """Claims (rows) x readings (columns), each cell marked and coloured by its verdict.
 
-    A robot-robot claim has one row per variant (``[hand]``, ``[no hand]``). Each cell
-    shows :func:`cell_label` of its measured value; green holds, red fails, grey where the
-    reading does not model the experiment.
+    Each cell shows the verdict's mark, :func:`cell_label` of its numbers, and a ``*``
+    where the verdict is not robust; a legend names the six verdicts. The
+    reading-independent claims have one column of their own.
 
     Parameters
     ----------
     table : pandas.DataFrame
-        The claims table (columns ``claim``, ``title``, ``reading``, ``variant``,
-        ``measured``, ``kind``, ``holds``).
+        The claims table (columns ``claim``, ``title``, ``reading``, ``verdict``,
+        ``measured``, ``contrast``, ``contrast_se``, ``robust``, ``kind``).
     title : str, optional
-        Figure title (default: the held counts per reading).
+        Figure title (default: the robust held counts per reading).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    plt = pyplot()
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Patch, Rectangle
 
+    from soie.claims import INDEPENDENT, VERDICTS, summarise, verdict_mark, verdict_word
+
+    plt = pyplot()
     readings = list(dict.fromkeys(table["reading"]))
-    rows = list(dict.fromkeys(zip(table["claim"], table["variant"], strict=True)))
+    rows = list(dict.fromkeys(table["claim"]))
     titles = dict(zip(table["claim"], table["title"], strict=False))
-    cells = {
-        (str(r["claim"]), str(r["variant"]), str(r["reading"])): r
-        for r in table.to_dict(orient="records")
-    }
+    cells = {(str(r["claim"]), str(r["reading"])): r for r in table.to_dict(orient="records")}
     n_r, n_c = len(rows), len(readings)
-    fig, ax = plt.subplots(figsize=(4.8 + 1.5 * n_c, 0.9 + 0.24 * n_r))
-    for i, (claim, variant) in enumerate(rows):
+    fig, ax = plt.subplots(figsize=(5.0 + 2.0 * n_c, 1.6 + 0.24 * n_r))
+    for i, claim in enumerate(rows):
         for j, reading in enumerate(readings):
-            cell = cells.get((claim, variant, reading))
+            cell = cells.get((claim, reading))
             if cell is None:
                 continue
-            holds = cell["holds"]
-            colour = _NONE if holds is None else _HOLDS if bool(holds) else _FAILS
-            ax.add_patch(Rectangle((j, i), 1, 1, facecolor=colour, edgecolor="white"))
-            label = (
-                "not modelled"
-                if holds is None
-                else cell_label(str(cell["kind"]), float(cell["measured"]))
+            word = str(cell["verdict"])
+            ax.add_patch(Rectangle((j, i), 1, 1, facecolor=COLOURS[word], edgecolor="white"))
+            if word == "not_modelled":
+                label = "not modelled"
+            else:
+                label = cell_label(
+                    str(cell["kind"]),
+                    float(cell["measured"]),
+                    float(cell.get("contrast", math.nan)),
+                    float(cell.get("contrast_se", math.nan)),
+                )
+            star = "" if bool(cell.get("robust", True)) else " *"
+            ax.text(
+                j + 0.5,
+                i + 0.5,
+                f"{verdict_mark(word)} {label}{star}",
+                ha="center",
+                va="center",
+                fontsize=6,
             )
-            ax.text(j + 0.5, i + 0.5, label, ha="center", va="center", fontsize=7)
     ax.set_xlim(0, n_c)
     ax.set_ylim(n_r, 0)
-    ax.set_xticks([j + 0.5 for j in range(n_c)], readings)
+    names = ["reading-independent" if r == INDEPENDENT else r for r in readings]
+    ax.set_xticks([j + 0.5 for j in range(n_c)], names)
     ax.xaxis.tick_top()
-    labels = [f"{titles[c]} [{_VARIANT_LABEL.get(v, v)}]" if v else str(titles[c]) for c, v in rows]
-    ax.set_yticks([i + 0.5 for i in range(n_r)], labels, fontsize=7)
+    ax.set_yticks([i + 0.5 for i in range(n_r)], [str(titles[c]) for c in rows], fontsize=7)
     ax.tick_params(length=0)
     for side in ax.spines.values():
         side.set_visible(False)
+    handles = [
+        Patch(facecolor=COLOURS[v], label=f"{verdict_mark(v)} {verdict_word(v)}") for v in VERDICTS
+    ]
+    handles.append(Patch(facecolor="white", edgecolor="grey", label="* not robust"))
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.01),
+        ncol=4,
+        fontsize=7,
+        frameon=False,
+    )
     if title is None:
-        parts = []
-        for r, g in table.groupby("reading", sort=False):
-            judged = [bool(h) for h in g["holds"] if h is not None]
-            parts.append(f"{r} {sum(judged)}/{len(judged)}")
-        title = "claims held / judged: " + ", ".join(parts)
+        summary = summarise(table.to_dict(orient="records"))
+        parts = [
+            f"{'independent' if r == INDEPENDENT else r} {c['held']}" for r, c in summary.items()
+        ]
+        title = "robust held claims (contrast ± SE in brackets): " + ", ".join(parts)
     ax.set_title(title, fontsize=9, pad=18)
     fig.tight_layout()
     return fig

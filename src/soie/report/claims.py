@@ -1,26 +1,33 @@
 """``soie claims``: run soie's experiments per model reading and variant, judge every claim.
 
-The measurement step runs the library's experiments and flattens their summaries into one
-dict of measured values per **case** ``(reading, variant)``:
+The measurement step runs the library's experiments and turns each result into the flat
+measured values its claims read, with their units, standard errors, resolutions, floors
+and flags (:mod:`soie.report.claims_measures`), per **case** ``(reading, variant)``:
 
 - ``robot_robot``: :func:`~soie.experiments.robot_robot.run_robot_robot` under the reading
-  (its default disturbance: motor noise :data:`soie.readings.DEFAULT_MOTOR_STD_NM`), once
-  with the experimenter's relaxed hand in handle 2 (variant ``"hand"``) and once without
-  (``"no_hand"``), both with the same map;
-- ``map``: that map's effect sizes (Fig. 2A; :func:`map_summary`);
-- ``human_human``: :func:`~soie.experiments.human_human.run_human_human` (the prediction
-  at Table I's hyper-parameters under the reading, its cocontraction and error patterns);
+  (motor noise :data:`soie.readings.DEFAULT_MOTOR_STD_NM`, the relaxed hand in handle 2);
+- ``map``: its map's effect sizes (Fig. 2A; :func:`map_summary`);
+- ``human_human``: the closed-form prediction at Table I's hyper-parameters under the
+  reading (:func:`~soie.experiments.human_human.run_human_human`);
+- ``human_human_dyad``: the time-domain pairs of sensing humans; it does not use the
+  robot's reading, so it is measured once and its claims are judged once, under the
+  reading :data:`soie.claims.INDEPENDENT` (``"any"``);
 - ``human_robot``: :func:`~soie.experiments.human_robot.run_human_robot` with simulated
-  participants, the robot's impedance chosen under the reading (its stiffness in the four
-  conditions is the Fig. 4A claims' measurement).
+  participants, the robot's impedance chosen under the reading.
+
+The default case of a reading (variant ``""``) has every part at the stated defaults. Each
+**variant** (:data:`VARIANTS`) changes one modelling choice the project states and re-runs
+only the parts it applies to (:data:`VARIANT_PARTS`): ``no_hand`` (robot-robot without the
+relaxed hand), ``motor_half`` / ``motor_double`` (the motor noise of the robot-robot plant
+and of the map's model at half / double its default; 0 is the documented degenerate case,
+not a plausible alternative), ``markov`` (the sensing humans read tau/k as a Gauss-Markov
+disturbance, not white). Every result is computed once per run and shared where the part
+does not depend on the reading or the variant (a memo keyed by part, reading, the choices
+the part reads, seed and ``quick``).
 
 A reading that does not model an experiment (:data:`UNMODELLED`: the human-human
 prediction is a one-agent model, so it has no ``dyad`` reading) gives its claims a row
-marked not modelled, neither held nor failed.
-
-A summary ``{"a": {"b": 1.0}}`` of part ``p`` becomes the key ``"p.a.b"``
-(:func:`flatten`; only numbers are kept, never the booleans an experiment computed about
-itself). Every claim of :data:`soie.paper.CLAIMS` is then judged by
+``not_modelled``. Every claim of :data:`soie.paper.CLAIMS` is then judged by
 :func:`soie.claims.evaluate_cases`; ``quick`` runs smaller designs through the same code
 paths. :func:`part_verdicts` judges the claims of one part on one summary, which is how
 ``soie reproduce`` takes its verdicts.
@@ -28,12 +35,10 @@ paths. :func:`part_verdicts` judges the claims of one part on one summary, which
 
 from __future__ import annotations
 
-import functools
-import math
+import dataclasses
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
-from functools import partial
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,10 +48,20 @@ import pandas as pd
 from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, jsonable, write_figure, write_frame
-from soie.claims import Claim, Verdict, evaluate, evaluate_cases, summarise
+from soie.claims import INDEPENDENT, Claim, Verdict, evaluate, evaluate_cases, summarise
+from soie.report.claims_measures import (
+    fit_spread,
+    flatten,
+    human_human_values,
+    human_robot_values,
+    map_summary,
+    map_values,
+    robot_robot_values,
+)
 
 __all__ = [
     "COLUMNS",
+    "INDEPENDENT_PARTS",
     "PARTS",
     "UNMODELLED",
     "VARIANTS",
@@ -65,30 +80,65 @@ __all__ = [
 
 #: The experiments measured, in the order of the paper (the first part of a claim's key).
 PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_human_dyad", "human_robot")
-#: Robot-robot variants: the relaxed hand in handle 2, or no hand (the setup before it).
-VARIANTS: tuple[str, ...] = ("hand", "no_hand")
+#: The robustness variants: one modelling choice changed from its default, in words.
+VARIANTS: dict[str, str] = {
+    "no_hand": "robot-robot without the relaxed hand in handle 2",
+    "motor_half": "motor noise at half its default (robot-robot plant and the map's model)",
+    "motor_double": "motor noise at double its default (robot-robot plant and the map's model)",
+    "markov": "the sensing humans read tau/k as a Gauss-Markov disturbance (not white)",
+}
+#: The experiments each variant applies to.
+VARIANT_PARTS: dict[str, frozenset[str]] = {
+    "no_hand": frozenset({"robot_robot"}),
+    "motor_half": frozenset({"robot_robot", "map"}),
+    "motor_double": frozenset({"robot_robot", "map"}),
+    "markov": frozenset({"human_robot", "human_human_dyad"}),
+}
 #: (reading, experiment) pairs a reading does not model: the human-human closed form is a
-#: one-agent model (paper and plant readings). The time-domain human-human experiment
-#: (``human_human_dyad``) does not use the robot's reading: the same numbers under each.
+#: one-agent model (paper and plant readings).
 UNMODELLED: frozenset[tuple[str, str]] = frozenset({("dyad", "human_human")})
-#: Experiments measured once per variant (the others once per reading, variant "").
-VARIANT_PARTS: frozenset[str] = frozenset({"robot_robot"})
+#: Experiments that do not depend on the robot's reading: judged once (reading "any").
+INDEPENDENT_PARTS: frozenset[str] = frozenset({"human_human_dyad"})
 #: Columns of ``claims.csv`` / ``claims.parquet``, in order.
 COLUMNS: tuple[str, ...] = (
     "claim",
     "reading",
-    "variant",
+    "verdict",
+    "holds",
     "measured",
     "measured_text",
+    "contrast",
+    "contrast_se",
+    "robust",
+    "depends_on",
+    "verdicts",
+    "note",
     "paper",
     "paper_value",
-    "holds",
     "criterion",
     "kind",
     "title",
     "experiment",
     "source",
 )
+
+
+@dataclass(frozen=True)
+class _Choice:
+    """The modelling choices of a case: relaxed hand, motor-noise factor, haptic model."""
+
+    hand: bool = True
+    motor: float = 1.0
+    haptic: str = "white"
+
+
+_CHOICES: dict[str, _Choice] = {
+    "": _Choice(),
+    "no_hand": _Choice(hand=False),
+    "motor_half": _Choice(motor=0.5),
+    "motor_double": _Choice(motor=2.0),
+    "markov": _Choice(haptic="markov"),
+}
 
 
 def readings() -> tuple[str, ...]:
@@ -98,94 +148,11 @@ def readings() -> tuple[str, ...]:
     return tuple(READINGS)
 
 
-def flatten(tree: Mapping[str, Any], prefix: str) -> dict[str, float]:
-    """The numbers of a nested summary, keyed by their dotted path under ``prefix``.
-
-    Parameters
-    ----------
-    tree : mapping
-        A JSON-like summary (nested dicts; lists, strings and booleans are left out).
-    prefix : str
-        The first part of every key (the experiment's name).
-
-    Returns
-    -------
-    dict of str to float
-        ``{"prefix.a.b": value}``; None becomes NaN.
-    """
-    out: dict[str, float] = {}
-    for k, v in tree.items():
-        key = f"{prefix}.{k}"
-        if isinstance(v, Mapping):
-            out.update(flatten(v, key))
-        elif v is None:
-            out[key] = math.nan
-        elif isinstance(v, int | float | np.integer | np.floating) and not isinstance(
-            v, bool | np.bool_
-        ):
-            out[key] = float(v)
-    return out
-
-
-def map_summary(reading: str = "paper", imap: Any = None) -> tuple[Any, dict[str, Any]]:
-    """The robot-robot experiment's SOIE map (Fig. 2A) and lambda* in the human-robot conditions.
-
-    The map is the one :func:`~soie.experiments.robot_robot.run_robot_robot` uses by default:
-    own x partner biases 0..7 deg, Table I with the motor noise
-    :data:`soie.readings.DEFAULT_MOTOR_STD_NM`, under ``reading``. The four human-robot
-    conditions (SN, SS, NS, NN) use the human-robot experiment's model (Table I, no motor
-    noise; :func:`soie.experiments.human_robot.robot_gains`).
-
-    Parameters
-    ----------
-    reading : str
-        The model reading (:mod:`soie.readings`).
-    imap : ImpedanceMap, optional
-        A map already made under ``reading`` (a robot-robot run's); computed when None.
-
-    Returns
-    -------
-    ImpedanceMap, dict
-        The map, and the summary: ``reading``, the map's ``own_effect_Nm_per_rad`` and
-        ``partner_effect_Nm_per_rad``
-        (:meth:`~soie.impedance_map.ImpedanceMap.effect_sizes`), ``map_min_lambda``,
-        ``map_max_lambda``, ``motor_std_Nm``, and ``stiffness_Nm_per_rad`` and ``lambda``
-        by human-robot condition.
-    """
-    from soie.experiments.robot_robot import FULL_BIASES_DEG
-    from soie.impedance_map import impedance_map
-    from soie.optimize import optimal_impedance
-    from soie.params import HUMAN_ROBOT_CONDITIONS, SOIEParams, paper_defaults
-    from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
-
-    check_reading(reading)
-    if imap is None:
-        full = np.asarray(FULL_BIASES_DEG)
-        model = SOIEParams().with_(motor_std_Nm=DEFAULT_MOTOR_STD_NM)
-        imap = impedance_map(full, full, model, reading=reading)
-    params = paper_defaults()
-    hr = {
-        name: optimal_impedance(params.with_(own_bias_deg=nu, partner_bias_deg=mu), reading=reading)
-        for name, (nu, mu) in HUMAN_ROBOT_CONDITIONS.items()
-    }
-    summary = {
-        "reading": reading,
-        **imap.effect_sizes(),
-        "map_min_lambda": imap.lambda_min,
-        "map_max_lambda": imap.lambda_max,
-        "motor_std_Nm": math.nan if imap.params is None else imap.params.noise.motor_std_Nm,
-        "stiffness_Nm_per_rad": {c: r.stiffness_Nm_per_rad for c, r in hr.items()},
-        "lambda": {c: r.lambda_ for c, r in hr.items()},
-    }
-    return imap, summary
-
-
 def case_ids(
     claims: Iterable[Claim] | None = None,
     reading_names: Sequence[str] | None = None,
-    variants: Sequence[str] = VARIANTS,
-) -> list[tuple[str, str, str]]:
-    """The (claim, reading, variant) rows a run of :func:`run_claims` gives, in its order.
+) -> list[tuple[str, str]]:
+    """The (claim, reading) rows a run of :func:`run_claims` gives, in its order.
 
     Parameters
     ----------
@@ -193,29 +160,34 @@ def case_ids(
         Default: :data:`soie.paper.CLAIMS`.
     reading_names : sequence of str, optional
         Default: :func:`readings`.
-    variants : sequence of str
-        Robot-robot variants.
 
     Returns
     -------
-    list of (str, str, str)
-        One per row: a claim of a part in :data:`VARIANT_PARTS` once per variant, unless the
-        reading does not model it (:data:`UNMODELLED`); every other claim once, variant "".
+    list of (str, str)
+        One per row: a claim of a part in :data:`INDEPENDENT_PARTS` once, under
+        :data:`soie.claims.INDEPENDENT`; every other claim once per reading.
     """
     chosen = list(paper.CLAIMS.values()) if claims is None else list(claims)
     names = readings() if reading_names is None else tuple(reading_names)
     out = []
     for c in chosen:
-        for r in names:
-            per = c.experiment in VARIANT_PARTS and (r, c.experiment) not in UNMODELLED
-            out += [(c.key, r, v) for v in (variants if per else ("",))]
+        mine = (INDEPENDENT,) if c.experiment in INDEPENDENT_PARTS else names
+        out += [(c.key, r) for r in mine]
     return out
 
 
 def part_verdicts(
-    part: str, summary: Mapping[str, Any], claims: Iterable[Claim] | None = None
+    part: str,
+    summary: Mapping[str, Any],
+    claims: Iterable[Claim] | None = None,
+    *,
+    measured: Mapping[str, Any] | None = None,
 ) -> list[tuple[Claim, Verdict]]:
     """The claims of one experiment judged on its summary (what the report shows).
+
+    From a summary alone a value has no units or SE unless the summary carries one (the
+    time-domain human-human effects do); such a claim is ``unresolved``. ``measured``
+    (the values of :mod:`soie.report.claims_measures` for the same run) adds them.
 
     Parameters
     ----------
@@ -225,6 +197,8 @@ def part_verdicts(
         The experiment's summary (``summary.json``; :func:`map_summary` for ``"map"``).
     claims : iterable of Claim, optional
         Default: the claims of :data:`soie.paper.CLAIMS` whose experiment is ``part``.
+    measured : mapping, optional
+        Measured values (units, SEs, flags) that override the flattened summary's.
 
     Returns
     -------
@@ -236,28 +210,11 @@ def part_verdicts(
     chosen = (
         [c for c in paper.CLAIMS.values() if c.experiment == part] if claims is None else claims
     )
-    measured = flatten(summary, part)
-    return [(c, evaluate(c, measured)) for c in chosen]
+    values: dict[str, Any] = {**flatten(summary, part), **(measured or {})}
+    return [(c, evaluate(c, values)) for c in chosen]
 
 
 # ----------------------------------------------------------------------------- measuring
-
-
-def _robot_robot(reading: str, variant: str, imap: Any, seed: int, quick: bool) -> Any:
-    from soie.experiments.robot_robot import run_robot_robot
-
-    hand = variant == "hand"
-    return run_robot_robot(seed=seed, quick=quick, reading=reading, hand=hand, impedance_map=imap)
-
-
-@functools.lru_cache(maxsize=4)
-def _dyad(seed: int, quick: bool) -> dict[str, Any]:
-    """The time-domain human-human part: it does not depend on the robot's reading."""
-    from soie.experiments.human_human import dyad_settings, predict_human_human
-    from soie.experiments.human_human_dyad import dyad_summary, simulate_human_human
-
-    d = simulate_human_human(seed=seed, settings=dyad_settings(quick))
-    return dyad_part(dyad_summary(d, predict_human_human()))
 
 
 def dyad_part(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -281,18 +238,102 @@ def dyad_part(summary: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _human_human(reading: str, seed: int, quick: bool) -> dict[str, Any]:
-    from soie.experiments.human_human import run_human_human
+class _Run:
+    """One measurement: every result computed once, by what it depends on."""
 
-    return run_human_human(seed=seed, quick=quick, reading=reading, dyad=False).summary
+    def __init__(self, seed: int, quick: bool, say: Callable[[str], None]) -> None:
+        self.seed, self.quick, self.say = seed, quick, say
+        self.memo: dict[tuple[Any, ...], Any] = {}
+        self.seconds: dict[str, float] = {}
 
+    def once(self, key: tuple[Any, ...], label: str, fn: Callable[[], Any]) -> Any:
+        if key not in self.memo:
+            self.say(label)
+            t0 = time.perf_counter()
+            self.memo[key] = fn()
+            self.seconds[label] = time.perf_counter() - t0
+        return self.memo[key]
 
-def _human_robot(reading: str, seed: int, quick: bool) -> dict[str, Any]:
-    from soie.experiments.human_robot import run_human_robot
-    from soie.experiments.human_robot_sim import HumanRobotSettings
+    def spread(self) -> dict[str, float]:
+        return dict(self.once(("spread",), "fit spread", lambda: fit_spread(self.seed, self.quick)))
 
-    settings = HumanRobotSettings(reading=reading)
-    return run_human_robot(seed=seed, quick=quick, settings=settings).summary
+    def map(self, reading: str, motor: float) -> tuple[Any, dict[str, float]]:
+        from soie.readings import DEFAULT_MOTOR_STD_NM
+
+        std = DEFAULT_MOTOR_STD_NM * motor
+        return self.once(
+            ("map", reading, motor),
+            f"map {reading} motor x{motor:g}",
+            lambda: map_values(reading, std, self.spread()),
+        )
+
+    def robot_robot(self, reading: str, c: _Choice) -> dict[str, Any]:
+        from soie.experiments.robot_robot import run_robot_robot
+        from soie.readings import DEFAULT_MOTOR_STD_NM
+
+        imap, _ = self.map(reading, c.motor)
+
+        def run() -> dict[str, Any]:
+            rr = run_robot_robot(
+                seed=self.seed,
+                quick=self.quick,
+                reading=reading,
+                hand=c.hand,
+                impedance_map=imap,
+                motor_std_Nm=DEFAULT_MOTOR_STD_NM * c.motor,
+            )
+            return robot_robot_values(rr)
+
+        hand = "hand" if c.hand else "no hand"
+        label = f"robot_robot {reading} {hand} motor x{c.motor:g}"
+        return dict(self.once(("robot_robot", reading, c.hand, c.motor), label, run))
+
+    def human_human(self, reading: str) -> dict[str, float]:
+        from soie.experiments.human_human import run_human_human
+
+        def run() -> dict[str, float]:
+            r = run_human_human(seed=self.seed, quick=self.quick, reading=reading, dyad=False)
+            return human_human_values(reading, r.summary, self.spread())
+
+        return dict(self.once(("human_human", reading), f"human_human {reading}", run))
+
+    def dyad(self, haptic: str) -> dict[str, float]:
+        from soie.experiments.human_human import dyad_settings, predict_human_human
+        from soie.experiments.human_human_dyad import dyad_summary, simulate_human_human
+
+        def run() -> dict[str, float]:
+            settings = dataclasses.replace(dyad_settings(self.quick), haptic=haptic)
+            d = simulate_human_human(seed=self.seed, settings=settings)
+            return flatten(dyad_part(dyad_summary(d, predict_human_human())), "human_human_dyad")
+
+        return dict(self.once(("dyad", haptic), f"human_human_dyad {haptic}", run))
+
+    def human_robot(self, reading: str, haptic: str) -> dict[str, Any]:
+        from soie.experiments.human_robot import run_human_robot
+        from soie.experiments.human_robot_sim import HumanRobotSettings
+
+        def run() -> dict[str, Any]:
+            settings = HumanRobotSettings(reading=reading, haptic=haptic)  # type: ignore[arg-type]
+            r = run_human_robot(seed=self.seed, quick=self.quick, settings=settings)
+            return human_robot_values(r, reading, self.spread())
+
+        key = ("human_robot", reading, haptic)
+        return dict(self.once(key, f"human_robot {reading} {haptic}", run))
+
+    def case(self, reading: str, variant: str) -> dict[str, Any]:
+        """The measured values of the parts a variant applies to (all for the default)."""
+        c = _CHOICES[variant]
+        parts = VARIANT_PARTS.get(variant, frozenset(PARTS))
+        out: dict[str, Any] = {}
+        if "map" in parts:
+            out.update(self.map(reading, c.motor)[1])
+        if "robot_robot" in parts:
+            out.update(self.robot_robot(reading, c))
+        if "human_human" in parts and (reading, "human_human") not in UNMODELLED:
+            out.update(self.human_human(reading))
+        if "human_robot" in parts:
+            out.update(self.human_robot(reading, c.haptic))
+        return out
 
 
 def measure(
@@ -300,10 +341,10 @@ def measure(
     *,
     quick: bool = False,
     seed: int = 0,
-    variants: Sequence[str] = VARIANTS,
+    variants: Sequence[str] = tuple(VARIANTS),
     progress: Callable[[str], None] | None = None,
-) -> tuple[dict[tuple[str, str], dict[str, float]], dict[str, float]]:
-    """Run every experiment for every reading and variant; flatten the summaries.
+) -> tuple[dict[tuple[str, str], dict[str, Any]], dict[str, float]]:
+    """Run every experiment for every reading and variant, each result once.
 
     Parameters
     ----------
@@ -311,24 +352,25 @@ def measure(
         Model readings (:func:`readings`).
     quick : bool
         Smaller designs through the same code paths: robot-robot biases 0, 3, 7 deg (27
-        trials per variant), a smaller human-human swarm, 4 simulated participants.
+        trials per run), a smaller human-human swarm, 4 simulated participants, 4 pairs.
     seed : int
         Root seed of every experiment.
     variants : sequence of str
-        Robot-robot variants, a subset of :data:`VARIANTS`.
+        Robustness variants, a subset of :data:`VARIANTS` (none: the defaults only).
     progress : callable, optional
-        Called with a short label before each step.
+        Called with a short label before each computed step.
 
     Returns
     -------
     cases : dict
-        ``{(reading, variant): measured}``: the map, human-human and human-robot values under
-        variant ``""``, the robot-robot values under each variant.
+        ``{(reading, variant): measured}``; the default case of each reading has variant
+        ``""``; the time-domain human-human values are under (:data:`~soie.claims.INDEPENDENT`,
+        variant).
     seconds : dict
-        Wall time of each step, s (keys ``"<part> <reading>[ <variant>]"``).
+        Wall time of each computed step, s.
     """
     bad = [v for v in variants if v not in VARIANTS]
-    if bad or not variants:
+    if bad:
         raise InputError(f"variants must be some of {', '.join(VARIANTS)}, got {variants!r}")
     known = readings()
     unknown = [r for r in reading_names if r not in known]
@@ -336,36 +378,18 @@ def measure(
         raise InputError(
             f"unknown reading(s) {', '.join(unknown) or '(none)'}: choose from {', '.join(known)}"
         )
-    say = progress or (lambda _label: None)
-    cases: dict[tuple[str, str], dict[str, float]] = {}
-    seconds: dict[str, float] = {}
-
-    def step(label: str, fn: Callable[[], Any]) -> Any:
-        say(label)
-        t0 = time.perf_counter()
-        out = fn()
-        seconds[label] = time.perf_counter() - t0
-        return out
-
+    run = _Run(seed, quick, progress or (lambda _label: None))
+    cases: dict[tuple[str, str], dict[str, Any]] = {}
     for reading in reading_names:
-        base: dict[str, float] = {}
-        imap = None
-        for variant in variants:
-            label = f"robot_robot {reading} {variant}"
-            rr = step(label, partial(_robot_robot, reading, variant, imap, seed, quick))
-            imap = rr.impedance_map  # the same map for every variant of a reading
-            cases[(reading, variant)] = flatten(rr.summary, "robot_robot")
-        _, msum = step(f"map {reading}", partial(map_summary, reading, imap))
-        base.update(flatten(msum, "map"))
-        if (reading, "human_human") not in UNMODELLED:
-            hh = step(f"human_human {reading}", partial(_human_human, reading, seed, quick))
-            base.update(flatten(hh, "human_human"))
-        dy = step(f"human_human_dyad {reading}", partial(_dyad, seed, quick))
-        base.update(flatten(dy, "human_human_dyad"))
-        hr = step(f"human_robot {reading}", partial(_human_robot, reading, seed, quick))
-        base.update(flatten(hr, "human_robot"))
-        cases[(reading, "")] = base
-    return cases, seconds
+        cases[(reading, "")] = run.case(reading, "")
+        for v in variants:
+            if VARIANT_PARTS[v] - INDEPENDENT_PARTS:
+                cases[(reading, v)] = run.case(reading, v)
+    cases[(INDEPENDENT, "")] = run.dyad("white")
+    for v in variants:
+        if "human_human_dyad" in VARIANT_PARTS[v]:
+            cases[(INDEPENDENT, v)] = run.dyad(_CHOICES[v].haptic)
+    return cases, run.seconds
 
 
 # ------------------------------------------------------------------------------- results
@@ -373,34 +397,35 @@ def measure(
 
 @dataclass(frozen=True, eq=False)
 class ClaimsResult:
-    """Every claim judged in every case.
+    """Every claim judged per reading, with its verdict under every variant.
 
     Attributes
     ----------
     table : pandas.DataFrame
-        One row per (claim, reading, variant), the columns of :data:`COLUMNS`.
+        One row per (claim, reading), the columns of :data:`COLUMNS` (``depends_on`` and
+        ``verdicts`` as text).
     summary : dict
-        :func:`soie.claims.summarise` of the rows: held and failed per reading.
+        :func:`soie.claims.summarise` of the rows: each claim once per reading.
     measured : dict
         The measured values of each case, ``{"reading/variant": {key: value}}``.
     settings : dict
         ``quick``, ``seed``, ``readings``, ``variants`` and the wall time of each step (s).
+    rows : list of dict
+        The rows of :func:`soie.claims.evaluate_cases` (``depends_on`` a list,
+        ``verdicts`` a dict).
     """
 
     table: pd.DataFrame
     summary: dict[str, Any]
-    measured: dict[str, dict[str, float]]
+    measured: dict[str, dict[str, Any]]
     settings: dict[str, Any]
+    rows: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON of ``soie claims --json``: keys ``claims`` (the rows) and ``summary``."""
-        return jsonable(
-            {
-                "claims": self.table.to_dict(orient="records"),
-                "summary": self.summary,
-                "settings": self.settings,
-            }
-        )
+        """The JSON of ``soie claims --json``: keys ``claims`` (the rows), ``summary``,
+        ``settings``."""
+        rows = self.rows or self.table.to_dict(orient="records")
+        return jsonable({"claims": rows, "summary": self.summary, "settings": self.settings})
 
     def save(self, out_dir: str | Path, *, figure: Any | None = None) -> dict[str, Path]:
         """Write ``claims.csv``, ``claims.parquet``, ``measured.json``, ``claims.json``.
@@ -432,6 +457,14 @@ class ClaimsResult:
         return paths
 
 
+def _text(x: Any) -> str:
+    if isinstance(x, Mapping):
+        return "; ".join(f"{k}: {v}" for k, v in x.items() if k)
+    if isinstance(x, list | tuple):
+        return ", ".join(str(v) for v in x)
+    return "" if x is None else str(x)
+
+
 def claims_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     """Rows of :func:`soie.claims.evaluate_cases` as the claims table (:data:`COLUMNS`).
 
@@ -443,11 +476,15 @@ def claims_table(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        ``holds`` as Python True / False / None (not modelled).
+        ``holds`` as Python True / False / None; ``depends_on`` as ``"a, b"``,
+        ``verdicts`` as ``"variant: verdict; ..."`` (the variants only), ``robust`` bool.
     """
     df = pd.DataFrame(list(rows), columns=list(COLUMNS))
     df["holds"] = [None if h is None else bool(h) for h in df["holds"]]
     df["holds"] = df["holds"].astype(object)
+    df["depends_on"] = [_text(x) for x in df["depends_on"]]
+    df["verdicts"] = [_text(x) for x in df["verdicts"]]
+    df["robust"] = [bool(x) for x in df["robust"]]
     return df
 
 
@@ -456,11 +493,11 @@ def run_claims(
     reading_names: Sequence[str] | None = None,
     quick: bool = False,
     seed: int = 0,
-    variants: Sequence[str] = VARIANTS,
+    variants: Sequence[str] = tuple(VARIANTS),
     claims: Iterable[Claim] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> ClaimsResult:
-    """Measure, then judge every claim per reading and variant.
+    """Measure, then judge every claim per reading, under the defaults and every variant.
 
     Parameters
     ----------
@@ -471,11 +508,11 @@ def run_claims(
     seed : int
         Root seed.
     variants : sequence of str
-        Robot-robot variants (:data:`VARIANTS`).
+        Robustness variants (:data:`VARIANTS`; all by default, none for the defaults only).
     claims : iterable of Claim, optional
         Default: every claim of :data:`soie.paper.CLAIMS`.
     progress : callable, optional
-        Called with a label before each step.
+        Called with a label before each computed step.
 
     Returns
     -------
@@ -486,10 +523,10 @@ def run_claims(
     names = tuple(readings() if reading_names is None else reading_names)
     t0 = time.perf_counter()
     cases, seconds = measure(
-        names, quick=quick, seed=int(seed), variants=variants, progress=progress
+        names, quick=quick, seed=int(seed), variants=tuple(variants), progress=progress
     )
     chosen = list(paper.CLAIMS.values()) if claims is None else claims
-    rows = evaluate_cases(chosen, cases, unmodelled=UNMODELLED)
+    rows = evaluate_cases(chosen, cases, unmodelled=UNMODELLED, independent=INDEPENDENT_PARTS)
     seconds["total"] = time.perf_counter() - t0
     return ClaimsResult(
         table=claims_table(rows),
@@ -502,4 +539,5 @@ def run_claims(
             "variants": list(variants),
             "seconds": seconds,
         },
+        rows=rows,
     )

@@ -3,8 +3,9 @@
 The section lies between :data:`BEGIN` and :data:`END` in ``README.md``;
 :func:`update_readme` rewrites what is between them from a claims table (the committed
 ``docs/claims.csv``, or a fresh run of ``soie claims``) and leaves the rest of the file
-alone. Every mark and count comes from the table's ``holds`` column; no text here judges
-a result. Where a ``soie validate`` summary is given (its JSON, keys ``models`` ->
+alone. Every mark and count comes from the table's ``verdict`` and ``robust`` columns
+(:func:`soie.claims.summarise`); no text here judges a result. Where a ``soie validate``
+summary is given (its JSON, keys ``models`` ->
 ``median_cost_rel_gap`` ...), the section also prints how well each reading's model
 predicts the plant, beside how many claims it keeps.
 """
@@ -21,7 +22,7 @@ import pandas as pd
 
 from soie._errors import InputError
 from soie._io import atomic_write_text
-from soie.claims import verdict_mark
+from soie.claims import INDEPENDENT, VERDICTS, summarise, verdict_mark, verdict_word
 
 __all__ = [
     "BEGIN",
@@ -47,7 +48,6 @@ _PARTS = (
     ),
     ("human_robot", "Human-robot experiment (Fig. 4; simulated participants)"),
 )
-_VARIANT = {"hand": "hand", "no_hand": "no hand"}
 #: The ``soie validate`` figures printed per reading, with their labels.
 _VALIDATE = (
     ("worst_mean_error_gap_deg", "worst mean-error gap (deg)"),
@@ -82,14 +82,27 @@ def read_claims(path: str | Path) -> pd.DataFrame:
     if not p.is_file():
         raise InputError(f"no claims table at {p}: run `soie claims --out DIR` first")
     df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p, keep_default_na=False)
-    need = {"claim", "reading", "variant", "measured", "measured_text", "holds", "paper"}
+    need = {"claim", "reading", "measured", "measured_text", "paper"}
     missing = sorted(need - set(df.columns))
-    if missing:
+    if missing or not ({"verdict", "holds"} & set(df.columns)):
+        missing = missing or ["verdict"]
         raise InputError(f"{p} is not a claims table: it lacks {', '.join(missing)}")
-    df["variant"] = df["variant"].fillna("").astype(str)
+    if "holds" not in df:
+        df["holds"] = None
     df["holds"] = [_holds(v) for v in df["holds"]]
     df["holds"] = df["holds"].astype(object)
-    df["measured"] = pd.to_numeric(df["measured"], errors="coerce")
+    if "verdict" not in df or not df["verdict"].astype(str).str.len().all():
+        df["verdict"] = [
+            "not_modelled" if h is None else "held" if h else "failed" for h in df["holds"]
+        ]
+    bad = sorted(set(df["verdict"]) - set(VERDICTS))
+    if bad:
+        raise InputError(f"{p}: unknown verdicts {', '.join(map(str, bad))}")
+    for col in ("depends_on", "verdicts", "note"):
+        df[col] = df[col].fillna("").astype(str) if col in df else ""
+    df["robust"] = [_holds(v) is not False for v in df["robust"]] if "robust" in df else True
+    for col in ("measured", "contrast", "contrast_se"):
+        df[col] = pd.to_numeric(df[col], errors="coerce") if col in df else math.nan
     return df
 
 
@@ -100,54 +113,82 @@ def _holds(v: Any) -> bool | None:
     return text in ("true", "1")
 
 
+def _pm(row: Mapping[Any, Any]) -> str:
+    """``contrast ± SE`` (the SE left out where there is none)."""
+    c, se = float(row.get("contrast", math.nan)), float(row.get("contrast_se", math.nan))
+    if not math.isfinite(c):
+        return ""
+    return f"{c:.3g} ± {se:.2g}" if math.isfinite(se) else f"{c:.3g}"
+
+
 def _cell(row: Mapping[Any, Any]) -> str:
     text = str(row["measured_text"]).replace("|", "\\|")
-    h = row["holds"]
-    return f"{verdict_mark(None if h is None else bool(h))} {text}"
+    word = str(row["verdict"])
+    if word == "not_modelled":
+        return f"{verdict_mark(word)} not modelled"
+    out = f"{verdict_mark(word)} {text}"
+    pm = _pm(row)
+    if pm and word != "by_design":
+        out += f" ({pm})"
+    if not bool(row.get("robust", True)) and row.get("depends_on"):
+        out += f" [not robust: {row['depends_on']}]"
+    return out
 
 
 def _esc(text: Any) -> str:
     return str(text).replace("|", "\\|")
 
 
+def _name(reading: str) -> str:
+    return "reading-independent" if reading == INDEPENDENT else f"`{reading}`"
+
+
 def _counts(df: pd.DataFrame) -> list[str]:
-    readings = list(dict.fromkeys(df["reading"]))
-    variants = [v for v in dict.fromkeys(df["variant"]) if v]
-    head = ["reading", "claims held", "claims failed", "not modelled"]
-    head += [f"held / judged, {_VARIANT.get(v, v)}" for v in variants]
+    summary = summarise(df.to_dict(orient="records"))
+    head = [
+        "reading",
+        "claims",
+        "held (robust)",
+        "failed",
+        "unresolved",
+        "by design",
+        "not testable",
+        "not modelled",
+        "held, not robust",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in readings:
-        mine = df[df["reading"] == r]
-        held, judged = _tally(mine["holds"])
-        cells = [f"`{r}`", str(held), str(judged - held), str(len(mine) - judged)]
-        for v in variants:
-            h, n = _tally(mine[mine["variant"].isin(["", v])]["holds"])
-            cells.append(f"{h} / {n}")
+    for r, c in summary.items():
+        keys = ("claims", "held", "failed", "unresolved", "by_design", "not_testable")
+        cells = [_name(r), *(str(c[k]) for k in keys)]
+        cells += [str(c["not_modelled"]), str(c["held_not_robust"])]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
 
-def _tally(holds: pd.Series) -> tuple[int, int]:
-    """(held, judged) of a ``holds`` column (None: not modelled)."""
-    judged = [bool(h) for h in holds if h is not None]
-    return sum(judged), len(judged)
+def _one_line(df: pd.DataFrame) -> list[str]:
+    """One line per reading: robust held / failed / unresolved / by design / not testable."""
+    summary = summarise(df.to_dict(orient="records"))
+    return [
+        f"- {_name(r)}: {c['held']} / {c['failed']} / {c['unresolved']} / {c['by_design']} / "
+        f"{c['not_testable']}"
+        for r, c in summary.items()
+    ]
+
+
+def _legend() -> str:
+    return "Marks: " + ", ".join(f"{verdict_mark(v)} {verdict_word(v)}" for v in VERDICTS) + "."
 
 
 def _part_table(df: pd.DataFrame) -> list[str]:
-    readings = list(dict.fromkeys(df["reading"]))
-    variants = [v for v in dict.fromkeys(df["variant"]) if v] or [""]
-    cols = [(r, v) for r in readings for v in variants]
-    head = ["claim", "paper"] + [f"`{r}`, {_VARIANT[v]}" if v else f"`{r}`" for r, v in cols]
+    cols = list(dict.fromkeys(df["reading"]))
+    head = ["claim", "paper"] + [_name(r) for r in cols]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    by = {
-        (str(x["claim"]), str(x["reading"]), str(x["variant"])): x
-        for x in df.to_dict(orient="records")
-    }
+    by = {(str(x["claim"]), str(x["reading"])): x for x in df.to_dict(orient="records")}
     for claim in dict.fromkeys(df["claim"]):
         first = df[df["claim"] == claim].iloc[0]
         cells = [_esc(first["title"]), _esc(first["paper"])]
-        for r, v in cols:
-            row = by.get((claim, r, v))
+        for r in cols:
+            row = by.get((claim, r))
             cells.append(_cell(row) if row is not None else "")
         lines.append("| " + " | ".join(cells) + " |")
     return lines
@@ -184,12 +225,13 @@ def _validate_lines(validate: Mapping[str, Any] | None, readings: list[str]) -> 
 
 
 def _both(table: pd.DataFrame, validate: Mapping[str, Any] | None) -> list[str]:
-    """For each pair of readings where one holds fewer claims but its model is nearer the
-    plant (median cost gap), one sentence with both sets of numbers."""
+    """For each pair of readings where one holds fewer robust claims but its model is nearer
+    the plant (median cost gap), one sentence with both sets of numbers."""
     if not validate:
         return []
     models = validate.get("models", {})
-    tally = {str(r): _tally(g["holds"]) for r, g in table.groupby("reading", sort=False)}
+    summary = summarise(table.to_dict(orient="records"))
+    tally = {r: (c["held"], c["claims"] - c["not_modelled"]) for r, c in summary.items()}
     fig = {
         r: models[r]
         for r in tally
@@ -204,9 +246,9 @@ def _both(table: pd.DataFrame, validate: Mapping[str, Any] | None) -> list[str]:
                 ea = float(fig[a].get("worst_mean_error_gap_deg") or math.nan)
                 eb = float(fig[b].get("worst_mean_error_gap_deg") or math.nan)
                 out.append(
-                    f"- `{a}` holds {ha} of the {na} claims it judges, `{b}` {hb} of {nb}; "
-                    f"`{a}`'s model is nearer the plant: median cost gap {ga:.3g} to {gb:.3g}, "
-                    f"worst mean-error gap {ea:.3g} to {eb:.3g} deg."
+                    f"- `{a}` holds {ha} of the {na} claims it judges (robust), `{b}` {hb} of "
+                    f"{nb}; `{a}`'s model is nearer the plant: median cost gap {ga:.3g} to "
+                    f"{gb:.3g}, worst mean-error gap {ea:.3g} to {eb:.3g} deg."
                 )
     return ["", *out] if out else []
 
@@ -236,19 +278,31 @@ def readme_section(
     str
         Markdown, ending in a newline.
     """
-    readings = list(dict.fromkeys(table["reading"]))
+    readings = [r for r in dict.fromkeys(table["reading"]) if r != INDEPENDENT]
     lines = [
         "Every result of the paper that soie can measure is a claim in `soie/paper.py`: its "
         "sentence, its figure and a criterion as data (a direction, an ordering, a p bound, "
         "or a printed value within half its last digit). `soie claims` runs the experiments "
-        "under each model reading (`docs/readings.md`) and, for the robot-robot experiment, "
-        "with the experimenter's relaxed hand in handle 2 and without it, and judges every "
-        f"claim. This section is generated from `{source}`"
+        "under each model reading (`docs/readings.md`) and under each robustness variant "
+        "(robot-robot without the hand; motor noise at half and at double its default; the "
+        "sensing humans' Markov reading of tau/k), and judges every claim with its "
+        "standard error over the experiment's units, by the rules of `docs/claims.md`: held "
+        "or failed only beyond 2 SE (and beyond the measure's resolution), unresolved "
+        "otherwise; by design where the design fixes the outcome; not testable where the "
+        "design cannot reach the bound. A claim is robust when every variant that applies "
+        "to it gives the same verdict; only robust held claims count as held. The claims "
+        "that do not depend on the reading are counted once, as reading-independent. "
+        f"This section is generated from `{source}`"
         + (f" (made by `{command}`)" if command else "")
-        + "; "
-        f"{verdict_mark(True)} and {verdict_mark(False)} are the evaluator's verdicts, beside "
-        "the measured values they rest on (an ordering shows every value; `gap` is the "
-        "smallest difference in the stated order).",
+        + ". Each cell is the verdict's mark, the measured values it rests on and, in "
+        "brackets, the contrast (the measurement in the claim's own direction: positive "
+        "supports it) ± its SE.",
+        "",
+        _legend(),
+        "",
+        "Robust held / failed / unresolved / by design / not testable:",
+        "",
+        *_one_line(table),
         "",
         *_counts(table),
         "",

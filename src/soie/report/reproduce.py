@@ -92,7 +92,7 @@ def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparis
             if c.experiment == part
         ]
     return [
-        Comparison(c.title, c.paper, v.text, verdict_word(v.holds))
+        Comparison(c.title, c.paper, v.text, verdict_word(v.verdict))
         for c, v in part_verdicts(part, summary)
     ]
 
@@ -318,10 +318,11 @@ def _part_claims(out: Path, run: _Run) -> _Part:
     paths = r.save(out, figure=matrix_figure(r.table))
     rows = [
         Comparison(
-            f"{x['title']} [{x['reading']}{', ' + x['variant'] if x['variant'] else ''}]",
+            f"{x['title']} [{x['reading']}]",
             str(x["paper"]),
             str(x["measured_text"]),
-            verdict_word(x["holds"]),
+            verdict_word(str(x["verdict"]))
+            + ("" if x["robust"] else f" (not robust: {x['depends_on']})"),
         )
         for x in r.table.to_dict(orient="records")
     ]
@@ -332,9 +333,9 @@ def _part_claims(out: Path, run: _Run) -> _Part:
         params={"readings": ", ".join(r.settings["readings"]), "seed": run.seed},
         text=(
             "Each claim of soie.paper.CLAIMS judged by soie.claims on the experiments run under "
-            "each model reading (docs/readings.md), the robot-robot experiment with and "
-            "without the relaxed hand in handle 2. The tables are claims.csv and "
-            "claims.parquet beside this report."
+            "each model reading (docs/readings.md) and each robustness variant, by the rules "
+            "of docs/claims.md. The tables are claims.csv and claims.parquet beside this "
+            "report."
         ),
     )
     return _Part(section, {"summary": r.summary, "settings": r.settings})
