@@ -11,15 +11,14 @@ import numpy as np
 import pytest
 
 from soie import paper
-from soie.claims import evaluate_cases, summarise
+from soie.claims import INDEPENDENT, evaluate_cases, summarise
 from soie.cli import main
 from soie.readings import READINGS
 from soie.report.claims import (
     COLUMNS,
+    INDEPENDENT_PARTS,
     UNMODELLED,
-    VARIANTS,
     case_ids,
-    claims_table,
     flatten,
     part_verdicts,
     run_claims,
@@ -32,23 +31,32 @@ COMMITTED = ROOT / "docs" / "claims.csv"
 README = ROOT / "README.md"
 
 
-def _cases() -> dict[tuple[str, str], dict[str, float]]:
-    """The measured values of a real `soie claims --quick` run (paper reading), by case."""
+def _value(v):
+    if v is None:
+        return np.nan
+    return np.asarray(v, dtype=float) if isinstance(v, list) else v
+
+
+def _cases() -> dict[tuple[str, str], dict]:
+    """The measured values of a real `soie claims --quick` run (the paper reading and the
+    reading-independent part, every variant; only the keys the claims read), by case."""
     raw = json.loads(FIXTURE.read_text())
     out = {}
     for name, values in raw.items():
         reading, _, variant = name.partition("/")
-        out[(reading, variant)] = {k: (np.nan if v is None else v) for k, v in values.items()}
+        out[(reading, variant)] = {k: _value(v) for k, v in values.items()}
     return out
 
 
-def _verdict(rows, claim: str, reading: str = "paper", variant: str = "") -> bool:
-    (row,) = [
-        r
-        for r in rows
-        if r["claim"] == claim and r["reading"] == reading and r["variant"] == variant
-    ]
-    return row["holds"]
+def _evaluate(cases):
+    return evaluate_cases(
+        list(paper.CLAIMS.values()), cases, unmodelled=UNMODELLED, independent=INDEPENDENT_PARTS
+    )
+
+
+def _row(rows, claim: str, reading: str = "paper") -> dict:
+    (row,) = [r for r in rows if r["claim"] == claim and r["reading"] == reading]
+    return row
 
 
 def test_flatten_keeps_numbers_only() -> None:
@@ -60,18 +68,67 @@ def test_flatten_keeps_numbers_only() -> None:
 
 def test_editing_one_measured_value_flips_its_verdict_and_no_other() -> None:
     cases = _cases()
-    claims = list(paper.CLAIMS.values())
-    before = evaluate_cases(claims, cases, unmodelled=UNMODELLED)
-    assert _verdict(before, "robot_robot.effort_order", variant="hand") is True
+    before = _evaluate(cases)
+    assert _row(before, "robot_robot.error_lowest")["verdict"] == "held"
     edited = copy.deepcopy(cases)
-    hand = edited[("paper", "hand")]
-    hand["robot_robot.effort_rms_Nm.low"] = hand["robot_robot.effort_rms_Nm.soie"] + 0.01
-    after = evaluate_cases(claims, edited, unmodelled=UNMODELLED)
-    assert _verdict(after, "robot_robot.effort_order", variant="hand") is False
-    changed = [(a["claim"], a["variant"]) for a, b in zip(before, after, strict=True) if a != b]
-    assert changed == [("robot_robot.effort_order", "hand")]
+    base = edited[("paper", "")]
+    # SOIE's summed error moved above the constant low's in every condition.
+    base["robot_robot.error_rms_deg.soie"] = base["robot_robot.error_rms_deg.low"] + 1.0
+    after = _evaluate(edited)
+    assert _row(after, "robot_robot.error_lowest")["verdict"] == "failed"
+    changed = [a["claim"] for a, b in zip(before, after, strict=True) if a != b]
+    assert changed == ["robot_robot.error_lowest"]
     # The counts follow.
-    assert summarise(after)["paper"]["held"] == summarise(before)["paper"]["held"] - 1
+    assert summarise(after)["paper"]["failed"] == summarise(before)["paper"]["failed"] + 1
+
+
+def test_widening_the_se_of_a_fixture_makes_its_verdict_unresolved() -> None:
+    cases = _cases()
+    assert _row(_evaluate(cases), "human_robot.effort_lower.NS")["verdict"] == "held"
+    edited = copy.deepcopy(cases)
+    key = "human_robot.effort_difference_Nm.NS"
+    d = edited[("paper", "")][key]
+    # The same mean, the spread between participants 20 times wider.
+    edited[("paper", "")][key] = d.mean() + 20 * (d - d.mean())
+    row = _row(_evaluate(edited), "human_robot.effort_lower.NS")
+    assert row["verdict"] == "unresolved" and row["contrast"] == pytest.approx(-d.mean())
+    assert row["contrast_se"] == pytest.approx(20 * d.std(ddof=1) / np.sqrt(d.size))
+
+
+def test_the_fixture_shows_the_issue_cases() -> None:
+    rows = _evaluate(_cases())
+    # Sub-sample delays: unresolved, never held.
+    assert _row(rows, "robot_robot.delay_order")["verdict"] == "unresolved"
+    # p < 0.001 with 4 participants over 4 conditions: not testable (floor 0.5).
+    row = _row(rows, "human_robot.robot_error_p")
+    assert row["verdict"] == "not_testable" and "0.5" in row["note"]
+    # Design, not finding.
+    assert _row(rows, "robot_robot.effort_order")["verdict"] == "by_design"
+    assert _row(rows, "human_robot.sharp_robot_similar")["verdict"] == "by_design"
+    # The time-domain human-human claims: one row each, reading-independent.
+    dyad = [r for r in rows if r["experiment"] == "human_human_dyad"]
+    assert len(dyad) == 5 and {r["reading"] for r in dyad} == {INDEPENDENT}
+    # Every held row clears its 2 SE (the p-bound and value rows by their own rules).
+    for r in rows:
+        if r["verdict"] == "held" and r["kind"] in ("sign", "ordering", "lowest"):
+            assert r["contrast"] > 2 * r["contrast_se"], r["claim"]
+
+
+def test_a_claim_that_differs_between_white_and_markov_is_not_robust() -> None:
+    cases = _cases()
+    edited = copy.deepcopy(cases)
+    key = "human_human_dyad.pattern.partner_noise_effect"
+    # Under markov the partner effect reverses, well beyond its SE (the issue's -0.079 +- 0.021).
+    edited[(INDEPENDENT, "markov")][key] = -0.079
+    edited[(INDEPENDENT, "markov")][key + "_se"] = 0.021
+    edited[(INDEPENDENT, "")][key] = 0.277
+    edited[(INDEPENDENT, "")][key + "_se"] = 0.05
+    row = _row(
+        _evaluate(edited), "human_human_dyad.cocontraction_rises_with_partner_noise", INDEPENDENT
+    )
+    assert row["verdict"] == "held" and row["verdicts"]["markov"] == "failed"
+    assert row["robust"] is False and row["depends_on"] == ["markov"]
+    assert summarise(_evaluate(edited))[INDEPENDENT]["held_not_robust"] >= 1
 
 
 def test_the_report_takes_its_verdict_from_the_evaluation(tmp_path, monkeypatch) -> None:
@@ -88,13 +145,24 @@ def test_the_report_takes_its_verdict_from_the_evaluation(tmp_path, monkeypatch)
         (line,) = [x for x in md.splitlines() if x.startswith(row)]
         return line.rstrip(" |").rsplit("|", 1)[1].strip()
 
+    # The map's effects with their moves under the fitted input (paired): 10 vs 20 +- 1
+    # holds by 10 SE, 30 fails.
     for partner, expected in ((10.0, "holds"), (30.0, "fails")):
         fake = {**summary, "partner_effect_Nm_per_rad": partner}
         monkeypatch.setattr(rc, "map_summary", lambda reading, f=fake: (small, f))
+        monkeypatch.setattr(
+            rc,
+            "part_measures",
+            lambda part, reading, s, *a, **kw: {
+                "map.own_effect_Nm_per_rad:dirs": np.array([1.0]),
+                "map.partner_effect_Nm_per_rad:dirs": np.array([0.0]),
+            },
+        )
         out = tmp_path / f"p{partner:g}"
         reproduce(out, quick=True, parts=("map",), progress=False)
         assert note((out / "results.md").read_text()) == expected
-        verdicts = {c.key: v for c, v in part_verdicts("map", fake)}
+        extra = rc.part_measures("map", "paper", fake)
+        verdicts = {c.key: v for c, v in part_verdicts("map", fake, measured=extra)}
         assert verdicts["map.own_effect_larger"].holds is (expected == "holds")
 
 
@@ -142,8 +210,8 @@ def test_the_verdict_phrases_catch_what_report_used_to_type() -> None:
 def test_committed_file_has_the_rows_a_run_gives() -> None:
     table = read_claims(COMMITTED)
     assert list(table.columns) == list(COLUMNS)
-    got = list(zip(table["claim"], table["reading"], table["variant"], strict=True))
-    assert got == case_ids(reading_names=READINGS, variants=VARIANTS)
+    got = list(zip(table["claim"], table["reading"], strict=True))
+    assert got == case_ids(reading_names=READINGS)
     # Each row's criterion and paper text are today's claims'.
     for r in table.to_dict(orient="records"):
         c = paper.CLAIMS[r["claim"]]
@@ -153,7 +221,35 @@ def test_committed_file_has_the_rows_a_run_gives() -> None:
             c.title,
         )
         if (r["reading"], c.experiment) in UNMODELLED:
-            assert r["holds"] is None
+            assert r["verdict"] == "not_modelled" and r["holds"] is None
+        if c.by_design:
+            assert r["verdict"] == "by_design"
+        assert r["holds"] is {"held": True, "failed": False}.get(r["verdict"])
+
+
+def test_committed_file_matches_what_todays_code_computes_cheaply() -> None:
+    """The deterministic parts that take seconds: the map's effects and the human-robot
+    robot gains under the one-agent readings, recomputed and compared with the file."""
+    from soie.experiments.human_robot import robot_gains
+    from soie.experiments.human_robot_sim import HumanRobotSettings
+    from soie.report.claims import map_summary
+
+    table = read_claims(COMMITTED)
+    by = {(r["claim"], r["reading"]): r for r in table.to_dict(orient="records")}
+    for reading in ("paper", "plant"):
+        _, m = map_summary(reading)
+        own, partner = m["own_effect_Nm_per_rad"], m["partner_effect_Nm_per_rad"]
+        # The file's numbers as the run wrote them: the same bits, rtol only for the CSV.
+        assert by[("map.stiffness_falls_with_own_noise", reading)]["measured"] == pytest.approx(
+            own, rel=1e-12
+        )
+        assert by[("map.stiffness_rises_with_partner_noise", reading)]["measured"] == pytest.approx(
+            partner, rel=1e-12
+        )
+        gains = robot_gains(HumanRobotSettings(reading=reading))
+        for g in gains[gains["controller"] == "SOIE"].to_dict(orient="records"):
+            row = by[(f"human_robot.stiffness.{g['condition']}", reading)]
+            assert row["measured"] == pytest.approx(g["stiffness_Nm_per_rad"], rel=1e-12)
 
 
 def test_readme_section_is_generated_from_the_committed_file() -> None:
@@ -176,10 +272,10 @@ def test_claims_cli_reads_a_table_and_rewrites_a_readme(tmp_path, capsys) -> Non
     assert rc == 0
     payload = json.loads(capsys.readouterr().out)
     assert set(payload) == {"claims", "summary"}
-    assert set(payload["summary"]) == set(READINGS)
+    assert set(payload["summary"]) == {*READINGS, INDEPENDENT}
     text = readme.read_text(encoding="utf-8")
     assert "old" not in text and text.endswith(f"{END}\n\ntail\n")
-    assert "| claim | paper |" in text
+    assert "| claim | paper |" in text and "Marks: ✓ holds, ✗ fails, ? unresolved" in text
 
 
 def test_claims_cli_needs_a_source(capsys) -> None:
@@ -187,17 +283,27 @@ def test_claims_cli_needs_a_source(capsys) -> None:
     assert "give --out DIR" in capsys.readouterr().err
 
 
-def test_matrix_figure_has_a_cell_per_row() -> None:
+def test_matrix_figure_has_a_cell_per_row_and_a_legend_of_six_verdicts() -> None:
     from soie.figures.claims import matrix_figure
 
     table = read_claims(COMMITTED)
     fig = matrix_figure(table)
     ax = fig.axes[0]
-    assert len(ax.patches) == len(table)
-    assert len(ax.get_xticklabels()) == len(READINGS)
+    cells = [p for p in ax.patches if p.get_width() == 1]
+    assert len(cells) == len(table)
+    assert len(ax.get_xticklabels()) == len(READINGS) + 1  # and the reading-independent
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[:6] == [
+        "✓ holds",
+        "✗ fails",
+        "? unresolved",
+        "◇ by design",
+        "∅ not testable",
+        "– not modelled",
+    ]
 
 
-def test_a_run_writes_every_output(tmp_path, monkeypatch) -> None:
+def test_a_run_writes_every_output(tmp_path, monkeypatch, capsys) -> None:
     """run_claims through the CLI on the fixture's measurements (the experiments stubbed)."""
     import soie.report.claims as rc
 
@@ -207,20 +313,28 @@ def test_a_run_writes_every_output(tmp_path, monkeypatch) -> None:
     )
     rc_ = main(["claims", "--out", str(tmp_path), "--reading", "paper", "--json"])
     assert rc_ == 0
+    payload = json.loads(capsys.readouterr().out)
     for name in ("claims.csv", "claims.parquet", "claims_matrix.png", "claims.json"):
         assert (tmp_path / name).is_file(), name
     table = read_claims(tmp_path / "claims.parquet")
-    assert list(zip(table["claim"], table["reading"], table["variant"], strict=True)) == (
-        case_ids(reading_names=("paper",))
+    assert list(zip(table["claim"], table["reading"], strict=True)) == case_ids(
+        reading_names=("paper",)
     )
-    assert (
-        table["holds"].tolist() == claims_table(table.to_dict(orient="records"))["holds"].tolist()
-    )
+    # The saved verdicts are the evaluator's on the same measurements, computed here.
+    rows = _evaluate(cases)
+    assert table["verdict"].tolist() == [r["verdict"] for r in rows]
+    assert table["robust"].tolist() == [r["robust"] for r in rows]
+    # The JSON rows carry every key, depends_on as a list.
+    row = payload["claims"][0]
+    for key in ("verdict", "holds", "contrast", "contrast_se", "robust", "depends_on"):
+        assert key in row, key
+    assert isinstance(row["depends_on"], list)
+    assert set(payload["summary"]["paper"]) >= {"held", "failed", "unresolved", "by_design"}
 
 
 @pytest.mark.slow
 def test_a_quick_run_has_the_committed_claim_ids(tmp_path) -> None:
     r = run_claims(quick=True)
-    got = list(zip(r.table["claim"], r.table["reading"], r.table["variant"], strict=True))
+    got = list(zip(r.table["claim"], r.table["reading"], strict=True))
     table = read_claims(COMMITTED)
-    assert got == list(zip(table["claim"], table["reading"], table["variant"], strict=True))
+    assert got == list(zip(table["claim"], table["reading"], strict=True))

@@ -28,6 +28,7 @@ Each function turns one experiment's result into the flat measured values its cl
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -125,6 +126,7 @@ def solver_resolution(cost: Any, *, grid_points: int = 101, zoom_points: int = 2
     return float(step * (2 / (zoom_points - 1)) ** 2 * 180.0 / math.pi)
 
 
+@functools.lru_cache(maxsize=4)
 def fit_spread(seed: int = 0, quick: bool = False) -> dict[str, float]:
     """soie's particle-swarm seed spread of Table I's three fitted inputs.
 
@@ -142,7 +144,8 @@ def fit_spread(seed: int = 0, quick: bool = False) -> dict[str, float]:
     Returns
     -------
     dict of str to float
-        ``{"sharp_bias_deg", "noisy_bias_deg", "effort_weight"}``: deg, deg, dimensionless.
+        ``{"sharp_bias_deg", "noisy_bias_deg", "effort_weight"}``: deg, deg, dimensionless
+        (cached per seed and ``quick``: the same numbers every call; do not change it).
     """
     from soie.data import read_dataset
     from soie.experiments.human_human import fit_human

@@ -79,11 +79,14 @@ class _Part:
 # ---------------------------------------------------------------------------- the parts
 
 
-def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparison]:
-    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`);
+def _verdicts(
+    part: str, summary: dict[str, Any], reading: str, result: Any = None, quick: bool = False
+) -> list[Comparison]:
+    """The claims of a part, judged on its summary and its run's units and SEs
+    (:func:`soie.report.claims.part_verdicts`, :func:`~soie.report.claims.part_measures`);
     marked not modelled where the reading does not model the part."""
     from soie.claims import verdict_word
-    from soie.report.claims import UNMODELLED, part_verdicts
+    from soie.report.claims import UNMODELLED, part_measures, part_verdicts
 
     if (reading, part) in UNMODELLED:
         return [
@@ -93,7 +96,11 @@ def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparis
         ]
     return [
         Comparison(c.title, c.paper, v.text, verdict_word(v.verdict))
-        for c, v in part_verdicts(part, summary)
+        for c, v in part_verdicts(
+            part,
+            summary,
+            measured=part_measures(part, reading, summary, result, quick=quick),
+        )
     ]
 
 
@@ -106,7 +113,7 @@ def _part_map(out: Path, run: _Run) -> _Part:
     m.save(out)
     section = ReportSection(
         title="SOIE optimal impedance (Fig. 2A, Methods)",
-        comparisons=_verdicts("map", summary, reading),
+        comparisons=_verdicts("map", summary, reading, quick=run.quick),
         figures=[out / "impedance_map.png"],
         params={
             "method": "exact",
@@ -141,7 +148,7 @@ def _part_robot_robot(out: Path, run: _Run) -> _Part:
     r = run_robot_robot(seed=seed, quick=quick, reading=reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("robot_robot", s, reading)
+    rows = _verdicts("robot_robot", s, reading, r, quick)
     figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
@@ -179,7 +186,7 @@ def _part_human_human(out: Path, run: _Run) -> _Part:
     from soie.report.claims import dyad_part
 
     rows = [
-        *_verdicts("human_human", s, reading),
+        *_verdicts("human_human", s, reading, quick=quick),
         *(_verdicts("human_human_dyad", dyad_part(s), reading) if "dyad" in s else []),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
@@ -224,7 +231,7 @@ def _part_human_robot(out: Path, run: _Run) -> _Part:
     r = run_human_robot(seed=seed, quick=quick, settings=settings)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("human_robot", s, reading)
+    rows = _verdicts("human_robot", s, reading, r, quick)
     section = ReportSection(
         title="Human-robot experiment (Fig. 4, S1, simulated participants)",
         comparisons=rows,
