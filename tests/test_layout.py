@@ -9,7 +9,8 @@ The rules of issue 10, read from the source of every module under ``src/soie`` w
   the entry point that runs the command line) imports nothing from control, sim, device,
   session, experiments, figures, fit, beyond, bench, report or cli;
 - control imports neither sim nor device; device imports neither session nor experiments;
-  sim does not import experiments; analysis imports neither sim nor experiments; nothing
+  sim does not import experiments; analysis imports neither sim nor experiments; fit imports
+  none of experiments, session, device, figures, beyond, bench or report; nothing
   below cli (every module but ``soie.cli.*`` and ``soie.__main__``) imports cli;
 - no module imports a name starting with ``_`` from another module, nor reads one as an
   attribute of a module it imported (``cost._transition``). Private *modules*
@@ -65,6 +66,10 @@ ROOM_RULES: dict[str, frozenset[str]] = {
     "device": frozenset({"session", "experiments"}),
     "sim": frozenset({"experiments"}),
     "analysis": frozenset({"sim", "experiments"}),
+    # fit reads data tables and the simulated human's parameters; the experiments use it.
+    "fit": frozenset(
+        {"experiments", "session", "device", "figures", "beyond", "bench", "report"}
+    ),
 }
 
 MAX_LINES = 600

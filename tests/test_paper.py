@@ -112,6 +112,7 @@ def test_unknown_keys_say_what_exists() -> None:
 def test_paper_is_core_it_imports_only_private_helpers() -> None:
     import soie.claims
     import soie.criteria
+    import soie.verdicts
 
     tree = ast.parse(Path(soie.claims.__file__).read_text(encoding="utf-8"))
     assert [
@@ -119,12 +120,18 @@ def test_paper_is_core_it_imports_only_private_helpers() -> None:
         for n in ast.walk(tree)
         if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
     ] == ["soie.criteria"], "soie.claims imports nothing of soie but its criteria"
-    tree = ast.parse(Path(soie.criteria.__file__).read_text(encoding="utf-8"))
+    tree = ast.parse(Path(soie.verdicts.__file__).read_text(encoding="utf-8"))
     assert not [
         n
         for n in ast.walk(tree)
         if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
-    ], "soie.criteria imports nothing of soie"
+    ], "soie.verdicts imports nothing of soie"
+    tree = ast.parse(Path(soie.criteria.__file__).read_text(encoding="utf-8"))
+    assert [
+        n.module
+        for n in ast.walk(tree)
+        if isinstance(n, ast.ImportFrom) and (n.module or "")[:4] == "soie"
+    ] == ["soie.verdicts"], "soie.criteria imports nothing of soie but the verdict rules"
     tree = ast.parse(Path(paper.__file__).read_text(encoding="utf-8"))
     imported = {
         n.module

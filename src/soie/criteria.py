@@ -38,7 +38,7 @@ NaN, a flagged value. A ``PBound`` whose design cannot reach the bound (``k:floo
 above it) is ``not_testable``; a "similar" one (``below=False``) is ``unresolved`` unless
 it states an equivalence ``margin`` on the paired differences it names (``effects``).
 
-This module imports nothing of soie.
+This module imports nothing of soie but :mod:`soie.verdicts` (the verdicts, their rules).
 """
 
 from __future__ import annotations
@@ -47,9 +47,23 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
-import numpy as np
+from soie.verdicts import (
+    FLAGS,
+    N_SE,
+    VERDICTS,
+    Verdict,
+    VerdictName,
+    combine,
+    extra,
+    flag_reason,
+    gap_verdict,
+    paired_gap,
+    resolution,
+    standard_error,
+    value_of,
+)
 
 __all__ = [
     "FLAGS",
@@ -67,222 +81,7 @@ __all__ = [
     "value_of",
 ]
 
-#: The six verdicts, in the order the tables count them.
-VERDICTS: tuple[str, ...] = (
-    "held",
-    "failed",
-    "unresolved",
-    "by_design",
-    "not_testable",
-    "not_modelled",
-)
-VerdictName = Literal["held", "failed", "unresolved", "by_design", "not_testable", "not_modelled"]
-#: The flags a value may carry (``key:flag``), with the reason each gives.
-FLAGS: dict[str, str] = {
-    "degenerate": "the modelled partner is degenerate (its lambda at a bound, or an undamped pair)",
-    "at_bound": "the value is at a bound of the search",
-}
-#: How many standard errors a gap must clear.
-N_SE = 2.0
-
 Measured = Mapping[str, Any]
-
-
-def _lookup(measured: Measured, key: str) -> Any:
-    if key not in measured:
-        raise KeyError(f"no measured value {key!r}")
-    return measured[key]
-
-
-def value_of(measured: Measured, key: str) -> float:
-    """The measured value under ``key``: a float, or the mean of its units (NaN for None).
-
-    Parameters
-    ----------
-    measured : mapping
-        Flat measured values by dotted key.
-    key : str
-        The key.
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    KeyError
-        If ``key`` is not in ``measured``.
-    """
-    v = _lookup(measured, key)
-    if v is None:
-        return math.nan
-    if isinstance(v, np.ndarray | list | tuple):
-        a = np.asarray(v, dtype=float)
-        return float(a.mean()) if a.size else math.nan
-    return float(v)
-
-
-def _units(measured: Measured, key: str) -> np.ndarray | None:
-    v = measured.get(key)
-    if isinstance(v, np.ndarray | list | tuple):
-        return np.asarray(v, dtype=float)
-    return None
-
-
-def _extra(measured: Measured, key: str, what: str, default: float = math.nan) -> float:
-    for k in (f"{key}:{what}", f"{key}_{what}"):
-        v = measured.get(k)
-        if v is not None and not isinstance(v, np.ndarray | list | tuple):
-            return float(v)
-    return default
-
-
-def _se_units(a: np.ndarray) -> float:
-    return float(a.std(ddof=1) / math.sqrt(a.size)) if a.size >= 2 else math.nan
-
-
-def standard_error(measured: Measured, key: str) -> float:
-    """The SE of a measured value: over its units, else ``key:se`` (``key_se``), else NaN.
-
-    Parameters
-    ----------
-    measured : mapping
-        Flat measured values.
-    key : str
-        The key.
-
-    Returns
-    -------
-    float
-        In the unit of the value.
-    """
-    a = _units(measured, key)
-    if a is not None:
-        return _se_units(a)
-    d = _dirs(measured, key)
-    return float(np.sqrt(np.sum(d * d))) if d is not None else _extra(measured, key, "se")
-
-
-def _dirs(measured: Measured, key: str) -> np.ndarray | None:
-    v = measured.get(f"{key}:dirs")
-    return None if v is None else np.asarray(v, dtype=float)
-
-
-def _resolution(measured: Measured, *keys: str) -> float:
-    return max(_extra(measured, k, "resolution", 0.0) for k in keys)
-
-
-def _flag(measured: Measured, keys: Sequence[str]) -> str:
-    """The reason of the first flag set on any key ("" when none)."""
-    for k in keys:
-        for name, reason in FLAGS.items():
-            v = measured.get(f"{k}:{name}")
-            if v is not None and float(v) != 0.0:
-                return reason
-    return ""
-
-
-def _gap(measured: Measured, a: str, b: str, sign: float, magnitude: bool) -> tuple[float, float]:
-    """``sign * (a - b)`` (of magnitudes when asked) and its SE, paired when both have units."""
-    va, vb = value_of(measured, a), value_of(measured, b)
-    sa = math.copysign(1.0, va) if magnitude and math.isfinite(va) else 1.0
-    sb = math.copysign(1.0, vb) if magnitude and math.isfinite(vb) else 1.0
-    gap = sign * (sa * va - sb * vb)
-    ua, ub = _units(measured, a), _units(measured, b)
-    if ua is not None and ub is not None and ua.size == ub.size:
-        return gap, _se_units(sign * (sa * ua - sb * ub))
-    da, db = _dirs(measured, a), _dirs(measured, b)
-    if da is not None and db is not None and da.size == db.size:
-        return gap, float(np.sqrt(np.sum((sa * da - sb * db) ** 2)))
-    ea, eb = standard_error(measured, a), standard_error(measured, b)
-    return gap, math.hypot(ea, eb)
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """What a criterion gives on one dict of measured values.
-
-    Attributes
-    ----------
-    holds : bool or None
-        True for ``held``, False for ``failed``, None for every other verdict.
-    measured : float
-        The number the verdict rests on, in the unit of the measured keys: the value
-        (:class:`Sign`, :class:`Within`), the smallest gap in the stated order
-        (:class:`Order`, :class:`Least`), or the p value nearest the bound (:class:`PBound`).
-    text : str
-        The measured values as the matrix and the tables print them.
-    verdict : str
-        One of :data:`VERDICTS`.
-    contrast : float
-        The measurement in the claim's own direction (positive supports it), in the unit
-        of the keys: the signed value, the smallest gap, ``tolerance - |v - x|``, or
-        ``bound - p`` (``p - bound`` for "similar").
-    contrast_se : float
-        Its standard error (NaN where there is none, as for p values).
-    note : str
-        Why a verdict is ``unresolved`` or ``not_testable`` ("" otherwise).
-    """
-
-    holds: bool | None
-    measured: float
-    text: str
-    verdict: str = ""
-    contrast: float = math.nan
-    contrast_se: float = math.nan
-    note: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.verdict:
-            word = "unresolved" if self.holds is None else "held" if self.holds else "failed"
-            object.__setattr__(self, "verdict", word)
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"unknown verdict {self.verdict!r}")
-        holds = {"held": True, "failed": False}.get(self.verdict)
-        object.__setattr__(self, "holds", holds)
-
-
-def gap_verdict(gap: float, se: float, resolution: float = 0.0) -> tuple[str, str]:
-    """The verdict of one gap in the claim's direction, and why when unresolved.
-
-    Held when ``gap > max(2 se, resolution)``, failed when ``gap < -max(2 se,
-    resolution)``; unresolved when the gap is under its resolution (whatever its SE), when
-    either is NaN, or when it lies within 2 SE of 0.
-
-    Parameters
-    ----------
-    gap : float
-        The contrast (positive supports the claim).
-    se : float
-        Its standard error, same unit.
-    resolution : float
-        The smallest gap counted, same unit (0: any).
-
-    Returns
-    -------
-    (str, str)
-        ``("held" | "failed" | "unresolved", note)``.
-    """
-    if not math.isfinite(gap):
-        return "unresolved", "no finite value"
-    if resolution > 0 and abs(gap) < resolution:
-        return "unresolved", f"gap {gap:.3g} under the resolution {resolution:.3g}"
-    if not math.isfinite(se):
-        return "unresolved", "no standard error"
-    if gap > N_SE * se:
-        return "held", ""
-    if gap < -N_SE * se:
-        return "failed", ""
-    return "unresolved", f"gap {gap:.3g} within 2 SE ({N_SE * se:.3g})"
-
-
-def _combine(outcomes: Sequence[tuple[str, str]]) -> tuple[str, str]:
-    """All held: held; any failed: failed; else unresolved with the first reason."""
-    if outcomes and all(v == "held" for v, _ in outcomes):
-        return "held", ""
-    if any(v == "failed" for v, _ in outcomes):
-        return "failed", ""
-    return "unresolved", next((n for v, n in outcomes if v == "unresolved"), "")
 
 
 def _fmt(x: float) -> str:
@@ -299,12 +98,12 @@ def _gaps_verdict(
     measured: Measured, pairs: Sequence[tuple[str, str]], sign: float, magnitude: bool
 ) -> tuple[str, str, float, float]:
     """The verdict of a set of gaps ``sign * (a - b)``: each must clear its own 2 SE."""
-    gaps = [_gap(measured, a, b, sign, magnitude) for a, b in pairs]
+    gaps = [paired_gap(measured, a, b, sign, magnitude) for a, b in pairs]
     outs = [
-        gap_verdict(g, s, _resolution(measured, a, b))
+        gap_verdict(g, s, resolution(measured, (a, b)))
         for (g, s), (a, b) in zip(gaps, pairs, strict=True)
     ]
-    word, note = _combine(outs)
+    word, note = combine(outs)
     finite = [(g, s) for g, s in gaps if math.isfinite(g)]
     if len(finite) < len(gaps):
         return word, note, math.nan, math.nan
@@ -313,7 +112,7 @@ def _gaps_verdict(
 
 
 def _flagged(measured: Measured, keys: Sequence[str], word: str, note: str) -> tuple[str, str]:
-    reason = _flag(measured, keys)
+    reason = flag_reason(measured, keys)
     return ("unresolved", reason) if reason else (word, note)
 
 
@@ -357,7 +156,7 @@ class Sign:
         v = value_of(measured, self.key)
         c = v if self.positive else -v
         s = standard_error(measured, self.key)
-        word, note = gap_verdict(c, s, _resolution(measured, self.key))
+        word, note = gap_verdict(c, s, resolution(measured, (self.key,)))
         word, note = _flagged(measured, self.reads(), word, note)
         return Verdict(None, v, _fmt(v), word, c, s, note)
 
@@ -549,7 +348,7 @@ class Within:
         """
         v = value_of(measured, self.key)
         s = standard_error(measured, self.key)
-        res = _resolution(measured, self.key)
+        res = resolution(measured, (self.key,))
         d = abs(v - self.value)
         c = self.tolerance - d
         if not math.isfinite(v):
@@ -615,7 +414,7 @@ class PBound:
         -------
         float
         """
-        return max(_extra(measured, k, "floor", 0.0) for k in self.keys)
+        return max(extra(measured, k, "floor", 0.0) for k in self.keys)
 
     def judge(self, measured: Measured) -> Verdict:
         """The verdict on ``measured`` (p as it is; see the module for the floor and margin).
@@ -658,7 +457,7 @@ class PBound:
                 outs.append(("failed", ""))
             else:
                 outs.append(("unresolved", f"{k}: |d| +- 2 SE straddles {self.margin:g}"))
-        word, note = _combine(outs)
+        word, note = combine(outs)
         return Verdict(None, worst, text, word, c, math.nan, note)
 
 

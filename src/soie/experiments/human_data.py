@@ -1,14 +1,16 @@
 """Human-human conditions and the per-condition tables: columns, reading, checking, the pattern.
 
-The four conditions are named *self-partner* (:data:`CONDITIONS`: ``SN``, ``SS``, ``NS``,
-``NN``, S sharp and N noisy visual feedback); in condition XY a participant's own sensing bias
-is that of feedback X and the haptic bias that of feedback Y (:func:`condition_biases`).
-A human-human data table has one row per condition with the mean and sd over participants of
-the cocontraction (Nm) and of the tracking error (deg): :data:`DATA_COLUMNS`, format in
-``docs/human_data.md``. :func:`read_human_data` reads a CSV and :func:`validate_human_data`
-checks a table, each with an :class:`~soie.InputError` that names what to fix;
-:func:`noise_pattern` gives the Fig. 3 pattern of any per-condition table. The model, the
-synthetic data set and the fit that use these tables are :mod:`soie.experiments.human_human`.
+The four conditions are named *self-partner* (:data:`~soie.fit.human_data.CONDITIONS`:
+``SN``, ``SS``, ``NS``, ``NN``, S sharp and N noisy visual feedback); in condition XY a
+participant's own sensing bias is that of feedback X and the haptic bias that of feedback Y
+(:func:`condition_biases`). A human-human data table has one row per condition with the
+mean and sd over participants of the cocontraction (Nm) and of the tracking error (deg):
+:data:`~soie.fit.human_data.DATA_COLUMNS`, format in ``docs/human_data.md``.
+:func:`read_human_data` reads a CSV and :func:`~soie.fit.human_data.validate_human_data`
+(the fit's, re-exported here with its constants) checks a table, each with an
+:class:`~soie.InputError` that names what to fix; :func:`noise_pattern` gives the Fig. 3
+pattern of any per-condition table. The model, the synthetic data set and the fit that use
+these tables are :mod:`soie.experiments.human_human`.
 """
 
 from __future__ import annotations
@@ -16,10 +18,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from soie._errors import InputError
+from soie.fit.human_data import CONDITIONS, DATA_COLUMNS, validate_human_data
 
 __all__ = [
     "CONDITIONS",
@@ -31,18 +33,6 @@ __all__ = [
     "read_human_data",
     "validate_human_data",
 ]
-
-#: The human-human conditions, self-partner: S sharp, N noisy visual feedback.
-CONDITIONS: tuple[str, ...] = ("SN", "SS", "NS", "NN")
-
-#: Required columns of a human-human data CSV (units in the names).
-DATA_COLUMNS: tuple[str, ...] = (
-    "condition",
-    "cocontraction_mean_Nm",
-    "cocontraction_sd_Nm",
-    "error_mean_deg",
-    "error_sd_deg",
-)
 
 
 def condition_biases(
@@ -125,70 +115,6 @@ def noise_pattern(table: pd.DataFrame, column: str = "cocontraction_Nm") -> dict
         "own_effect_larger": bool(abs(own) > abs(partner)),
         "ordering": " > ".join(sorted(v, key=lambda k: -v[k])),
     }
-
-
-def validate_human_data(data: pd.DataFrame, *, where: str = "the data") -> pd.DataFrame:
-    """Check a human-human data table and return it cleaned (conditions upper-case).
-
-    Required columns: :data:`DATA_COLUMNS`; optional ``n`` and ``source``; others are kept
-    and ignored. Every condition must be one of SN, SS, NS, NN, at most once; at least two
-    conditions; every number finite, means and sds >= 0.
-
-    Parameters
-    ----------
-    data : pandas.DataFrame
-        The table.
-    where : str
-        How to name it in error messages (a file name).
-
-    Raises
-    ------
-    InputError
-        Naming the file (``where``), the column or the condition to fix.
-    """
-    if not isinstance(data, pd.DataFrame):
-        raise InputError(f"{where} must be a table (pandas DataFrame)")
-    cols = {str(c).strip(): c for c in data.columns}
-    missing = [c for c in DATA_COLUMNS if c not in cols]
-    if missing:
-        raise InputError(
-            f"{where} lacks column(s) {', '.join(missing)}: it needs "
-            f"{', '.join(DATA_COLUMNS)} (see docs/human_data.md)"
-        )
-    df = data.rename(columns={v: k for k, v in cols.items()}).copy()
-    if len(df) == 0:
-        raise InputError(f"{where} has no rows: give one row per condition (SN, SS, NS, NN)")
-    conds = df["condition"].astype(str).str.strip().str.upper()
-    unknown = sorted(set(conds) - set(CONDITIONS))
-    if unknown:
-        raise InputError(
-            f"{where} has unknown condition(s) {', '.join(map(repr, unknown))}: use SN, SS, NS, NN "
-            "(self-partner, S sharp, N noisy)"
-        )
-    dup = sorted(conds[conds.duplicated()].unique())
-    if dup:
-        raise InputError(
-            f"{where} has condition(s) {', '.join(dup)} more than once: give one row each"
-        )
-    if conds.nunique() < 2:
-        raise InputError(
-            f"{where} has one condition; the fit of three hyper-parameters needs at least two"
-        )
-    df["condition"] = conds
-    for c in DATA_COLUMNS[1:]:
-        v = pd.to_numeric(df[c], errors="coerce")
-        bad = v.isna() | ~np.isfinite(v.to_numpy(dtype=float, na_value=np.nan))
-        if bad.any():
-            row = df.loc[bad, "condition"].iloc[0]
-            raise InputError(f"{where}: column {c} of condition {row} is not a finite number")
-        if (v < 0).any():
-            row = df.loc[v < 0, "condition"].iloc[0]
-            raise InputError(
-                f"{where}: column {c} of condition {row} is negative; give a value >= 0"
-            )
-        df[c] = v.astype(float)
-    order = {k: i for i, k in enumerate(CONDITIONS)}
-    return df.sort_values("condition", key=lambda s: s.map(order)).reset_index(drop=True)
 
 
 def read_human_data(path: str | Path) -> pd.DataFrame:

@@ -136,7 +136,7 @@ def make_synthetic_dataset(
     Returns
     -------
     pandas.DataFrame
-        Columns :data:`~soie.experiments.human_data.DATA_COLUMNS`, ``n`` and ``source``
+        Columns :data:`~soie.fit.human_data.DATA_COLUMNS`, ``n`` and ``source``
         (which says SYNTHETIC).
     """
     h = HumanHyper() if hyper is None else hyper
@@ -292,8 +292,8 @@ def fit_human(
     Parameters
     ----------
     data : pandas.DataFrame
-        Columns :data:`~soie.experiments.human_data.DATA_COLUMNS` (see
-        :func:`~soie.experiments.human_data.validate_human_data`).
+        Columns :data:`~soie.fit.human_data.DATA_COLUMNS` (see
+        :func:`~soie.fit.human_data.validate_human_data`).
     seed : int
         Seed of the swarm.
     n_particles, n_iter : int

@@ -68,7 +68,7 @@ def predict_conditions(
     effort_weight : array_like, shape (P,)
         R of each set (dimensionless), > 0.
     conditions : tuple of str
-        Upper-case conditions of :data:`~soie.experiments.human_data.CONDITIONS`.
+        Upper-case conditions of :data:`~soie.fit.human_data.CONDITIONS`.
     wrist : WristParams
         The human SOIE agent.
     cost : CostParams
@@ -112,7 +112,7 @@ def predict_human_human(
     cost : CostParams, optional
         Paper defaults.
     conditions : tuple of str
-        A subset of :data:`~soie.experiments.human_data.CONDITIONS`.
+        A subset of :data:`~soie.fit.human_data.CONDITIONS`.
     reading : {"paper", "plant"}
         The one-agent reading of the model (:func:`soie.sim.human.soie_lambda`).
 

@@ -33,7 +33,7 @@ def figure(
     Parameters
     ----------
     data : pandas.DataFrame
-        A validated data table (:func:`soie.experiments.human_data.validate_human_data`):
+        A validated data table (:func:`soie.fit.human_data.validate_human_data`):
         per condition the mean and sd of the cocontraction (Nm) and of the error (deg),
         drawn as bars of mean ± sd.
     fitted : pandas.DataFrame

@@ -302,11 +302,11 @@ def targets(data: Any) -> FitTargets:
     ----------
     data : FitTargets or pandas.DataFrame
         Returned as is, or validated by
-        :func:`soie.experiments.human_data.validate_human_data`.
+        :func:`soie.fit.human_data.validate_human_data`.
     """
     if isinstance(data, FitTargets):
         return data
-    from soie.experiments.human_data import validate_human_data
+    from soie.fit.human_data import validate_human_data
 
     df = validate_human_data(data)
 
@@ -360,7 +360,7 @@ def fit_parameters(
         deg per condition, in the order of the data's conditions.
     data : FitTargets or pandas.DataFrame
         The targets, or a human-human table
-        (:func:`soie.experiments.human_data.validate_human_data`; the residual scale of a
+        (:func:`soie.fit.human_data.validate_human_data`; the residual scale of a
         measure is the RMS of its sds).
     names : sequence of str
         The free parameters (all > 0; searched in log10, see the module notes).
