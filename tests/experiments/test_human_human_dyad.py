@@ -72,24 +72,39 @@ def test_table_is_the_mean_over_pairs_of_the_last_trials(small) -> None:
         )
 
 
-def test_pair_effects_against_a_hand_computation(small) -> None:
-    eff = pair_effects(small.trials, SMALL.last_trials)
-    tr = small.trials
-    last = tr[tr["trial_in_block"] >= SMALL.trials_per_block - SMALL.last_trials]
-    w = (
-        last.groupby(["condition", "pair", "participant"])["cocontraction_Nm"]
-        .mean()
-        .groupby(["condition", "pair"])
-        .mean()
-        .unstack("condition")
-    )
-    own = 0.5 * (w["SN"] + w["SS"]) - 0.5 * (w["NS"] + w["NN"])
-    from scipy import stats
-
+def test_pair_effects_against_a_hand_computation() -> None:
+    """A table built by hand whose effects are known: no groupby repeated here."""
+    # Pair 0: SN 4, SS 3, NS 2, NN 1; pair 1: SN 8, SS 3, NS 2, NN 3 (cocontraction, Nm).
+    # Participant 1 of each pair adds 1 everywhere (it cancels in every effect); the first
+    # trial of each block is 100 and must be left out (last_trials = 2 of 3).
+    values = {0: {"SN": 4, "SS": 3, "NS": 2, "NN": 1}, 1: {"SN": 8, "SS": 3, "NS": 2, "NN": 3}}
+    rows = []
+    for pair, conds in values.items():
+        for cond, v in conds.items():
+            for participant in (0, 1):
+                for k in range(3):
+                    x = 100.0 if k == 0 else v + participant
+                    rows.append(
+                        {
+                            "condition": cond,
+                            "pair": pair,
+                            "participant": participant,
+                            "trial_in_block": k,
+                            "cocontraction_Nm": x,
+                            "error_deg": 10 * x,
+                        }
+                    )
+    eff = pair_effects(pd.DataFrame(rows), last_trials=2)
     d = eff["cocontraction_Nm"]
-    assert d["own_noise_effect"] == pytest.approx(own.mean(), rel=1e-12)
-    assert d["own_noise_effect_se"] == pytest.approx(own.std(ddof=1) / math.sqrt(len(own)))
-    assert d["own_noise_effect_p"] == pytest.approx(stats.ttest_1samp(own, 0.0).pvalue)
+    # own = (SN + SS)/2 - (NS + NN)/2: pair 0 2, pair 1 3; partner = (SN + NN)/2 -
+    # (SS + NS)/2: pair 0 0, pair 1 3. Means 2.5 and 1.5; SEs sd/sqrt(2) = 0.5 and 1.5.
+    assert d["own_noise_effect"] == pytest.approx(2.5, rel=1e-12)
+    assert d["own_noise_effect_se"] == pytest.approx(0.5, rel=1e-12)
+    assert d["partner_noise_effect"] == pytest.approx(1.5, rel=1e-12)
+    assert d["partner_noise_effect_se"] == pytest.approx(1.5, rel=1e-12)
+    # One-sample t with 1 degree of freedom (a Cauchy): t = 5, p = 1 - 2 atan(5) / pi.
+    assert d["own_noise_effect_p"] == pytest.approx(1 - 2 * math.atan(5.0) / math.pi, rel=1e-9)
+    assert eff["error_deg"]["own_noise_effect"] == pytest.approx(25.0, rel=1e-12)
 
 
 def test_same_seed_same_bits_and_chunking_does_not_matter(small) -> None:
