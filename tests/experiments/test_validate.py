@@ -114,8 +114,25 @@ def test_paper_reading_disagrees_with_the_plant_at_7_7(small: ValidateResult) ->
     t = small.table
     s = t[(t["bias_1_deg"] == 7.0) & (t["bias_2_deg"] == 7.0) & (t["robot"] == 1)]
     row = s[(s["controller"] == "soie") & (s["reading"] == "paper")].iloc[0]
-    assert row["lambda_own"] == pytest.approx(0.3635, abs=2e-3)
-    assert row["paper_mean_error_deg"] == pytest.approx(0.644, abs=0.01)
+    # lambda* is the minimum of the paper model's exact cost at (7, 7): a direct scan of
+    # that cost on a grid of step 1e-3 (independent of the search's zoom) finds it within
+    # one step.
+    from soie.cost import exact_cost
+
+    params = paper_defaults().with_(
+        own_bias_deg=7.0, partner_bias_deg=7.0, motor_std_Nm=DEFAULT_MOTOR_STD_NM
+    )
+    agent = LinearAgent.from_params(params.agent)
+    noise = NoiseModel.from_params(params.noise)
+    grid = np.arange(0.0, 1.0, 1e-3)
+    scan = exact_cost(agent, noise, params.cost, grid)
+    assert row["lambda_own"] == pytest.approx(grid[int(np.argmin(scan))], abs=1e-3)
+    # Its mean error is the steady (h - l) 7 / (h + l) of eq_mean (h = 17.32 Nm/rad in Nm
+    # per deg, l = lambda in Nm/deg), up to the 10 s trial's start-up (0.01 deg).
+    h, lam = 17.32 / (180 / math.pi), float(row["lambda_own"])
+    assert abs(row["paper_mean_error_deg"]) == pytest.approx(
+        abs(7 * (h - lam) / (h + lam)), abs=0.01
+    )
     assert row["measured_mean_error_deg"] == pytest.approx(7.0, abs=0.01)
     np.testing.assert_allclose(s["measured_mean_error_deg"], 7.0, atol=0.01)  # every lambda
     # the paper's model puts it between -3.7 and +3.7 deg over those lambdas: never near 7
