@@ -67,9 +67,7 @@ ROOM_RULES: dict[str, frozenset[str]] = {
     "sim": frozenset({"experiments"}),
     "analysis": frozenset({"sim", "experiments"}),
     # fit reads data tables and the simulated human's parameters; the experiments use it.
-    "fit": frozenset(
-        {"experiments", "session", "device", "figures", "beyond", "bench", "report"}
-    ),
+    "fit": frozenset({"experiments", "session", "device", "figures", "beyond", "bench", "report"}),
 }
 
 MAX_LINES = 600

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from dataclasses import replace
@@ -94,11 +95,19 @@ def test_verdict_is_computed_from_the_recovered_values(small) -> None:
 
 
 def test_cocontraction_only_ignores_the_error(small) -> None:
-    # The second fit's objective has no error part: at its own optimum it is no larger
-    # than the joint fit's cocontraction part could be, and its error residuals are zero.
+    # The second fit's objective is its cocontraction misfit alone: the mean over the
+    # conditions and the two measures of the squared scaled residual, the error's set to 0,
+    # recomputed here from the fitted values, the closed form and the data table.
     only = small.fits["stimulus_cocontraction"][0]
-    both = small.fits["stimulus"][0]
-    assert only.objective <= both.objective + 1e-12
+    table = small.data[0]
+    conds = tuple(table["condition"])
+    pop = SMALL.population
+    predict = stimulus_predictor(conds, wrist=pop.wrist, cloud=SMALL.cloud)
+    coc, _ = predict(np.array([[only.values[n] for n in FREE]]))
+    sd = table["cocontraction_sd_Nm"].to_numpy(dtype=float)
+    scale = math.sqrt(np.mean(sd**2))  # the RMS of the sds (the typical spread)
+    resid = (coc[0] - table["cocontraction_mean_Nm"].to_numpy(dtype=float)) / scale
+    assert only.objective == pytest.approx(0.5 * np.mean(resid**2), rel=1e-9)
 
 
 def test_data_table_is_the_dyad_table() -> None:
@@ -138,4 +147,15 @@ def test_recovery_from_the_22_pair_experiment(tmp_path) -> None:
         for name in FREE:
             v = d[kind]["parameters"][name]
             assert len(v["polished"]) == 5
+            # The relative errors against the generating values, computed here.
+            truth = d["truth"][name]
+            np.testing.assert_allclose(
+                v["relative_error"], np.array(v["polished"]) / truth - 1.0, rtol=1e-12
+            )
             assert v["passed"] == all(abs(x) <= TOLERANCE for x in v["relative_error"])
+    # The verdict is the stated criterion on the recovered values, recomputed here: both
+    # parameters within 10 % of the generating value in every seed.
+    rel = [
+        abs(p / d["truth"][n] - 1.0) for n in FREE for p in d[FITS[0]]["parameters"][n]["polished"]
+    ]
+    assert d["passed"] == (max(rel) <= 0.10)
