@@ -32,9 +32,10 @@ def test_map_part_sets_the_paper_beside_soie(tmp_path: Path) -> None:
     md = (tmp_path / "results.md").read_text()
     # The paper's column is the claim's paper text; the note is the evaluator's verdict.
     from soie.claims import verdict_word
-    from soie.report.claims import part_verdicts
+    from soie.report.claims import part_measures, part_verdicts
 
-    verdicts = part_verdicts("map", summary["map"])
+    extra = part_measures("map", "paper", summary["map"], quick=True)
+    verdicts = part_verdicts("map", summary["map"], measured=extra)
     assert [c.key for c, _ in verdicts] == [
         "map.stiffness_falls_with_own_noise",
         "map.stiffness_rises_with_partner_noise",
@@ -42,4 +43,4 @@ def test_map_part_sets_the_paper_beside_soie(tmp_path: Path) -> None:
     ]
     for c, v in verdicts:
         text = v.text.replace("|", "\\|")
-        assert f"| {c.title} | {c.paper} | {text} | {verdict_word(v.holds)} |" in md
+        assert f"| {c.title} | {c.paper} | {text} | {verdict_word(v.verdict)} |" in md
