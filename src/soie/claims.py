@@ -338,7 +338,7 @@ def _row(claim: Claim, reading: str, v: Verdict, verdicts: dict[str, str]) -> di
     }
 
 
-def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+def summarise(rows: Sequence[Mapping[Any, Any]]) -> dict[str, dict[str, Any]]:
     """Each claim counted once per reading, by verdict; held only when robust.
 
     Parameters

@@ -98,10 +98,10 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
     for cond in CONDITIONS:
         own, mu = HUMAN_ROBOT_CONDITIONS[cond]
         if s.reading == "dyad":
-            fp = partner_fixed_point(cond, robot=s.soie)
-            partner[cond] = fp
-            bound = fp.robot_lambda <= lo or fp.robot_lambda >= hi
-            soie[cond] = (own, mu, fp.robot_lambda, bound)
+            point = partner_fixed_point(cond, robot=s.soie)
+            partner[cond] = point
+            bound = point.robot_lambda <= lo or point.robot_lambda >= hi
+            soie[cond] = (own, mu, point.robot_lambda, bound)
         else:
             r = optimal_impedance(
                 s.soie.with_(own_bias_deg=own, partner_bias_deg=mu), reading=s.reading

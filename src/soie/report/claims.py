@@ -40,7 +40,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -130,7 +130,7 @@ class _Choice:
 
     hand: bool = True
     motor: float = 1.0
-    haptic: str = "white"
+    haptic: Literal["white", "markov"] = "white"
 
 
 _CHOICES: dict[str, _Choice] = {
@@ -338,16 +338,16 @@ class _Run:
         label = f"robot_robot {reading} {hand} motor x{c.motor:g}"
         return dict(self.once(("robot_robot", reading, c.hand, c.motor), label, run))
 
-    def human_human(self, reading: str) -> dict[str, float]:
+    def human_human(self, reading: str) -> dict[str, Any]:
         from soie.experiments.human_human import run_human_human
 
-        def run() -> dict[str, float]:
+        def run() -> dict[str, Any]:
             r = run_human_human(seed=self.seed, quick=self.quick, reading=reading, dyad=False)
             return human_human_values(reading, r.summary, self.spread())
 
         return dict(self.once(("human_human", reading), f"human_human {reading}", run))
 
-    def dyad(self, haptic: str) -> dict[str, float]:
+    def dyad(self, haptic: Literal["white", "markov"]) -> dict[str, float]:
         from soie.experiments.human_human import dyad_settings, predict_human_human
         from soie.experiments.human_human_dyad import dyad_summary, simulate_human_human
 
@@ -358,12 +358,12 @@ class _Run:
 
         return dict(self.once(("dyad", haptic), f"human_human_dyad {haptic}", run))
 
-    def human_robot(self, reading: str, haptic: str) -> dict[str, Any]:
+    def human_robot(self, reading: str, haptic: Literal["white", "markov"]) -> dict[str, Any]:
         from soie.experiments.human_robot import run_human_robot
         from soie.experiments.human_robot_sim import HumanRobotSettings
 
         def run() -> dict[str, Any]:
-            settings = HumanRobotSettings(reading=reading, haptic=haptic)  # type: ignore[arg-type]
+            settings = HumanRobotSettings(reading=reading, haptic=haptic)
             r = run_human_robot(seed=self.seed, quick=self.quick, settings=settings)
             return human_robot_values(r, reading, self.spread())
 

@@ -334,7 +334,7 @@ def map_values(
     if imap is None:
         imap = impedance_map(full, full, model, reading=reading)
     imap, summary = map_summary(reading, imap)
-    out = flatten(summary, "map")
+    out: dict[str, Any] = dict(flatten(summary, "map"))
 
     def effects(x: dict[str, float]) -> dict[str, float]:
         m = impedance_map(
@@ -352,7 +352,7 @@ def map_values(
 
 def human_human_values(
     reading: str, summary: Mapping[str, Any], spread: Mapping[str, float]
-) -> dict[str, float]:
+) -> dict[str, Any]:
     """The closed-form human-human prediction with its SE from Table I's fitted inputs.
 
     Parameters
@@ -372,7 +372,7 @@ def human_human_values(
     from soie.experiments.human_data import noise_pattern
     from soie.experiments.human_model import HumanHyper, predict_human_human
 
-    out = flatten(summary, "human_human")
+    out: dict[str, Any] = dict(flatten(summary, "human_human"))
     h = HumanHyper()
     base = {k: float(getattr(h, k)) for k in FITTED}
 
@@ -432,9 +432,7 @@ def human_robot_values(result: Any, reading: str, spread: Mapping[str, float]) -
     return out
 
 
-def _stiffness_uncertainty(
-    gains: Any, reading: str, spread: Mapping[str, float]
-) -> dict[str, float]:
+def _stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
     """SE (fitted inputs moved), resolution and flags of the SOIE stiffness per condition."""
     from soie.experiments.human_partner import partner_fixed_point
     from soie.optimize import optimal_impedance
@@ -442,7 +440,7 @@ def _stiffness_uncertainty(
 
     params = paper_defaults()
     res = solver_resolution(params.cost)
-    out: dict[str, float] = {}
+    out: dict[str, Any] = {}
     soie = gains[gains["controller"] == "SOIE"]
     for row in soie.to_dict(orient="records"):
         cond = str(row["condition"])
