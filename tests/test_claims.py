@@ -147,6 +147,8 @@ def test_p_bounds_floors_and_similarity() -> None:
     # p > 0.05 is no evidence of similarity: unresolved without a margin ...
     similar = PBound(("p",), 0.05, below=False)
     assert evaluate(similar, {"p": 0.4}).verdict == "unresolved"
+    # ... while p below the bound is a difference: "similar" fails, p judged as it is.
+    assert evaluate(similar, {"p": 0.01}).verdict == "failed"
     # ... and an equivalence test on the paired difference with one.
     eq = PBound(("p",), 0.05, below=False, margin=0.5, effects=("d",))
     assert evaluate(eq, {"p": 0.4, "d": 0.1, "d:se": 0.1}).verdict == "held"

@@ -29,14 +29,15 @@ Sign       contrast > 2 SE                     contrast < -2 SE
 Order      every adjacent gap > its own 2 SE   any gap < -2 its SE
 Least      every gap to the least > its 2 SE   any gap < -2 its SE
 Within     ``|v - x| + 2 SE <= tolerance``     ``|v - x| - 2 SE > tolerance``
-PBound     every p beyond the bound            otherwise
+PBound     every p below the bound             any p at or above it
 =========  ==================================  ==================================
 
 and otherwise ``unresolved``. A gap smaller than its resolution is ``unresolved`` whatever
 its SE (a value under its resolution too, for ``Within``), as is a value without an SE, a
 NaN, a flagged value. A ``PBound`` whose design cannot reach the bound (``k:floor`` at or
-above it) is ``not_testable``; a "similar" one (``below=False``) is ``unresolved`` unless
-it states an equivalence ``margin`` on the paired differences it names (``effects``).
+above it) is ``not_testable``. A "similar" one (``below=False``) fails when a p is at or
+below the bound (p judged as it is); above it, it is ``unresolved`` unless it states an
+equivalence ``margin`` on the paired differences it names (``effects``).
 
 This module imports nothing of soie but :mod:`soie.verdicts` (the verdicts, their rules).
 """
@@ -443,6 +444,8 @@ class PBound:
                 return Verdict(None, worst, text, "not_testable", c, math.nan, note)
             word = "held" if worst < self.bound else "failed"
             return Verdict(None, worst, text, word, c, math.nan, "")
+        if worst <= self.bound:
+            return Verdict(None, worst, text, "failed", c, math.nan, "")
         if not math.isfinite(self.margin) or not self.effects:
             note = "p above a bound shows no difference, not similarity: no margin stated"
             return Verdict(None, worst, text, "unresolved", c, math.nan, note)
