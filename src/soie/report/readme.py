@@ -128,7 +128,7 @@ def _cell(row: Mapping[Any, Any]) -> str:
         return f"{verdict_mark(word)} not modelled"
     out = f"{verdict_mark(word)} {text}"
     pm = _pm(row)
-    if pm and word != "by_design":
+    if pm and word != "by_design" and row.get("kind") != "p-bound":
         out += f" ({pm})"
     if not bool(row.get("robust", True)) and row.get("depends_on"):
         out += f" [not robust: {row['depends_on']}]"
@@ -296,7 +296,7 @@ def readme_section(
         + (f" (made by `{command}`)" if command else "")
         + ". Each cell is the verdict's mark, the measured values it rests on and, in "
         "brackets, the contrast (the measurement in the claim's own direction: positive "
-        "supports it) ± its SE.",
+        "supports it) ± its SE (a p value has none).",
         "",
         _legend(),
         "",
