@@ -338,3 +338,29 @@ def test_a_quick_run_has_the_committed_claim_ids(tmp_path) -> None:
     got = list(zip(r.table["claim"], r.table["reading"], strict=True))
     table = read_claims(COMMITTED)
     assert got == list(zip(table["claim"], table["reading"], strict=True))
+
+
+def test_cli_variants_and_the_summary_line(tmp_path, monkeypatch, capsys) -> None:
+    import soie.report.claims as rc
+    from soie.cli.claims_commands import summary_line
+
+    seen = []
+
+    def fake(names, **kw):
+        seen.append(kw["variants"])
+        return _cases(), {"stub": 0.0}
+
+    monkeypatch.setattr(rc, "measure", fake)
+    assert main(["claims", "--out", str(tmp_path), "--reading", "paper", "--variant", "none"]) == 0
+    assert main(["claims", "--out", str(tmp_path), "--reading", "paper"]) == 0
+    assert seen == [(), tuple(rc.VARIANTS)]
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("paper: ") and "reading-independent: " in out
+    assert main(["claims", "--out", str(tmp_path), "--variant", "none", "markov"]) == 2
+    assert "--variant none" in capsys.readouterr().err
+    counts = {"held": 3, "failed": 2, "unresolved": 1, "by_design": 1, "not_testable": 0}
+    line = summary_line("any", {**counts, "not_modelled": 0, "held_not_robust": 2})
+    assert line == (
+        "reading-independent: 3 held (robust), 2 failed, 1 unresolved, 1 by design, "
+        "0 not testable; 2 held but not robust"
+    )
