@@ -364,3 +364,22 @@ def test_cli_variants_and_the_summary_line(tmp_path, monkeypatch, capsys) -> Non
         "reading-independent: 3 held (robust), 2 failed, 1 unresolved, 1 by design, "
         "0 not testable; 2 held but not robust"
     )
+
+
+def test_reproduce_claims_part_shows_each_verdict(tmp_path, monkeypatch) -> None:
+    """soie reproduce's claims part on the fixture's measurements (experiments stubbed)."""
+    import soie.report.claims as rc
+    from soie.claims import verdict_word
+    from soie.report.reproduce import reproduce
+
+    monkeypatch.setattr(rc, "measure", lambda names, **kw: (_cases(), {"stub": 0.0}))
+    monkeypatch.setattr(rc, "readings", lambda: ("paper",))
+    reproduce(tmp_path, quick=True, parts=("claims",), progress=False)
+    md = (tmp_path / "results.md").read_text()
+    for r in _evaluate(_cases()):
+        word = verdict_word(r["verdict"])
+        assert f"| {r['title']} [{r['reading']}] |" in md, r["claim"]
+        line = next(
+            x for x in md.splitlines() if x.startswith(f"| {r['title']} [{r['reading']}] |")
+        )
+        assert word in line, (r["claim"], word, line)
