@@ -267,14 +267,14 @@ def test_readme_section_is_generated_from_the_committed_file() -> None:
 
 def test_claims_cli_reads_a_table_and_rewrites_a_readme(tmp_path, capsys) -> None:
     readme = tmp_path / "README.md"
-    readme.write_text(f"# x\n\n{BEGIN}\nold\n{END}\n\ntail\n", encoding="utf-8")
+    readme.write_text(f"# x\n\n{BEGIN}\nOLD SECTION\n{END}\n\ntail\n", encoding="utf-8")
     rc = main(["claims", "--from", str(COMMITTED), "--readme", str(readme), "--json"])
     assert rc == 0
     payload = json.loads(capsys.readouterr().out)
     assert set(payload) == {"claims", "summary"}
     assert set(payload["summary"]) == {*READINGS, INDEPENDENT}
     text = readme.read_text(encoding="utf-8")
-    assert "old" not in text and text.endswith(f"{END}\n\ntail\n")
+    assert "OLD SECTION" not in text and text.endswith(f"{END}\n\ntail\n")
     assert "| claim | paper |" in text and "Marks: ✓ holds, ✗ fails, ? unresolved" in text
 
 
