@@ -319,9 +319,11 @@ def _part_beyond(out: Path, run: _Run) -> _Part:
 def _part_claims(out: Path, run: _Run) -> _Part:
     from soie.claims import verdict_word
     from soie.figures.claims import matrix_figure
-    from soie.report.claims import run_claims
+    from soie.report.claims import VARIANTS, run_claims
 
-    r = run_claims(quick=run.quick, seed=run.seed)
+    # --quick judges the defaults only: the robustness variants double the run.
+    variants = () if run.quick else tuple(VARIANTS)
+    r = run_claims(quick=run.quick, seed=run.seed, variants=variants)
     paths = r.save(out, figure=matrix_figure(r.table))
     rows = [
         Comparison(
@@ -341,8 +343,9 @@ def _part_claims(out: Path, run: _Run) -> _Part:
         text=(
             "Each claim of soie.paper.CLAIMS judged by soie.claims on the experiments run under "
             "each model reading (docs/readings.md) and each robustness variant, by the rules "
-            "of docs/claims.md. The tables are claims.csv and claims.parquet beside this "
-            "report."
+            "of docs/claims.md (with --quick the defaults only: no variant is run, so no "
+            "verdict is shown to depend on one). The tables are claims.csv and "
+            "claims.parquet beside this report."
         ),
     )
     return _Part(section, {"summary": r.summary, "settings": r.settings})
