@@ -24,6 +24,9 @@ Each function turns one experiment's result into the flat measured values its cl
 - **flags**: ``key:at_bound`` for a lambda* on a search bound, ``key:degenerate`` for a
   stiffness that rests on a degenerate modelled partner
   (:func:`soie.experiments.human_partner.partner_fixed_point`).
+
+:func:`part_measures` gives the same for one part of ``soie reproduce``; :func:`dyad_part`
+takes the time-domain human-human part out of a human-human summary.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import numpy as np
 from scipy import stats
 
 __all__ = [
+    "dyad_part",
     "fit_spread",
     "flatten",
     "human_human_values",
@@ -44,6 +48,7 @@ __all__ = [
     "input_moves",
     "map_summary",
     "map_values",
+    "part_measures",
     "robot_robot_values",
     "solver_resolution",
     "wilcoxon_floor",
@@ -201,6 +206,76 @@ def input_moves(
 
 
 # ------------------------------------------------------------------------- experiments
+
+
+def dyad_part(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``human_human_dyad`` part of a human-human summary, as its claims read it.
+
+    Parameters
+    ----------
+    summary : mapping
+        A ``soie human-human`` summary with the time-domain entries (``dyad``,
+        ``dyad_pattern``, ``dyad_error_pattern``).
+
+    Returns
+    -------
+    dict
+        ``{"pattern", "error_pattern", "conditions"}``.
+    """
+    return {
+        "pattern": summary["dyad_pattern"],
+        "error_pattern": summary["dyad_error_pattern"],
+        "conditions": summary["dyad"],
+    }
+
+
+def part_measures(
+    part: str,
+    reading: str,
+    summary: Mapping[str, Any],
+    result: Any = None,
+    *,
+    quick: bool = False,
+) -> dict[str, Any]:
+    """The units, SEs, floors and flags of one part's run, beside its summary's numbers.
+
+    What :func:`part_verdicts` needs to resolve a claim (``soie reproduce`` passes it):
+    the map's and the closed form's moves under Table I's fitted inputs (recomputed from
+    the reading), the robot-robot and human-robot units (from their run's ``result``).
+
+    Parameters
+    ----------
+    part : str
+        One of :data:`soie.report.claims.PARTS`.
+    reading : str
+        The reading of the run.
+    summary : mapping
+        The part's summary.
+    result : optional
+        The run (a ``RobotRobotResult`` or ``HumanRobotResult``), where the part has one.
+    quick : bool
+        The quick swarm for the fitted inputs' spread.
+
+    Returns
+    -------
+    dict
+        Measured values (keys of :mod:`soie.criteria`); empty where none can be had.
+    """
+    from soie.readings import DEFAULT_MOTOR_STD_NM
+
+    if part == "map":
+        motor = summary.get("motor_std_Nm", DEFAULT_MOTOR_STD_NM)
+        motor = DEFAULT_MOTOR_STD_NM if motor is None or not np.isfinite(motor) else motor
+        _, vals = map_values(reading, float(motor), fit_spread(0, quick))
+        return {k: v for k, v in vals.items() if ":" in k}
+    if part == "human_human" and reading != "dyad":  # the closed form is one-agent
+        vals = human_human_values(reading, summary, fit_spread(0, quick))
+        return {k: v for k, v in vals.items() if ":" in k}
+    if part == "robot_robot" and result is not None:
+        return robot_robot_values(result)
+    if part == "human_robot" and result is not None:
+        return human_robot_values(result, reading, fit_spread(0, quick))
+    return {}
 
 
 def map_summary(reading: str = "paper", imap: Any = None) -> tuple[Any, dict[str, Any]]:
