@@ -81,11 +81,14 @@ class _Part:
 # ---------------------------------------------------------------------------- the parts
 
 
-def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparison]:
-    """The claims of a part, judged on its summary (:func:`soie.report.claims.part_verdicts`);
+def _verdicts(
+    part: str, summary: dict[str, Any], reading: str, result: Any = None, quick: bool = False
+) -> list[Comparison]:
+    """The claims of a part, judged on its summary and its run's units and SEs
+    (:func:`soie.report.claims.part_verdicts`, :func:`~soie.report.claims.part_measures`);
     marked not modelled where the reading does not model the part."""
     from soie.claims import verdict_word
-    from soie.report.claims import UNMODELLED, part_verdicts
+    from soie.report.claims import UNMODELLED, part_measures, part_verdicts
 
     if (reading, part) in UNMODELLED:
         return [
@@ -94,8 +97,12 @@ def _verdicts(part: str, summary: dict[str, Any], reading: str) -> list[Comparis
             if c.experiment == part
         ]
     return [
-        Comparison(c.title, c.paper, v.text, verdict_word(v.holds))
-        for c, v in part_verdicts(part, summary)
+        Comparison(c.title, c.paper, v.text, verdict_word(v.verdict))
+        for c, v in part_verdicts(
+            part,
+            summary,
+            measured=part_measures(part, reading, summary, result, quick=quick),
+        )
     ]
 
 
@@ -108,7 +115,7 @@ def _part_map(out: Path, run: _Run) -> _Part:
     m.save(out)
     section = ReportSection(
         title="SOIE optimal impedance (Fig. 2A, Methods)",
-        comparisons=_verdicts("map", summary, reading),
+        comparisons=_verdicts("map", summary, reading, quick=run.quick),
         figures=[out / "impedance_map.png"],
         params={
             "method": "exact",
@@ -143,7 +150,7 @@ def _part_robot_robot(out: Path, run: _Run) -> _Part:
     r = run_robot_robot(seed=seed, quick=quick, reading=reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("robot_robot", s, reading)
+    rows = _verdicts("robot_robot", s, reading, r, quick)
     figs = _figures(paths)
     section = ReportSection(
         title="Robot-robot experiment (Fig. 2)",
@@ -181,7 +188,7 @@ def _part_human_human(out: Path, run: _Run) -> _Part:
     from soie.report.claims import dyad_part
 
     rows = [
-        *_verdicts("human_human", s, reading),
+        *_verdicts("human_human", s, reading, quick=quick),
         *(_verdicts("human_human_dyad", dyad_part(s), reading) if "dyad" in s else []),
         Comparison("predicted cocontraction ordering", "(Fig. 3B)", pat["ordering"]),
         Comparison(
@@ -226,7 +233,7 @@ def _part_human_robot(out: Path, run: _Run) -> _Part:
     r = run_human_robot(seed=seed, quick=quick, settings=settings)
     paths = r.save(out, figures=figures(r))
     s = r.summary
-    rows = _verdicts("human_robot", s, reading)
+    rows = _verdicts("human_robot", s, reading, r, quick)
     section = ReportSection(
         title="Human-robot experiment (Fig. 4, S1, simulated participants)",
         comparisons=rows,
@@ -314,16 +321,19 @@ def _part_beyond(out: Path, run: _Run) -> _Part:
 def _part_claims(out: Path, run: _Run) -> _Part:
     from soie.claims import verdict_word
     from soie.figures.claims import matrix_figure
-    from soie.report.claims import run_claims
+    from soie.report.claims import VARIANTS, run_claims
 
-    r = run_claims(quick=run.quick, seed=run.seed)
+    # --quick judges the defaults only: the robustness variants double the run.
+    variants = () if run.quick else tuple(VARIANTS)
+    r = run_claims(quick=run.quick, seed=run.seed, variants=variants)
     paths = r.save(out, figure=matrix_figure(r.table))
     rows = [
         Comparison(
-            f"{x['title']} [{x['reading']}{', ' + x['variant'] if x['variant'] else ''}]",
+            f"{x['title']} [{x['reading']}]",
             str(x["paper"]),
             str(x["measured_text"]),
-            verdict_word(x["holds"]),
+            verdict_word(str(x["verdict"]))
+            + ("" if x["robust"] else f" (not robust: {x['depends_on']})"),
         )
         for x in r.table.to_dict(orient="records")
     ]
@@ -334,8 +344,9 @@ def _part_claims(out: Path, run: _Run) -> _Part:
         params={"readings": ", ".join(r.settings["readings"]), "seed": run.seed},
         text=(
             "Each claim of soie.paper.CLAIMS judged by soie.claims on the experiments run under "
-            "each model reading (docs/readings.md), the robot-robot experiment with and "
-            "without the relaxed hand in handle 2. The tables are claims.csv and "
+            "each model reading (docs/readings.md) and each robustness variant, by the rules "
+            "of docs/claims.md (with --quick the defaults only: no variant is run, so no "
+            "verdict is shown to depend on one). The tables are claims.csv and "
             "claims.parquet beside this report."
         ),
     )
