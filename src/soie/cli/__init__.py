@@ -62,6 +62,7 @@ def _command_modules() -> list[Any]:
         beyond_commands,
         claims_commands,
         device_commands,
+        explain_commands,
         human_commands,
         lab_commands,
         report_commands,
@@ -81,6 +82,7 @@ def _command_modules() -> list[Any]:
         analyse_commands,
         claims_commands,
         validate_commands,
+        explain_commands,
     ]
 
 

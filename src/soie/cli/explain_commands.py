@@ -1,0 +1,92 @@
+"""``soie explain``: fit the paper's unstated settings to its printed stiffnesses, then predict."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from soie._errors import InputError
+from soie.cli._flags import nonneg_int, print_json
+
+__all__ = ["explain_command", "register"]
+
+
+def register(sub: Any) -> None:
+    """Add ``explain`` to an argparse subparsers object."""
+    from soie.readings import READINGS
+
+    p = sub.add_parser(
+        "explain",
+        help="fit the unstated settings to the four printed human-robot stiffnesses",
+        description=(
+            "Fits the settings the paper leaves open (R, Q, rho, the coupling, the robot's "
+            "inertia, the motor noise, the horizon, the haptic means) to the four printed "
+            "human-robot stiffnesses under each reading, reports residuals, identifiability, "
+            "profiles and whether an exact fit exists, shows what the model fixes whatever "
+            "the settings, and judges the paper's other claims under the fitted settings "
+            "beside the Table I run. The fitted set is labelled 'fitted-paper' and is never "
+            "a default. Writes explain.json and explain.md to DIR."
+        ),
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--reading",
+        nargs="+",
+        choices=list(READINGS),
+        default=None,
+        metavar="NAME",
+        help=f"model readings (default: all of {', '.join(READINGS)})",
+    )
+    p.add_argument(
+        "--free",
+        default=None,
+        metavar="NAMES",
+        help="comma-separated free settings (default: the best-identified, chosen per reading)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer starts, a small swarm, short profiles, no four-setting fit",
+    )
+    p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(handler=explain_command)
+
+
+def _say(label: str) -> None:
+    sys.stderr.write(f"  {label}\n")
+
+
+def explain_command(args: argparse.Namespace) -> int:
+    """Handler of ``soie explain``."""
+    from soie.experiments.explain_model import check_free
+    from soie.report.explain import run_explain
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder: give a folder path")
+    free = None if args.free is None else check_free(args.free)
+    result = run_explain(
+        reading_names=args.reading,
+        free=free,
+        quick=args.quick,
+        seed=args.seed,
+        progress=None if args.json else _say,
+    )
+    result.save(out)
+    payload = result.to_json()
+    if args.json:
+        print_json(payload)
+        return 0
+    lines = []
+    for name, d in payload["details"].items():
+        f = d["fit"]
+        fitted = ", ".join(f"{k} = {v:.4g}" for k, v in f["fitted"].items())
+        res = ", ".join(f"{c} {v:+.3g}" for c, v in f["residuals"]["Nm_per_rad"].items())
+        lines.append(f"{name}: {fitted}; residuals {res} Nm/rad; exact fit {f['exact_fit']}")
+        lines.append(f"  {d['fitted_paper']['held_out_score']}")
+    lines.append(f"wrote {out / 'explain.json'} and explain.md ({payload['label']})")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0

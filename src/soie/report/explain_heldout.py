@@ -1,0 +1,221 @@
+"""The paper's other claims under fitted settings, beside the Table I run (held out).
+
+Settings fitted to the four human-robot stiffnesses (:mod:`soie.experiments.explain`) are
+applied, without refitting, to the parts of ``soie claims`` that are cheap to recompute, and
+their claims are judged by the same evaluator (:func:`soie.report.claims.part_verdicts` on
+the part's summary):
+
+``map``
+    The robot-robot SOIE map over own x partner biases 0..7 deg: the claims' model (Table I,
+    motor noise :data:`soie.readings.DEFAULT_MOTOR_STD_NM`) with the fitted settings over
+    it (the haptic means are not map settings: the map's axes are the biases).
+``robot_robot``
+    :func:`~soie.experiments.robot_robot.run_robot_robot` with the relaxed hand
+    (variant ``hand``) and that map as the SOIE controller's schedule. The simulated plant
+    (handles, the 17.2 Nm/rad spring, its motor noise) is not changed: the fitted settings
+    are the controller's model. ``quick``: biases 0, 3, 7 deg (27 trials).
+``human_human``
+    The closed-form prediction (:func:`~soie.experiments.human_model.predict_human_human`),
+    one-agent readings only: the fitted R and haptic means as the humans' R and sharp /
+    noisy biases (Table I uses the same numbers for both roles), Q, T, rho, H and I on the
+    wrist's model; the motor noise is the robot's and is not applied.
+
+The time-domain experiments with simulated humans (``human_robot``'s Wilcoxon tests and
+the ``human_human_dyad`` part) are not run: they are minutes each, and their claims are
+left out of the held-out score. With no overrides every part is the claims' own run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from soie import paper
+from soie.claims import Verdict
+from soie.report.claims import UNMODELLED, part_verdicts
+
+__all__ = ["HELD_OUT_PARTS", "held_out", "in_sample", "verdict_of"]
+
+#: The parts recomputed under fitted settings, in the order of the paper.
+HELD_OUT_PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human")
+
+#: The claims of the fit's own targets (Fig. 4A): judged in sample, never held out.
+IN_SAMPLE_CLAIMS: tuple[str, ...] = tuple(
+    k for k in paper.CLAIMS if k.startswith(("human_robot.stiffness.", "human_robot.stiffness_order"))
+)
+
+
+def verdict_of(v: Verdict) -> dict[str, Any]:
+    """One verdict as JSON: ``holds``, ``verdict`` (the row's own when it has one), ``measured``.
+
+    Parameters
+    ----------
+    v : Verdict
+        What :func:`soie.claims.evaluate` gave.
+
+    Returns
+    -------
+    dict
+        ``verdict`` is the evaluator's ``verdict`` field when the Verdict carries one, else
+        ``"holds"`` / ``"fails"`` from ``holds``.
+    """
+    own = getattr(v, "verdict", None)
+    out: dict[str, Any] = {
+        "holds": bool(v.holds),
+        "verdict": str(own) if own is not None else ("holds" if v.holds else "fails"),
+        "measured": float(v.measured),
+    }
+    for name in ("contrast", "contrast_se", "robust", "depends_on"):
+        if name in {f.name for f in dataclasses.fields(v)}:
+            out[name] = getattr(v, name)
+    return out
+
+
+def _map_params(overrides: Mapping[str, float]) -> Any:
+    """The claims' map model (Table I, the default motor noise) with ``overrides`` over it."""
+    from soie.experiments.explain_model import apply_settings
+    from soie.params import SOIEParams
+    from soie.readings import DEFAULT_MOTOR_STD_NM
+
+    return apply_settings(SOIEParams().with_(motor_std_Nm=DEFAULT_MOTOR_STD_NM), overrides)
+
+
+def _human_human(overrides: Mapping[str, float], reading: str) -> dict[str, Any]:
+    from soie.experiments.human_data import noise_pattern
+    from soie.experiments.human_model import predict_human_human
+    from soie.params import CostParams
+    from soie.sim.human import HumanHyper, WristParams
+
+    o = dict(overrides)
+    hyper = HumanHyper(
+        sharp_bias_deg=o.get("haptic_sharp_deg", HumanHyper().sharp_bias_deg),
+        noisy_bias_deg=o.get("haptic_noisy_deg", HumanHyper().noisy_bias_deg),
+        effort_weight=o.get("effort_weight", HumanHyper().effort_weight),
+    )
+    wrist_map = {
+        "rho_s": "rho_s",
+        "coupling_Nm_per_rad": "coupling_stiffness_Nm_per_rad",
+        "inertia_kgm2": "inertia_kgm2",
+    }
+    wrist = dataclasses.replace(WristParams(), **{wrist_map[k]: o[k] for k in wrist_map if k in o})
+    cost = CostParams()
+    changes = {k: o[k] for k in ("q_position", "q_velocity") if k in o}
+    if "horizon_s" in o:
+        changes["horizon_s"] = round(o["horizon_s"] / cost.dt_s) * cost.dt_s
+    cost = dataclasses.replace(cost, **changes)
+    pred = predict_human_human(hyper, wrist=wrist, cost=cost, reading=reading)
+    return {
+        "pattern": noise_pattern(pred, "cocontraction_Nm"),
+        "error_pattern": noise_pattern(pred, "error_deg"),
+    }
+
+
+def _part_summaries(
+    overrides: Mapping[str, float], reading: str, seed: int, quick: bool
+) -> dict[str, dict[str, Any] | None]:
+    """The summary of each held-out part under ``overrides`` (None: not modelled)."""
+    from soie.experiments.robot_robot import FULL_BIASES_DEG, run_robot_robot
+    from soie.impedance_map import impedance_map
+
+    full = np.asarray(FULL_BIASES_DEG)
+    imap = impedance_map(full, full, _map_params(overrides), reading=reading)
+    msum = {
+        **imap.effect_sizes(),
+        "map_min_lambda": imap.lambda_min,
+        "map_max_lambda": imap.lambda_max,
+    }
+    rr = run_robot_robot(seed=seed, quick=quick, reading=reading, hand=True, impedance_map=imap)
+    hh = None if (reading, "human_human") in UNMODELLED else _human_human(overrides, reading)
+    return {"map": msum, "robot_robot": dict(rr.summary), "human_human": hh}
+
+
+def held_out(
+    fitted: Mapping[str, float], reading: str, *, seed: int = 0, quick: bool = True
+) -> dict[str, Any]:
+    """Every claim of the held-out parts, at Table I and under the fitted settings.
+
+    Parameters
+    ----------
+    fitted : mapping of str to float
+        The fitted settings by name (:data:`soie.experiments.explain_model.SETTINGS`),
+        applied over each part's own model; the rest as the claims' run has them.
+    reading : str
+        The model reading (the fit's).
+    seed : int
+        Seed of the robot-robot run (the same for both columns).
+    quick : bool
+        Robot-robot biases 0, 3, 7 deg (27 trials) instead of 0..7 (192).
+
+    Returns
+    -------
+    dict
+        ``claims``: one row per claim (``claim``, ``part``, ``title``, ``paper``,
+        ``table_i`` and ``fitted`` verdicts, None where the reading does not model the
+        part); ``score``: per column, ``held`` and ``judged``; ``parts``, ``not_run``
+        (the time-domain parts left out), ``seed``, ``quick``.
+    """
+    base = _part_summaries({}, reading, seed, quick)
+    fit = _part_summaries(dict(fitted), reading, seed, quick)
+    rows = []
+    for part in HELD_OUT_PARTS:
+        t_sum, f_sum = base[part], fit[part]
+        if t_sum is None or f_sum is None:
+            for c in (c for c in paper.CLAIMS.values() if c.experiment == part):
+                rows.append(_row(c, part, None, None))
+            continue
+        for (c, tv), (_, fv) in zip(
+            part_verdicts(part, t_sum), part_verdicts(part, f_sum), strict=True
+        ):
+            rows.append(_row(c, part, verdict_of(tv), verdict_of(fv)))
+    score = {
+        col: {
+            "held": sum(1 for r in rows if r[col] is not None and r[col]["holds"]),
+            "judged": sum(1 for r in rows if r[col] is not None),
+        }
+        for col in ("table_i", "fitted")
+    }
+    changed = [r["claim"] for r in rows if r["fitted"] and r["table_i"] and r["fitted"]["holds"] != r["table_i"]["holds"]]
+    return {
+        "claims": rows,
+        "score": score,
+        "changed": changed,
+        "parts": list(HELD_OUT_PARTS),
+        "not_run": ["human_robot (time-domain, simulated participants)", "human_human_dyad"],
+        "seed": int(seed),
+        "quick": bool(quick),
+    }
+
+
+def _row(c: Any, part: str, t: dict[str, Any] | None, f: dict[str, Any] | None) -> dict[str, Any]:
+    return {
+        "claim": c.key,
+        "part": part,
+        "title": c.title,
+        "paper": c.paper,
+        "table_i": t,
+        "fitted": f,
+    }
+
+
+def in_sample(stiffness_Nm_per_rad: Mapping[str, float]) -> list[dict[str, Any]]:
+    """The Fig. 4A claims (the fit's targets) judged on a model's four stiffnesses.
+
+    Parameters
+    ----------
+    stiffness_Nm_per_rad : mapping of str to float
+        Stiffness by condition (SN, SS, NS, NN), Nm/rad.
+
+    Returns
+    -------
+    list of dict
+        ``claim``, ``title``, ``paper`` and the verdict (:func:`verdict_of`).
+    """
+    claims = [paper.CLAIMS[k] for k in IN_SAMPLE_CLAIMS]
+    summary = {"stiffness_Nm_per_rad": dict(stiffness_Nm_per_rad)}
+    return [
+        {"claim": c.key, "title": c.title, "paper": c.paper, **verdict_of(v)}
+        for c, v in part_verdicts("human_robot", summary, claims)
+    ]
