@@ -142,7 +142,8 @@ class SettingsFit:
         :func:`soie.fit.identifiability.curvature` of the free settings at the fit.
     profiles : dict
         Per free setting: ``grid``, ``objective``, ``rise_rms``, ``flat``, ``argmin``,
-        ``reoptimised``.
+        ``reoptimised`` and ``ridge_points`` (grid points within :data:`FLAT_RMS` of the
+        minimum: more than one is a ridge, the setting not pinned by the targets).
     """
 
     reading: str
@@ -169,10 +170,13 @@ class SettingsFit:
 
     @property
     def identified(self) -> dict[str, bool]:
-        """Per free setting: identified by the curvature check and its profile not flat."""
+        """Per free setting: identified by the curvature check, its profile neither flat nor a ridge."""
         verdict = self.curvature.get("verdict", {})
+        prof = self.profiles
         return {
-            n: verdict.get(n) == "identified" and not self.profiles.get(n, {}).get("flat", False)
+            n: verdict.get(n) == "identified"
+            and not prof.get(n, {}).get("flat", False)
+            and prof.get(n, {}).get("ridge_points", 1) <= 1
             for n in self.free
         }
 
@@ -357,6 +361,7 @@ def _profiles(
             "argmin": float(grid[k]),
             "min_objective": float(obj[k]),
             "rise_rms": math.sqrt(rise),
+            "ridge_points": int(np.sum(np.sqrt(np.maximum(obj - obj[k], 0.0)) < FLAT_RMS)),
             "flat": bool(math.sqrt(rise) < FLAT_RMS),
             "unit": s.unit,
         }
@@ -385,7 +390,8 @@ def choose_free(reading: str = "paper", *, sizes: Sequence[int] = (3, 2)) -> dic
     Returns
     -------
     dict
-        ``free`` (the chosen names), ``criterion`` (text), ``column_norms`` (per setting,
+        ``free`` (the chosen names), ``fourth`` (each other setting added to them, by the
+        same score, best first), ``criterion`` (text), ``column_norms`` (per setting,
         the change across its box), ``ranking`` (per size, the best five subsets with
         their smallest singular value) and ``curvature`` of the chosen set.
     """
@@ -415,8 +421,18 @@ def choose_free(reading: str = "paper", *, sizes: Sequence[int] = (3, 2)) -> dic
     if not chosen:  # nothing passes: the best pair of the last size tried
         chosen = tuple(ranking[str(sizes[-1])][0]["free"])
         chosen_curv = curvature(jac[:, [names.index(n) for n in chosen]], chosen)
+    idx = [names.index(n) for n in chosen]
+    fourth = sorted(
+        (
+            (float(np.linalg.svd(scaled[:, [*idx, j]], compute_uv=False)[-1]), names[j])
+            for j in range(len(names))
+            if j not in idx
+        ),
+        reverse=True,
+    )
     return {
         "free": list(chosen),
+        "fourth": [{"add": n, "min_singular_value": s} for s, n in fourth],
         "criterion": (
             "largest smallest-singular-value of the Jacobian of the four relative residuals "
             "in ln(setting), each column scaled by ln(high/low) of its box, at Table I's "

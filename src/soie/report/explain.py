@@ -94,21 +94,27 @@ def explain_reading(
     vals = fit.values
     h = vals["coupling_Nm_per_rad"]
     haptic = (vals["haptic_sharp_deg"], vals["haptic_noisy_deg"])
+    table_h = (2.56, 3.67)
     impossibility: dict[str, Any] = {
         "needed": not fit.exact_fit,
         "sharp_closed_form": {
-            "printed": sharp_ratio(float(TARGETS[0]), float(TARGETS[1]), h, haptic),
+            "printed": sharp_ratio(float(TARGETS[0]), float(TARGETS[1]), h, table_h),
+            "F_table_i_haptic": (table_h[1] / table_h[0]) ** 2,
+            "F_commented_haptic": (8.63 / 6.62) ** 2,
+            "F_fitted_haptic": (haptic[1] / haptic[0]) ** 2,
             "model_at_fit": sharp_ratio(model["SN"], model["SS"], h, haptic)
             if model["SS"] > 0
             else None,
-            "commented_haptic_F": (8.63 / 6.62) ** 2,
         },
-        "noisy_closed_form": noisy_cap(float(TARGETS[2]), float(TARGETS[3]), h, haptic=haptic),
     }
+    if name == "paper":  # the zero of the mean error exists with the paper's signs only
+        impossibility["noisy_closed_form"] = noisy_cap(
+            float(TARGETS[2]), float(TARGETS[3]), h, haptic=table_h
+        )
     say(f"{name}: ratio sweeps")
     impossibility["sweeps"] = ratio_sweeps(vals, name, opts.sweep_points)
     if not quick:
-        four = choice["ranking"].get("4") or _best_four(name)
+        four = [*names, *(x["add"] for x in choice["fourth"] if x["add"] not in names)][:4]
         say(f"{name}: four free settings {', '.join(four)}")
         wide = fit_settings(four, reading=name, options=opts, profiles=False)
         impossibility["four_free"] = {
@@ -136,13 +142,6 @@ def explain_reading(
             ),
         },
     }
-
-
-def _best_four(reading: str) -> list[str]:
-    """The best four-setting subset by :func:`~soie.experiments.explain.choose_free`'s score."""
-    from soie.experiments.explain import choose_free
-
-    return list(choose_free(reading, sizes=(4,))["ranking"]["4"][0]["free"])
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,17 +239,35 @@ def markdown(payload: dict[str, Any]) -> str:
             )
         lines += ["", f"Exact fit: {f['exact_fit']} ({f['exact_fit_criterion']})."]
         imp = d["impossibility"]
-        s = imp["sharp_closed_form"]["printed"]
-        n = imp["noisy_closed_form"]
-        lines += [
-            f"Sharp robot: printed F = {_g(s['F'])}; the haptic means give {_g(s['F_haptic'])} "
-            f"(implied haptic ratio {_g(s['implied_haptic_ratio'])}; implied H "
-            f"{_g(s['implied_coupling_Nm_per_rad'])} Nm/rad).",
-            f"Noisy robot (paper's signs): caps NS {_g(n['cap_NS_Nm_per_rad'])}, NN "
-            f"{_g(n['cap_NN_Nm_per_rad'])} Nm/rad; the printed values need haptic means >= "
-            f"{_g(n['needed_sharp_deg'])} / {_g(n['needed_noisy_deg'])} deg; printed NN/NS "
-            f"{_g(n['ratio'])}.",
-        ]
+        s = imp["sharp_closed_form"]
+        lines.append(
+            f"Sharp robot: printed F = f(SN)/f(SS) = {_g(s['printed']['F'])} with f(k) = "
+            f"k (H + k)^3; the closed form gives F = (mu_N/mu_S)^2 = "
+            f"{_g(s['F_table_i_haptic'])} (2.56/3.67), {_g(s['F_commented_haptic'])} "
+            f"(6.62/8.63), {_g(s['F_fitted_haptic'])} (fitted); the printed F needs "
+            f"mu_N/mu_S = {_g(s['printed']['implied_haptic_ratio'])}, or H = "
+            f"{_g(s['printed']['implied_coupling_Nm_per_rad'])} Nm/rad at 2.56/3.67."
+        )
+        if s["model_at_fit"] is not None:
+            lines.append(f"The model at the fit: F = {_g(s['model_at_fit']['F'])}.")
+        if "noisy_closed_form" in imp:
+            n = imp["noisy_closed_form"]
+            lines.append(
+                f"Noisy robot (paper's signs): lambda* stays below H mu/nu: NS "
+                f"{_g(n['cap_NS_Nm_per_rad'])}, NN {_g(n['cap_NN_Nm_per_rad'])} Nm/rad at "
+                f"2.56/3.67; the printed values need mu >= {_g(n['needed_sharp_deg'])} / "
+                f"{_g(n['needed_noisy_deg'])} deg; printed NN/NS {_g(n['ratio'])}."
+            )
+        sw = imp["sweeps"]
+        lines += ["", "| swept setting | SN/SS range | NN/NS range |", "|---|---|---|"]
+        lines.append(f"| printed | {_g(sw['printed']['SN/SS'])} | {_g(sw['printed']['NN/NS'])} |")
+        for k, v in sw.items():
+            if k == "printed":
+                continue
+            a, b = v["SN/SS_range"], v["NN/NS_range"]
+            ra = f"{_g(a[0])}-{_g(a[1])}" if a else "—"
+            rb = f"{_g(b[0])}-{_g(b[1])}" if b else "— (NS = 0)"
+            lines.append(f"| {k} | {ra} | {rb} |")
         if "four_free" in imp:
             w = imp["four_free"]
             lines.append(

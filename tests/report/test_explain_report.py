@@ -1,0 +1,92 @@
+"""``soie explain``: its JSON contract, its labels, held-out verdicts and bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from soie.claims import Verdict
+from soie.cli import main
+from soie.report.explain import FITTED_NAME, LABEL
+from soie.report.explain_heldout import held_out, verdict_of
+
+CONTRACT = ("free", "fitted", "residuals", "exact_fit", "profiles", "held_out")
+
+
+def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # A quick run of one reading with two free settings: the contract's keys, the label, and
+    # the files written.
+    rc = main(
+        [
+            "explain", "--out", str(tmp_path), "--reading", "paper", "--quick",
+            "--free", "effort_weight,haptic_noisy_deg", "--json",
+        ]
+    )
+    assert rc == 0
+    payload = json.loads(capsys.readouterr().out)
+    for key in CONTRACT:
+        assert set(payload[key]) == {"paper"}, key
+    assert payload["free"]["paper"] == ["effort_weight", "haptic_noisy_deg"]
+    assert payload["exact_fit"]["paper"] is False  # the paper's four numbers: no exact fit
+    fp = payload["fitted_paper"]["paper"]
+    assert fp["name"] == FITTED_NAME and fp["label"] == LABEL
+    assert "four printed" in LABEL and "never a default" in LABEL
+    ho = payload["held_out"]["paper"]
+    assert ho["score"]["fitted"]["judged"] == ho["score"]["table_i"]["judged"] > 0
+    assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
+    assert (tmp_path / "explain.json").is_file() and (tmp_path / "explain.md").is_file()
+    assert "fitted-paper" in (tmp_path / "explain.md").read_text()
+
+
+def test_held_out_table_i_column_is_the_claims_run() -> None:
+    # With no settings changed, both columns are the same run: every verdict equal.
+    ho = held_out({}, "paper", quick=True)
+    assert ho["changed"] == []
+    assert all(r["table_i"] == r["fitted"] for r in ho["claims"])
+    assert {r["part"] for r in ho["claims"]} == {"map", "robot_robot", "human_human"}
+
+
+def test_verdict_of_reads_a_verdict_field_when_there_is_one() -> None:
+    v = Verdict(holds=True, measured=1.0, text="x")
+    assert verdict_of(v)["verdict"] == "holds"
+    assert verdict_of(dataclasses.replace(v, holds=False))["verdict"] == "fails"
+
+    @dataclasses.dataclass(frozen=True)
+    class Richer(Verdict):
+        verdict: str = "holds (robust)"
+        robust: bool = True
+
+    out = verdict_of(Richer(holds=True, measured=1.0, text="x"))
+    assert out["verdict"] == "holds (robust)" and out["robust"] is True
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["explain", "--out", "X", "--free", "bogus"],
+        ["explain", "--out", "X", "--free", "rho_s,rho_s"],
+        ["explain", "--out", "X", "--reading", "nope"],
+        ["explain"],
+    ],
+)
+def test_bad_input_is_one_line_exit_2(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [str(tmp_path / a) if a == "X" else a for a in argv]
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        rc = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_out_that_is_a_file_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "file"
+    f.write_text("")
+    assert main(["explain", "--out", str(f), "--reading", "paper", "--quick"]) == 2
+    assert "not a folder" in capsys.readouterr().err
