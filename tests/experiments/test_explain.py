@@ -13,9 +13,8 @@ from soie.experiments.explain import (
     FitOptions,
     choose_free,
     fit_settings,
-    noisy_cap,
-    sharp_ratio,
 )
+from soie.experiments.explain_limits import noisy_cap, sharp_ratio
 from soie.experiments.explain_model import (
     PRINT_TOLERANCE,
     SETTINGS,
@@ -67,10 +66,12 @@ def test_synthetic_targets_are_recovered() -> None:
     for k, v in truth.items():
         assert fit.fitted[k] == pytest.approx(v, rel=1e-3)
     assert fit.identified == {"effort_weight": True, "haptic_noisy_deg": True}
-    # The profiles are not flat and bottom out near the truth (5 log points over the box).
+    # The profiles are not flat and bottom out at the grid point nearest the truth (5
+    # log-spaced points over each box: within one grid step of it).
     for k, p in fit.profiles.items():
         assert p["rise_rms"] > FLAT_RMS
-        assert p["min_objective"] <= min(p["objective"])
+        step = math.log10(p["grid"][1] / p["grid"][0])
+        assert abs(math.log10(p["argmin"] / truth[k])) <= step
 
 
 def test_a_setting_the_targets_cannot_identify_is_flagged() -> None:
@@ -117,7 +118,7 @@ def test_sharp_closed_form_matches_the_model() -> None:
 
 
 def test_noisy_robot_stays_near_the_zero_of_its_mean_error() -> None:
-    # paper reading: lambda* of the noisy robot sits at or below k0 = H mu / nu, the zero of
+    # paper reading: lambda* of the noisy robot sits near or below k0 = H mu / nu, the zero of
     # the mean error (2% above it at the smallest R: the sensing variance); the printed NS and
     # NN are 38% and 24% above it.
     cap = noisy_cap(8.74, 11.20)

@@ -21,8 +21,15 @@ def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     # the files written.
     rc = main(
         [
-            "explain", "--out", str(tmp_path), "--reading", "paper", "--quick",
-            "--free", "effort_weight,haptic_noisy_deg", "--json",
+            "explain",
+            "--out",
+            str(tmp_path),
+            "--reading",
+            "paper",
+            "--quick",
+            "--free",
+            "effort_weight,haptic_noisy_deg",
+            "--json",
         ]
     )
     assert rc == 0

@@ -98,37 +98,77 @@ SETTINGS: Mapping[str, Setting] = {
     s.name: s
     for s in (
         Setting(
-            "effort_weight", "effort_weight", 4.02, 0.1, 100.0, "",
+            "effort_weight",
+            "effort_weight",
+            4.02,
+            0.1,
+            100.0,
+            "",
             "R: Table I prints 4.02 (the humans' fit); the robot's R is not stated apart",
         ),
         Setting(
-            "q_position", "q_position", 1.0, 0.1, 10.0, "1/deg^2",
+            "q_position",
+            "q_position",
+            1.0,
+            0.1,
+            10.0,
+            "1/deg^2",
             "Q[0,0]: Table I 1; the argmin is unchanged when Q and R scale together",
         ),
         Setting(
-            "q_velocity", "q_velocity", 0.01, 1e-4, 1.0, "s^2/deg^2",
+            "q_velocity",
+            "q_velocity",
+            0.01,
+            1e-4,
+            1.0,
+            "s^2/deg^2",
             "Q[1,1]: Table I 0.01",
         ),
         Setting("rho_s", "rho_s", 0.01, 1e-3, 0.1, "s", "rho of L = lambda [1, rho]: Methods 0.01"),
         Setting(
-            "coupling_Nm_per_rad", "coupling_stiffness_Nm_per_rad", 17.32, 17.2, 17.32,
-            "Nm/rad", "H[0]: Table I 17.32, the Hi5's virtual spring 17.2 (Methods)",
+            "coupling_Nm_per_rad",
+            "coupling_stiffness_Nm_per_rad",
+            17.32,
+            17.2,
+            17.32,
+            "Nm/rad",
+            "H[0]: Table I 17.32, the Hi5's virtual spring 17.2 (Methods)",
         ),
         Setting(
-            "inertia_kgm2", "inertia_kgm2", 0.008, 0.004, 0.016, "kg m^2",
+            "inertia_kgm2",
+            "inertia_kgm2",
+            0.008,
+            0.004,
+            0.016,
+            "kg m^2",
             "I: Table I's 0.008 is a handle with a wrist; a robot alone is not printed",
         ),
         Setting(
-            "motor_std_Nm", "motor_std_Nm", MOTOR_FLOOR_NM, MOTOR_FLOOR_NM, 0.5, "Nm",
+            "motor_std_Nm",
+            "motor_std_Nm",
+            MOTOR_FLOOR_NM,
+            MOTOR_FLOOR_NM,
+            0.5,
+            "Nm",
             "sigma_zeta: its Table I row is commented out (0); soie's robot-robot 0.2395",
         ),
         Setting("horizon_s", "horizon_s", 20.0, 5.0, 60.0, "s", "T: not printed; soie 20 s"),
         Setting(
-            "haptic_sharp_deg", "", HUMAN_ROBOT_CONDITIONS["SS"][1], 0.5, 10.0, "deg",
+            "haptic_sharp_deg",
+            "",
+            HUMAN_ROBOT_CONDITIONS["SS"][1],
+            0.5,
+            10.0,
+            "deg",
             "the sharp human's bias the robot assumes: Table I 2.56, commented 6.62",
         ),
         Setting(
-            "haptic_noisy_deg", "", HUMAN_ROBOT_CONDITIONS["SN"][1], 0.5, 10.0, "deg",
+            "haptic_noisy_deg",
+            "",
+            HUMAN_ROBOT_CONDITIONS["SN"][1],
+            0.5,
+            10.0,
+            "deg",
             "the noisy human's bias the robot assumes: Table I 3.67, commented 8.63",
         ),
     )
@@ -239,7 +279,9 @@ def _biases(v: Mapping[str, float]) -> tuple[NDArray[np.float64], NDArray[np.flo
     return own, partner
 
 
-def stiffness(values: Mapping[str, float] | None = None, reading: str = "paper") -> NDArray[np.float64]:
+def stiffness(
+    values: Mapping[str, float] | None = None, reading: str = "paper"
+) -> NDArray[np.float64]:
     """The robot's SOIE stiffness in SN, SS, NS, NN under the settings, Nm/rad.
 
     Parameters

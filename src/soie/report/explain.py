@@ -3,9 +3,9 @@
 Per reading: the default free set (:func:`soie.experiments.explain.choose_free`) or the one
 given, the fit (:func:`soie.experiments.explain.fit_settings`: residuals, ``exact_fit``,
 identifiability and profiles), what the model fixes whatever the settings (the closed
-forms :func:`~soie.experiments.explain.sharp_ratio` and
-:func:`~soie.experiments.explain.noisy_cap`, the sweeps
-:func:`~soie.experiments.explain.ratio_sweeps`, and without ``quick`` a fit with four free
+forms :func:`~soie.experiments.explain_limits.sharp_ratio` and
+:func:`~soie.experiments.explain_limits.noisy_cap`, the sweeps
+:func:`~soie.experiments.explain_limits.ratio_sweeps`, and without ``quick`` a fit with four free
 settings), and the paper's other claims under the fitted settings beside the Table I run
 (:func:`soie.report.explain_heldout.held_out`).
 
@@ -73,10 +73,8 @@ def explain_reading(
         FitOptions,
         choose_free,
         fit_settings,
-        noisy_cap,
-        ratio_sweeps,
-        sharp_ratio,
     )
+    from soie.experiments.explain_limits import noisy_cap, ratio_sweeps, sharp_ratio
     from soie.experiments.explain_model import CONDITIONS, TARGETS, check_free
     from soie.readings import check_reading
     from soie.report.explain_heldout import held_out, in_sample
@@ -127,7 +125,10 @@ def explain_reading(
     return {
         "choice": choice,
         "fit": fit.to_dict(),
-        "in_sample": {"table_i": in_sample(dict(zip(CONDITIONS, fit.model_table_i.tolist(), strict=True))), "fitted": in_sample(model)},
+        "in_sample": {
+            "table_i": in_sample(dict(zip(CONDITIONS, fit.model_table_i.tolist(), strict=True))),
+            "fitted": in_sample(model),
+        },
         "impossibility": impossibility,
         "held_out": ho,
         "fitted_paper": {
@@ -222,8 +223,14 @@ def markdown(payload: dict[str, Any]) -> str:
     for name, d in payload["details"].items():
         f = d["fit"]
         lines += [f"## Reading `{name}`", "", f"Free: {', '.join(f['free'])}"]
-        lines += [f"(choice: {d['choice']['criterion']})" if not d["choice"]["given"] else "(given)", ""]
-        lines += ["| setting | fitted | box | identified | profile rise (rms) |", "|---|---|---|---|---|"]
+        lines += [
+            f"(choice: {d['choice']['criterion']})" if not d["choice"]["given"] else "(given)",
+            "",
+        ]
+        lines += [
+            "| setting | fitted | box | identified | profile rise (rms) |",
+            "|---|---|---|---|---|",
+        ]
         for s in f["free"]:
             p = f["profiles"].get(s, {})
             lo, hi = f["bounds"][s]
@@ -231,7 +238,11 @@ def markdown(payload: dict[str, Any]) -> str:
                 f"| {s} | {_g(f['fitted'][s])} {f['units'][s]} | [{_g(lo)}, {_g(hi)}] | "
                 f"{'yes' if f['identified'][s] else 'no'} | {_g(p.get('rise_rms'))} |"
             )
-        lines += ["", "| condition | printed | Table I | fitted | residual |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "| condition | printed | Table I | fitted | residual |",
+            "|---|---|---|---|---|",
+        ]
         for c, t in f["targets_Nm_per_rad"].items():
             lines.append(
                 f"| {c} | {_g(t)} | {_g(f['table_i_Nm_per_rad'][c])} | "
@@ -329,5 +340,9 @@ def run_explain(
     }
     return ExplainResult(
         readings=out,
-        settings={"quick": bool(quick), "seed": int(seed), "free": None if free is None else list(free)},
+        settings={
+            "quick": bool(quick),
+            "seed": int(seed),
+            "free": None if free is None else list(free),
+        },
     )

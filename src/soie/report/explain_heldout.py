@@ -44,7 +44,9 @@ HELD_OUT_PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human")
 
 #: The claims of the fit's own targets (Fig. 4A): judged in sample, never held out.
 IN_SAMPLE_CLAIMS: tuple[str, ...] = tuple(
-    k for k in paper.CLAIMS if k.startswith(("human_robot.stiffness.", "human_robot.stiffness_order"))
+    k
+    for k in paper.CLAIMS
+    if k.startswith(("human_robot.stiffness.", "human_robot.stiffness_order"))
 )
 
 
@@ -102,7 +104,7 @@ def _human_human(overrides: Mapping[str, float], reading: str) -> dict[str, Any]
     }
     wrist = dataclasses.replace(WristParams(), **{wrist_map[k]: o[k] for k in wrist_map if k in o})
     cost = CostParams()
-    changes = {k: o[k] for k in ("q_position", "q_velocity") if k in o}
+    changes: dict[str, float] = {k: o[k] for k in ("q_position", "q_velocity") if k in o}
     if "horizon_s" in o:
         changes["horizon_s"] = round(o["horizon_s"] / cost.dt_s) * cost.dt_s
     cost = dataclasses.replace(cost, **changes)
@@ -177,7 +179,11 @@ def held_out(
         }
         for col in ("table_i", "fitted")
     }
-    changed = [r["claim"] for r in rows if r["fitted"] and r["table_i"] and r["fitted"]["holds"] != r["table_i"]["holds"]]
+    changed = [
+        r["claim"]
+        for r in rows
+        if r["fitted"] and r["table_i"] and r["fitted"]["holds"] != r["table_i"]["holds"]
+    ]
     return {
         "claims": rows,
         "score": score,
