@@ -46,6 +46,30 @@ def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
     assert (tmp_path / "explain.json").is_file() and (tmp_path / "explain.md").is_file()
     assert "fitted-paper" in (tmp_path / "explain.md").read_text()
+    # The saved set is read back and judged without a refit: the same residuals and verdicts.
+    again = tmp_path / "again"
+    assert (
+        main(
+            [
+                "explain",
+                "--out",
+                str(again),
+                "--settings",
+                str(tmp_path / "fitted_paper.json"),
+                "--quick",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    back = json.loads(capsys.readouterr().out)
+    for key in CONTRACT:
+        assert set(back[key]) == {"paper"}, key
+    assert back["fitted"] == payload["fitted"]
+    res = payload["residuals"]["paper"]["Nm_per_rad"]
+    for c, v in back["residuals"]["paper"]["Nm_per_rad"].items():
+        assert v == pytest.approx(res[c], abs=1e-9)
+    assert back["held_out"]["paper"]["claims"] == ho["claims"]
 
 
 def test_held_out_table_i_column_is_the_claims_run() -> None:
@@ -90,6 +114,17 @@ def test_bad_input_is_one_line_exit_2(
     err = capsys.readouterr().err
     assert rc == 2
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_settings_that_are_not_a_fitted_set_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for i, text in enumerate(("not json", '{"paper": {"name": "paper", "free": []}}')):
+        f = tmp_path / f"s{i}.json"
+        f.write_text(text)
+        assert main(["explain", "--out", str(tmp_path / "o"), "--settings", str(f)]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
 def test_out_that_is_a_file_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -50,6 +50,13 @@ def register(sub: Any) -> None:
         action="store_true",
         help="fewer starts, a small swarm, short profiles, no four-setting fit",
     )
+    p.add_argument(
+        "--settings",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="a fitted_paper.json: judge its held-out claims without refitting",
+    )
     p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="seed (default 0)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(handler=explain_command)
@@ -67,6 +74,8 @@ def explain_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder: give a folder path")
+    if args.settings is not None:
+        return _from_settings(args, out)
     free = None if args.free is None else check_free(args.free)
     result = run_explain(
         reading_names=args.reading,
@@ -88,5 +97,37 @@ def explain_command(args: argparse.Namespace) -> int:
         lines.append(f"{name}: {fitted}; residuals {res} Nm/rad; exact fit {f['exact_fit']}")
         lines.append(f"  {d['fitted_paper']['held_out_score']}")
     lines.append(f"wrote {out / 'explain.json'} and explain.md ({payload['label']})")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def _from_settings(args: argparse.Namespace, out: Path) -> int:
+    """``--settings``: a saved fitted-paper set's residuals and held-out claims."""
+    from soie._io import atomic_write_json
+    from soie.report.explain import evaluate_fitted, read_fitted
+
+    if args.free is not None:
+        raise InputError("--settings gives the free settings itself: drop --free")
+    sets = read_fitted(args.settings)
+    if args.reading:
+        missing = [r for r in args.reading if r not in sets]
+        if missing:
+            raise InputError(f"{args.settings} has no set for {', '.join(missing)}")
+        sets = {r: sets[r] for r in args.reading}
+    payload = evaluate_fitted(sets, quick=args.quick, seed=args.seed)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "explain_settings.json", payload)
+    if args.json:
+        print_json(payload)
+        return 0
+    lines = []
+    for r in payload["readings"]:
+        sc = payload["held_out"][r]["score"]
+        lines.append(
+            f"{r}: max |residual| {payload['residuals'][r]['max_abs_Nm_per_rad']:.3g} Nm/rad; "
+            f"held out {sc['fitted']['held']}/{sc['fitted']['judged']} "
+            f"(Table I {sc['table_i']['held']}/{sc['table_i']['judged']})"
+        )
+    lines.append(f"wrote {out / 'explain_settings.json'} ({payload['label']})")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0

@@ -25,7 +25,15 @@ from typing import Any
 from soie._errors import InputError
 from soie._io import atomic_write_json, atomic_write_text, jsonable
 
-__all__ = ["FITTED_NAME", "LABEL", "ExplainResult", "explain_reading", "run_explain"]
+__all__ = [
+    "FITTED_NAME",
+    "LABEL",
+    "ExplainResult",
+    "evaluate_fitted",
+    "explain_reading",
+    "read_fitted",
+    "run_explain",
+]
 
 #: The name of the fitted parameter set.
 FITTED_NAME = "fitted-paper"
@@ -181,7 +189,10 @@ class ExplainResult:
         )
 
     def save(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``explain.json`` and ``explain.md`` (the summary tables) to ``out_dir``.
+        """Write ``explain.json``, ``explain.md`` (tables) and ``fitted_paper.json``.
+
+        ``fitted_paper.json`` holds the labelled sets by reading; ``soie explain --settings``
+        reads it back (:func:`read_fitted`).
 
         Parameters
         ----------
@@ -191,14 +202,20 @@ class ExplainResult:
         Returns
         -------
         dict of str to pathlib.Path
-            ``json`` and ``markdown``.
+            ``markdown``, ``fitted_paper`` and ``json``.
         """
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise InputError(f"--out {out} exists and is not a folder: give a folder path")
         out.mkdir(parents=True, exist_ok=True)
-        md = atomic_write_text(out / "explain.md", markdown(self.to_json()))
-        return {"markdown": md, "json": atomic_write_json(out / "explain.json", self.to_json())}
+        payload = self.to_json()
+        md = atomic_write_text(out / "explain.md", markdown(payload))
+        sets = atomic_write_json(out / "fitted_paper.json", payload["fitted_paper"])
+        return {
+            "markdown": md,
+            "fitted_paper": sets,
+            "json": atomic_write_json(out / "explain.json", payload),
+        }
 
 
 def _g(x: Any) -> str:
@@ -346,3 +363,83 @@ def run_explain(
             "free": None if free is None else list(free),
         },
     )
+
+
+def read_fitted(path: str | Path) -> dict[str, dict[str, Any]]:
+    """The ``fitted-paper`` sets of a ``fitted_paper.json``, checked.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A file :meth:`ExplainResult.save` wrote.
+
+    Returns
+    -------
+    dict
+        By reading: the set (``name``, ``label``, ``reading``, ``free``, ``settings``).
+        Anything else raises :class:`~soie.InputError`.
+    """
+    import json
+
+    from soie.experiments.explain_model import check_free, settings_vector
+    from soie.readings import check_reading
+
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{p} is not JSON ({exc.msg}): give a fitted_paper.json") from None
+    if not isinstance(data, dict) or not data:
+        raise InputError(f"{p}: expected fitted-paper sets by reading")
+    out = {}
+    for reading, entry in data.items():
+        check_reading(reading)
+        if not isinstance(entry, dict) or entry.get("name") != FITTED_NAME:
+            raise InputError(f"{p}: the {reading!r} entry is not a {FITTED_NAME} set")
+        free = check_free(entry.get("free") or [])
+        values = entry.get("settings")
+        if not isinstance(values, dict):
+            raise InputError(f"{p}: the {reading!r} entry has no settings")
+        settings_vector(values)  # names checked
+        out[reading] = {**entry, "free": list(free), "settings": dict(values)}
+    return out
+
+
+def evaluate_fitted(
+    sets: dict[str, dict[str, Any]], *, quick: bool = False, seed: int = 0
+) -> dict[str, Any]:
+    """Residuals and held-out claims of saved ``fitted-paper`` sets, with no refit.
+
+    Parameters
+    ----------
+    sets : dict
+        :func:`read_fitted`.
+    quick : bool
+        Robot-robot biases 0, 3, 7 deg.
+    seed : int
+        Seed of the robot-robot run.
+
+    Returns
+    -------
+    dict
+        ``label``, ``readings``, and by reading ``free``, ``fitted``, ``residuals``,
+        ``exact_fit``, ``profiles`` (empty: not recomputed) and ``held_out``.
+    """
+    from soie.experiments.explain_model import CONDITIONS, PRINT_TOLERANCE, TARGETS, stiffness
+    from soie.report.explain_heldout import held_out
+
+    keys = ("free", "fitted", "residuals", "exact_fit", "profiles", "held_out")
+    out: dict[str, Any] = {"label": LABEL, "readings": list(sets), **{k: {} for k in keys}}
+    for reading, entry in sets.items():
+        fitted = {k: float(entry["settings"][k]) for k in entry["free"]}
+        res = stiffness(entry["settings"], reading) - TARGETS
+        out["free"][reading] = list(entry["free"])
+        out["fitted"][reading] = fitted
+        out["residuals"][reading] = {
+            "Nm_per_rad": dict(zip(CONDITIONS, res.tolist(), strict=True)),
+            "max_abs_Nm_per_rad": float(abs(res).max()),
+        }
+        out["exact_fit"][reading] = bool(abs(res).max() <= PRINT_TOLERANCE)
+        out["profiles"][reading] = {}
+        out["held_out"][reading] = held_out(fitted, reading, seed=seed, quick=quick)
+    return jsonable(out)
