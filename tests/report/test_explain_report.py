@@ -44,7 +44,8 @@ def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     ho = payload["held_out"]["paper"]
     assert ho["score"]["fitted"]["judged"] == ho["score"]["table_i"]["judged"] > 0
     assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
-    assert (tmp_path / "explain.json").is_file() and (tmp_path / "explain.md").is_file()
+    for name in ("explain.json", "explain.md", "fitted_paper.json", "explain_paper.png"):
+        assert (tmp_path / name).is_file(), name
     assert "fitted-paper" in (tmp_path / "explain.md").read_text()
     # The saved set is read back and judged without a refit: the same residuals and verdicts.
     again = tmp_path / "again"

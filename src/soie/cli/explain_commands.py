@@ -27,7 +27,8 @@ def register(sub: Any) -> None:
             "profiles and whether an exact fit exists, shows what the model fixes whatever "
             "the settings, and judges the paper's other claims under the fitted settings "
             "beside the Table I run. The fitted set is labelled 'fitted-paper' and is never "
-            "a default. Writes explain.json and explain.md to DIR."
+            "a default. Writes explain.json, explain.md, fitted_paper.json and "
+            "explain_<reading>.png (profiles and ratio sweeps) to DIR."
         ),
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
@@ -68,7 +69,9 @@ def _say(label: str) -> None:
 
 def explain_command(args: argparse.Namespace) -> int:
     """Handler of ``soie explain``."""
+    from soie._io import write_figure
     from soie.experiments.explain_model import check_free
+    from soie.figures.explain import explain_figure
     from soie.report.explain import run_explain
 
     out = Path(args.out)
@@ -86,6 +89,8 @@ def explain_command(args: argparse.Namespace) -> int:
     )
     result.save(out)
     payload = result.to_json()
+    for name, detail in payload["details"].items():
+        write_figure(explain_figure(detail, name), out / f"explain_{name}.png")
     if args.json:
         print_json(payload)
         return 0
