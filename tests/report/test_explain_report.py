@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -16,24 +19,21 @@ from soie.report.explain_heldout import held_out, verdict_of
 CONTRACT = ("free", "fitted", "residuals", "exact_fit", "profiles", "held_out")
 
 
-def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    # A quick run of one reading with two free settings: the contract's keys, the label, and
-    # the files written.
-    rc = main(
-        [
-            "explain",
-            "--out",
-            str(tmp_path),
-            "--reading",
-            "paper",
-            "--quick",
-            "--free",
-            "effort_weight,haptic_noisy_deg",
-            "--json",
-        ]
-    )
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """One quick ``soie explain --json`` of the paper reading with two free settings."""
+    out = tmp_path_factory.mktemp("explain")
+    argv = ["explain", "--out", str(out), "--reading", "paper", "--quick", "--json"]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main([*argv, "--free", "effort_weight,haptic_noisy_deg"])
     assert rc == 0
-    payload = json.loads(capsys.readouterr().out)
+    return out, json.loads(buf.getvalue())
+
+
+def test_json_keys_quick(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    # The contract's keys, the label, and the files written.
+    out, payload = quick_run
     for key in CONTRACT:
         assert set(payload[key]) == {"paper"}, key
     assert payload["free"]["paper"] == ["effort_weight", "haptic_noisy_deg"]
@@ -45,24 +45,17 @@ def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert ho["score"]["fitted"]["judged"] == ho["score"]["table_i"]["judged"] > 0
     assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
     for name in ("explain.json", "explain.md", "fitted_paper.json", "explain_paper.png"):
-        assert (tmp_path / name).is_file(), name
-    assert "fitted-paper" in (tmp_path / "explain.md").read_text()
-    # The saved set is read back and judged without a refit: the same residuals and verdicts.
-    again = tmp_path / "again"
-    assert (
-        main(
-            [
-                "explain",
-                "--out",
-                str(again),
-                "--settings",
-                str(tmp_path / "fitted_paper.json"),
-                "--quick",
-                "--json",
-            ]
-        )
-        == 0
-    )
+        assert (out / name).is_file(), name
+    assert "fitted-paper" in (out / "explain.md").read_text()
+
+
+def test_saved_set_is_judged_without_a_refit(
+    quick_run: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The saved set is read back and judged: the same residuals and held-out verdicts.
+    out, payload = quick_run
+    argv = ["explain", "--out", str(tmp_path), "--settings", str(out / "fitted_paper.json")]
+    assert main([*argv, "--quick", "--json"]) == 0
     back = json.loads(capsys.readouterr().out)
     for key in CONTRACT:
         assert set(back[key]) == {"paper"}, key
@@ -70,7 +63,7 @@ def test_json_keys_quick(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     res = payload["residuals"]["paper"]["Nm_per_rad"]
     for c, v in back["residuals"]["paper"]["Nm_per_rad"].items():
         assert v == pytest.approx(res[c], abs=1e-9)
-    assert back["held_out"]["paper"]["claims"] == ho["claims"]
+    assert back["held_out"]["paper"]["claims"] == payload["held_out"]["paper"]["claims"]
 
 
 def test_held_out_table_i_column_is_the_claims_run() -> None:

@@ -90,7 +90,7 @@ class FitOptions:
     profile_points : int
         Grid points of each profile, log-spaced over the box.
     sweep_points : int
-        Points of each ratio sweep (:func:`ratio_sweeps`).
+        Points of each ratio sweep (:func:`~soie.experiments.explain_limits.ratio_sweeps`).
     seed : int
         Seed of the swarm.
     max_nfev : int

@@ -1,7 +1,8 @@
 """``soie explain``'s figure: the profiles of the free settings and the ratio sweeps.
 
-Drawn from one reading's entry of ``explain.json`` (:meth:`soie.report.explain.ExplainResult.
-to_json` ``["details"][reading]``), so a run can be re-plotted without fitting again.
+Drawn from one reading's entry of ``explain.json``
+(:meth:`soie.report.explain.ExplainResult.to_json`, ``["details"][reading]``), so a run can
+be re-plotted without fitting again.
 """
 
 from __future__ import annotations

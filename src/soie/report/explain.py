@@ -119,7 +119,7 @@ def explain_reading(
         )
     say(f"{name}: ratio sweeps")
     impossibility["sweeps"] = ratio_sweeps(vals, name, opts.sweep_points)
-    if not quick:
+    if not quick and len(names) < 4:
         four = [*names, *(x["add"] for x in choice["fourth"] if x["add"] not in names)][:4]
         say(f"{name}: four free settings {', '.join(four)}")
         wide = fit_settings(four, reading=name, options=opts, profiles=False)

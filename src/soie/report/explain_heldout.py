@@ -71,7 +71,7 @@ def verdict_of(v: Verdict) -> dict[str, Any]:
         "measured": float(v.measured),
     }
     for name in ("contrast", "contrast_se", "robust", "depends_on"):
-        if name in {f.name for f in dataclasses.fields(v)}:
+        if hasattr(v, name):
             out[name] = getattr(v, name)
     return out
 
