@@ -23,7 +23,7 @@ CONTRACT = ("free", "fitted", "residuals", "exact_fit", "profiles", "held_out")
 def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
     """One quick ``soie explain --json`` of the paper reading with two free settings."""
     out = tmp_path_factory.mktemp("explain")
-    argv = ["explain", "--out", str(out), "--reading", "paper", "--quick", "--json"]
+    argv = ["explain", "--out", str(out), "--reading", "paper", "--quick", "--json", "--no-figure"]
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = main([*argv, "--free", "effort_weight,haptic_noisy_deg"])
@@ -44,8 +44,9 @@ def test_json_keys_quick(quick_run: tuple[Path, dict[str, Any]]) -> None:
     ho = payload["held_out"]["paper"]
     assert ho["score"]["fitted"]["judged"] == ho["score"]["table_i"]["judged"] > 0
     assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
-    for name in ("explain.json", "explain.md", "fitted_paper.json", "explain_paper.png"):
+    for name in ("explain.json", "explain.md", "fitted_paper.json"):
         assert (out / name).is_file(), name
+    assert not (out / "explain_paper.png").exists()  # --no-figure
     assert "fitted-paper" in (out / "explain.md").read_text()
 
 
@@ -64,6 +65,16 @@ def test_saved_set_is_judged_without_a_refit(
     for c, v in back["residuals"]["paper"]["Nm_per_rad"].items():
         assert v == pytest.approx(res[c], abs=1e-9)
     assert back["held_out"]["paper"]["claims"] == payload["held_out"]["paper"]["claims"]
+
+
+def test_figure_draws_from_the_saved_json(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    from soie._io import write_figure
+    from soie.figures.explain import explain_figure
+
+    out, payload = quick_run
+    fig = explain_figure(payload["details"]["paper"], "paper")
+    assert len([a for a in fig.axes if a.axison]) == 4  # two profiles, two sweeps
+    assert write_figure(fig, out / "explain_paper.png").stat().st_size > 0
 
 
 def test_held_out_table_i_column_is_the_claims_run() -> None:

@@ -59,6 +59,9 @@ def register(sub: Any) -> None:
         help="a fitted_paper.json: judge its held-out claims without refitting",
     )
     p.add_argument("--seed", type=nonneg_int, default=0, metavar="N", help="seed (default 0)")
+    p.add_argument(
+        "--no-figure", action="store_true", help="skip explain_<reading>.png (matplotlib)"
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(handler=explain_command)
 
@@ -89,7 +92,7 @@ def explain_command(args: argparse.Namespace) -> int:
     )
     result.save(out)
     payload = result.to_json()
-    for name, detail in payload["details"].items():
+    for name, detail in payload["details"].items() if not args.no_figure else ():
         write_figure(explain_figure(detail, name), out / f"explain_{name}.png")
     if args.json:
         print_json(payload)
