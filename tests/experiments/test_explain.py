@@ -74,6 +74,17 @@ def test_synthetic_targets_are_recovered() -> None:
         assert abs(math.log10(p["argmin"] / truth[k])) <= step
 
 
+def test_fixed_settings_are_held_in_the_fit() -> None:
+    # A fixed setting changes the targets' model: fitting R with the commented haptic means
+    # held recovers the R that made targets at those means (1e-3 relative, as above).
+    fixed = {"haptic_sharp_deg": 6.62, "haptic_noisy_deg": 8.63}
+    targets = stiffness({**fixed, "effort_weight": 9.0})
+    fit = fit_settings("effort_weight", targets=targets, fixed=fixed, options=SMALL, profiles=False)
+    assert fit.exact_fit
+    assert fit.fitted["effort_weight"] == pytest.approx(9.0, rel=1e-3)
+    assert fit.values["haptic_noisy_deg"] == 8.63
+
+
 def test_a_setting_the_targets_cannot_identify_is_flagged() -> None:
     # Scaling Q (both entries) and R together leaves the argmin unchanged, so the four
     # stiffnesses fix only the ratios R : Q[0,0] : Q[1,1]: the curvature check must find one

@@ -105,6 +105,10 @@ def test_verdict_of_reads_a_verdict_field_when_there_is_one() -> None:
         ["explain", "--out", "X", "--free", "bogus"],
         ["explain", "--out", "X", "--free", "rho_s,rho_s"],
         ["explain", "--out", "X", "--reading", "nope"],
+        ["explain", "--out", "X", "--fixed", "nope=1"],
+        ["explain", "--out", "X", "--fixed", "haptic_sharp_deg=abc"],
+        ["explain", "--out", "X", "--fixed", "haptic_sharp_deg=50"],
+        ["explain", "--out", "X", "--free", "effort_weight", "--fixed", "effort_weight=4"],
         ["explain"],
     ],
 )

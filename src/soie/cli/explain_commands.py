@@ -47,6 +47,12 @@ def register(sub: Any) -> None:
         help="comma-separated free settings (default: the best-identified, chosen per reading)",
     )
     p.add_argument(
+        "--fixed",
+        default=None,
+        metavar="NAME=VALUE,...",
+        help="settings held at other values than Table I's (e.g. haptic_sharp_deg=6.62)",
+    )
+    p.add_argument(
         "--quick",
         action="store_true",
         help="fewer starts, a small swarm, short profiles, no four-setting fit",
@@ -66,6 +72,33 @@ def register(sub: Any) -> None:
     p.set_defaults(handler=explain_command)
 
 
+def _parse_fixed(text: str | None) -> dict[str, float]:
+    """``NAME=VALUE,...`` as a dict of settings; bad input raises InputError."""
+    import math
+
+    from soie.experiments.explain_model import SETTINGS
+
+    out: dict[str, float] = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in SETTINGS:
+            raise InputError(
+                f"--fixed wants NAME=VALUE with NAME one of {', '.join(SETTINGS)}, got {item!r}"
+            )
+        try:
+            v = float(value)
+        except ValueError:
+            raise InputError(f"--fixed {name}: {value!r} is not a number") from None
+        s = SETTINGS[name]
+        if not math.isfinite(v) or not s.low <= v <= s.high:
+            raise InputError(f"--fixed {name} = {value} is outside its box [{s.low:g}, {s.high:g}]")
+        out[name] = v
+    return out
+
+
 def _say(label: str) -> None:
     sys.stderr.write(f"  {label}\n")
 
@@ -83,9 +116,14 @@ def explain_command(args: argparse.Namespace) -> int:
     if args.settings is not None:
         return _from_settings(args, out)
     free = None if args.free is None else check_free(args.free)
+    fixed = _parse_fixed(args.fixed)
+    both = sorted(set(fixed) & set(free or ()))
+    if both:
+        raise InputError(f"{', '.join(both)} cannot be both free and fixed")
     result = run_explain(
         reading_names=args.reading,
         free=free,
+        fixed=fixed,
         quick=args.quick,
         seed=args.seed,
         progress=None if args.json else _say,
@@ -114,8 +152,8 @@ def _from_settings(args: argparse.Namespace, out: Path) -> int:
     from soie._io import atomic_write_json
     from soie.report.explain import evaluate_fitted, read_fitted
 
-    if args.free is not None:
-        raise InputError("--settings gives the free settings itself: drop --free")
+    if args.free is not None or args.fixed is not None:
+        raise InputError("--settings gives the free and fixed settings itself: drop --free/--fixed")
     sets = read_fitted(args.settings)
     if args.reading:
         missing = [r for r in args.reading if r not in sets]

@@ -17,7 +17,7 @@ with their held-out score.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ def explain_reading(
     reading: str,
     *,
     free: Sequence[str] | None = None,
+    fixed: Mapping[str, float] | None = None,
     quick: bool = False,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
@@ -61,6 +62,9 @@ def explain_reading(
         The model reading (:mod:`soie.readings`).
     free : sequence of str, optional
         The free settings; :func:`~soie.experiments.explain.choose_free` when None.
+    fixed : mapping of str to float, optional
+        Settings held at other values than Table I's (e.g. the commented haptic means),
+        in the fit, the sweeps and the held-out claims alike.
     quick : bool
         :meth:`FitOptions.quick <soie.experiments.explain.FitOptions.quick>`, no four-setting
         fit, the robot-robot run on biases 0, 3, 7 deg.
@@ -95,7 +99,11 @@ def explain_reading(
     names = check_free(choice["free"] if free is None else free)
     choice["given"] = free is not None
     say(f"{name}: fitting {', '.join(names)}")
-    fit = fit_settings(names, reading=name, options=opts)
+    held = {k: float(v) for k, v in (fixed or {}).items()}
+    clash = sorted(set(held) & set(names))
+    if clash:
+        raise InputError(f"{', '.join(clash)} cannot be both free and fixed")
+    fit = fit_settings(names, reading=name, fixed=held, options=opts)
     model = dict(zip(CONDITIONS, fit.model.tolist(), strict=True))
     vals = fit.values
     h = vals["coupling_Nm_per_rad"]
@@ -122,13 +130,13 @@ def explain_reading(
     if not quick and len(names) < 4:
         four = [*names, *(x["add"] for x in choice["fourth"] if x["add"] not in names)][:4]
         say(f"{name}: four free settings {', '.join(four)}")
-        wide = fit_settings(four, reading=name, options=opts, profiles=False)
+        wide = fit_settings(four, reading=name, fixed=held, options=opts, profiles=False)
         impossibility["four_free"] = {
             k: wide.to_dict()[k]
             for k in ("free", "fitted", "residuals", "exact_fit", "identified", "curvature")
         }
     say(f"{name}: held-out claims")
-    ho = held_out(fit.fitted, name, seed=seed, quick=quick)
+    ho = held_out({**held, **fit.fitted}, name, seed=seed, quick=quick)
     score = ho["score"]
     return {
         "choice": choice,
@@ -144,6 +152,7 @@ def explain_reading(
             "label": LABEL,
             "reading": name,
             "free": list(names),
+            "fixed": held,
             "settings": vals,
             "held_out_score": (
                 f"{score['fitted']['held']}/{score['fitted']['judged']} held under the fitted "
@@ -240,6 +249,8 @@ def markdown(payload: dict[str, Any]) -> str:
     for name, d in payload["details"].items():
         f = d["fit"]
         lines += [f"## Reading `{name}`", "", f"Free: {', '.join(f['free'])}"]
+        if f["fixed"]:
+            lines.append("Fixed: " + ", ".join(f"{k} = {_g(v)}" for k, v in f["fixed"].items()))
         lines += [
             f"(choice: {d['choice']['criterion']})" if not d["choice"]["given"] else "(given)",
             "",
@@ -324,6 +335,7 @@ def run_explain(
     *,
     reading_names: Sequence[str] | None = None,
     free: Sequence[str] | None = None,
+    fixed: Mapping[str, float] | None = None,
     quick: bool = False,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
@@ -336,6 +348,8 @@ def run_explain(
         Readings; all of :data:`soie.readings.READINGS` by default.
     free : sequence of str, optional
         Free settings (the same for every reading); chosen per reading when None.
+    fixed : mapping of str to float, optional
+        Settings held at other values than Table I's (:func:`explain_reading`).
     quick : bool
         See :func:`explain_reading`.
     seed : int
@@ -353,7 +367,8 @@ def run_explain(
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     names = [check_reading(r) for r in (reading_names or READINGS)]
     out = {
-        r: explain_reading(r, free=free, quick=quick, seed=seed, progress=progress) for r in names
+        r: explain_reading(r, free=free, fixed=fixed, quick=quick, seed=seed, progress=progress)
+        for r in names
     }
     return ExplainResult(
         readings=out,
@@ -361,6 +376,7 @@ def run_explain(
             "quick": bool(quick),
             "seed": int(seed),
             "free": None if free is None else list(free),
+            "fixed": dict(fixed or {}),
         },
     )
 
@@ -400,8 +416,11 @@ def read_fitted(path: str | Path) -> dict[str, dict[str, Any]]:
         values = entry.get("settings")
         if not isinstance(values, dict):
             raise InputError(f"{p}: the {reading!r} entry has no settings")
-        settings_vector(values)  # names checked
-        out[reading] = {**entry, "free": list(free), "settings": dict(values)}
+        fixed = entry.get("fixed") or {}
+        if not isinstance(fixed, dict):
+            raise InputError(f"{p}: the {reading!r} entry's fixed settings are not a mapping")
+        settings_vector({**values, **fixed})  # names checked
+        out[reading] = {**entry, "free": list(free), "settings": dict(values), "fixed": fixed}
     return out
 
 
@@ -432,6 +451,7 @@ def evaluate_fitted(
     out: dict[str, Any] = {"label": LABEL, "readings": list(sets), **{k: {} for k in keys}}
     for reading, entry in sets.items():
         fitted = {k: float(entry["settings"][k]) for k in entry["free"]}
+        held = {k: float(v) for k, v in (entry.get("fixed") or {}).items()}
         res = stiffness(entry["settings"], reading) - TARGETS
         out["free"][reading] = list(entry["free"])
         out["fitted"][reading] = fitted
@@ -441,5 +461,5 @@ def evaluate_fitted(
         }
         out["exact_fit"][reading] = bool(abs(res).max() <= PRINT_TOLERANCE)
         out["profiles"][reading] = {}
-        out["held_out"][reading] = held_out(fitted, reading, seed=seed, quick=quick)
+        out["held_out"][reading] = held_out({**held, **fitted}, reading, seed=seed, quick=quick)
     return jsonable(out)
