@@ -1,0 +1,143 @@
+"""``soie explain``: its JSON contract, its labels, held-out verdicts and bad input."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from soie.claims import Verdict
+from soie.cli import main
+from soie.report.explain import FITTED_NAME, LABEL
+from soie.report.explain_heldout import held_out, verdict_of
+
+CONTRACT = ("free", "fitted", "residuals", "exact_fit", "profiles", "held_out")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """One quick ``soie explain --json`` of the paper reading with two free settings."""
+    out = tmp_path_factory.mktemp("explain")
+    argv = ["explain", "--out", str(out), "--reading", "paper", "--quick", "--json", "--no-figure"]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main([*argv, "--free", "effort_weight,haptic_noisy_deg"])
+    assert rc == 0
+    return out, json.loads(buf.getvalue())
+
+
+def test_json_keys_quick(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    # The contract's keys, the label, and the files written.
+    out, payload = quick_run
+    for key in CONTRACT:
+        assert set(payload[key]) == {"paper"}, key
+    assert payload["free"]["paper"] == ["effort_weight", "haptic_noisy_deg"]
+    assert payload["exact_fit"]["paper"] is False  # the paper's four numbers: no exact fit
+    fp = payload["fitted_paper"]["paper"]
+    assert fp["name"] == FITTED_NAME and fp["label"] == LABEL
+    assert "four printed" in LABEL and "never a default" in LABEL
+    ho = payload["held_out"]["paper"]
+    assert ho["score"]["fitted"]["judged"] == ho["score"]["table_i"]["judged"] > 0
+    assert f"{ho['score']['fitted']['held']}/" in fp["held_out_score"]
+    for name in ("explain.json", "explain.md", "fitted_paper.json"):
+        assert (out / name).is_file(), name
+    assert not (out / "explain_paper.png").exists()  # --no-figure
+    assert "fitted-paper" in (out / "explain.md").read_text()
+
+
+def test_saved_set_is_judged_without_a_refit(
+    quick_run: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The saved set is read back and judged: the same residuals and held-out verdicts.
+    out, payload = quick_run
+    argv = ["explain", "--out", str(tmp_path), "--settings", str(out / "fitted_paper.json")]
+    assert main([*argv, "--quick", "--json"]) == 0
+    back = json.loads(capsys.readouterr().out)
+    for key in CONTRACT:
+        assert set(back[key]) == {"paper"}, key
+    assert back["fitted"] == payload["fitted"]
+    res = payload["residuals"]["paper"]["Nm_per_rad"]
+    for c, v in back["residuals"]["paper"]["Nm_per_rad"].items():
+        assert v == pytest.approx(res[c], abs=1e-9)
+    assert back["held_out"]["paper"]["claims"] == payload["held_out"]["paper"]["claims"]
+
+
+def test_figure_draws_from_the_saved_json(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    from soie._io import write_figure
+    from soie.figures.explain import explain_figure
+
+    out, payload = quick_run
+    fig = explain_figure(payload["details"]["paper"], "paper")
+    assert len([a for a in fig.axes if a.axison]) == 4  # two profiles, two sweeps
+    assert write_figure(fig, out / "explain_paper.png").stat().st_size > 0
+
+
+def test_held_out_table_i_column_is_the_claims_run() -> None:
+    # With no settings changed, both columns are the same run: every verdict equal.
+    ho = held_out({}, "paper", quick=True)
+    assert ho["changed"] == []
+    assert all(r["table_i"] == r["fitted"] for r in ho["claims"])
+    assert {r["part"] for r in ho["claims"]} == {"map", "robot_robot", "human_human"}
+
+
+def test_verdict_of_reads_a_verdict_field_when_there_is_one() -> None:
+    v = Verdict(holds=True, measured=1.0, text="x")
+    assert verdict_of(v)["verdict"] == "holds"
+    assert verdict_of(dataclasses.replace(v, holds=False))["verdict"] == "fails"
+
+    @dataclasses.dataclass(frozen=True)
+    class Richer(Verdict):
+        verdict: str = "holds (robust)"
+        robust: bool = True
+
+    out = verdict_of(Richer(holds=True, measured=1.0, text="x"))
+    assert out["verdict"] == "holds (robust)" and out["robust"] is True
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["explain", "--out", "X", "--free", "bogus"],
+        ["explain", "--out", "X", "--free", "rho_s,rho_s"],
+        ["explain", "--out", "X", "--reading", "nope"],
+        ["explain", "--out", "X", "--fixed", "nope=1"],
+        ["explain", "--out", "X", "--fixed", "haptic_sharp_deg=abc"],
+        ["explain", "--out", "X", "--fixed", "haptic_sharp_deg=50"],
+        ["explain", "--out", "X", "--free", "effort_weight", "--fixed", "effort_weight=4"],
+        ["explain"],
+    ],
+)
+def test_bad_input_is_one_line_exit_2(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [str(tmp_path / a) if a == "X" else a for a in argv]
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        rc = int(exc.code or 0)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_settings_that_are_not_a_fitted_set_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for i, text in enumerate(("not json", '{"paper": {"name": "paper", "free": []}}')):
+        f = tmp_path / f"s{i}.json"
+        f.write_text(text)
+        assert main(["explain", "--out", str(tmp_path / "o"), "--settings", str(f)]) == 2
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_out_that_is_a_file_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "file"
+    f.write_text("")
+    assert main(["explain", "--out", str(f), "--reading", "paper", "--quick"]) == 2
+    assert "not a folder" in capsys.readouterr().err
