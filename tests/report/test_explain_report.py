@@ -83,20 +83,29 @@ def test_held_out_table_i_column_is_the_claims_run() -> None:
     assert ho["changed"] == []
     assert all(r["table_i"] == r["fitted"] for r in ho["claims"])
     assert {r["part"] for r in ho["claims"]} == {"map", "robot_robot", "human_human"}
+    # Judged with the claims run's units and SEs, not on the summary alone (which would
+    # leave every sign and ordering unresolved): the map's effects carry an SE and hold.
+    maps = [r["table_i"] for r in ho["claims"] if r["part"] == "map"]
+    assert [m["verdict"] for m in maps] == ["held"] * 3
+    assert all(m["contrast_se"] is not None and m["contrast_se"] > 0 for m in maps)
+    rr = [r["table_i"] for r in ho["claims"] if r["claim"] == "robot_robot.error_lowest"]
+    assert rr[0]["contrast_se"] is not None
 
 
-def test_verdict_of_reads_a_verdict_field_when_there_is_one() -> None:
-    v = Verdict(holds=True, measured=1.0, text="x")
-    assert verdict_of(v)["verdict"] == "holds"
-    assert verdict_of(dataclasses.replace(v, holds=False))["verdict"] == "fails"
-
-    @dataclasses.dataclass(frozen=True)
-    class Richer(Verdict):
-        verdict: str = "holds (robust)"
-        robust: bool = True
-
-    out = verdict_of(Richer(holds=True, measured=1.0, text="x"))
-    assert out["verdict"] == "holds (robust)" and out["robust"] is True
+def test_verdict_of_carries_the_evaluators_verdict() -> None:
+    v = Verdict(holds=True, measured=1.0, text="x", contrast=0.5, contrast_se=0.1)
+    assert verdict_of(v) == {
+        "verdict": "held",
+        "holds": True,
+        "measured": 1.0,
+        "contrast": 0.5,
+        "contrast_se": 0.1,
+        "note": "",
+    }
+    out = verdict_of(Verdict(holds=None, measured=0.2, text="x", verdict="unresolved"))
+    assert out["verdict"] == "unresolved" and out["holds"] is None
+    # A p value has no contrast: None, so that equal verdicts compare equal (NaN would not).
+    assert out["contrast"] is None and verdict_of(v) == verdict_of(dataclasses.replace(v))
 
 
 @pytest.mark.parametrize(

@@ -129,7 +129,7 @@ def test_the_summary_figure_is_on_the_first_screen(report_dir: Path) -> None:
     assert left >= 0 and top >= 0 and left + width <= w and top + height <= h
     # The verdict paragraphs and the thumbnails come before the long tables.
     page = (report_dir / "report.html").read_text()
-    assert page.index("What reproduces, per reading") < page.index("side by side")
+    assert page.index("The paper's claims, per reading") < page.index("side by side")
     assert page.index("class='thumbs'") < page.index("side by side")
     assert page.index("version of numpy") > page.index("id='part-claims'")
     shot = Path(os.environ.get("SOIE_DOCS_SCREENSHOTS", report_dir)) / "report_first_screen.png"

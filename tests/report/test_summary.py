@@ -9,30 +9,41 @@ from soie.report.summary import reading_verdicts, summary_of
 
 
 def test_counts_come_from_the_verdict_column_and_split_by_experiment() -> None:
+    def row(claim: str, reading: str, exp: str, verdict: str, robust: bool = True) -> dict:
+        return {
+            "claim": claim,
+            "reading": reading,
+            "experiment": exp,
+            "verdict": verdict,
+            "robust": robust,
+        }
+
     rows = [
-        {"reading": "paper", "experiment": "map", "verdict": "held", "holds": True},
-        {"reading": "paper", "experiment": "map", "verdict": "failed", "holds": False},
-        {"reading": "paper", "experiment": "robot_robot", "verdict": "unresolved", "holds": None},
-        {"reading": "paper", "experiment": "robot_robot", "verdict": "held", "holds": True},
-        {"reading": "dyad", "experiment": "human_human", "verdict": "not_modelled"},
+        row("a", "paper", "map", "held"),
+        row("b", "paper", "map", "failed"),
+        row("c", "paper", "robot_robot", "unresolved"),
+        row("d", "paper", "robot_robot", "held"),
+        row("e", "paper", "robot_robot", "held", robust=False),
+        row("f", "dyad", "human_human", "not_modelled"),
+        row("g", "any", "human_human_dyad", "held"),
     ]
     v = reading_verdicts(rows)
-    assert list(v) == ["paper", "dyad"]
-    assert v["paper"].startswith("2 held, 1 failed, 1 unresolved")
-    assert "(of 4 rows)" in v["paper"]
-    # Unresolved rows are not "decided": robot-robot has 1 held of 1 decided.
-    assert "the impedance map 1 of 2; robot-robot 1 of 1." in v["paper"]
-    assert v["dyad"] == "1 not modelled (of 1 rows)."
+    assert list(v) == ["paper", "dyad", "any"]
+    assert v["paper"].startswith("2 held, 1 held but not robust, 1 failed, 1 unresolved")
+    assert "(of 5 claims)" in v["paper"]
+    # Unresolved rows are not decided; a held claim that is not robust is decided, not held.
+    assert "the impedance map 1 of 2; robot-robot 1 of 2." in v["paper"]
+    assert v["dyad"] == "1 not modelled (of 1 claims)."
+    assert v["any"].startswith("1 held (of 1 claims).")
 
 
 def test_an_older_table_with_holds_only_is_read_too() -> None:
     rows = [
-        {"reading": "plant", "experiment": "map", "holds": True},
-        {"reading": "plant", "experiment": "map", "holds": False},
-        {"reading": "plant", "experiment": "map", "holds": None},
-        {"reading": "plant", "experiment": "map", "holds": float("nan")},  # as read from CSV
+        {"claim": "a", "reading": "plant", "experiment": "map", "holds": True},
+        {"claim": "b", "reading": "plant", "experiment": "map", "holds": False},
+        {"claim": "c", "reading": "plant", "experiment": "map", "holds": None},
     ]
-    assert reading_verdicts(rows)["plant"].startswith("1 held, 1 failed, 2 not modelled")
+    assert reading_verdicts(rows)["plant"].startswith("1 held, 1 failed, 1 not modelled")
 
 
 def test_thumbnails_quote_printed_values_and_link_their_sections(tmp_path: Path) -> None:

@@ -33,7 +33,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
         "emg",
         "analyse",
     ),
-    "checks and reports": ("claims", "validate", "bench"),
+    "checks and reports": ("claims", "explain", "validate", "bench"),
 }
 
 #: What ``soie`` with no command prints: five lines that say where to start.

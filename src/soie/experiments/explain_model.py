@@ -27,9 +27,10 @@ from numpy.typing import ArrayLike, NDArray
 from soie import paper
 from soie._errors import InputError
 from soie.equilibrium import fixed_points
+from soie.experiments.human_partner import HumanPartner
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.params import HUMAN_ROBOT_CONDITIONS, SOIEParams, paper_defaults
-from soie.readings import check_reading, dyad_of, one_agent_noise
+from soie.readings import check_reading, one_agent_noise
 from soie.search import optimize_conditions
 
 __all__ = [
@@ -302,7 +303,8 @@ def stiffness(
     params = model_params(v)
     own, partner = _biases(v)
     if name == "dyad":
-        fp = fixed_points(dyad_of(params), own, partner, grid_points=101)
+        # The robot's partner is the modelled human, as robot_gains has it under dyad.
+        fp = fixed_points(HumanPartner().dyad(params), own, partner, grid_points=101)
         return np.asarray(fp.lam[:, 0], dtype=float) * DEG_PER_RAD
     n = params.noise
     noise = NoiseModel.create(

@@ -379,7 +379,11 @@ def robot_robot_values(result: Any) -> dict[str, Any]:
 
 
 def map_values(
-    reading: str, motor_std_Nm: float, spread: Mapping[str, float], imap: Any = None
+    reading: str,
+    motor_std_Nm: float,
+    spread: Mapping[str, float],
+    imap: Any = None,
+    model: Any = None,
 ) -> tuple[Any, dict[str, float]]:
     """The map part under one reading and motor noise, with the SE of its effect sizes.
 
@@ -393,6 +397,9 @@ def map_values(
         :func:`fit_spread` (the map's fitted input is the effort weight R).
     imap : ImpedanceMap, optional
         The map at these settings, when already made.
+    model : SOIEParams, optional
+        The map's model in place of Table I with ``motor_std_Nm`` (``soie explain``'s
+        fitted settings); its effort weight is the input moved.
 
     Returns
     -------
@@ -405,7 +412,8 @@ def map_values(
     from soie.params import SOIEParams
 
     full = np.asarray(FULL_BIASES_DEG)
-    model = SOIEParams().with_(motor_std_Nm=motor_std_Nm)
+    if model is None:
+        model = SOIEParams().with_(motor_std_Nm=motor_std_Nm)
     if imap is None:
         imap = impedance_map(full, full, model, reading=reading)
     imap, summary = map_summary(reading, imap)
@@ -426,7 +434,10 @@ def map_values(
 
 
 def human_human_values(
-    reading: str, summary: Mapping[str, Any], spread: Mapping[str, float]
+    reading: str,
+    summary: Mapping[str, Any],
+    spread: Mapping[str, float],
+    **model: Any,
 ) -> dict[str, Any]:
     """The closed-form human-human prediction with its SE from Table I's fitted inputs.
 
@@ -438,6 +449,11 @@ def human_human_values(
         The run's summary (``run_human_human(..., dyad=False).summary``).
     spread : mapping
         :func:`fit_spread`.
+    **model
+        ``hyper`` (the :class:`~soie.sim.human.HumanHyper` moved, Table I's by default),
+        and ``wrist`` and ``cost`` passed to
+        :func:`~soie.experiments.human_model.predict_human_human` (``soie explain``'s
+        fitted settings).
 
     Returns
     -------
@@ -448,11 +464,11 @@ def human_human_values(
     from soie.experiments.human_model import HumanHyper, predict_human_human
 
     out: dict[str, Any] = dict(flatten(summary, "human_human"))
-    h = HumanHyper()
+    h = model.pop("hyper", None) or HumanHyper()
     base = {k: float(getattr(h, k)) for k in FITTED}
 
     def effects(x: dict[str, float]) -> dict[str, float]:
-        table = predict_human_human(HumanHyper(**x), reading=reading)
+        table = predict_human_human(HumanHyper(**x), reading=reading, **model)
         got: dict[str, float] = {}
         for part, col in (("pattern", "cocontraction_Nm"), ("error_pattern", "error_deg")):
             p = noise_pattern(table, col)

@@ -45,6 +45,10 @@ LABEL = (
 )
 
 
+#: The identifiability check's outcome (computed by soie.fit.identifiability) as a cell.
+_IDENTIFIED = {True: "yes", False: "no"}
+
+
 def explain_reading(
     reading: str,
     *,
@@ -264,7 +268,7 @@ def markdown(payload: dict[str, Any]) -> str:
             lo, hi = f["bounds"][s]
             lines.append(
                 f"| {s} | {_g(f['fitted'][s])} {f['units'][s]} | [{_g(lo)}, {_g(hi)}] | "
-                f"{'yes' if f['identified'][s] else 'no'} | {_g(p.get('rise_rms'))} |"
+                f"{_IDENTIFIED[bool(f['identified'][s])]} | {_g(p.get('rise_rms'))} |"
             )
         lines += [
             "",

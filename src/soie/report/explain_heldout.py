@@ -28,6 +28,7 @@ left out of the held-out score. With no overrides every part is the claims' own 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -36,6 +37,13 @@ import numpy as np
 from soie import paper
 from soie.claims import Verdict
 from soie.report.claims import UNMODELLED, part_verdicts
+from soie.report.claims_measures import (
+    fit_spread,
+    human_human_values,
+    map_values,
+    robot_robot_values,
+)
+from soie.verdicts import VERDICTS
 
 __all__ = ["HELD_OUT_PARTS", "held_out", "in_sample", "verdict_of"]
 
@@ -51,7 +59,7 @@ IN_SAMPLE_CLAIMS: tuple[str, ...] = tuple(
 
 
 def verdict_of(v: Verdict) -> dict[str, Any]:
-    """One verdict as JSON: ``holds``, ``verdict`` (the row's own when it has one), ``measured``.
+    """One verdict as JSON: ``verdict``, ``holds``, ``measured``, the contrast and its SE.
 
     Parameters
     ----------
@@ -61,19 +69,22 @@ def verdict_of(v: Verdict) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``verdict`` is the evaluator's ``verdict`` field when the Verdict carries one, else
-        ``"holds"`` / ``"fails"`` from ``holds``.
+        ``verdict`` is one of :data:`soie.verdicts.VERDICTS`; ``holds`` is True for held,
+        False for failed and None otherwise; ``contrast`` and ``contrast_se`` are None where
+        the evaluator has none (a p value), so that two equal verdicts compare equal.
     """
-    own = getattr(v, "verdict", None)
-    out: dict[str, Any] = {
-        "holds": bool(v.holds),
-        "verdict": str(own) if own is not None else ("holds" if v.holds else "fails"),
-        "measured": float(v.measured),
+
+    def num(x: float) -> float | None:
+        return float(x) if math.isfinite(x) else None
+
+    return {
+        "verdict": v.verdict,
+        "holds": v.holds,
+        "measured": num(float(v.measured)),
+        "contrast": num(v.contrast),
+        "contrast_se": num(v.contrast_se),
+        "note": v.note,
     }
-    for name in ("contrast", "contrast_se", "robust", "depends_on"):
-        if hasattr(v, name):
-            out[name] = getattr(v, name)
-    return out
 
 
 def _map_params(overrides: Mapping[str, float]) -> Any:
@@ -85,7 +96,9 @@ def _map_params(overrides: Mapping[str, float]) -> Any:
     return apply_settings(SOIEParams().with_(motor_std_Nm=DEFAULT_MOTOR_STD_NM), overrides)
 
 
-def _human_human(overrides: Mapping[str, float], reading: str) -> dict[str, Any]:
+def _human_human(
+    overrides: Mapping[str, float], reading: str, quick: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
     from soie.experiments.human_data import noise_pattern
     from soie.experiments.human_model import predict_human_human
     from soie.params import CostParams
@@ -109,29 +122,43 @@ def _human_human(overrides: Mapping[str, float], reading: str) -> dict[str, Any]
         changes["horizon_s"] = round(o["horizon_s"] / cost.dt_s) * cost.dt_s
     cost = dataclasses.replace(cost, **changes)
     pred = predict_human_human(hyper, wrist=wrist, cost=cost, reading=reading)
-    return {
+    summary = {
         "pattern": noise_pattern(pred, "cocontraction_Nm"),
         "error_pattern": noise_pattern(pred, "error_deg"),
     }
+    # The SE of the closed form's effects, from Table I's fitted inputs moved about the
+    # settings' own (soie claims' rule for a deterministic output).
+    vals = human_human_values(
+        reading, summary, fit_spread(0, quick), hyper=hyper, wrist=wrist, cost=cost
+    )
+    return summary, {k: v for k, v in vals.items() if ":" in k}
 
 
 def _part_summaries(
     overrides: Mapping[str, float], reading: str, seed: int, quick: bool
-) -> dict[str, dict[str, Any] | None]:
-    """The summary of each held-out part under ``overrides`` (None: not modelled)."""
+) -> dict[str, tuple[dict[str, Any], dict[str, Any]] | None]:
+    """Each held-out part under ``overrides``: its summary and the units, SEs and
+    resolutions its claims are judged with (:mod:`soie.report.claims_measures`; None:
+    not modelled)."""
     from soie.experiments.robot_robot import FULL_BIASES_DEG, run_robot_robot
     from soie.impedance_map import impedance_map
 
     full = np.asarray(FULL_BIASES_DEG)
-    imap = impedance_map(full, full, _map_params(overrides), reading=reading)
+    model = _map_params(overrides)
+    imap = impedance_map(full, full, model, reading=reading)
     msum = {
         **imap.effect_sizes(),
         "map_min_lambda": imap.lambda_min,
         "map_max_lambda": imap.lambda_max,
     }
+    _, mvals = map_values(reading, model.noise.motor_std_Nm, fit_spread(0, quick), imap, model)
     rr = run_robot_robot(seed=seed, quick=quick, reading=reading, hand=True, impedance_map=imap)
-    hh = None if (reading, "human_human") in UNMODELLED else _human_human(overrides, reading)
-    return {"map": msum, "robot_robot": dict(rr.summary), "human_human": hh}
+    hh = None if (reading, "human_human") in UNMODELLED else _human_human(overrides, reading, quick)
+    return {
+        "map": (msum, {k: v for k, v in mvals.items() if ":" in k}),
+        "robot_robot": (dict(rr.summary), robot_robot_values(rr)),
+        "human_human": hh,
+    }
 
 
 def held_out(
@@ -169,20 +196,26 @@ def held_out(
                 rows.append(_row(c, part, None, None))
             continue
         for (c, tv), (_, fv) in zip(
-            part_verdicts(part, t_sum), part_verdicts(part, f_sum), strict=True
+            part_verdicts(part, t_sum[0], measured=t_sum[1]),
+            part_verdicts(part, f_sum[0], measured=f_sum[1]),
+            strict=True,
         ):
             rows.append(_row(c, part, verdict_of(tv), verdict_of(fv)))
     score = {
         col: {
             "held": sum(1 for r in rows if r[col] is not None and r[col]["holds"]),
             "judged": sum(1 for r in rows if r[col] is not None),
+            **{
+                v: sum(1 for r in rows if r[col] is not None and r[col]["verdict"] == v)
+                for v in VERDICTS
+            },
         }
         for col in ("table_i", "fitted")
     }
     changed = [
         r["claim"]
         for r in rows
-        if r["fitted"] and r["table_i"] and r["fitted"]["holds"] != r["table_i"]["holds"]
+        if r["fitted"] and r["table_i"] and r["fitted"]["verdict"] != r["table_i"]["verdict"]
     ]
     return {
         "claims": rows,

@@ -125,7 +125,7 @@ def _img(path: Path) -> str:
 
 def _summary(summary: Summary, sections: Sequence[ReportSection]) -> list[str]:
     """The first screen: verdicts, contents and the claims matrix, then the thumbnails."""
-    left = ["<div class='verdicts'><h2>What reproduces, per reading</h2>"]
+    left = ["<div class='verdicts'><h2>The paper's claims, per reading</h2>"]
     if summary.verdicts:
         left += [
             f"<p><b>{html.escape(r)}</b>: {html.escape(t)}</p>" for r, t in summary.verdicts.items()

@@ -9,7 +9,6 @@ comparisons.
 from __future__ import annotations
 
 import re
-from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,47 +79,56 @@ class Summary:
 
 
 def _verdict(row: Mapping[str, Any]) -> str:
+    """A row's verdict, a held claim that is not robust counted apart (as summarise does)."""
     v = row.get("verdict")
-    if isinstance(v, str) and v in _WORDS:
-        return v
-    holds = row.get("holds")
-    return _FROM_HOLDS[None if holds is None or holds != holds else bool(holds)]
+    if not (isinstance(v, str) and v in _WORDS):
+        holds = row.get("holds")
+        v = _FROM_HOLDS[None if holds is None or holds != holds else bool(holds)]
+    robust = row.get("robust", True)
+    if v == "held" and robust is not None and robust == robust and not bool(robust):
+        return "held_not_robust"
+    return v
 
 
 def reading_verdicts(rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
     """One paragraph per reading, counted from the claims table.
 
-    A claim judged in several variants (hand, no hand) counts once per variant, as the
-    table has it; rows of no reading (reading-independent claims) get their own entry.
+    The counts are :func:`soie.claims.summarise`'s: each claim once per reading, held only
+    when robust (a held claim whose verdict depends on a modelling choice is counted
+    apart); the reading-independent claims have their own entry.
 
     Parameters
     ----------
     rows : sequence of mapping
         The claims table's records (:attr:`soie.report.claims.ClaimsRun.table`):
-        ``reading``, ``experiment``, and ``verdict`` (or, in an older table, ``holds``).
+        ``claim``, ``reading``, ``experiment``, ``verdict`` and ``robust`` (or, in an
+        older table, ``holds``).
 
     Returns
     -------
     dict
-        Reading -> paragraph, in the table's order of readings.
+        Reading (``"any"`` for the reading-independent claims) -> paragraph, in the
+        table's order of readings.
     """
-    by_reading: dict[str, list[Mapping[str, Any]]] = {}
-    for r in rows:
-        by_reading.setdefault(str(r.get("reading") or "any reading"), []).append(r)
+    from soie.claims import summarise
+
+    counts = summarise(rows)
     out: dict[str, str] = {}
-    for reading, rs in by_reading.items():
-        counts = Counter(_verdict(r) for r in rs)
-        parts = [f"{counts[v]} {w}" for v, w in _WORDS.items() if counts[v]]
+    for reading, c in counts.items():
+        parts = [f"{c[v]} {w}" for v, w in _WORDS.items() if c.get(v)]
+        if c.get("held_not_robust"):
+            parts.insert(1, f"{c['held_not_robust']} held but not robust")
+        text = f"{', '.join(parts)} (of {c['claims']} claims)."
         per_exp = []
+        mine = [r for r in rows if str(r.get("reading")) == reading]
         for exp, name in _EXPERIMENTS.items():
-            e = [_verdict(r) for r in rs if r.get("experiment") == exp]
+            e = [_verdict(r) for r in mine if r.get("experiment") == exp]
             held = sum(v == "held" for v in e)
-            decided = sum(v in ("held", "failed") for v in e)
+            decided = sum(v in ("held", "held_not_robust", "failed") for v in e)
             if decided:
                 per_exp.append(f"{name} {held} of {decided}")
-        text = f"{', '.join(parts)} (of {len(rs)} rows)."
         if per_exp:
-            text += f" Held of those decided, by experiment: {'; '.join(per_exp)}."
+            text += f" Robust held of those decided, by experiment: {'; '.join(per_exp)}."
         out[reading] = text
     return out
 
