@@ -98,9 +98,16 @@ def test_a_gap_under_its_resolution_is_unresolved_whatever_its_se() -> None:
     m.update({f"{k}:resolution": 0.01 for k in ("d.soie", "d.high", "d.low")})
     v = evaluate(crit, m)
     assert v.verdict == "unresolved" and "resolution" in v.note
-    # And a value under its resolution cannot be equal to a printed number either.
-    w = evaluate(Within("d.soie", 0.24, 0.005), m)
+    # A value under its resolution is never held: known only to lie within one sample of
+    # 0, it cannot equal a printed number near 0 ...
+    w = evaluate(Within("d.soie", 0.004, 0.005), m)
     assert w.verdict == "unresolved" and "resolution" in w.note
+    # ... but it does fail against one that even the resolution cannot reach: the paper's
+    # 0.24 s is at least 0.23 s from anything within one 10 ms sample of 0.
+    w = evaluate(Within("d.soie", 0.24, 0.005), m)
+    assert w.verdict == "failed" and "at least 0.23" in w.note
+    m["d.soie:se"] = 0.2  # unless the SE is wide enough to straddle the tolerance
+    assert evaluate(Within("d.soie", 0.24, 0.005), m).verdict == "unresolved"
     assert gap_verdict(0.02, 0.001, 0.01) == ("held", "")
 
 

@@ -33,7 +33,8 @@ PBound     every p below the bound             any p at or above it
 =========  ==================================  ==================================
 
 and otherwise ``unresolved``. A gap smaller than its resolution is ``unresolved`` whatever
-its SE (a value under its resolution too, for ``Within``), as is a value without an SE, a
+its SE (a value under its resolution, for ``Within``, is never held, and fails only when
+even ``max(0, |x| - r)`` is out of tolerance beyond 2 SE), as is a value without an SE, a
 NaN, a flagged value. A ``PBound`` whose design cannot reach the bound (``k:floor`` at or
 above it) is ``not_testable``. A "similar" one (``below=False``) fails when a p is at or
 below the bound (p judged as it is); above it, it is ``unresolved`` unless it states an
@@ -334,8 +335,11 @@ class Within:
     def judge(self, measured: Measured) -> Verdict:
         """The verdict on ``measured``: held when ``|v - x| + 2 SE <= tolerance``.
 
-        Failed when ``|v - x| - 2 SE > tolerance``; unresolved between, when the value is
-        under its resolution (a measure finer than its sampling), or without an SE.
+        Failed when ``|v - x| - 2 SE > tolerance``; unresolved between, or without an SE.
+        A value under its resolution r (a measure finer than its sampling) is never held:
+        it is known only to lie in ``[-r, r]``, so it fails only when even the nearest
+        value there is out of tolerance, ``max(0, |x| - r) - 2 SE > tolerance``, and is
+        unresolved otherwise.
 
         Parameters
         ----------
@@ -355,7 +359,17 @@ class Within:
         if not math.isfinite(v):
             word, note = "unresolved", "no finite value"
         elif res > 0 and abs(v) < res:
-            word, note = "unresolved", f"value {v:.3g} under the resolution {res:.3g}"
+            # Known only to lie within +-res of 0: never held, but failed when even the
+            # nearest value that the resolution allows is out of tolerance beyond 2 SE.
+            near = max(0.0, abs(self.value) - res)
+            if math.isfinite(s) and near - N_SE * s > self.tolerance:
+                word = "failed"
+                note = (
+                    f"value {v:.3g} under the resolution {res:.3g}, at least {near:.3g} "
+                    f"from {self.value:g}"
+                )
+            else:
+                word, note = "unresolved", f"value {v:.3g} under the resolution {res:.3g}"
         elif not math.isfinite(s):
             word, note = "unresolved", "no standard error"
         elif d + N_SE * s <= self.tolerance:
