@@ -13,7 +13,7 @@ from soie._errors import InputError
 from soie.equilibrium import fixed_points
 from soie.impedance_map import ImpedanceMap, impedance_map
 from soie.joint import joint_system, two_agent_costs
-from soie.methods import MonteCarlo
+from soie.methods import Exact, MonteCarlo
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.moments import steady_state
 from soie.optimize import optimal_impedance
@@ -65,18 +65,37 @@ def test_default_motor_noise_is_sigma_zeta_through_the_wrist() -> None:
 def test_paper_reading_is_bit_identical_to_before(name: str) -> None:
     own, partner = HUMAN_ROBOT_CONDITIONS[name]
     p = paper_defaults().with_(own_bias_deg=own, partner_bias_deg=partner)
-    for r in (optimal_impedance(p), optimal_impedance(p, reading="paper")):
+    doubling = Exact(solver="doubling")  # the cost's arithmetic before the closed form
+    for r in (
+        optimal_impedance(p, method=doubling),
+        optimal_impedance(p, reading="paper", method=doubling),
+    ):
         assert r.lambda_.hex() == BEFORE[name][0]
         assert r.cost.hex() == BEFORE[name][1]
+        assert r.reading == "paper"
+    # The closed form (the default) moves the cost's last digits (~1e-13 relative), and
+    # lambda*, the vertex of a parabola through three nearly equal costs, by ~1e-11.
+    for r in (optimal_impedance(p), optimal_impedance(p, reading="paper")):
+        assert r.lambda_ == pytest.approx(float.fromhex(BEFORE[name][0]), rel=1e-10)
+        assert r.cost == pytest.approx(float.fromhex(BEFORE[name][1]), rel=1e-10)
         assert r.reading == "paper"
 
 
 def test_paper_map_is_bit_identical_to_before() -> None:
     b = np.arange(8.0)
-    for m in (impedance_map(b, b), impedance_map(b, b, reading="paper")):
+    doubling = Exact(solver="doubling")
+    for m in (
+        impedance_map(b, b, method=doubling),
+        impedance_map(b, b, reading="paper", method=doubling),
+    ):
         digest = hashlib.sha256(m.lambda_.tobytes() + m.cost.tobytes()).hexdigest()
         assert digest == BEFORE_MAP_SHA256
         assert m.reading == "paper"
+    ref = impedance_map(b, b, method=doubling)
+    for m in (impedance_map(b, b), impedance_map(b, b, reading="paper")):
+        # closed form: lambda* and Jbar within rtol 1e-10 of the doubling (see above)
+        np.testing.assert_allclose(m.lambda_, ref.lambda_, rtol=1e-10)
+        np.testing.assert_allclose(m.cost, ref.cost, rtol=1e-10)
 
 
 def test_plant_is_the_paper_with_the_own_bias_negated() -> None:

@@ -5,9 +5,10 @@
 
 Since ``m' Q m + tr(Q P) = tr(Q M)`` with the second moment ``M = P + m m'``, and for a
 constant lambda the map of y = (vec M, m, 1) is linear, ``y+ = T y``, the whole sum is
-``c' (T + T^2 + ... + T^N) y_0``. :func:`exact_cost` evaluates the power sum by repeated
-doubling, O(log N) small matrix products batched over lambda and conditions, instead of a
-per-step loop.
+``c' (T + T^2 + ... + T^N) y_0``. :func:`exact_cost` evaluates it in closed form, from
+``Phi^N`` and Stein-equation solves (:func:`soie.power_sums.closed_form_cost`), batched over
+lambda and conditions, and by repeated doubling (O(log N) products of T) where those solves
+are ill-conditioned (lambda near 0) or when asked (``solver="doubling"``, the reference).
 
 With a Gauss-Markov sensing disturbance (:mod:`soie.disturbance`) the state is augmented
 to X = [z; d_own; d_partner] (:func:`soie.moments.augmented_step`) and y = (vec M_X, m_X,
@@ -19,10 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from soie._errors import InputError
+from soie.cost_1joint import one_joint_cost
 from soie.disturbance import GaussMarkov
 from soie.model import LinearAgent, NoiseModel
-from soie.moments import augmented_initial, augmented_step, discrete_step
+from soie.moments import augmented_initial, augmented_step, step_moments
 from soie.params import CostParams
+from soie.power_sums import affine_cost, transition
 
 __all__ = ["cost_from_moments", "effort_term", "exact_cost", "transition", "weight_matrices"]
 
@@ -108,64 +112,6 @@ def cost_from_moments(
     return np.asarray(run + term + effort_term(a, cost))
 
 
-def transition(
-    Phi: NDArray[np.float64], g: NDArray[np.float64], W: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """The linear one-step map of the first and second moments, ``y+ = T y``.
-
-    With the step ``x+ = Phi x + w``, ``E[w] = g`` and ``Cov[w] = W``, the second moment
-    ``M = P + m m'`` and the mean m move together linearly: ``y = (vec M, m, 1)`` (row-major
-    vec) obeys ``y+ = T y``.
-
-    Parameters
-    ----------
-    Phi : ndarray, shape (*batch, d, d)
-        State transition of one step (d = 2n: positions in deg, velocities in deg/s).
-    g : ndarray, shape (*batch, d)
-        Mean of the held noise's contribution over the step, deg and deg/s.
-    W : ndarray, shape (*batch, d, d)
-        Its covariance, same units squared.
-
-    Returns
-    -------
-    ndarray, shape (*batch, d^2 + d + 1, d^2 + d + 1)
-        T; its blocks map those of y (the state's units squared, the state's units, 1)
-        onto each other.
-    """
-    *batch, d, _ = Phi.shape
-    k = d * d
-    T = np.zeros((*batch, k + d + 1, k + d + 1))
-    # vec(Phi M Phi') = (Phi kron Phi) vec(M) for a row-major vec.
-    T[..., :k, :k] = np.einsum("...ik,...jl->...ijkl", Phi, Phi).reshape(*batch, k, k)
-    # vec(Phi m g' + g m' Phi'): coefficient of m_k at (i, j) is Phi_ik g_j + g_i Phi_jk.
-    cross = np.einsum("...ik,...j->...ijk", Phi, g) + np.einsum("...i,...jk->...ijk", g, Phi)
-    T[..., :k, k : k + d] = cross.reshape(*batch, k, d)
-    T[..., :k, -1] = (np.einsum("...i,...j->...ij", g, g) + W).reshape(*batch, k)
-    T[..., k : k + d, k : k + d] = Phi
-    T[..., k : k + d, -1] = g
-    T[..., -1, -1] = 1.0
-    return T
-
-
-def _power_and_sum(
-    T: NDArray[np.float64], N: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(T^N, T + T^2 + ... + T^N) by binary doubling, batched over leading axes."""
-    eye = np.broadcast_to(np.eye(T.shape[-1]), T.shape)
-    pow_acc, sum_acc = eye.copy(), np.zeros_like(T)  # the accumulated (T^a, S_a), a = 0
-    pow_k, sum_k = T, T  # (T^k, S_k) for k = 1, 2, 4, ...
-    while N:
-        if N & 1:
-            # S_{a+k} = S_a + T^a S_k, T^{a+k} = T^a T^k
-            sum_acc = sum_acc + pow_acc @ sum_k
-            pow_acc = pow_acc @ pow_k
-        N >>= 1
-        if N:
-            sum_k = sum_k + pow_k @ sum_k
-            pow_k = pow_k @ pow_k
-    return pow_acc, sum_acc
-
-
 def exact_cost(
     agent: LinearAgent,
     noise: NoiseModel,
@@ -175,6 +121,7 @@ def exact_cost(
     m0: ArrayLike | None = None,
     P0: ArrayLike | None = None,
     disturbance: GaussMarkov | None = None,
+    solver: str = "closed",
 ) -> NDArray[np.float64]:
     """Exact Jbar for a batch of lambda (and of noise conditions), no per-step loop.
 
@@ -193,67 +140,60 @@ def exact_cost(
     disturbance : GaussMarkov, optional
         A Gauss-Markov sensing disturbance, arrays broadcast with the batch: the state is
         augmented with it (started stationary, uncorrelated with z). None, or stds of 0
-        everywhere: today's white-noise cost, the same bits.
+        everywhere: the white-noise cost.
+    solver : {"closed", "doubling"}
+        ``"closed"`` (default): the closed form of :mod:`soie.power_sums`, doubling where
+        its solves are ill-conditioned; ``"doubling"``: binary doubling of the moment map
+        for every item, the reference the closed form agrees with to rtol 1e-10.
 
     Returns
     -------
     ndarray, shape (*batch,)
         Jbar, dimensionless (deg^2-weighted).
     """
+    if solver not in ("closed", "doubling"):
+        raise InputError(f"unknown solver {solver!r}: use 'closed' or 'doubling'")
     a = agent.as_lambda(lam)
     n = agent.n
-    if disturbance is not None and not disturbance.is_zero:
-        return _disturbed_cost(agent, noise, cost, a, m0, P0, disturbance)
-    Phi, G = discrete_step(agent, a, cost.dt_s)
-    s_mean, s_cov = noise.torque_moments(agent, a)
-    g = np.einsum("...ij,...j->...i", G, s_mean)
-    W = G @ s_cov @ np.swapaxes(G, -1, -2)
-    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
     d = 2 * n
-    Phi = np.broadcast_to(Phi, (*batch, d, d))
-    g = np.broadcast_to(g, (*batch, d))
-    W = np.broadcast_to(W, (*batch, d, d))
-    T = transition(Phi, g, W)
-    TN, SN = _power_and_sum(T, cost.n_steps)
-    m_init = np.zeros(d) if m0 is None else np.asarray(m0, dtype=float)
-    P_init = np.zeros((d, d)) if P0 is None else np.asarray(P0, dtype=float)
-    y0 = np.concatenate([(P_init + np.outer(m_init, m_init)).ravel(), m_init, [1.0]])
     Q, QT = weight_matrices(cost, n)
-    c = np.concatenate([Q.ravel(), np.zeros(d + 1)])
-    cT = np.concatenate([QT.ravel(), np.zeros(d + 1)])
-    run = np.einsum("k,...kl,l->...", c, SN, y0)
-    term = np.einsum("k,...kl,l->...", cT, TN, y0)
+    if disturbance is not None and not disturbance.is_zero:
+        Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance)
+        batch, D = g.shape[:-1], g.shape[-1]
+        m_init, P_init = augmented_initial(disturbance, batch, n, m0, P0)
+        # Q on the z block of M_X, zero on the d blocks: the disturbance is no error itself.
+        QX = np.zeros((D, D))
+        QX[:d, :d] = Q
+        QTX = np.zeros((D, D))
+        QTX[:d, :d] = QT
+        Q, QT = QX, QTX
+    elif n == 1 and solver == "closed":
+        batch = np.broadcast_shapes(a.shape[:-1], *(x.shape[:-1] for x in _noise_arrays(noise)))
+        value = one_joint_cost(
+            agent,
+            noise,
+            cost,
+            a,
+            None if m0 is None else np.asarray(m0, dtype=float),
+            None if P0 is None else np.asarray(P0, dtype=float),
+        )
+        return np.asarray(value + effort_term(np.broadcast_to(a, (*batch, n)), cost))
+    else:
+        Phi, g, W = step_moments(agent, noise, a, cost.dt_s)
+        batch = g.shape[:-1]
+        m_init = np.zeros(d) if m0 is None else np.asarray(m0, dtype=float)
+        P_init = np.zeros((d, d)) if P0 is None else np.asarray(P0, dtype=float)
+    value = affine_cost(Phi, g, W, cost.n_steps, m_init, P_init, Q, QT, solver=solver)
     a_b = np.broadcast_to(a, (*batch, n))
-    return np.asarray(run + term + effort_term(a_b, cost))
+    return np.asarray(value + effort_term(a_b, cost))
 
 
-def _disturbed_cost(
-    agent: LinearAgent,
-    noise: NoiseModel,
-    cost: CostParams,
-    a: NDArray[np.float64],
-    m0: ArrayLike | None,
-    P0: ArrayLike | None,
-    disturbance: GaussMarkov,
-) -> NDArray[np.float64]:
-    """:func:`exact_cost` of the state augmented with the disturbance (z block summed)."""
-    n = agent.n
-    Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance)
-    batch, d, D = g.shape[:-1], 2 * n, g.shape[-1]
-    T = transition(Phi, g, W)
-    TN, SN = _power_and_sum(T, cost.n_steps)
-    m_init, P_init = augmented_initial(disturbance, batch, n, m0, P0)
-    second = P_init + m_init[..., :, None] * m_init[..., None, :]
-    y0 = np.concatenate([second.reshape(*batch, D * D), m_init, np.ones((*batch, 1))], axis=-1)
-    Q, QT = weight_matrices(cost, n)
-    # Q on the z block of M_X, zero on the d blocks: the disturbance is no error itself.
-    QX = np.zeros((D, D))
-    QX[:d, :d] = Q
-    QTX = np.zeros((D, D))
-    QTX[:d, :d] = QT
-    c = np.concatenate([QX.ravel(), np.zeros(D + 1)])
-    cT = np.concatenate([QTX.ravel(), np.zeros(D + 1)])
-    run = np.einsum("k,...kl,...l->...", c, SN, y0)
-    term = np.einsum("k,...kl,...l->...", cT, TN, y0)
-    a_b = np.broadcast_to(a, (*batch, n))
-    return np.asarray(run + term + effort_term(a_b, cost))
+def _noise_arrays(noise: NoiseModel) -> tuple[NDArray[np.float64], ...]:
+    """The five arrays of a noise model."""
+    return (
+        noise.own_bias_deg,
+        noise.own_std_deg,
+        noise.partner_bias_deg,
+        noise.partner_std_deg,
+        noise.motor_std_Nm,
+    )

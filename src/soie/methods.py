@@ -75,9 +75,17 @@ class Exact:
     ----------
     name : str
         ``"exact"``.
+    solver : {"closed", "doubling"}
+        How :func:`soie.cost.exact_cost` sums the N steps: in closed form (default) or by
+        doubling, the reference (the bits of the cost before the closed form).
     """
 
     name: str = "exact"
+    solver: str = "closed"
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("closed", "doubling"):
+            raise InputError(f"unknown solver {self.solver!r}: use 'closed' or 'doubling'")
 
     def cost(
         self, agent: LinearAgent, noise: NoiseModel, cost: CostParams, lam: ArrayLike
@@ -100,7 +108,7 @@ class Exact:
         CostEstimate
             Jbar and its standard error, shape (*batch,).
         """
-        v = exact_cost(agent, noise, cost, lam)
+        v = exact_cost(agent, noise, cost, lam, solver=self.solver)
         return CostEstimate(value=v, se=np.zeros_like(v))
 
 

@@ -19,11 +19,11 @@ the SOIE cost Jbar on those samples. Errors are in the **plant's frame**,
   over the period too (the controller's sampled-data law), and the sums over the 100 Hz
   samples at 10, 20, ..., 10 000 ms (:func:`dyad_1khz`).
 
-The sums over samples are closed forms (:func:`sampled_sums`): for a stable step
-``x+ = Phi x + w`` the mean and covariance after s steps from zero are
+The sums over samples are those of the core (:func:`soie.power_sums.sampled_sums`, re-exported
+here): for a stable step ``x+ = Phi x + w`` the mean and covariance after s steps from zero are
 ``(I - Phi^s) m_inf`` and ``P_inf - Phi^s P_inf Phi^s'``, and their sums over s = 1..N
-need one Stein solve (Kronecker form) for ``sum_s Phi^s Y Phi^s'``. A step that is not
-stable (both lambdas 0: the pair is a free mass) is summed step by step.
+need one Stein solve (Kronecker form) for ``sum_s Phi^s Y Phi^s'``. A step whose solve is
+ill-conditioned or singular (both lambdas 0: the pair is a free mass) is summed by doubling.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ from soie.methods import CostEstimate
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import discrete_step
 from soie.params import AgentParams, CostParams, SOIEParams
+from soie.power_sums import sampled_sums
 from soie.readings import check_reading, dyad_of, one_agent_noise
 from soie.search import optimize_conditions
 
@@ -132,99 +133,6 @@ def compose_steps(
         Ws = Phi @ Ws @ np.swapaxes(Phi, -1, -2) + W
         P = Phi @ P
     return P, gs, Ws
-
-
-def _power(Phi: FloatArray, n: int) -> FloatArray:
-    out = np.broadcast_to(np.eye(Phi.shape[-1]), Phi.shape).copy()
-    base = Phi
-    while n:
-        if n & 1:
-            out = out @ base
-        n >>= 1
-        if n:
-            base = base @ base
-    return out
-
-
-def _kron_solve(Phi: FloatArray, rhs: FloatArray) -> FloatArray:
-    """Solve ``X - Phi X Phi' = Y`` for a stack of right-hand sides, shape (*b, k, d, d)."""
-    *batch, d, _ = Phi.shape
-    kron = np.einsum("...ik,...jl->...ijkl", Phi, Phi).reshape(*batch, d * d, d * d)
-    lhs = np.eye(d * d) - kron
-    k = rhs.shape[-3]
-    b = np.swapaxes(rhs.reshape(*batch, k, d * d), -1, -2)
-    x = np.linalg.solve(lhs, b)
-    return np.asarray(np.swapaxes(x, -1, -2).reshape(*batch, k, d, d))
-
-
-def sampled_sums(
-    Phi: FloatArray, g: FloatArray, W: FloatArray, n_samples: int
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Means over samples s = 1..N of the exact mean, covariance diagonal and E[x^2], from 0.
-
-    Parameters
-    ----------
-    Phi, g, W : ndarray, shapes (*batch, d, d), (*batch, d), (*batch, d, d)
-        The step between two samples (:func:`compose_steps`); the state starts at zero
-        mean and covariance.
-    n_samples : int
-        N.
-
-    Returns
-    -------
-    mean, variance, second : ndarray, shape (*batch, d)
-        ``(1/N) sum_s m_s``, ``(1/N) sum_s diag P_s``, ``(1/N) sum_s diag(P_s + m_s m_s')``.
-    """
-    N = int(n_samples)
-    d = Phi.shape[-1]
-    batch = np.broadcast_shapes(Phi.shape[:-2], g.shape[:-1], W.shape[:-2])
-    Phi = np.broadcast_to(Phi, (*batch, d, d)).reshape(-1, d, d)
-    g = np.broadcast_to(g, (*batch, d)).reshape(-1, d)
-    W = np.broadcast_to(W, (*batch, d, d)).reshape(-1, d, d)
-    radius = np.max(np.abs(np.linalg.eigvals(Phi)), axis=-1)
-    stable = radius < 1.0 - 1e-6
-    mean = np.empty(g.shape)
-    var = np.empty(g.shape)
-    second = np.empty(g.shape)
-    s = np.flatnonzero(stable)
-    if s.size:
-        F, gg, WW = Phi[s], g[s], W[s]
-        eye = np.eye(d)
-        m_inf = np.linalg.solve(eye - F, gg[..., None])[..., 0]
-        P_inf = _kron_solve(F, WW[:, None])[:, 0]
-        FN1 = _power(F, N + 1)
-        Fm = np.linalg.solve(eye - F, np.einsum("bij,bj->bi", F - FN1, m_inf)[..., None])[..., 0]
-        mm = np.einsum("bi,bj->bij", m_inf, m_inf)
-        Y = np.stack([mm, P_inf], axis=1)  # (b, 2, d, d)
-        Ft = np.swapaxes(F, -1, -2)[:, None]
-        FN1t = np.swapaxes(FN1, -1, -2)[:, None]
-        X = _kron_solve(F, F[:, None] @ Y @ Ft - FN1[:, None] @ Y @ FN1t)
-        sum_m = N * m_inf - Fm
-        sum_mm = N * mm - np.einsum("bi,bj->bij", Fm, m_inf) - np.einsum("bi,bj->bij", m_inf, Fm)
-        sum_mm = sum_mm + X[:, 0]
-        sum_P = N * P_inf - X[:, 1]
-        mean[s] = sum_m / N
-        var[s] = np.diagonal(sum_P, axis1=-2, axis2=-1) / N
-        second[s] = np.diagonal(sum_P + sum_mm, axis1=-2, axis2=-1) / N
-    u = np.flatnonzero(~stable)
-    if u.size:
-        F, gg, WW = Phi[u], g[u], W[u]
-        m = np.zeros(gg.shape)
-        P = np.zeros(WW.shape)
-        sm = np.zeros(gg.shape)
-        sv = np.zeros(gg.shape)
-        s2 = np.zeros(gg.shape)
-        Ft = np.swapaxes(F, -1, -2)
-        for _ in range(N):
-            m = np.einsum("bij,bj->bi", F, m) + gg
-            P = F @ P @ Ft + WW
-            dP = np.diagonal(P, axis1=-2, axis2=-1)
-            sm += m
-            sv += dP
-            s2 += dP + m * m
-        mean[u], var[u], second[u] = sm / N, sv / N, s2 / N
-    shape = (*batch, d)
-    return mean.reshape(shape), var.reshape(shape), second.reshape(shape)
 
 
 def _one_robot(
