@@ -223,3 +223,24 @@ def test_soft_loop_cost_uses_the_generic_step_and_agrees() -> None:
         exact_cost(soft, noise, P.cost, lam, solver="doubling"),
         rtol=1e-10,
     )
+
+
+def test_one_wrist_per_condition_batch_axis() -> None:
+    # A with a batch axis (C, 1, 2, 2), as soie.sim.human batches the wrists, against
+    # lambda grids (C, G): the closed form broadcasts it as the doubling does.
+    wrists = [
+        LinearAgent.from_matrices(
+            inertia_kgm2=0.0025, stiffness_Nm_per_rad=k, damping_Nms_per_rad=d, rho_s=0.05
+        )
+        for k, d in ((0.5, 0.01), (1.5, 0.03), (0.0, 0.0))
+    ]
+    A = np.stack([w.A for w in wrists])[:, None]
+    agent = LinearAgent(A=A, B=wrists[0].B, H=wrists[0].H, rho_s=wrists[0].rho_s)
+    noise = NoiseModel.create(
+        own_bias_deg=np.array([[1.0], [3.0], [0.0]])[:, None, :], partner_bias_deg=2.0
+    )
+    lam = np.concatenate([NEAR_ZERO, np.linspace(0.0, 1.0, 11)])[None, :, None]
+    closed = exact_cost(agent, noise, P.cost, lam)
+    doubling = exact_cost(agent, noise, P.cost, lam, solver="doubling")
+    assert closed.shape == (3, lam.shape[1])
+    np.testing.assert_allclose(closed, doubling, rtol=1e-10)

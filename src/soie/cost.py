@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie.cost_1joint import one_joint_cost
+from soie.cost_1joint import one_joint_cost, one_joint_matrices
 from soie.disturbance import GaussMarkov
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import augmented_initial, augmented_step, step_moments
@@ -158,7 +158,12 @@ def exact_cost(
     d = 2 * n
     Q, QT = weight_matrices(cost, n)
     if disturbance is not None and not disturbance.is_zero:
-        Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance)
+        step = (
+            one_joint_matrices(agent, a[..., 0], cost.dt_s)
+            if n == 1 and solver == "closed"
+            else None
+        )
+        Phi, g, W = augmented_step(agent, noise, a, cost.dt_s, disturbance, step=step)
         batch, D = g.shape[:-1], g.shape[-1]
         m_init, P_init = augmented_initial(disturbance, batch, n, m0, P0)
         # Q on the z block of M_X, zero on the d blocks: the disturbance is no error itself.

@@ -32,7 +32,7 @@ from soie.moments import discrete_step
 from soie.params import CostParams
 from soie.power_sums import MAX_CONDITION, doubling_cost, matrix_power
 
-__all__ = ["one_joint_cost", "one_joint_step"]
+__all__ = ["one_joint_cost", "one_joint_matrices", "one_joint_step"]
 
 FloatArray = NDArray[np.float64]
 #: Entries of a 2 x 2 matrix (m11, m12, m21, m22), or of a symmetric one (s11, s12, s22).
@@ -60,7 +60,8 @@ def one_joint_step(
     Parameters
     ----------
     agent : LinearAgent
-        One joint (n = 1), state in degrees.
+        One joint (n = 1), state in degrees; its A may carry a batch axis (shape
+        (*batch, 2, 2), one wrist per condition) that broadcasts with ``lam``.
     lam : ndarray, shape (*batch,)
         Impedance parameters lambda, dimensionless.
     dt_s : float
@@ -75,10 +76,12 @@ def one_joint_step(
         (G_1, G_2), deg per Nm.
     """
     A, B, H = agent.A, agent.B[:, 0], agent.H[0]
+    batch = np.broadcast_shapes(np.shape(lam), A.shape[:-2])
+    lam = np.broadcast_to(lam, batch)
     l2 = agent.rho_s
     h1, h2 = H[0] + lam, H[1] + l2 * lam
-    x11, x12 = (A[0, 0] - B[0] * h1) * dt_s, (A[0, 1] - B[0] * h2) * dt_s
-    x21, x22 = (A[1, 0] - B[1] * h1) * dt_s, (A[1, 1] - B[1] * h2) * dt_s
+    x11, x12 = (A[..., 0, 0] - B[0] * h1) * dt_s, (A[..., 0, 1] - B[0] * h2) * dt_s
+    x21, x22 = (A[..., 1, 0] - B[1] * h1) * dt_s, (A[..., 1, 1] - B[1] * h2) * dt_s
     s = 0.5 * (x11 + x22)
     det = x11 * x22 - x12 * x21
     c, sh = _entire(s * s - det)
@@ -90,14 +93,17 @@ def one_joint_step(
     # G = Abar^-1 (Phi - I) B = X^-1 (Phi - I) B dt.
     v1 = (p11 - 1.0) * B[0] + p12 * B[1]
     v2 = p21 * B[0] + (p22 - 1.0) * B[1]
-    safe = np.where(np.abs(det) >= 1e-2, det, 1.0)
+    weak = np.abs(det) < 1e-2
+    safe = np.where(weak, 1.0, det)
     g1 = (x22 * v1 - x12 * v2) / safe * dt_s
     g2 = (x11 * v2 - x21 * v1) / safe * dt_s
-    weak = np.abs(det) < 1e-2
     if np.any(weak):
+        # A loop with almost no stiffness: the generic step (the matrix exponential).
         idx = np.nonzero(weak)
-        Phi, G = discrete_step(agent, lam[idx][:, None], dt_s)
-        out = [np.array(a, dtype=float, copy=True) for a in (p11, p12, p21, p22, g1, g2)]
+        A_w = np.broadcast_to(A, (*batch, 2, 2))[idx]
+        sub = LinearAgent(A=A_w, B=agent.B, H=agent.H, rho_s=agent.rho_s)
+        Phi, G = discrete_step(sub, lam[idx][:, None], dt_s)
+        out = [np.array(np.broadcast_to(a, batch)) for a in (p11, p12, p21, p22, g1, g2)]
         for a, v in zip(
             out,
             (Phi[:, 0, 0], Phi[:, 0, 1], Phi[:, 1, 0], Phi[:, 1, 1], G[:, 0, 0], G[:, 1, 0]),
@@ -106,6 +112,37 @@ def one_joint_step(
             a[idx] = v
         p11, p12, p21, p22, g1, g2 = out
     return (p11, p12, p21, p22), (g1, g2)
+
+
+def one_joint_matrices(
+    agent: LinearAgent, lam: FloatArray, dt_s: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`one_joint_step` as the arrays of :func:`soie.moments.discrete_step`.
+
+    Parameters
+    ----------
+    agent : LinearAgent
+        One joint; A may carry a batch axis.
+    lam : ndarray, shape (*batch,)
+        Impedance parameters lambda, dimensionless.
+    dt_s : float
+        Step of the hold, s.
+
+    Returns
+    -------
+    Phi : ndarray, shape (*batch, 2, 2)
+    G : ndarray, shape (*batch, 2, 1)
+        Computed entry by entry, so that each item's bits do not depend on the batch
+        (the matrix exponential scales the whole batch by its largest norm).
+    """
+    batch = np.broadcast_shapes(np.shape(lam), agent.A.shape[:-2])
+    lam_f = np.broadcast_to(lam, batch).ravel()
+    A_f = np.broadcast_to(agent.A, (*batch, 2, 2)).reshape(-1, 2, 2)
+    flat = LinearAgent(A=A_f, B=agent.B, H=agent.H, rho_s=agent.rho_s)
+    (p11, p12, p21, p22), (g1, g2) = one_joint_step(flat, lam_f, dt_s)
+    Phi = np.stack([np.stack([p11, p12], -1), np.stack([p21, p22], -1)], -2)
+    G = np.stack([g1, g2], -1)[..., None]
+    return Phi.reshape(*batch, 2, 2), G.reshape(*batch, 2, 1)
 
 
 def _congruence(P: Mat, Y: Sym) -> Sym:
@@ -209,9 +246,13 @@ def one_joint_cost(
     pb, psd = noise.partner_bias_deg[..., 0], noise.partner_std_deg[..., 0]
     msd = noise.motor_std_Nm[..., 0]
     hp = float(agent.H[0, 0])
-    batch = np.broadcast_shapes(a.shape, nb.shape, nsd.shape, pb.shape, psd.shape, msd.shape)
+    batch = np.broadcast_shapes(
+        a.shape, nb.shape, nsd.shape, pb.shape, psd.shape, msd.shape, agent.A.shape[:-2]
+    )
     a_flat = np.broadcast_to(a, batch).ravel()
-    (p11, p12, p21, p22), (G1, G2) = one_joint_step(agent, a_flat, cost.dt_s)
+    A_flat = np.broadcast_to(agent.A, (*batch, 2, 2)).reshape(-1, 2, 2)
+    flat_agent = LinearAgent(A=A_flat, B=agent.B, H=agent.H, rho_s=agent.rho_s)
+    (p11, p12, p21, p22), (G1, G2) = one_joint_step(flat_agent, a_flat, cost.dt_s)
     # held torque: mean -lambda nu_bias + H mu_bias, variance (lambda sigma_nu)^2 + ...
     s_mean = np.broadcast_to(-a * nb + hp * pb, batch).ravel()
     s_var = np.broadcast_to((a * nsd) ** 2 + (hp * psd) ** 2 + msd**2, batch).ravel()

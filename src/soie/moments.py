@@ -113,6 +113,8 @@ def augmented_step(
     lam: ArrayLike,
     dt_s: float,
     disturbance: GaussMarkov,
+    *,
+    step: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """One step of the moments of X = [z; d_own; d_partner] with a Gauss-Markov disturbance.
 
@@ -142,6 +144,10 @@ def augmented_step(
         Step of the hold, s.
     disturbance : GaussMarkov
         The disturbance; arrays broadcast to (*batch, n).
+    step : tuple of ndarray, optional
+        ``(Phi, G)`` of the closed loop, shapes (*batch, 2n, 2n) and (*batch, 2n, n), when
+        the caller has them (:func:`soie.cost_1joint.one_joint_step`); by default
+        :func:`discrete_step`.
 
     Returns
     -------
@@ -153,7 +159,7 @@ def augmented_step(
     W : ndarray, shape (*batch, D, D)
         Covariance added per step, deg^2.
     """
-    Phi, G = discrete_step(agent, lam, dt_s)
+    Phi, G = discrete_step(agent, lam, dt_s) if step is None else step
     s_mean, s_cov = noise.torque_moments(agent, lam)
     g = np.einsum("...ij,...j->...i", G, s_mean)
     W = G @ s_cov @ np.swapaxes(G, -1, -2)

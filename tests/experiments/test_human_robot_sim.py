@@ -84,3 +84,39 @@ def test_trials_one_call_at_a_time_learn_as_a_block_does(
     assert alone["haptic_std_estimate_deg"] != pytest.approx(
         block.iloc[-1]["haptic_std_estimate_deg"], rel=1e-3
     )
+
+
+def test_a_participants_bits_do_not_depend_on_how_many_run_beside_it(
+    short: tuple[HumanRobotSettings, ProtocolSpec],
+) -> None:
+    # Participant 3 of a 12-participant cohort, simulated alone and beside the 11 others in
+    # one batch (trial j of every block together): each learns from its own trials and draws
+    # from its own seeded streams, and the 1 kHz loop runs each trial on its own scalars,
+    # so its rows (trials and samples) are the same bits.
+    from soie.experiments.human_robot import gains_dict, robot_gains
+    from soie.experiments.participant import SimulatedParticipant
+    from soie.experiments.protocol import cohort_schedule, run_session, trial_specs
+    from soie.sim.population import draw_humans
+
+    settings, protocol = short
+    humans = draw_humans(12, seed=3)
+    schedule = cohort_schedule(12, seed=3, spec=protocol)
+    gd = gains_dict(robot_gains(settings))
+    specs, cals = [], {}
+    for h in humans:
+        mine = trial_specs(schedule, gd, participant=h.participant)
+        session = run_session(SimulatedParticipant(h, settings), mine, spec=protocol, execute=False)
+        cals[h.participant] = session.calibration
+        specs.extend(mine)
+    together = simulate_trials(humans, specs, cals, settings=settings)
+    me = humans[3].participant
+    alone = simulate_trials(
+        [humans[3]], [t for t in specs if t.participant == me], {me: cals[me]}, settings=settings
+    )
+
+    def rows(df: pd.DataFrame) -> pd.DataFrame:
+        return df[df["participant"] == me].reset_index(drop=True)
+
+    assert len(rows(together.trials)) == len(alone.trials) > 0
+    pd.testing.assert_frame_equal(rows(together.trials), alone.trials, check_exact=True)
+    pd.testing.assert_frame_equal(rows(together.samples), alone.samples, check_exact=True)

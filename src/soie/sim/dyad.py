@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -49,6 +50,7 @@ from soie._validate import check_fields, nonneg
 from soie.control.controller import PlantModel, decoded_target, impedance_torque
 from soie.control.safety import BatchWatchdog, SafetyLimits
 from soie.model import DEG_PER_RAD
+from soie.sim.dyad_kernel import AVAILABLE, dyad_cycles
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params, RelaxedHand, zoh_discretise
 from soie.sim.target import MultisineTarget
 
@@ -480,6 +482,137 @@ def simulate_dyad(
     sat = np.zeros((n, 2), dtype=np.int64)
     chunk = 1000
     hook = _STEP_HOOK.get()
+    if hook is None and _compiled_loop_enabled():
+        # The same cycles compiled (soie.sim.dyad_kernel); a per-cycle hook needs Python.
+        lim = params.limits
+        scalars = np.array(
+            [
+                ff_i,
+                umax,
+                motor_max,
+                srange,
+                res,
+                lim.torque_sensor_range_Nm,
+                lim.max_angle_rad,
+                lim.max_velocity_rad_s,
+                lim.max_period_s,
+                float(lim.recovery_cycles),
+            ]
+        )
+        none = np.zeros((0, n, 2))
+        tn = none if torque_noise_Nm is None else np.ascontiguousarray(torque_noise_Nm, float)
+        mn = none if motor_noise_Nm is None else np.ascontiguousarray(motor_noise_Nm, float)
+        recs = np.empty((7, n_rec, n, 2))
+        rec_target = np.empty((3, n_rec, n))
+        nu_c = np.ascontiguousarray(nu)
+        for c0 in range(0, n_steps, chunk):
+            c1 = min(n_steps, c0 + chunk)
+            P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
+            dyad_cycles(
+                c0,
+                c1,
+                every,
+                dt,
+                x,
+                nu_c,
+                tn,
+                mn,
+                np.ascontiguousarray(P),
+                np.ascontiguousarray(V),
+                np.ascontiguousarray(Acc),
+                phi_t,
+                gam_t,
+                np.ascontiguousarray(tmap),
+                np.ascontiguousarray(K),
+                np.ascontiguousarray(D),
+                scalars,
+                wd.tripped,
+                wd.good_cycles,
+                wd.trips,
+                sat,
+                recs,
+                rec_target,
+            )
+        names = ("angle", "velocity", "sensed_target", "tau", "tau_s", "u", "decoded")
+        for idx, name in enumerate(names):
+            rec[name] = recs[idx]
+        tp, tv, ta = rec_target[0], rec_target[1], rec_target[2]
+    else:
+        x = _python_cycles(
+            x,
+            nu,
+            torque_noise_Nm,
+            motor_noise_Nm,
+            K,
+            D,
+            tgt,
+            plant,
+            params,
+            n_steps,
+            every,
+            wd,
+            sat,
+            rec,
+            (tp, tv, ta),
+            chunk,
+            hook,
+        )
+    return DyadResult(
+        time_s=rec_t,
+        target_rad=tp,
+        target_velocity_rad_s=tv,
+        target_acceleration_rad_s2=ta,
+        angle_rad=rec["angle"],
+        velocity_rad_s=rec["velocity"],
+        sensed_target_rad=rec["sensed_target"],
+        interaction_torque_Nm=rec["tau"],
+        sensed_torque_Nm=rec["tau_s"],
+        motor_torque_Nm=rec["u"],
+        decoded_target_rad=rec["decoded"],
+        stiffness_Nm_per_rad=K,
+        damping_Nms_per_rad=D,
+        saturated_steps=sat,
+        watchdog_trips=wd.trips.copy(),
+    )
+
+
+def _compiled_loop_enabled() -> bool:
+    """The compiled loop is used (numba present, ``SOIE_DYAD_PYTHON`` unset or "0")."""
+    return AVAILABLE and os.environ.get("SOIE_DYAD_PYTHON", "0") in ("", "0")
+
+
+def _python_cycles(
+    x: FloatArray,
+    nu: FloatArray,
+    torque_noise_Nm: FloatArray | None,
+    motor_noise_Nm: FloatArray | None,
+    K: FloatArray,
+    D: FloatArray,
+    tgt: MultisineTarget,
+    plant: DyadPlant,
+    params: DyadParams,
+    n_steps: int,
+    every: int,
+    wd: BatchWatchdog,
+    sat: NDArray[np.int64],
+    rec: dict[str, FloatArray],
+    target_rec: tuple[FloatArray, FloatArray, FloatArray],
+    chunk: int,
+    hook: StepHook | None,
+) -> FloatArray:
+    """The control cycles of :func:`simulate_dyad` in Python (the reference, and with a hook)."""
+    hi5 = params.hi5
+    dt = hi5.control_period_s
+    model = params.plant
+    ff_i = model.inertia_kgm2 if params.feedforward else 0.0
+    umax = params.limits.max_torque_Nm
+    motor_max = hi5.motor_max_torque_Nm
+    srange = hi5.torque_sensor_range_Nm
+    res = hi5.encoder_resolution_rad
+    phi_t = np.ascontiguousarray(plant.Phi.T)
+    gam_t = np.ascontiguousarray(plant.Gamma.T)
+    tmap = plant.torque_map
+    tp, tv, ta = target_rec
     for c0 in range(0, n_steps, chunk):
         c1 = min(n_steps, c0 + chunk)
         P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
@@ -520,20 +653,4 @@ def simulate_dyad(
                 tp[s], tv[s], ta[s] = P[j], V[j], Acc[j]
             applied = us if motor_noise_Nm is None else us + motor_noise_Nm[k]
             x = x @ phi_t + applied @ gam_t
-    return DyadResult(
-        time_s=rec_t,
-        target_rad=tp,
-        target_velocity_rad_s=tv,
-        target_acceleration_rad_s2=ta,
-        angle_rad=rec["angle"],
-        velocity_rad_s=rec["velocity"],
-        sensed_target_rad=rec["sensed_target"],
-        interaction_torque_Nm=rec["tau"],
-        sensed_torque_Nm=rec["tau_s"],
-        motor_torque_Nm=rec["u"],
-        decoded_target_rad=rec["decoded"],
-        stiffness_Nm_per_rad=K,
-        damping_Nms_per_rad=D,
-        saturated_steps=sat,
-        watchdog_trips=wd.trips.copy(),
-    )
+    return x

@@ -207,8 +207,13 @@ def _integral_time(x: FloatArray, dt_s: float) -> FloatArray:
     """Integral time scale of each column (mean removed, NaN as 0), s."""
     x = np.where(np.isfinite(x), x - np.nanmean(x, axis=0), 0.0)
     n = x.shape[0]
-    f = np.fft.rfft(x, 2 * n, axis=0)
-    acf = np.fft.irfft(f * np.conj(f), axis=0)[:n]
+    # One transform per column: the FFT of several columns at once takes a vectorised path
+    # whose last digits differ from a single column's, and a trial's result must not
+    # depend on the trials beside it.
+    acf = np.empty(x.shape)
+    for j in range(x.shape[1]):
+        f = np.fft.rfft(x[:, j], 2 * n)
+        acf[:, j] = np.fft.irfft(f * np.conj(f))[:n]
     with np.errstate(invalid="ignore", divide="ignore"):
         acf = acf / acf[0]
     out = np.empty(x.shape[1])
