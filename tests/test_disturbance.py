@@ -173,18 +173,17 @@ def test_zero_std_is_the_white_noise_cost() -> None:
     # Zero everywhere: the white-noise path itself, the same bits.
     np.testing.assert_array_equal(exact_cost(AGENT, noise, P.cost, lam, disturbance=zero), today)
     # Zero in one condition of a batch that has a disturbance in another: the augmented
-    # path, whose d states stay exactly 0. Its step is the generic one (the matrix
-    # exponential), so against the doubling of the white-noise path it is rounding only
-    # (rtol 1e-12); the default white-noise path discretises one joint in closed form and
-    # agrees to the closed form's rtol 1e-10 (tests/test_power_sums.py).
+    # path, whose d states stay exactly 0. The same one-joint step and closed form in
+    # another arrangement (rounding only, rtol 1e-12), and within the closed form's rtol
+    # 1e-10 of the doubling (tests/test_power_sums.py).
     mixed = GaussMarkov.create(own_std_deg=np.array([[0.0], [1.0]])[:, None, :])
     both = exact_cost(AGENT, noise, P.cost, lam, disturbance=mixed)
     assert both.shape == (2, 7)
+    np.testing.assert_allclose(both[0], today, rtol=1e-12)
     doubling = exact_cost(AGENT, noise, P.cost, lam, solver="doubling")
-    np.testing.assert_allclose(both[0], doubling, rtol=1e-12)
-    np.testing.assert_allclose(both[0], today, rtol=1e-10)
+    np.testing.assert_allclose(both[0], doubling, rtol=1e-10)
     # At lambda = 0 the own channel does not reach the torque (L' = 0); above, it adds.
-    assert both[1][0] == pytest.approx(doubling[0], rel=1e-12)
+    assert both[1][0] == pytest.approx(today[0], rel=1e-12)
     assert np.all(both[1][1:] > today[1:])
 
 

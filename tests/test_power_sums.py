@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from soie import LinearAgent, NoiseModel, exact_cost, paper_defaults, propagate
+from soie import LinearAgent, NoiseModel, cost_kernel, exact_cost, paper_defaults, propagate
 from soie.cost import cost_from_moments
 from soie.cost_1joint import one_joint_step
 from soie.disturbance import GaussMarkov
@@ -244,3 +244,26 @@ def test_one_wrist_per_condition_batch_axis() -> None:
     doubling = exact_cost(agent, noise, P.cost, lam, solver="doubling")
     assert closed.shape == (3, lam.shape[1])
     np.testing.assert_allclose(closed, doubling, rtol=1e-10)
+
+
+@pytest.mark.skipif(not cost_kernel.AVAILABLE, reason="numba is not installed")
+def test_compiled_one_joint_sums_equal_the_array_version(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The same arithmetic item by item (libm's trigonometry and unfused products instead
+    # of numpy's and its BLAS's): a few ulps, 3e-14 measured away from lambda = 0; the
+    # items near 0 are summed by doubling in both, over a nearly free oscillation of 2000
+    # steps that amplifies an ulp to 1.3e-13 (measured), hence rtol 1e-12.
+    cost = CostParams(q_terminal_position=3.0, q_terminal_velocity=0.2)
+    noise = NoiseModel.create(
+        own_bias_deg=np.array([[1.0], [7.0]])[:, None, :],
+        partner_bias_deg=np.array([[2.0], [3.0]])[:, None, :],
+        motor_std_Nm=0.1,
+    )
+    lam = np.concatenate([NEAR_ZERO, np.linspace(0.0, 1.0, 51)])[None, :, None]
+    kw = {"m0": [1.0, -2.0], "P0": [[0.2, 0.01], [0.01, 0.1]]}
+    compiled = exact_cost(AGENT, noise, cost, lam, **kw)
+    monkeypatch.setattr(cost_kernel, "AVAILABLE", False)
+    arrays = exact_cost(AGENT, noise, cost, lam, **kw)
+    np.testing.assert_allclose(compiled, arrays, rtol=1e-12)
+    np.testing.assert_allclose(
+        compiled, exact_cost(AGENT, noise, cost, lam, solver="doubling", **kw), rtol=1e-10
+    )

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from soie import cost_kernel
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import discrete_step
 from soie.params import CostParams
@@ -250,16 +251,65 @@ def one_joint_cost(
         a.shape, nb.shape, nsd.shape, pb.shape, psd.shape, msd.shape, agent.A.shape[:-2]
     )
     a_flat = np.broadcast_to(a, batch).ravel()
-    A_flat = np.broadcast_to(agent.A, (*batch, 2, 2)).reshape(-1, 2, 2)
-    flat_agent = LinearAgent(A=A_flat, B=agent.B, H=agent.H, rho_s=agent.rho_s)
-    (p11, p12, p21, p22), (G1, G2) = one_joint_step(flat_agent, a_flat, cost.dt_s)
+    A_flat = np.ascontiguousarray(np.broadcast_to(agent.A, (*batch, 2, 2)).reshape(-1, 2, 2))
     # held torque: mean -lambda nu_bias + H mu_bias, variance (lambda sigma_nu)^2 + ...
     s_mean = np.broadcast_to(-a * nb + hp * pb, batch).ravel()
     s_var = np.broadcast_to((a * nsd) ** 2 + (hp * psd) ** 2 + msd**2, batch).ravel()
-    g1, g2 = G1 * s_mean, G2 * s_mean
-    w11, w12, w22 = G1 * s_var * G1, G1 * s_var * G2, G2 * s_var * G2
     m0v = np.zeros(2) if m0 is None else np.asarray(m0, dtype=float)
     P0m = np.zeros((2, 2)) if P0 is None else np.asarray(P0, dtype=float)
+    if cost_kernel.AVAILABLE:
+        consts = np.array(
+            [
+                agent.B[0, 0],
+                agent.B[1, 0],
+                agent.H[0, 0],
+                agent.H[0, 1],
+                agent.rho_s,
+                cost.dt_s,
+                cost.q_position,
+                cost.q_velocity,
+                cost.q_terminal_position,
+                cost.q_terminal_velocity,
+                m0v[0],
+                m0v[1],
+                P0m[0, 0],
+                P0m[0, 1],
+                P0m[1, 1],
+                MAX_CONDITION,
+            ]
+        )
+        value, ok = cost_kernel.one_joint_sums(
+            np.ascontiguousarray(a_flat, dtype=float),
+            A_flat,
+            np.ascontiguousarray(s_mean, dtype=float),
+            np.ascontiguousarray(s_var, dtype=float),
+            consts,
+            cost.n_steps,
+        )
+        rest = np.flatnonzero(~ok)
+        if rest.size:
+            value[rest] = _array_sums(
+                agent, A_flat[rest], a_flat[rest], s_mean[rest], s_var[rest], cost, m0v, P0m
+            )
+        return value.reshape(batch)
+    return _array_sums(agent, A_flat, a_flat, s_mean, s_var, cost, m0v, P0m).reshape(batch)
+
+
+def _array_sums(
+    agent: LinearAgent,
+    A_flat: FloatArray,
+    a_flat: FloatArray,
+    s_mean: FloatArray,
+    s_var: FloatArray,
+    cost: CostParams,
+    m0v: FloatArray,
+    P0m: FloatArray,
+) -> FloatArray:
+    """The sums of :func:`one_joint_cost` for a flat batch, as array operations."""
+    flat_agent = LinearAgent(A=A_flat, B=agent.B, H=agent.H, rho_s=agent.rho_s)
+    (p11, p12, p21, p22), (G1, G2) = one_joint_step(flat_agent, a_flat, cost.dt_s)
+    g1, g2 = G1 * s_mean, G2 * s_mean
+    w11, w12, w22 = G1 * s_var * G1, G1 * s_var * G2, G2 * s_var * G2
     N = cost.n_steps
     q = (cost.q_position, 0.0, cost.q_velocity)
     qt = (cost.q_terminal_position, 0.0, cost.q_terminal_velocity)
@@ -335,4 +385,4 @@ def one_joint_cost(
         Qm, QTm = np.diag([q[0], q[2]]), np.diag([qt[0], qt[2]])
         value = np.array(value, dtype=float, copy=True)
         value[bad] = doubling_cost(Phi_b, g_b, W_b, N, m0v, P0m, Qm, QTm)
-    return np.asarray(value).reshape(batch)
+    return np.asarray(value)

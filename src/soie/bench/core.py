@@ -9,15 +9,50 @@ import numpy as np
 
 from soie.bench.timing import peak_traced_MiB, timed_median
 
-__all__ = ["bench_core"]
+__all__ = ["bench_core", "floor_timings"]
+
+
+def floor_timings(repeat: int = 30) -> tuple[float, float]:
+    """``floor_s`` and ``exact_cost_101_s``: one 101-point exact-cost call, doubling and closed.
+
+    The condition of ``optimize_exact_s`` (own bias 7.01 deg, partner 2.56 deg, Table I),
+    the grid of its first stage (101 lambdas in [0, 1]).
+
+    Parameters
+    ----------
+    repeat : int
+        Timed calls of each (median).
+
+    Returns
+    -------
+    floor_s, closed_s : float
+        Median wall time of one call, s.
+    """
+    from soie.cost import exact_cost
+    from soie.model import LinearAgent, NoiseModel
+    from soie.params import paper_defaults
+
+    params = paper_defaults().with_(own_bias_deg=7.01, partner_bias_deg=2.56)
+    agent = LinearAgent.from_params(params.agent)
+    noise = NoiseModel.from_params(params.noise)
+    grid = np.linspace(params.cost.lambda_min, params.cost.lambda_max, 101)
+    floor = timed_median(
+        lambda: exact_cost(agent, noise, params.cost, grid, solver="doubling"), repeat
+    )
+    closed = timed_median(lambda: exact_cost(agent, noise, params.cost, grid), repeat)
+    return floor, closed
 
 
 def bench_core(repeat: int | None = None) -> dict[str, Any]:
     """The SOIE core: one exact optimisation, the 8 x 8 map, the 500-path Monte Carlo.
 
-    Keys: ``optimize_exact_s``, ``map8x8_exact_s``, ``optimize_montecarlo500_s``,
-    ``montecarlo_over_exact`` (speed ratio), ``montecarlo500_peak_MiB`` (traced numpy and
-    Python allocations during one Monte Carlo optimisation), ``peak_rss_MiB`` (process).
+    Keys: ``floor_s`` (the in-run reference: one batched 101-point exact-cost call by
+    doubling, ``solver="doubling"``, the core's arithmetic before the closed form),
+    ``exact_cost_101_s`` (the same call in closed form, the default), ``optimize_exact_s``,
+    ``optimize_over_floor`` (their quotient; aim <= 1), ``map8x8_exact_s`` (aim <= 0.01),
+    ``optimize_montecarlo500_s``, ``montecarlo_over_exact`` (speed ratio),
+    ``montecarlo500_peak_MiB`` (traced numpy and Python allocations during one Monte Carlo
+    optimisation), ``peak_rss_MiB`` (process).
 
     Parameters
     ----------
@@ -39,6 +74,7 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
     biases = np.arange(8.0)
     r_fast = 30 if repeat is None else repeat
     r_slow = 3 if repeat is None else max(1, min(repeat, 3))
+    floor, closed = floor_timings(max(r_fast, 30))
     t_exact = timed_median(lambda: optimal_impedance(params), r_fast)
     t_map = timed_median(lambda: impedance_map(biases, biases, params), max(3, r_fast // 3))
     mc = MonteCarlo(n_paths=500, seed=0)
@@ -47,7 +83,10 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {
         "suite": "core",
+        "floor_s": floor,
+        "exact_cost_101_s": closed,
         "optimize_exact_s": t_exact,
+        "optimize_over_floor": t_exact / floor,
         "map8x8_exact_s": t_map,
         "optimize_montecarlo500_s": t_mc,
         "montecarlo_over_exact": t_mc / t_exact,

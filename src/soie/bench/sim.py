@@ -22,14 +22,15 @@ Keys of :func:`bench_sim` and their targets:
   imports included), MiB; target <= 2048.
 - ``human_robot_12_s``: wall time of the 12-participant human-robot experiment with the
   sensing human (:func:`soie.experiments.human_robot.run_human_robot`, seed 0, files not
-  written), s; target <= 70, three times the 23.5 s the formula human took before the
-  sensing human existed (``soie human-robot --participants 12 --seed 0`` on a 2-core
-  machine). ``human_robot_12_formula_s`` times the formula human in the same run, and
-  ``human_robot_12_ratio`` is the quotient.
+  written), s; target <= 10 on a 2-core machine (the 1 kHz loop compiled,
+  :mod:`soie.sim.dyad_kernel`). ``human_robot_12_formula_s`` times the formula human in the
+  same run, and ``human_robot_12_ratio`` is the quotient.
 - ``human_human_dyad_s``: wall time of the time-domain human-human experiment (22 pairs,
-  :func:`soie.experiments.human_human_dyad.simulate_human_human`, seed 0), s; target <= 33,
-  three times the 10.9 s that ``soie human-human`` took before it. ``human_human_closed_s``
-  times ``run_human_human`` without the dyad (prediction and swarm fit) in the same run.
+  :func:`soie.experiments.human_human_dyad.simulate_human_human`, seed 0), s; target <= 8.
+  ``human_human_closed_s`` times ``run_human_human`` without the dyad (prediction and swarm
+  fit) in the same run.
+- ``floor_s``: the core's in-run reference (:func:`soie.bench.core.floor_timings`), s, so
+  that the times above can be read against the machine's speed in the same run.
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ TARGETS: dict[str, float] = {
     "rt_5s_compute_p99_us": 200.0,
     "validate_8x8_s": 90.0,
     "validate_8x8_peak_MiB": 2048.0,
-    "human_robot_12_s": 70.0,
-    "human_human_dyad_s": 33.0,
+    "human_robot_12_s": 10.0,
+    "human_human_dyad_s": 8.0,
 }
 
 
@@ -195,7 +196,11 @@ def bench_sim(
     validate = bench_validate()
     rt = run_rt(device="sim", seconds=rt_seconds, realtime=True).to_dict()
     humans = bench_humans() if humans_too else {}
+    from soie.bench.core import floor_timings
+
+    floor, _ = floor_timings()
     return {
+        "floor_s": floor,
         "robot_robot_192_s": statistics.median(walls),
         "robot_robot_runs_s": walls,
         "controller_update_us": update_us,

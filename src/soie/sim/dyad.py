@@ -47,10 +47,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie._validate import check_fields, nonneg
-from soie.control.controller import PlantModel, decoded_target, impedance_torque
+from soie.control.controller import PlantModel
 from soie.control.safety import BatchWatchdog, SafetyLimits
 from soie.model import DEG_PER_RAD
 from soie.sim.dyad_kernel import AVAILABLE, dyad_cycles
+from soie.sim.dyad_loop import python_cycles
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params, RelaxedHand, zoh_discretise
 from soie.sim.target import MultisineTarget
 
@@ -538,7 +539,7 @@ def simulate_dyad(
             rec[name] = recs[idx]
         tp, tv, ta = rec_target[0], rec_target[1], rec_target[2]
     else:
-        x = _python_cycles(
+        x = python_cycles(
             x,
             nu,
             torque_noise_Nm,
@@ -546,8 +547,8 @@ def simulate_dyad(
             K,
             D,
             tgt,
-            plant,
-            params,
+            (phi_t, gam_t, tmap),
+            (dt, ff_i, umax, motor_max, srange, res),
             n_steps,
             every,
             wd,
@@ -579,78 +580,3 @@ def simulate_dyad(
 def _compiled_loop_enabled() -> bool:
     """The compiled loop is used (numba present, ``SOIE_DYAD_PYTHON`` unset or "0")."""
     return AVAILABLE and os.environ.get("SOIE_DYAD_PYTHON", "0") in ("", "0")
-
-
-def _python_cycles(
-    x: FloatArray,
-    nu: FloatArray,
-    torque_noise_Nm: FloatArray | None,
-    motor_noise_Nm: FloatArray | None,
-    K: FloatArray,
-    D: FloatArray,
-    tgt: MultisineTarget,
-    plant: DyadPlant,
-    params: DyadParams,
-    n_steps: int,
-    every: int,
-    wd: BatchWatchdog,
-    sat: NDArray[np.int64],
-    rec: dict[str, FloatArray],
-    target_rec: tuple[FloatArray, FloatArray, FloatArray],
-    chunk: int,
-    hook: StepHook | None,
-) -> FloatArray:
-    """The control cycles of :func:`simulate_dyad` in Python (the reference, and with a hook)."""
-    hi5 = params.hi5
-    dt = hi5.control_period_s
-    model = params.plant
-    ff_i = model.inertia_kgm2 if params.feedforward else 0.0
-    umax = params.limits.max_torque_Nm
-    motor_max = hi5.motor_max_torque_Nm
-    srange = hi5.torque_sensor_range_Nm
-    res = hi5.encoder_resolution_rad
-    phi_t = np.ascontiguousarray(plant.Phi.T)
-    gam_t = np.ascontiguousarray(plant.Gamma.T)
-    tmap = plant.torque_map
-    tp, tv, ta = target_rec
-    for c0 in range(0, n_steps, chunk):
-        c1 = min(n_steps, c0 + chunk)
-        P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
-        for k in range(c0, c1):
-            j = k - c0
-            p, v, a = P[j][:, None], V[j][:, None], Acc[j][:, None]
-            q = x[:, :2]
-            qd = x[:, 2:]
-            if res > 0:
-                q = np.round(q / res) * res
-            eta = p + nu[k]
-            tau = x @ tmap
-            tau_s = tau if torque_noise_Nm is None else tau + torque_noise_Nm[k]
-            tau_s = np.clip(tau_s, -srange, srange)
-            bad = wd.bad(dt if k > 0 else 0.0, q, qd, tau_s, eta + v + a)
-            ok = wd.check(bad)
-            u = impedance_torque(q, qd, eta, v, a, K, D, ff_i)
-            us = np.minimum(np.maximum(u, -umax), umax)
-            clipped = us != u
-            if not ok.all():
-                us = np.where(ok, us, 0.0)
-                clipped &= ok  # a tripped cycle commands 0 Nm: not a saturation
-            sat += clipped
-            if motor_max < umax:  # a motor weaker than the controller's limit clips again
-                us = np.minimum(np.maximum(us, -motor_max), motor_max)
-            if hook is not None:
-                hook(k * dt, q, tau_s, ~ok)
-            if k % every == 0:
-                s = k // every
-                rec["angle"][s] = q
-                rec["velocity"][s] = qd
-                rec["sensed_target"][s] = eta
-                rec["tau"][s] = tau
-                rec["tau_s"][s] = tau_s
-                rec["u"][s] = us
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    rec["decoded"][s] = np.where(K > 0, decoded_target(eta, tau_s, K), np.nan)
-                tp[s], tv[s], ta[s] = P[j], V[j], Acc[j]
-            applied = us if motor_noise_Nm is None else us + motor_noise_Nm[k]
-            x = x @ phi_t + applied @ gam_t
-    return x
