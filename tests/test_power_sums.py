@@ -267,3 +267,13 @@ def test_compiled_one_joint_sums_equal_the_array_version(monkeypatch: pytest.Mon
     np.testing.assert_allclose(
         compiled, exact_cost(AGENT, noise, cost, lam, solver="doubling", **kw), rtol=1e-10
     )
+
+
+def test_the_map_in_one_chunk_is_the_map_in_chunks_of_eight() -> None:
+    # The closed form is computed item by item, so the whole map in one batch gives the
+    # bits of the chunks of 8 conditions (the chunking a pool of workers uses).
+    biases = np.arange(8.0)
+    one = impedance_map(biases, biases, P)
+    pooled = impedance_map(biases, biases, P, workers=2)
+    np.testing.assert_array_equal(one.lambda_, pooled.lambda_)
+    np.testing.assert_array_equal(one.cost, pooled.cost)

@@ -156,6 +156,19 @@ def exact_cost(
     a = agent.as_lambda(lam)
     n = agent.n
     d = 2 * n
+    if n == 1 and solver == "closed" and (disturbance is None or disturbance.is_zero):
+        batch = np.broadcast_shapes(
+            a.shape[:-1], agent.A.shape[:-2], *(x.shape[:-1] for x in _noise_arrays(noise))
+        )
+        value = one_joint_cost(
+            agent,
+            noise,
+            cost,
+            a,
+            None if m0 is None else np.asarray(m0, dtype=float),
+            None if P0 is None else np.asarray(P0, dtype=float),
+        )
+        return np.asarray(value + effort_term(np.broadcast_to(a, (*batch, n)), cost))
     Q, QT = weight_matrices(cost, n)
     if disturbance is not None and not disturbance.is_zero:
         step = (
@@ -172,17 +185,6 @@ def exact_cost(
         QTX = np.zeros((D, D))
         QTX[:d, :d] = QT
         Q, QT = QX, QTX
-    elif n == 1 and solver == "closed":
-        batch = np.broadcast_shapes(a.shape[:-1], *(x.shape[:-1] for x in _noise_arrays(noise)))
-        value = one_joint_cost(
-            agent,
-            noise,
-            cost,
-            a,
-            None if m0 is None else np.asarray(m0, dtype=float),
-            None if P0 is None else np.asarray(P0, dtype=float),
-        )
-        return np.asarray(value + effort_term(np.broadcast_to(a, (*batch, n)), cost))
     else:
         Phi, g, W = step_moments(agent, noise, a, cost.dt_s)
         batch = g.shape[:-1]

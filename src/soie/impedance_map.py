@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
+from soie import cost_kernel
 from soie._errors import InputError
 from soie._io import atomic_write_json, pyplot, write_figure, write_frame
 from soie.equilibrium import fixed_points
@@ -452,8 +453,19 @@ def impedance_map(
     check_executor(workers, scheduler)
     # Fixed chunks of conditions, whatever the executor: numpy's stacked kernels may round
     # differently for different batch sizes, so the chunking is part of the computation.
+    # The closed form of one joint is computed item by item (soie.cost_kernel), so its
+    # chunks change no bit: in one process it takes the whole map in one chunk.
     n_cond = A.size
-    chunks = [np.arange(i, min(i + _CHUNK, n_cond)) for i in range(0, n_cond, _CHUNK)]
+    size = _CHUNK
+    one_by_one = (
+        isinstance(cost_method, Exact)
+        and cost_method.solver == "closed"
+        and agent.n == 1
+        and cost_kernel.AVAILABLE
+    )
+    if one_by_one and workers == 1 and scheduler is None:
+        size = max(n_cond, 1)
+    chunks = [np.arange(i, min(i + size, n_cond)) for i in range(0, n_cond, size)]
     tasks = [(agent, _take(noise, idx), params.cost, cost_method, grid_points) for idx in chunks]
     parts = parallel_map(_optimize_task, tasks, workers=workers, scheduler=scheduler)
     lam, cost, se, bound = (

@@ -16,6 +16,7 @@ and read as one joint. Every matrix returned carries the batch dimensions in fro
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -114,6 +115,8 @@ class LinearAgent:
         LinearAgent
             The agent with n = 1, state in degrees.
         """
+        if cls is LinearAgent:
+            return _one_joint_agent(agent)
         return cls.from_matrices(
             inertia_kgm2=agent.inertia_kgm2,
             stiffness_Nm_per_rad=agent.stiffness_Nm_per_rad,
@@ -233,6 +236,23 @@ class LinearAgent:
         """
         Lt = self.gain(lam)
         return self.A - self.B @ self.H - self.B @ Lt
+
+
+@functools.lru_cache(maxsize=64)
+def _one_joint_agent(agent: AgentParams) -> LinearAgent:
+    """:meth:`LinearAgent.from_params`, built once per parameter set (matrices read-only)."""
+    made = LinearAgent.from_matrices(
+        inertia_kgm2=agent.inertia_kgm2,
+        stiffness_Nm_per_rad=agent.stiffness_Nm_per_rad,
+        damping_Nms_per_rad=agent.damping_Nms_per_rad,
+        coupling_stiffness_Nm_per_rad=agent.coupling_stiffness_Nm_per_rad,
+        coupling_damping_Nms_per_rad=agent.coupling_damping_Nms_per_rad,
+        rho_s=agent.rho_s,
+        n=1,
+    )
+    for m in (made.A, made.B, made.H):
+        m.setflags(write=False)
+    return made
 
 
 @dataclass(frozen=True, eq=False)
