@@ -152,29 +152,6 @@ class MultisineTarget:
         ts = t + t0 if (t.ndim == 0 or t0.ndim == 0) else t[..., None] + t0
         return ts, self.spec.alpha_rad_s * ts, self.spec.beta_rad_s * ts
 
-    def _trig(self, t_s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """sin and cos of alpha t* and beta t*, shaped as :meth:`position_rad`.
-
-        For a time grid and a batch of start phases, ``sin(w (t + t0)) = sin(w t) cos(w t0)
-        + cos(w t) sin(w t0)``: the sines of the grid once for every trial and of each start
-        phase once (they differ from those of the rounded ``w (t + t0)`` by ~1e-14 rad).
-        """
-        t = np.asarray(t_s, dtype=float)
-        t0 = np.asarray(self.t0_s, dtype=float)
-        al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
-        if t.ndim == 1 and t0.ndim == 1:
-
-            def rotated(w: float) -> tuple[FloatArray, FloatArray]:
-                st, ct = np.sin(w * t)[:, None], np.cos(w * t)[:, None]
-                s0, c0 = np.sin(w * t0), np.cos(w * t0)
-                return st * c0 + ct * s0, ct * c0 - st * s0
-
-            sa, ca = rotated(al)
-            sb, cb = rotated(be)
-            return sa, ca, sb, cb
-        _, a, b = self._phase(t_s)
-        return np.sin(a), np.cos(a), np.sin(b), np.cos(b)
-
     def _amp_rad(self) -> float:
         return self.spec.amplitude_deg / DEG_PER_RAD
 
@@ -190,8 +167,8 @@ class MultisineTarget:
         -------
         ndarray, shape (n_t, n_trials) (or (n_t,) / (n_trials,) / () when either is scalar)
         """
-        sa, _, sb, _ = self._trig(t_s)
-        return self._amp_rad() * sa * sb
+        _, a, b = self._phase(t_s)
+        return self._amp_rad() * np.sin(a) * np.sin(b)
 
     def velocity_rad_s(self, t_s: ArrayLike) -> FloatArray:
         """dq*/dt, rad/s.
@@ -206,9 +183,9 @@ class MultisineTarget:
         ndarray
             Shape as :meth:`position_rad`.
         """
-        sa, ca, sb, cb = self._trig(t_s)
+        _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
-        return self._amp_rad() * (al * ca * sb + be * sa * cb)
+        return self._amp_rad() * (al * np.cos(a) * np.sin(b) + be * np.sin(a) * np.cos(b))
 
     def acceleration_rad_s2(self, t_s: ArrayLike) -> FloatArray:
         """d^2q*/dt^2, rad/s^2.
@@ -223,9 +200,11 @@ class MultisineTarget:
         ndarray
             Shape as :meth:`position_rad`.
         """
-        sa, ca, sb, cb = self._trig(t_s)
+        _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
-        return self._amp_rad() * (-(al * al + be * be) * sa * sb + 2.0 * al * be * ca * cb)
+        return self._amp_rad() * (
+            -(al * al + be * be) * np.sin(a) * np.sin(b) + 2.0 * al * be * np.cos(a) * np.cos(b)
+        )
 
     def position_deg(self, t_s: ArrayLike) -> FloatArray:
         """q*(t), deg.
@@ -258,9 +237,10 @@ class MultisineTarget:
             q* (rad), dq*/dt (rad/s), d^2q*/dt^2 (rad/s^2); each shaped as
             :meth:`position_rad`.
         """
+        _, a, b = self._phase(t_s)
         al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
-        sa, ca, sb, cb = self._trig(t_s)
         amp = self._amp_rad()
+        sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
         pos = amp * sa * sb
         vel = amp * (al * ca * sb + be * sa * cb)
         acc = amp * (-(al * al + be * be) * sa * sb + 2.0 * al * be * ca * cb)
