@@ -11,6 +11,7 @@ Presets: :data:`ROBOT_ROBOT_TARGET` (alpha 2.031, beta 1.093 rad/s, 10 s trials)
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 
@@ -237,11 +238,62 @@ class MultisineTarget:
             q* (rad), dq*/dt (rad/s), d^2q*/dt^2 (rad/s^2); each shaped as
             :meth:`position_rad`.
         """
-        _, a, b = self._phase(t_s)
-        al, be = self.spec.alpha_rad_s, self.spec.beta_rad_s
-        amp = self._amp_rad()
-        sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
-        pos = amp * sa * sb
-        vel = amp * (al * ca * sb + be * sa * cb)
-        acc = amp * (-(al * al + be * be) * sa * sb + 2.0 * al * be * ca * cb)
-        return pos, vel, acc
+        t = np.asarray(t_s, dtype=float)
+        t0 = np.asarray(self.t0_s, dtype=float)
+        if t.ndim == 1 and t0.ndim == 1 and t0.size > 0:
+            # Trials share start phases (the target's zeros, by trial after trial): each
+            # start phase's columns once, cached; elementwise, so the same numbers as the
+            # whole batch's (C-ordered like it).
+            key = (t.size, float(t[0]), float(t[-1]), hash(t.tobytes()))
+            cols = [_column_kinematics(self.spec, float(x), key, t) for x in t0]
+            out = []
+            for k in range(3):
+                m = np.empty((t.size, t0.size))
+                for j, c in enumerate(cols):
+                    m[:, j] = c[k]
+                out.append(m)
+            return out[0], out[1], out[2]
+        return _kinematics(self.spec, self._phase(t_s))
+
+
+def _kinematics(
+    spec: TargetSpec, phase: tuple[FloatArray, FloatArray, FloatArray]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Position, velocity and acceleration from the phases of :meth:`MultisineTarget._phase`."""
+    _, a, b = phase
+    al, be = spec.alpha_rad_s, spec.beta_rad_s
+    amp = spec.amplitude_deg / DEG_PER_RAD
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    pos = amp * sa * sb
+    vel = amp * (al * ca * sb + be * sa * cb)
+    acc = amp * (-(al * al + be * be) * sa * sb + 2.0 * al * be * ca * cb)
+    return pos, vel, acc
+
+
+#: Columns computed by :meth:`MultisineTarget.kinematics`, oldest first, at most
+#: :data:`_CACHE_BYTES` of them.
+_COLUMNS: collections.OrderedDict[tuple[object, ...], tuple[FloatArray, FloatArray, FloatArray]]
+_COLUMNS = collections.OrderedDict()
+_CACHE_BYTES = 128 * 2**20
+_cached_bytes = [0]
+
+
+def _column_kinematics(
+    spec: TargetSpec, t0: float, key: tuple[int, float, float, int], t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`_kinematics` of one start phase over the times ``t`` (identified by ``key``)."""
+    k = (spec, t0, key)
+    hit = _COLUMNS.get(k)
+    if hit is not None:
+        _COLUMNS.move_to_end(k)
+        return hit
+    ts = t + t0
+    out = _kinematics(spec, (ts, spec.alpha_rad_s * ts, spec.beta_rad_s * ts))
+    for x in out:
+        x.setflags(write=False)
+    _COLUMNS[k] = out
+    _cached_bytes[0] += 3 * t.nbytes
+    while _cached_bytes[0] > _CACHE_BYTES and len(_COLUMNS) > 1:
+        _, old = _COLUMNS.popitem(last=False)
+        _cached_bytes[0] -= sum(x.nbytes for x in old)
+    return out
