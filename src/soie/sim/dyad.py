@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -46,9 +47,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie._validate import check_fields, nonneg
-from soie.control.controller import PlantModel, decoded_target, impedance_torque
+from soie.control.controller import PlantModel
 from soie.control.safety import BatchWatchdog, SafetyLimits
 from soie.model import DEG_PER_RAD
+from soie.sim.dyad_kernel import AVAILABLE, dyad_cycles
+from soie.sim.dyad_loop import python_cycles
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params, RelaxedHand, zoh_discretise
 from soie.sim.target import MultisineTarget
 
@@ -480,46 +483,81 @@ def simulate_dyad(
     sat = np.zeros((n, 2), dtype=np.int64)
     chunk = 1000
     hook = _STEP_HOOK.get()
-    for c0 in range(0, n_steps, chunk):
-        c1 = min(n_steps, c0 + chunk)
-        P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
-        for k in range(c0, c1):
-            j = k - c0
-            p, v, a = P[j][:, None], V[j][:, None], Acc[j][:, None]
-            q = x[:, :2]
-            qd = x[:, 2:]
-            if res > 0:
-                q = np.round(q / res) * res
-            eta = p + nu[k]
-            tau = x @ tmap
-            tau_s = tau if torque_noise_Nm is None else tau + torque_noise_Nm[k]
-            tau_s = np.clip(tau_s, -srange, srange)
-            bad = wd.bad(dt if k > 0 else 0.0, q, qd, tau_s, eta + v + a)
-            ok = wd.check(bad)
-            u = impedance_torque(q, qd, eta, v, a, K, D, ff_i)
-            us = np.minimum(np.maximum(u, -umax), umax)
-            clipped = us != u
-            if not ok.all():
-                us = np.where(ok, us, 0.0)
-                clipped &= ok  # a tripped cycle commands 0 Nm: not a saturation
-            sat += clipped
-            if motor_max < umax:  # a motor weaker than the controller's limit clips again
-                us = np.minimum(np.maximum(us, -motor_max), motor_max)
-            if hook is not None:
-                hook(k * dt, q, tau_s, ~ok)
-            if k % every == 0:
-                s = k // every
-                rec["angle"][s] = q
-                rec["velocity"][s] = qd
-                rec["sensed_target"][s] = eta
-                rec["tau"][s] = tau
-                rec["tau_s"][s] = tau_s
-                rec["u"][s] = us
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    rec["decoded"][s] = np.where(K > 0, decoded_target(eta, tau_s, K), np.nan)
-                tp[s], tv[s], ta[s] = P[j], V[j], Acc[j]
-            applied = us if motor_noise_Nm is None else us + motor_noise_Nm[k]
-            x = x @ phi_t + applied @ gam_t
+    if hook is None and _compiled_loop_enabled():
+        # The same cycles compiled (soie.sim.dyad_kernel); a per-cycle hook needs Python.
+        lim = params.limits
+        scalars = np.array(
+            [
+                ff_i,
+                umax,
+                motor_max,
+                srange,
+                res,
+                lim.torque_sensor_range_Nm,
+                lim.max_angle_rad,
+                lim.max_velocity_rad_s,
+                lim.max_period_s,
+                float(lim.recovery_cycles),
+            ]
+        )
+        none = np.zeros((0, n, 2))
+        tn = none if torque_noise_Nm is None else np.ascontiguousarray(torque_noise_Nm, float)
+        mn = none if motor_noise_Nm is None else np.ascontiguousarray(motor_noise_Nm, float)
+        recs = np.empty((7, n_rec, n, 2))
+        rec_target = np.empty((3, n_rec, n))
+        nu_c = np.ascontiguousarray(nu)
+        for c0 in range(0, n_steps, chunk):
+            c1 = min(n_steps, c0 + chunk)
+            P, V, Acc = tgt.kinematics(np.arange(c0, c1) * dt)  # (chunk, n)
+            dyad_cycles(
+                c0,
+                c1,
+                every,
+                dt,
+                x,
+                nu_c,
+                tn,
+                mn,
+                np.ascontiguousarray(P),
+                np.ascontiguousarray(V),
+                np.ascontiguousarray(Acc),
+                phi_t,
+                gam_t,
+                np.ascontiguousarray(tmap),
+                np.ascontiguousarray(K),
+                np.ascontiguousarray(D),
+                scalars,
+                wd.tripped,
+                wd.good_cycles,
+                wd.trips,
+                sat,
+                recs,
+                rec_target,
+            )
+        names = ("angle", "velocity", "sensed_target", "tau", "tau_s", "u", "decoded")
+        for idx, name in enumerate(names):
+            rec[name] = recs[idx]
+        tp, tv, ta = rec_target[0], rec_target[1], rec_target[2]
+    else:
+        x = python_cycles(
+            x,
+            nu,
+            torque_noise_Nm,
+            motor_noise_Nm,
+            K,
+            D,
+            tgt,
+            (phi_t, gam_t, tmap),
+            (dt, ff_i, umax, motor_max, srange, res),
+            n_steps,
+            every,
+            wd,
+            sat,
+            rec,
+            (tp, tv, ta),
+            chunk,
+            hook,
+        )
     return DyadResult(
         time_s=rec_t,
         target_rad=tp,
@@ -537,3 +575,8 @@ def simulate_dyad(
         saturated_steps=sat,
         watchdog_trips=wd.trips.copy(),
     )
+
+
+def _compiled_loop_enabled() -> bool:
+    """The compiled loop is used (numba present, ``SOIE_DYAD_PYTHON`` unset or "0")."""
+    return AVAILABLE and os.environ.get("SOIE_DYAD_PYTHON", "0") in ("", "0")
