@@ -23,7 +23,15 @@ from soie.report.claims import (
     part_verdicts,
     run_claims,
 )
-from soie.report.readme import BEGIN, END, read_claims, readme_section, section_of
+from soie.report.readme import (
+    BEGIN,
+    END,
+    KEY_CLAIMS,
+    read_claims,
+    readme_section,
+    readme_summary,
+    section_of,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = Path(__file__).with_name("data") / "measured_quick.json"
@@ -252,17 +260,24 @@ def test_committed_file_matches_what_todays_code_computes_cheaply() -> None:
             assert row["measured"] == pytest.approx(g["stiffness_Nm_per_rad"], rel=1e-12)
 
 
-def test_readme_section_is_generated_from_the_committed_file() -> None:
+def test_readme_and_claims_page_are_generated_from_the_committed_file() -> None:
     text = README.read_text(encoding="utf-8")
-    assert text.count(BEGIN) == 1 and text.count(END) == 1
+    page = (ROOT / "docs" / "claims.md").read_text(encoding="utf-8")
+    for t in (text, page):
+        assert t.count(BEGIN) == 1 and t.count(END) == 1
     validate = ROOT / "docs" / "claims_validate.json"
     figures = json.loads(validate.read_text()) if validate.is_file() else None
-    expected = readme_section(read_claims(COMMITTED), validate=figures)
-    assert section_of(text) == expected, (
-        "README.md and docs/claims.csv disagree: run "
-        "`soie claims --from docs/claims.csv --readme README.md "
-        "--validate docs/claims_validate.json`"
+    table = read_claims(COMMITTED)
+    hint = (
+        "run `soie claims --from docs/claims.csv --readme README.md --claims-page "
+        "docs/claims.md --validate docs/claims_validate.json`"
     )
+    assert section_of(page) == readme_section(table, validate=figures), hint
+    assert section_of(text) == readme_summary(table), hint
+    # The summary names the five main claims, each under every reading.
+    for key in KEY_CLAIMS:
+        title = table.loc[table["claim"] == key, "title"].iloc[0]
+        assert f"| {title} |" in section_of(text), key
 
 
 def test_claims_cli_reads_a_table_and_rewrites_a_readme(tmp_path, capsys) -> None:
@@ -276,6 +291,15 @@ def test_claims_cli_reads_a_table_and_rewrites_a_readme(tmp_path, capsys) -> Non
     text = readme.read_text(encoding="utf-8")
     assert "OLD SECTION" not in text and text.endswith(f"{END}\n\ntail\n")
     assert "| claim | paper |" in text and "Marks: ✓ holds, ✗ fails, ? unresolved" in text
+    # With a claims page, the page gets the full section and the README its summary.
+    page = tmp_path / "claims.md"
+    page.write_text(f"# claims\n\n{BEGIN}\n{END}\n", encoding="utf-8")
+    argv = ["claims", "--from", str(COMMITTED), "--readme", str(readme), "--claims-page"]
+    assert main([*argv, str(page)]) == 0
+    full, short = section_of(page.read_text()), section_of(readme.read_text())
+    assert "Marks: ✓ holds" in full and "Five of the paper's main claims" in short
+    assert len(short.splitlines()) < len(full.splitlines()) / 3
+    assert main(["claims", "--from", str(COMMITTED), "--claims-page", str(page)]) == 2
 
 
 def test_claims_cli_needs_a_source(capsys) -> None:

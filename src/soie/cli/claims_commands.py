@@ -69,6 +69,14 @@ def register(sub: Any) -> None:
         help="rewrite FILE's generated 'Paper and soie, side by side' section from the table",
     )
     p.add_argument(
+        "--claims-page",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="with --readme: the full section goes to FILE (docs/claims.md) and the README "
+        "gets the summary (each reading's counts and five main claims)",
+    )
+    p.add_argument(
         "--validate",
         type=Path,
         default=None,
@@ -138,9 +146,18 @@ def claims_command(args: argparse.Namespace) -> int:
         table, summary, payload = result.table, result.summary, result.to_json()
         quick = " --quick" if args.quick else ""
         command = f"soie claims --out DIR{quick}" + (f" --seed {args.seed}" if args.seed else "")
+    if args.claims_page is not None and args.readme is None:
+        raise InputError("--claims-page goes with --readme FILE")
     if args.readme is not None:
         source = str(args.from_table) if args.from_table is not None else "claims.csv"
-        update_readme(args.readme, table, validate=args.validate, source=source, command=command)
+        update_readme(
+            args.readme,
+            table,
+            validate=args.validate,
+            page=args.claims_page,
+            source=source,
+            command=command,
+        )
     if args.json:
         print_json(payload)
         return 0

@@ -27,8 +27,10 @@ from soie.claims import INDEPENDENT, VERDICTS, summarise, verdict_mark, verdict_
 __all__ = [
     "BEGIN",
     "END",
+    "KEY_CLAIMS",
     "read_claims",
     "readme_section",
+    "readme_summary",
     "section_of",
     "update_readme",
 ]
@@ -37,6 +39,17 @@ __all__ = [
 BEGIN = "<!-- claims:begin (generated from a claims table by `soie claims --readme`) -->"
 #: The line after it.
 END = "<!-- claims:end -->"
+
+#: The five claims the README shows beside the counts: the paper's main results, one or two
+#: per experiment (Fig. 2A's two effects, Fig. 2's error, Fig. 4A's ordering, Fig. 4's human
+#: cost). Chosen by what the paper's abstract states, not by their verdicts.
+KEY_CLAIMS = (
+    "map.stiffness_falls_with_own_noise",
+    "map.stiffness_rises_with_partner_noise",
+    "robot_robot.error_lowest",
+    "human_robot.stiffness_order",
+    "human_robot.cost_lower.NS",
+)
 
 _PARTS = (
     ("map", "The robot-robot SOIE map (Fig. 2A)"),
@@ -317,6 +330,43 @@ def readme_section(
     return "\n".join(lines) + "\n"
 
 
+def readme_summary(
+    table: pd.DataFrame, *, source: str = "docs/claims.csv", page: str = "docs/claims.md"
+) -> str:
+    """The README's short section: each reading's counts and the :data:`KEY_CLAIMS`.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A claims table (:func:`read_claims`).
+    source : str
+        Where the table is committed (named in the text).
+    page : str
+        The page with the full section (:func:`readme_section`), named in the text.
+
+    Returns
+    -------
+    str
+        Markdown, ending in a newline.
+    """
+    key = table[table["claim"].isin(KEY_CLAIMS)]
+    key = key.assign(_order=[KEY_CLAIMS.index(c) for c in key["claim"]]).sort_values(
+        "_order", kind="stable"
+    )
+    lines = [
+        f"Every claim of the paper judged under each model reading, generated from `{source}`"
+        f" (`soie claims`; the rules, every claim and every variant: `{page}`). Robust held "
+        "/ failed / unresolved / by design / not testable:",
+        "",
+        *_one_line(table),
+        "",
+        "Five of the paper's main claims (" + _legend()[len("Marks: ") :].rstrip(".") + "):",
+        "",
+        *_part_table(key.drop(columns="_order")),
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def section_of(text: str) -> str:
     """The text between :data:`BEGIN` and :data:`END` (markers excluded).
 
@@ -340,43 +390,57 @@ def section_of(text: str) -> str:
     return text[i + len(BEGIN) : j].strip("\n") + "\n"
 
 
-def update_readme(
-    readme: str | Path,
-    table: pd.DataFrame,
-    *,
-    validate: str | Path | Mapping[str, Any] | None = None,
-    **kwargs: Any,
-) -> bool:
-    """Rewrite the generated section of a README from a claims table.
-
-    Parameters
-    ----------
-    readme : str or pathlib.Path
-        The README (it must have the :data:`BEGIN` and :data:`END` lines).
-    table : pandas.DataFrame
-        A claims table.
-    validate : path or mapping, optional
-        ``soie validate``'s JSON (a file or its content).
-    **kwargs
-        ``source`` and ``command`` of :func:`readme_section`.
-
-    Returns
-    -------
-    bool
-        Whether the file changed.
-    """
-    p = Path(readme)
+def _rewrite(path: str | Path, body: str) -> bool:
+    p = Path(path)
     text = p.read_text(encoding="utf-8")
     section_of(text)
-    figures: Mapping[str, Any] | None
-    if validate is None or isinstance(validate, Mapping):
-        figures = validate
-    else:
-        figures = json.loads(Path(validate).read_text(encoding="utf-8"))
-    body = readme_section(table, validate=figures, **kwargs)
     i, j = text.find(BEGIN), text.find(END)
     new = text[: i + len(BEGIN)] + "\n" + body + text[j:]
     if new == text:
         return False
     atomic_write_text(p, new)
     return True
+
+
+def update_readme(
+    readme: str | Path,
+    table: pd.DataFrame,
+    *,
+    validate: str | Path | Mapping[str, Any] | None = None,
+    page: str | Path | None = None,
+    **kwargs: Any,
+) -> bool:
+    """Rewrite the generated sections of the README (and the claims page) from a table.
+
+    Parameters
+    ----------
+    readme : str or pathlib.Path
+        The README (it must have the :data:`BEGIN` and :data:`END` lines): it gets
+        :func:`readme_summary`, or :func:`readme_section` when no ``page`` is given.
+    table : pandas.DataFrame
+        A claims table.
+    validate : path or mapping, optional
+        ``soie validate``'s JSON (a file or its content), shown in the full section.
+    page : str or pathlib.Path, optional
+        The claims page (``docs/claims.md``, with the same markers): it gets the full
+        :func:`readme_section`, and the README the summary that links to it.
+    **kwargs
+        ``source`` and ``command`` of :func:`readme_section`.
+
+    Returns
+    -------
+    bool
+        Whether a file changed.
+    """
+    figures: Mapping[str, Any] | None
+    if validate is None or isinstance(validate, Mapping):
+        figures = validate
+    else:
+        figures = json.loads(Path(validate).read_text(encoding="utf-8"))
+    full = readme_section(table, validate=figures, **kwargs)
+    if page is None:
+        return _rewrite(readme, full)
+    source = kwargs.get("source", "docs/claims.csv")
+    changed = _rewrite(page, full)
+    short = readme_summary(table, source=source, page=Path(page).as_posix())
+    return _rewrite(readme, short) or changed
