@@ -7,8 +7,10 @@ The rules of issue 10, read from the source of every module under ``src/soie`` w
   optimize, impedance_map, parallel, paper, joint, the private ``_validate``, ``_io``,
   ``_errors`` and ``soie/__init__.py`` itself: every module at the root but ``__main__``,
   the entry point that runs the command line) imports nothing from control, sim, device,
-  session, experiments, figures, fit, beyond, bench, report or cli;
+  session, experiments, figures, fit, beyond, bench, report, display or cli;
 - control imports neither sim nor device; device imports neither session nor experiments;
+  display (the participant's screen, below session) imports neither session, experiments
+  nor a console;
   sim does not import experiments; analysis imports neither sim nor experiments; nothing
   below cli (every module but ``soie.cli.*`` and ``soie.__main__``) imports cli;
 - no module imports a name starting with ``_`` from another module, nor reads one as an
@@ -56,6 +58,7 @@ ABOVE_CORE = frozenset(
         "bench",
         "report",
         "cli",
+        "display",
     }
 )
 
@@ -65,6 +68,8 @@ ROOM_RULES: dict[str, frozenset[str]] = {
     "device": frozenset({"session", "experiments"}),
     "sim": frozenset({"experiments"}),
     "analysis": frozenset({"sim", "experiments"}),
+    # the participant's screen sits below the session: it reads it through soie.data.live
+    "display": frozenset({"session", "experiments", "console"}),
 }
 
 MAX_LINES = 600
@@ -527,6 +532,14 @@ def test_checker_passes_a_clean_package(tmp_path: Path) -> None:
         ("sim", {"sim/hi5.py": "from soie.experiments.protocol import p\n"}, "protocol.p"),
         ("analysis", {"analysis/art.py": "from soie.sim import dyad\n"}, "soie.sim.dyad"),
         ("analysis", {"analysis/art.py": "import soie.experiments\n"}, "soie.experiments"),
+        ("display", {"display/window.py": "from soie.session import run\n"}, "soie.session.run"),
+        ("display", {"display/scene.py": "import soie.experiments\n"}, "soie.experiments"),
+        (
+            "display",
+            {"display/window.py": "def f():\n    from soie.console import app\n", "console/app.py": ""},
+            "display module soie.display.window imports soie.console.app",
+        ),
+        ("core", {"rig.py": "from soie.display import scene\n", "display/scene.py": ""}, "scene"),
         ("cli", {"report/html.py": "from soie.cli import main\n"}, "soie.report.html imports"),
         ("cli", {"cost.py": "from soie.cli._flags import public\n"}, "imports soie.cli._flags"),
     ],

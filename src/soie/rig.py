@@ -27,6 +27,9 @@ the library's parameters do, and the values are plain numbers. Sections and keys
 ``[emg]``
     ``stream`` (the LSL stream's name, or empty), ``flexor_channel``, ``extensor_channel``
     (labels or 0-based indices).
+``[display]``
+    ``pixel_size_mm``, ``screen_width_mm``, ``expected_refresh_hz``, ``gain_mm_per_deg``:
+    the participant's screen (:mod:`soie.display.geometry`, which states the mapping).
 
 An unknown section or key, a value of the wrong type (a string where a number goes, say
 ``"17.32 Nm/rad"``), a key with another unit than the file's (``..._Nm_per_deg``), a value out
@@ -114,6 +117,15 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool, str]]] = {
         "flexor_channel": ("emg_flexor_channel", "channel", False, ""),
         "extensor_channel": ("emg_extensor_channel", "channel", False, ""),
     },
+    "display": {
+        k: (f"display_{k}", "pos", False, u)
+        for k, u in (
+            ("pixel_size_mm", "mm"),
+            ("screen_width_mm", "mm"),
+            ("expected_refresh_hz", "Hz"),
+            ("gain_mm_per_deg", "mm/deg"),
+        )
+    },
 }
 _CONDITION_KEYS = {"own_bias_deg": "deg", "partner_bias_deg": "deg"}
 #: SOIEParams field -> the rig key that sets it (for the messages of the parameter checks).
@@ -168,6 +180,9 @@ class Rig:
         Name of the EMG amplifier's LSL stream, or empty.
     emg_flexor_channel, emg_extensor_channel : str or int
         Flexor and extensor channel: label or 0-based index.
+    display_pixel_size_mm, display_screen_width_mm, display_expected_refresh_hz, \
+display_gain_mm_per_deg : float
+        The participant's screen (:class:`soie.display.geometry.ScreenGeometry`).
     """
 
     name: str = ""
@@ -193,6 +208,10 @@ class Rig:
     emg_stream: str = ""
     emg_flexor_channel: str | int = 0
     emg_extensor_channel: str | int = 1
+    display_pixel_size_mm: float = 0.2745
+    display_screen_width_mm: float = 527.0
+    display_expected_refresh_hz: float = 60.0
+    display_gain_mm_per_deg: float = 4.0
 
     def __post_init__(self) -> None:
         for section, keys in _SCHEMA.items():
@@ -295,6 +314,10 @@ class Rig:
     def emg_channels(self) -> tuple[str | int, str | int]:
         """Flexor and extensor channel (label or 0-based index)."""
         return self.emg_flexor_channel, self.emg_extensor_channel
+
+    def display(self) -> dict[str, float]:
+        """The ``[display]`` keys: keyword arguments of ``ScreenGeometry`` (mm, Hz, mm/deg)."""
+        return {k: getattr(self, f"display_{k}") for k in _SCHEMA["display"]}
 
     def to_dict(self) -> dict[str, Any]:
         """Every value by field name (plain Python: floats, strings, lists)."""
@@ -529,6 +552,15 @@ partner_bias_deg = 3.67
 stream = "EMG"
 flexor_channel = "FCR"
 extensor_channel = "ECRL"
+
+[display]
+# The participant's screen: the size of one pixel and the screen's width, mm, its refresh,
+# Hz (a measured one more than 5 % off is reported), and the wrist-angle mapping: a
+# handle angle of x deg is drawn x * gain_mm_per_deg mm right of the screen's centre.
+pixel_size_mm = 0.2745
+screen_width_mm = 527.0
+expected_refresh_hz = 60.0
+gain_mm_per_deg = 4.0
 """
 
 
