@@ -536,7 +536,10 @@ def test_checker_passes_a_clean_package(tmp_path: Path) -> None:
         ("display", {"display/scene.py": "import soie.experiments\n"}, "soie.experiments"),
         (
             "display",
-            {"display/window.py": "def f():\n    from soie.console import app\n", "console/app.py": ""},
+            {
+                "display/window.py": "def f():\n    from soie.console import app\n",
+                "console/app.py": "",
+            },
             "display module soie.display.window imports soie.console.app",
         ),
         ("core", {"rig.py": "from soie.display import scene\n", "display/scene.py": ""}, "scene"),

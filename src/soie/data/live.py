@@ -40,6 +40,7 @@ import contextlib
 import itertools
 import math
 import os
+import time
 from collections.abc import Mapping
 from multiprocessing import resource_tracker, shared_memory
 from typing import Any
@@ -59,6 +60,7 @@ __all__ = [
     "VISUALS",
     "LiveReader",
     "LiveWriter",
+    "clock_s",
     "phase_code",
     "phase_name",
     "state_name",
@@ -114,6 +116,7 @@ STATE_DTYPE = np.dtype(
         ("measured_Nm", "f8"),  # calibration: the device's measured torque
         ("score_deg", "f8"),  # the last trial's RMS tracking error, deg
         ("centre_tolerance_deg", "f8"),  # the start gate's half-width, deg
+        ("display_stop", "i8"),  # 1: the display closes its window and exits
     ]
 )
 #: The display's back channel.
@@ -155,6 +158,26 @@ def _offsets() -> tuple[int, int, int, int]:
     dots = up(state + 8 + STATE_DTYPE.itemsize)
     back = up(dots + 8 + _DOTS_DTYPE.itemsize)
     return state, dots, back, up(back + 8 + BACK_DTYPE.itemsize)
+
+
+_lsl_clock: Any = None
+
+
+def clock_s() -> float:
+    """The LSL clock, s: :func:`pylsl.local_clock` (``time.monotonic`` without pylsl).
+
+    On Linux both read ``CLOCK_MONOTONIC`` (liblsl's ``steady_clock``), so the fallback is
+    the same clock; elsewhere a stamp is on LSL's clock only with pylsl installed.
+    """
+    global _lsl_clock
+    if _lsl_clock is None:
+        try:
+            import pylsl
+
+            _lsl_clock = pylsl.local_clock
+        except Exception:  # pylsl or its liblsl missing: the same clock on Linux
+            _lsl_clock = time.monotonic
+    return float(_lsl_clock())
 
 
 def phase_code(name: str) -> int:

@@ -21,11 +21,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie.analysis.emg import synthetic_emg
+from soie.data.frames import DISPLAY_CHANNELS, DISPLAY_STREAM_NAME
 from soie.data.streams import MARKER_STREAM_NAME, MARKER_STREAM_TYPE, encode_marker
 from soie.device.lsl import local_clock_s, require_pylsl
 
 __all__ = [
     "STATE_CHANNELS",
+    "DisplayOutlet",
     "MarkerOutlet",
     "SimulatedEmgOutlet",
     "StateOutlet",
@@ -121,6 +123,41 @@ class MarkerOutlet(_Outlet):
         text = encode_marker(event, **fields)
         self._live().push_sample([text], 0.0 if timestamp_s is None else float(timestamp_s))
         return text
+
+
+class DisplayOutlet(_Outlet):
+    """The participant screen's flips (:data:`soie.data.frames.DISPLAY_CHANNELS`).
+
+    One sample per flip, stamped with the flip's time on the LSL clock; type ``Display``,
+    irregular rate, double precision.
+
+    Parameters
+    ----------
+    name : str
+        Stream name (:data:`soie.data.frames.DISPLAY_STREAM_NAME`).
+    source_id : str
+        LSL source id.
+    """
+
+    def __init__(self, name: str = DISPLAY_STREAM_NAME, *, source_id: str = "") -> None:
+        lsl = require_pylsl()
+        self.name = name
+        n = len(DISPLAY_CHANNELS)
+        info = lsl.StreamInfo(name, "Display", n, 0.0, lsl.cf_double64, str(source_id))
+        info.set_channel_labels(list(DISPLAY_CHANNELS))
+        self._outlet = lsl.StreamOutlet(info)
+
+    def push_sample(self, values: list[float], timestamp_s: float) -> None:
+        """Publish one flip.
+
+        Parameters
+        ----------
+        values : list of float
+            :data:`soie.data.frames.DISPLAY_CHANNELS`, in order.
+        timestamp_s : float
+            The flip's time on the local LSL clock, s.
+        """
+        self._live().push_sample(values, float(timestamp_s))
 
 
 class StateOutlet(_Outlet):

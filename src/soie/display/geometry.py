@@ -64,9 +64,7 @@ class ScreenGeometry:
         """
         return float(angle_deg) * self.gain_mm_per_deg
 
-    def to_px(
-        self, x_mm: float, y_mm: float, width_px: int, height_px: int
-    ) -> tuple[float, float]:
+    def to_px(self, x_mm: float, y_mm: float, width_px: int, height_px: int) -> tuple[float, float]:
         """A point in screen mm (origin at the centre) in window pixels (origin bottom-left).
 
         Parameters

@@ -229,7 +229,9 @@ def build_scene(
         nonlocal cursor
         if _finite(human):
             cursor = float(human)
-            shapes.append(Shape("disk", "cursor", g.x_mm(cursor), 0.0, CURSOR_DIAMETER_MM, color=RED))
+            shapes.append(
+                Shape("disk", "cursor", g.x_mm(cursor), 0.0, CURSOR_DIAMETER_MM, color=RED)
+            )
 
     def draw_start() -> None:
         shapes.append(Shape("ring", "start", 0.0, 0.0, START_DIAMETER_MM, color=GREY))
@@ -270,7 +272,9 @@ def build_scene(
                 for a, v in zip(dot_angles, vert, strict=True):
                     shapes.append(Shape("disk", "dot", g.x_mm(a), float(v), DOT_DIAMETER_MM))
             else:
-                shapes.append(Shape("disk", "target", g.x_mm(target_shown), 0.0, TARGET_DIAMETER_MM))
+                shapes.append(
+                    Shape("disk", "target", g.x_mm(target_shown), 0.0, TARGET_DIAMETER_MM)
+                )
         draw_cursor()
         if photodiode and (frame // timing.frames(0.1)) % 2 == 0:
             shapes.append(_patch(g))

@@ -241,7 +241,7 @@ def run_session(
         from soie.session.lsl_link import LslSession
 
         dt = plan.settings.hi5.control_period_s if plan.device_kind == "sim" else period_s
-        opts = {"control_period_s": dt} | dict(lsl_options or {})
+        opts: dict[str, Any] = {"control_period_s": dt} | dict(lsl_options or {})
         link = LslSession(sid, emg, emg_channels, **opts)
     try:
         if todo:

@@ -96,7 +96,9 @@ def test_nothing_drawn_names_the_controller() -> None:
 
 
 def test_photodiode_patch_toggles_with_the_replacements() -> None:
-    on = [bool(build_scene(_state("trial"), n, T60, photodiode=True).of("patch")) for n in range(13)]
+    on = [
+        bool(build_scene(_state("trial"), n, T60, photodiode=True).of("patch")) for n in range(13)
+    ]
     assert on == [True] * 6 + [False] * 6 + [True]
     assert not build_scene(_state("score", score_deg=1.0), 0, T60, photodiode=True).of("patch")
 

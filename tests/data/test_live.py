@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import multiprocessing as mp
 import time
@@ -97,4 +98,4 @@ def test_reader_never_sees_a_torn_sample_from_another_process() -> None:
     # The reader saw the writer at many different places (it was really concurrent) and
     # never went backwards.
     assert len(set(seen)) > 20, len(set(seen))
-    assert all(b >= a for a, b in zip(seen, seen[1:], strict=False))
+    assert all(b >= a for a, b in itertools.pairwise(seen))
