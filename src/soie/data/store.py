@@ -4,6 +4,7 @@ Layout of a store folder::
 
     DIR/store.sqlite        sessions, their planned trials, and the completed-trial index
     DIR/trials/<session>/<index>.parquet   one trial's time series
+    DIR/trials/<session>/<index>.emg.parquet, .frames.parquet   its EMG, its display flips
     DIR/calibrations/<session>/v<version>.parquet   one calibration's data
 
 A trial is recorded in two steps. Its Parquet file is written to a temp file, fsynced and
@@ -37,6 +38,7 @@ import pandas as pd
 from soie._errors import InputError
 from soie._io import atomic_path
 from soie.data.calibration_store import CalibrationRecords, file_sha256
+from soie.data.trial_files import TRIAL_FILE_SUFFIXES, TRIAL_FILES_SCHEMA, TrialFiles
 
 __all__ = ["SessionStatus", "SessionStore"]
 
@@ -65,14 +67,6 @@ CREATE TABLE IF NOT EXISTS trials (
     measures_json TEXT NOT NULL,
     flags_json TEXT NOT NULL,
     recorded_unix REAL NOT NULL,
-    PRIMARY KEY (session_id, trial_index)
-);
-CREATE TABLE IF NOT EXISTS trial_emg (
-    session_id TEXT NOT NULL REFERENCES sessions(session_id),
-    trial_index INTEGER NOT NULL,
-    path TEXT NOT NULL,
-    sha256 TEXT NOT NULL,
-    n_rows INTEGER NOT NULL,
     PRIMARY KEY (session_id, trial_index)
 );
 CREATE TABLE IF NOT EXISTS calibrations (
@@ -156,7 +150,7 @@ class SessionStatus:
         }
 
 
-class SessionStore(CalibrationRecords):
+class SessionStore(CalibrationRecords, TrialFiles):
     """An embedded, crash-safe store of experiment sessions (see the module docstring).
 
     Parameters
@@ -173,7 +167,7 @@ class SessionStore(CalibrationRecords):
         self.db_path = self.root / "store.sqlite"
         try:
             with self._connect() as con:
-                con.executescript(_SCHEMA)
+                con.executescript(_SCHEMA + TRIAL_FILES_SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise InputError(
                 f"{self.db_path} is not a soie store ({exc}): use another --store"
@@ -399,6 +393,7 @@ class SessionStore(CalibrationRecords):
         measures: dict[str, Any] | None = None,
         flags: dict[str, Any] | None = None,
         emg: pd.DataFrame | None = None,
+        frames: pd.DataFrame | None = None,
     ) -> None:
         """Record one completed trial: the file atomically, then its row in one commit.
 
@@ -419,6 +414,9 @@ class SessionStore(CalibrationRecords):
         emg : pandas.DataFrame, optional
             The trial's EMG on LSL's clock (``<index>.emg.parquet``, committed with the
             trial's row; :meth:`read_trial_emg`).
+        frames : pandas.DataFrame, optional
+            The display's flips during the trial (``<index>.frames.parquet``, committed
+            with the trial's row; :meth:`read_trial_frames`).
         """
         if index in self.completed(session_id):
             raise InputError(f"trial {index} of session {session_id} is already recorded")
@@ -426,22 +424,14 @@ class SessionStore(CalibrationRecords):
         with atomic_path(path) as tmp:
             timeseries.to_parquet(tmp, index=False)
         digest = _sha256(path)
-        emg_row = None
-        if emg is not None:
-            epath = path.with_suffix(".emg.parquet")
-            with atomic_path(epath) as tmp:
-                emg.to_parquet(tmp, index=False)
-            emg_row = (
-                session_id,
-                int(index),
-                str(epath.relative_to(self.root)),
-                _sha256(epath),
-                len(emg),
-            )
+        beside = {"trial_emg": emg, "trial_frames": frames}
+        rows = self.write_trial_files(
+            path, session_id, index, {k: v for k, v in beside.items() if v is not None}
+        )
         with self._connect() as con:
             con.execute("BEGIN IMMEDIATE")
-            if emg_row is not None:
-                con.execute("INSERT OR REPLACE INTO trial_emg VALUES (?, ?, ?, ?, ?)", emg_row)
+            for table, row in rows:
+                con.execute(f"INSERT OR REPLACE INTO {table} VALUES (?, ?, ?, ?, ?)", row)
             con.execute(
                 "INSERT INTO trials VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
@@ -486,34 +476,6 @@ class SessionStore(CalibrationRecords):
             raise InputError(
                 f"trial {index} of session {session_id} is corrupt: its file does not match"
             )
-        return pd.read_parquet(path)
-
-    def read_trial_emg(self, session_id: str, index: int) -> pd.DataFrame | None:
-        """A recorded trial's EMG (on LSL's clock), checked; None when it has none.
-
-        Parameters
-        ----------
-        session_id : str
-            The session's id.
-        index : int
-            Trial index.
-
-        Returns
-        -------
-        pandas.DataFrame or None
-            ``lsl_time_s`` (s), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV).
-        """
-        with self._connect() as con:
-            row = con.execute(
-                "SELECT e.path, e.sha256 FROM trial_emg e JOIN trials t USING "
-                "(session_id, trial_index) WHERE session_id=? AND trial_index=?",
-                (session_id, int(index)),
-            ).fetchone()
-        if row is None:
-            return None
-        path = self.root / row[0]
-        if not path.exists() or _sha256(path) != row[1]:
-            raise InputError(f"the EMG of trial {index} of session {session_id} is corrupt")
         return pd.read_parquet(path)
 
     def trial_table(self, session_id: str) -> pd.DataFrame:
@@ -579,7 +541,8 @@ class SessionStore(CalibrationRecords):
         recorded = {str(self.root / r[1]) for r in rows}
         folder = self.root / "trials" / session_id
         found = folder.glob("*.parquet") if folder.exists() else iter(())
-        files = {str(p) for p in found if not p.name.endswith(".emg.parquet")}
+        beside = tuple(TRIAL_FILE_SUFFIXES.values())
+        files = {str(p) for p in found if not p.name.endswith(beside)}
         orphans = len(files - recorded)
         done = set(indices)
         nxt = next((i for i in range(expected) if i not in done), None)
