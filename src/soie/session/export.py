@@ -16,6 +16,7 @@ import pandas as pd
 
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_frame
+from soie.data.frames import FRAME_COLUMNS
 from soie.data.store import SessionStore
 from soie.session.plan import session_id, split_session_id
 from soie.session.run import open_store
@@ -81,6 +82,14 @@ def export_sessions(
       ``robot_noise``, ...), the timeline and the flags (``flag_device_fault``, ...);
     - ``samples.parquet``: every trial's time series, keyed by ``session_id`` and
       ``index``;
+    - ``frames.parquet``: one row per flip of the participant's screen, columns
+      ``session_id``, ``trial_index``, ``frame``, ``flip_time_s`` (LSL clock),
+      ``phase``, ``target_shown_deg`` (NaN when hidden), ``cursor_deg``, ``n_dots`` (8
+      for the cloud, 0 for the disk), ``dot_angles_deg`` (a list) and ``dropped``; and
+      ``trials.parquet`` gains ``display_frames`` and ``display_dropped`` (0 without a
+      screen);
+    - ``emg.parquet``: every trial's raw EMG, ``session_id``, ``trial_index``,
+      ``lsl_time_s`` (s, LSL clock), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV);
     - ``condition_means.csv``: :func:`soie.experiments.human_analysis.condition_means` of
       the trials without ``device_fault`` (when there are interaction trials);
     - ``export.json``: the counts below.
@@ -108,6 +117,9 @@ def export_sessions(
     ids = _session_ids(st, "human-robot", participant_id)
     tables: list[pd.DataFrame] = []
     samples: list[pd.DataFrame] = []
+    flips: list[pd.DataFrame] = []
+    emgs: list[pd.DataFrame] = []
+    shown: dict[tuple[str, int], tuple[int, int]] = {}
     skipped = 0
     for sid in ids:
         table = st.trial_table(sid)
@@ -122,12 +134,22 @@ def export_sessions(
                 continue
             keep.append(int(idx))
             samples.append(ts.assign(session_id=sid, index=int(idx)))
+            key: dict[str, Any] = {"session_id": sid, "trial_index": int(idx)}
+            fr = st.read_trial_frames(sid, int(idx))
+            if fr is not None:
+                flips.append(fr.assign(**key))
+                shown[(sid, int(idx))] = (len(fr), int(fr["dropped"].sum()))
+            emg = st.read_trial_emg(sid, int(idx))
+            if emg is not None:
+                emgs.append(emg.assign(**key))
         t = table[table["trial_index"].isin(keep)].copy()
         _, pid = split_session_id(sid)
         t["participant_number"] = t["participant"]
         t["participant"] = t["participant_id"] if "participant_id" in t else pid
         t = t.drop(columns=["index", "participant_id"], errors="ignore")
         t = t.rename(columns={"trial_index": "index"})
+        t["display_frames"] = [shown.get((sid, int(i)), (0, 0))[0] for i in t["index"]]
+        t["display_dropped"] = [shown.get((sid, int(i)), (0, 0))[1] for i in t["index"]]
         tables.append(t)
     trials = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
     if not trials.empty:
@@ -143,6 +165,8 @@ def export_sessions(
         lead = ["session_id", "index"]
         smp = smp[lead + [c for c in smp.columns if c not in lead]]
     files.append(write_frame(smp, out / "samples.parquet"))
+    files.append(write_frame(_keyed(flips, _FRAME_COLUMNS), out / "frames.parquet"))
+    files.append(write_frame(_keyed(emgs, _EMG_COLUMNS), out / "emg.parquet"))
     marked = 0
     if not trials.empty and "flag_device_fault" in trials:
         marked = int(trials["flag_device_fault"].fillna(False).astype(bool).sum())
@@ -157,7 +181,20 @@ def export_sessions(
         "skipped_corrupt": skipped,
         "marked": marked,
         "samples": len(smp),
+        "frames": sum(len(f) for f in flips),
+        "emg_samples": sum(len(e) for e in emgs),
         "files": [str(Path(f).name) for f in files] + ["export.json"],
     }
     atomic_write_json(out / "export.json", summary)
     return summary
+
+
+_FRAME_COLUMNS = ("session_id", "trial_index", *FRAME_COLUMNS[:-1])  # without state_stamp_s
+_EMG_COLUMNS = ("session_id", "trial_index", "lsl_time_s", "emg_flexor_mV", "emg_extensor_mV")
+
+
+def _keyed(parts: list[pd.DataFrame], columns: tuple[str, ...]) -> pd.DataFrame:
+    """The parts stacked, in ``columns`` (an empty table with them when there are none)."""
+    if not parts:
+        return pd.DataFrame({c: [] for c in columns})
+    return pd.concat(parts, ignore_index=True)[list(columns)]

@@ -41,6 +41,8 @@ from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
 from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
+from soie.session.feed import DISPLAY_LOST, SessionFeed, trial_dots
+from soie.session.phases import before_trial, replay_trial, show_calibration, show_score
 from soie.session.plan import (
     SessionPlan,
     plain_value,
@@ -49,6 +51,7 @@ from soie.session.plan import (
     session_id,
 )
 from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
+from soie.session.state import SessionMachine
 
 __all__ = ["SessionRunResult", "open_store", "recalibrate_session", "run_session"]
 
@@ -150,6 +153,9 @@ def run_session(
     lsl_options: dict[str, Any] | None = None,
     limits: dict[str, float] | None = None,
     period_s: float = 0.001,
+    display: dict[str, Any] | None = None,
+    on_pause_request: Callable[[SessionMachine], None] | None = None,
+    feed: SessionFeed | None = None,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -193,6 +199,14 @@ def run_session(
         :meth:`soie.rig.Rig.safety_limits`).
     period_s : float
         On a device, the control period, s (a rig's ``control_period_s``). 0.001.
+    display : dict, optional
+        Open the participant's screen (:class:`soie.session.feed.SessionFeed`'s
+        ``display``: ``windowed``, ``screen``, ``geometry``).
+    on_pause_request : callable, optional
+        ``on_pause_request(machine)`` when the participant presses Esc: confirm with
+        ``machine.confirm_request()`` (the session pauses after the current trial).
+    feed : SessionFeed, optional
+        The live channel to publish on (a console's); one is made otherwise.
 
     Returns
     -------
@@ -237,6 +251,12 @@ def run_session(
     reused = False
     stopped: str | None = None
     link = None
+    own_feed = feed is None
+    if feed is None:
+        feed = SessionFeed(
+            speed=speed, display=display if todo else None, on_pause_request=on_pause_request
+        )
+    machine = feed.machine
     if todo and emg is not None:
         from soie.session.lsl_link import LslSession
 
@@ -259,28 +279,61 @@ def run_session(
                 if link is not None and fresh:
                     link.marker("calibration_end", participant=plan.participant_id)
                 participant.calibrate = lambda protocol: cal  # the timeline reuses it
+                if fresh and plan.device_kind == "sim":
+                    show_calibration(feed, plan.protocol_spec.calibration)
                 timeline = plan_timeline(
                     participant, specs, spec=plan.protocol_spec, execute=False
                 ).timeline
-                rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
+                rows: dict[int, dict[str, Any]] = {
+                    int(r["index"]): {str(k): v for k, v in r.items()}
+                    for r in timeline.to_dict(orient="records")
+                }
                 first = todo[0].index
                 anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
                 anchor_wall = time.perf_counter()
+                live = plan.device_kind == "sim" and link is None
+                pspec = plan.protocol_spec
+                score: float | None = None
+                last_condition = None
                 for spec in todo:
+                    if not machine.next_trial():
+                        stopped = _why_stopped(machine)
+                        break
                     row = rows[spec.index]
-                    if speed > 0 and plan.device_kind != "sim":
+                    gate = _publish_trial_start(feed, plan, spec, participant)
+                    if live:
+                        new = last_condition is not None and spec.condition != last_condition
+                        gate = before_trial(
+                            feed,
+                            spec,
+                            row,
+                            rest_s=pspec.rest_s,
+                            countdown_s=pspec.countdown_s,
+                            score_deg=score,
+                            new_condition=new,
+                        )
+                        if not machine.next_trial():  # paused during the rest: no trial
+                            stopped = _why_stopped(machine)
+                            break
+                    elif speed > 0 and plan.device_kind != "sim":
                         _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                    last_condition = spec.condition
                     if link is None:
                         outcome = participant.run_trial(spec)
                         emg_frame = None
                     else:
                         outcome, emg_frame = _lsl_trial(link, participant, spec)
-                    if speed > 0:
-                        if plan.device_kind == "sim" and link is None:
-                            _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
-                        else:  # the trial ran in real time: the next waits count from now
-                            anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                    if live:
+                        replay_trial(feed, spec, outcome.samples)
+                        err = outcome.measures.get("human_error_deg", math.nan)
+                        show_score(feed, err, pspec.rest_s)
+                    elif speed > 0:  # the trial ran in real time: the next waits count from now
+                        anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                    score = outcome.measures.get("human_error_deg")
+                    frames = feed.frames_since(spec.index)
+                    outcome = _display_flags(feed, outcome, frames)
                     measures = dict(outcome.measures)
+                    measures.update({f"gate_{k}": plain_value(v) for k, v in gate.items()})
                     for k in (
                         "rest_start_s",
                         "centre_wait_s",
@@ -296,7 +349,9 @@ def run_session(
                         measures=measures,
                         flags=outcome.flags,
                         emg=emg_frame,
+                        frames=frames,
                     )
+                    machine.trial_ended()
                     recorded.append(spec.index)
                     marked += bool(outcome.flags.get("device_fault", False))
                     if on_trial is not None:
@@ -304,11 +359,15 @@ def run_session(
                     if link is not None and link.lost_reason is not None:
                         stopped = link.lost_reason
                         break
+                if stopped is None and not machine.next_trial():
+                    stopped = _why_stopped(machine)
                 if link is not None:
                     link.marker("session_end", session=sid)
     finally:
         if link is not None:
             link.close()
+        if own_feed:
+            feed.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -320,6 +379,49 @@ def run_session(
         calibration_version=cal_version,
         calibration_reused=reused,
     )
+
+
+def _why_stopped(machine: SessionMachine) -> str:
+    """The run's ``stopped``: ``paused: <reason>`` or ``aborted``."""
+    if machine.state == "aborting":
+        return "aborted"
+    return f"paused: {machine.pause_reason or 'experimenter'}"
+
+
+def _publish_trial_start(
+    feed: SessionFeed, plan: SessionPlan, spec: TrialSpec, participant: Any
+) -> dict[str, Any]:
+    """Publish a trial's dots (its seed stream) before its rest; the gate's measures."""
+    human = getattr(participant, "human", None) if plan.device_kind == "sim" else None
+    dots, key = trial_dots(
+        spec, seed=plan.seed, participant=plan.participant, human=human, settings=plan.settings
+    )
+    if dots is not None:
+        feed.writer.publish_dots(
+            spec.index,
+            dots.angle_deg[0],
+            dots.velocity_deg_s[0],
+            dots.vertical_mm[0],
+            dots.duration_s,
+        )
+    feed.publish(
+        trial=spec.index, dot_seed=key[0], dot_key0=key[1], dot_key1=key[2], dot_key2=key[3]
+    )
+    return {}
+
+
+def _display_flags(feed: SessionFeed, outcome: TrialOutcome, frames: Any) -> TrialOutcome:
+    """The trial's display counts in its flags; invalid if the screen was lost."""
+    if not feed.has_display:
+        return outcome
+    flags = dict(outcome.flags)
+    flags["display_frames"] = 0 if frames is None else len(frames)
+    flags["display_dropped"] = 0 if frames is None else int(frames["dropped"].sum())
+    flags["display_refresh_hz"] = feed.refresh_hz
+    if feed.lost:
+        flags["valid"] = False
+        flags["invalid_reason"] = DISPLAY_LOST
+    return TrialOutcome(outcome.samples, outcome.measures, flags)
 
 
 def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
