@@ -72,3 +72,37 @@ def xvfb() -> Iterator[str]:
 def no_display():
     """:func:`skip_or_fail`, for tests that find no usable window."""
     return skip_or_fail
+
+
+def _press_escape() -> None:
+    """A real Esc key press and release on the X server (XTest), pointer at the middle."""
+    import ctypes
+    import ctypes.util
+
+    x11 = ctypes.CDLL(ctypes.util.find_library("X11") or "libX11.so.6")
+    xt = ctypes.CDLL(ctypes.util.find_library("Xtst") or "libXtst.so.6")
+    x11.XOpenDisplay.restype = ctypes.c_void_p
+    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    x11.XKeysymToKeycode.argtypes = [ctypes.c_void_p, ctypes.c_ulong]
+    x11.XFlush.argtypes = [ctypes.c_void_p]
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    xt.XTestFakeMotionEvent.argtypes = [ctypes.c_void_p] + [ctypes.c_int] * 3 + [ctypes.c_ulong]
+    xt.XTestFakeKeyEvent.argtypes = [ctypes.c_void_p, ctypes.c_uint, ctypes.c_int, ctypes.c_ulong]
+    d = x11.XOpenDisplay(None)
+    assert d, "no X display"
+    key = x11.XKeysymToKeycode(d, 0xFF1B)  # XK_Escape
+    xt.XTestFakeMotionEvent(d, 0, 640, 512, 0)  # focus follows the pointer (no window manager)
+    xt.XTestFakeKeyEvent(d, key, 1, 0)
+    xt.XTestFakeKeyEvent(d, key, 0, 0)
+    x11.XFlush(d)
+    x11.XCloseDisplay(d)
+
+
+@pytest.fixture(scope="session")
+def press_escape(xvfb: str):
+    """A function that presses Esc on the Xvfb server (skips without libXtst)."""
+    import ctypes.util
+
+    if ctypes.util.find_library("Xtst") is None:
+        skip_or_fail("no libXtst to send a key to the window")
+    return _press_escape

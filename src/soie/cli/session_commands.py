@@ -120,6 +120,15 @@ def register(subparsers: Any) -> None:
         metavar="F,E",
         help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
     )
+    r.add_argument(
+        "--display",
+        action="store_true",
+        help="open the participant's screen (full screen; pyglet, the display extra)",
+    )
+    r.add_argument(
+        "--screen", type=nonneg_int, default=0, metavar="N", help="its screen (default 0)"
+    )
+    r.add_argument("--window", action="store_true", help="the screen in a window, not full")
     r.add_argument("--json", action="store_true", help="print one JSON line at the end")
     r.set_defaults(handler=_run)
 
@@ -193,6 +202,18 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.flush()
 
     settings = session_run_settings(args)
+    if args.display:
+        from soie.rig import load_rig
+
+        geometry = load_rig(args.rig).display() if args.rig is not None else {}
+        settings["display"] = {
+            "windowed": args.window,
+            "screen": args.screen,
+            "geometry": geometry,
+        }
+        settings["on_pause_request"] = _ask_experimenter
+    elif args.window or args.screen:
+        raise InputError("--window and --screen go with --display")
     res = run_session(
         args.store,
         args.participant,
@@ -207,6 +228,32 @@ def _run(args: argparse.Namespace) -> int:
         **settings,
     )
     return _report(args, res)
+
+
+def _ask_experimenter(machine: Any) -> None:
+    """Esc on the participant's screen: ask the experimenter, on the terminal, to confirm.
+
+    On a terminal a thread reads the answer (``p`` + Enter pauses after the current trial,
+    anything else dismisses it); without one the request is reported and dismissed, since
+    nobody can confirm it. The screen never ends a session by itself.
+    """
+    import threading
+
+    sys.stderr.write("soie: the participant asked for a pause (Esc): type p + Enter to pause\n")
+    sys.stderr.flush()
+    if not sys.stdin.isatty():
+        machine.dismiss_request()
+        return
+
+    def answer() -> None:
+        line = sys.stdin.readline().strip().lower()
+        if line == "p" and machine.pending_request is not None:
+            machine.confirm_request()
+            sys.stderr.write("soie: pausing after this trial\n")
+        else:
+            machine.dismiss_request()
+
+    threading.Thread(target=answer, name="soie-confirm-pause", daemon=True).start()
 
 
 def session_run_settings(args: argparse.Namespace) -> dict[str, Any]:

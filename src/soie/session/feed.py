@@ -148,7 +148,7 @@ class LiveGate:
             if math.isnan(self.centre_wait_s):
                 self.centre_wait_s = t_s - self._t0
         left = self.countdown_s - (t_s - self._since)
-        return ("go", 0.0) if left <= 0 else ("countdown", left)
+        return ("go", 0.0) if left <= 1e-9 else ("countdown", left)  # 1e-9 s: float sums
 
 
 class SessionFeed:

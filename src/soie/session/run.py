@@ -418,8 +418,8 @@ def _display_flags(feed: SessionFeed, outcome: TrialOutcome, frames: Any) -> Tri
     flags["display_frames"] = 0 if frames is None else len(frames)
     flags["display_dropped"] = 0 if frames is None else int(frames["dropped"].sum())
     flags["display_refresh_hz"] = feed.refresh_hz
+    flags["valid"] = bool(flags.get("valid", True)) and not feed.lost
     if feed.lost:
-        flags["valid"] = False
         flags["invalid_reason"] = DISPLAY_LOST
     return TrialOutcome(outcome.samples, outcome.measures, flags)
 

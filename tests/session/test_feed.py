@@ -1,0 +1,140 @@
+"""The session's live side: the state machine, the live gate, the dots' seed streams."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from soie import InputError
+from soie.data.live import LiveReader, phase_name, state_name
+from soie.session import plan_session
+from soie.session.feed import LiveGate, SessionFeed, trial_dots
+from soie.session.phases import sim_handle_path
+from soie.session.plan import planned_spec
+from soie.session.state import SessionMachine
+
+
+def test_state_machine_moves_and_refusals() -> None:
+    seen = []
+    m = SessionMachine(on_change=seen.append)
+    assert m.state == "running" and m.next_trial() and m.code == 0
+    m.pause()
+    assert m.state == "pausing" and not m.next_trial()
+    m.trial_ended()
+    assert m.state == "paused" and m.pause_reason == "experimenter"
+    m.resume()
+    assert m.state == "running" and m.pause_reason is None
+    m.request("participant asked for a pause")
+    assert m.state == "running"  # a request is not a pause
+    m.dismiss_request()
+    with pytest.raises(InputError, match="no pause request"):
+        m.confirm_request()
+    m.request("participant asked for a pause")
+    m.confirm_request()
+    assert m.state == "pausing" and m.pause_reason == "participant asked for a pause"
+    m.abort()
+    assert m.state == "aborting" and not m.wait_until_running(0.01)
+    with pytest.raises(InputError, match="aborting cannot resume"):
+        m.resume()
+    assert [(t.before, t.after) for t in seen] == [
+        ("running", "pausing"),
+        ("pausing", "paused"),
+        ("paused", "running"),
+        ("running", "pausing"),
+        ("pausing", "aborting"),
+    ]
+
+
+def test_live_gate_waits_for_the_centre_and_restarts_the_countdown() -> None:
+    g = LiveGate(countdown_s=3.0, tolerance_deg=1.0)
+    assert g.update(0.0, 5.0)[0] == "gate"
+    assert g.update(1.0, 0.5) == ("countdown", 3.0)
+    assert g.update(2.0, 0.0)[0] == "countdown"
+    assert g.update(2.5, 2.0)[0] == "gate"  # left the centre: the countdown restarts
+    assert g.update(3.0, 0.0) == ("countdown", 3.0)
+    assert g.update(6.0, 0.0) == ("go", 0.0)
+    assert (g.centre_wait_s, g.restarts) == (1.0, 1)
+    assert math.isnan(LiveGate(1.0).update(0.0, math.nan)[1])  # no reading: not at the centre
+
+
+@pytest.mark.parametrize(("wait", "restarts"), [(0.0, 0), (2.5, 0), (1.0, 2)])
+def test_simulated_handle_reproduces_the_timeline_through_the_live_gate(
+    wait: float, restarts: int
+) -> None:
+    rest, cd, away = 5.0, 3.0, 0.7
+    row = {
+        "rest_start_s": 100.0,
+        "centre_wait_s": wait,
+        "countdown_restarts": restarts,
+        "start_s": 100.0 + rest + wait + restarts * (cd + away) + cd,
+    }
+    handle = sim_handle_path(row, rest, cd)
+    gate = LiveGate(cd)
+    total = row["start_s"] - row["rest_start_s"] - rest
+    grid = np.arange(0.0, total + 0.01, 0.001)
+    phases = [gate.update(t, handle(t))[0] for t in grid]
+    opened = grid[phases.index("go")]
+    # it opens at the row's start_s, within the 1 ms grid (a return can land 1 ms late)
+    assert total - 1e-9 <= opened <= total + 0.0025, (opened, total)
+    assert gate.restarts == restarts and gate.centre_wait_s == pytest.approx(wait, abs=1e-3)
+
+
+def test_dots_of_a_simulated_trial_are_the_ones_its_human_saw(monkeypatch) -> None:
+    """trial_dots replays the stream simulate_trials draws the cloud from."""
+    from soie.session.record import simulated_participant
+    from soie.sim import wrist_trial
+    from soie.sim.population import draw_humans
+    from soie.sim.visual import DotCloud
+
+    plan = plan_session("P01", quick=True, trials=11)
+    spec = planned_spec(plan.planned[10])
+    assert spec.human_noisy
+    human = draw_humans(1, seed=0)[0]
+    drawn = []
+    real = DotCloud.draw
+
+    def capture(self, rng, n_trials=1, *, duration_s=20.0):
+        out = real(self, rng, n_trials, duration_s=duration_s)
+        drawn.append(out)
+        return out
+
+    monkeypatch.setattr(wrist_trial.DotCloud, "draw", capture)
+    p = simulated_participant(human, plan.settings)
+    p.calibration = p.calibrate(plan.protocol_spec.calibration)
+    p.run_trial(spec)
+    assert drawn  # the trial drew its cloud
+    dots, key = trial_dots(spec, seed=0, participant=0, human=human, settings=plan.settings)
+    assert dots is not None and key == (0, 0, 2, 10)
+    for name in ("angle_deg", "velocity_deg_s", "vertical_mm"):
+        np.testing.assert_array_equal(getattr(dots, name), getattr(drawn[-1], name))
+    # on a device the dots come from the trial's own stream (participant, 11, trial)
+    dev, key = trial_dots(spec, seed=0, participant=0)
+    assert key == (0, 0, 11, 10) and dev is not None
+    assert not np.array_equal(dev.angle_deg, dots.angle_deg)
+    again, _ = trial_dots(spec, seed=0, participant=0)
+    np.testing.assert_array_equal(again.angle_deg, dev.angle_deg)  # deterministic
+    assert trial_dots(planned_spec(plan.planned[0]), seed=0, participant=0)[0] is None
+
+
+def test_the_session_always_publishes_its_state(tmp_path) -> None:
+    """Without a screen and without EMG the live channel carries the phases and samples."""
+    from soie.session import run_session
+
+    feed = SessionFeed(speed=0)
+    r = LiveReader(feed.writer.name)
+    seen: list[tuple[str, int]] = []
+
+    def on_trial(spec, outcome) -> None:
+        s = r.state_sample()
+        seen.append((phase_name(s["phase"]), s["trial"]))
+        assert math.isfinite(s["human_deg"]) and math.isfinite(s["target_deg"])
+        assert state_name(s["session_state"]) == "running" and s["stamp_s"] > 0
+
+    try:
+        run_session(tmp_path, "P01", speed=0, quick=True, trials=2, feed=feed, on_trial=on_trial)
+    finally:
+        r.close()
+        feed.close()
+    assert seen == [("score", 0), ("score", 1)]
