@@ -55,8 +55,18 @@ def test_end_to_end_three_trials_with_the_screen(xvfb: str, tmp_path: Path) -> N
         assert fr.loc[fr["phase"] != "trial", "target_shown_deg"].isna().all()
     out = tmp_path / "out"
     e = subprocess.run(
-        [sys.executable, "-m", "soie", "session", "export", "--store", str(store)]
-        + ["--out", str(out), "--json"],
+        [
+            sys.executable,
+            "-m",
+            "soie",
+            "session",
+            "export",
+            "--store",
+            str(store),
+            "--out",
+            str(out),
+            "--json",
+        ],
         capture_output=True,
         text=True,
         timeout=120,

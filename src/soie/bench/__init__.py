@@ -1,8 +1,9 @@
 """Benchmarks behind ``soie bench --suite NAME``: medians measured in one run.
 
 One module per suite: :mod:`soie.bench.core` (the SOIE core), :mod:`soie.bench.sim` (the
-simulation, the controller and the wall-clock loop) and :mod:`soie.bench.beyond` (the
-beyond-the-paper solvers); the timers they share are in :mod:`soie.bench.timing`. Speed and
+simulation, the controller and the wall-clock loop), :mod:`soie.bench.beyond` (the
+beyond-the-paper solvers) and :mod:`soie.bench.lab` (the participant's screen); the timers
+they share are in :mod:`soie.bench.timing`. Speed and
 memory targets live here, not in timed unit tests: the machine is shared and noisy, so each
 figure is the median of several repetitions and ratios are taken within one run.
 """
@@ -15,6 +16,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.bench.beyond import bench_beyond
 from soie.bench.core import bench_core
+from soie.bench.lab import bench_lab
 from soie.bench.sim import bench_sim
 from soie.bench.timing import timed_median
 
@@ -35,6 +37,7 @@ SUITES: dict[str, Callable[[int | None], dict[str, Any]]] = {
     "core": bench_core,
     "sim": _bench_sim,
     "beyond": _bench_beyond,
+    "lab": bench_lab,
 }
 
 
@@ -44,7 +47,7 @@ def run_suite(name: str, repeat: int | None = None) -> dict[str, Any]:
     Parameters
     ----------
     name : str
-        A key of :data:`SUITES`: ``"core"``, ``"sim"`` or ``"beyond"``.
+        A key of :data:`SUITES`: ``"core"``, ``"sim"``, ``"beyond"`` or ``"lab"``.
     repeat : int, optional
         Repetitions of each timing (>= 1); the suite's own defaults when None.
 

@@ -46,7 +46,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--suite",
         default="core",
-        metavar="core|sim|beyond",
+        metavar="core|sim|beyond|lab",
         help="which suite (default %(default)s)",
     )
     p.add_argument(

@@ -322,8 +322,10 @@ class LiveWriter(_Channel):
             k: (math.nan if STATE_DTYPE[k].kind == "f" else 0) for k in STATE_DTYPE.names or ()
         }
         blank.update(trial=-1, cycle=-1)
-        self.state.write(blank)
-        self._fields: dict[str, Any] = blank
+        self._local = np.zeros(1, STATE_DTYPE)
+        for k, v in blank.items():
+            self._local[0][k] = v
+        self.state.write_array(self._local[0])
         self.dots.write({"trial": -1, "n": 0})
 
     def publish(self, **fields: Any) -> None:
@@ -336,8 +338,10 @@ class LiveWriter(_Channel):
         """
         if "phase" in fields and isinstance(fields["phase"], str):
             fields["phase"] = phase_code(fields["phase"])
-        self._fields.update(fields)
-        self.state.write(self._fields)
+        rec = self._local[0]
+        for k, v in fields.items():
+            rec[k] = v
+        self.state.write_array(rec)
 
     def publish_dots(
         self,

@@ -200,6 +200,7 @@ def run_display(
         dots: CloudTrials | None = None
         checked = time.monotonic()
         while True:
+            win.wait_to_draw(timing.period_s)
             win.events()
             if win.closed:
                 why = "closed"

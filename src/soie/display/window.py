@@ -15,6 +15,11 @@ Frames and pacing
     the rig's expected period, the window paces its flips itself to the expected refresh
     (sleeping to each deadline) and reports ``vsync`` False; its timing is then the
     process's, not a monitor's.
+Late reading
+    Before each frame the window sleeps until shortly before the flip is due (the last
+    flip plus one period, less 4 ms or 1.5 times its recent slowest draw), then reads the
+    newest state, draws it and flips (:meth:`ParticipantWindow.wait_to_draw`): the state
+    shown is about that lead older than the flip, instead of up to a whole period.
 Keys
     Esc raises the pause-request counter of the back channel: the session asks the
     experimenter to confirm (:class:`soie.session.state.SessionMachine`); it never closes
@@ -24,6 +29,7 @@ Keys
 
 from __future__ import annotations
 
+import collections
 import math
 import statistics
 import time
@@ -115,6 +121,9 @@ class ParticipantWindow:
         self.win.push_handlers(on_key_press=self._key, on_close=self._close)
         self.vsync = True
         self._deadline = 0.0
+        self._last_flip = 0.0
+        self._woke = 0.0
+        self._draws: collections.deque[float] = collections.deque(maxlen=60)
         self._period = 1.0 / geometry.expected_refresh_hz
 
     def _key(self, symbol: int, modifiers: int) -> bool:
@@ -206,8 +215,34 @@ class ParticipantWindow:
                 if left <= 0:
                     break
                 time.sleep(left if left > 0.002 else 0)
+        if self._woke:
+            self._draws.append(time.perf_counter() - self._woke)
+            self._woke = 0.0
         self.win.flip()
+        self._last_flip = time.perf_counter()
         return clock_s()
+
+    def wait_to_draw(self, period_s: float, lead_s: float = 0.004) -> None:
+        """Sleep until shortly before the next flip is due (the last flip + one period).
+
+        The time kept is ``lead_s`` or, when drawing has been slower, 1.5 times the
+        slowest of the last 60 draws (from this call's return to the flip) plus 1 ms, at
+        most 90 % of a period. Reading the state this late shortens the state latency to
+        about that lead; a lead shorter than the draw would miss the blank.
+
+        Parameters
+        ----------
+        period_s : float
+            The frame period, s.
+        lead_s : float
+            The least time kept for reading, drawing and flipping, s. 4 ms.
+        """
+        slowest = max(self._draws) if self._draws else 0.0
+        lead = min(0.9 * period_s, max(lead_s, 1.5 * slowest + 0.001))
+        left = self._last_flip + period_s - lead - time.perf_counter()
+        if left > 0:
+            time.sleep(left)
+        self._woke = time.perf_counter()
 
     def measure_refresh(self, n: int = 60, blank: Scene | None = None) -> FrameTiming:
         """The refresh, as the median interval of ``n`` flips (after 10 to settle).

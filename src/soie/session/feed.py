@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from soie._errors import InputError
-from soie.data.frames import frames_frame, read_frames
+from soie.data.frames import FRAME_DTYPE, frames_frame, read_frames
 from soie.data.live import LiveWriter, clock_s
 from soie.experiments.protocol import TrialSpec
 from soie.session.state import SessionMachine, Transition
@@ -336,6 +336,12 @@ class SessionFeed:
             return None
         recs, self._spool_at = read_frames(self._spool, self._spool_at)
         return frames_frame(recs[recs["trial"] == int(trial)])
+
+    def flips(self) -> np.ndarray:
+        """Every flip recorded by the screen so far (:data:`soie.data.frames.FRAME_DTYPE`)."""
+        if self._spool is None:
+            return np.zeros(0, FRAME_DTYPE)
+        return read_frames(self._spool)[0]
 
     def close(self) -> None:
         """Tell the screen to close, wait for it (5 s, then kill), drop the channel."""
