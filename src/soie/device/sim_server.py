@@ -14,7 +14,9 @@ command while it is at most ``command_timeout_s`` old, else 0 Nm (``FLAG_MOTOR_O
 NaN command is applied as 0 Nm. With no command for ``stream_timeout_s`` (0.5 s) the
 device stops streaming until the next one. A COMMAND with ``FLAG_RESET`` (its rising
 edge) starts a new trial: the simulated handle is put on the target at a new start phase.
-The server sends the true target; the robot's sensing noise is added on the controller
+The simulated partner's angle is the target's during a trial (the target's duration from a
+reset) and 0 (the centre) before the first reset and between trials. The server sends the
+true target; the robot's sensing noise is added on the controller
 side.
 """
 
@@ -234,6 +236,14 @@ class SimHi5Server(ServingThread):
         s = dev.read()
         assert s.target_velocity_rad_s is not None and s.target_acceleration_rad_s2 is not None
         self._state_seq = (self._state_seq + 1) & SEQ_MAX
+        # The simulated partner moves exactly on the target during a trial (from a reset,
+        # for the target's duration) and holds the centre between trials, as a participant
+        # bringing the cursor to the start position (reported only: the spring's partner
+        # is the target throughout).
+        if self._resets and dev.time_s <= self.target.duration_s:
+            partner, partner_v = s.target_rad, s.target_velocity_rad_s
+        else:
+            partner, partner_v = 0.0, 0.0
         p = Packet(
             KIND_STATE,
             self._state_seq,
@@ -247,8 +257,8 @@ class SimHi5Server(ServingThread):
             s.target_rad,
             s.target_velocity_rad_s,
             s.target_acceleration_rad_s2,
-            s.target_rad,  # the simulated partner moves exactly on the target
-            s.target_velocity_rad_s,
+            partner,
+            partner_v,
         )
         try:
             sock.sendto(encode(p), self._client)

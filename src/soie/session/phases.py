@@ -28,15 +28,30 @@ import pandas as pd
 from soie.analysis.emg import CalibrationProtocol
 from soie.experiments.protocol import TrialSpec
 from soie.model import DEG_PER_RAD
-from soie.session.feed import CENTRE_TOLERANCE_DEG, LiveGate, SessionFeed
+from soie.session.feed import (
+    CENTRE_TOLERANCE_DEG,
+    DISPLAY_LOST,
+    LiveGate,
+    SessionFeed,
+    trial_dots,
+)
+from soie.session.plan import SessionPlan
+from soie.session.record import TrialOutcome
+from soie.session.state import SessionMachine
 
 __all__ = [
     "SCORE_S",
     "before_trial",
+    "device_between_trials",
+    "device_cycle_hook",
+    "display_flags",
+    "publish_trial_start",
+    "recorded_stop_s",
     "replay_trial",
     "show_calibration",
     "show_score",
     "sim_handle_path",
+    "why_stopped",
 ]
 
 #: How long the previous trial's error is shown, s, out of the next rest (at most half).
@@ -214,3 +229,216 @@ def replay_trial(feed: SessionFeed, spec: TrialSpec, samples: pd.DataFrame) -> b
 
     feed.wait(float(spec.duration_s), step)
     return not feed.lost
+
+
+def why_stopped(machine: SessionMachine) -> str:
+    """The run's ``stopped``: ``paused: <reason>`` or ``aborted``.
+
+    Parameters
+    ----------
+    machine : SessionMachine
+    """
+    if machine.state == "aborting":
+        return "aborted"
+    return f"paused: {machine.pause_reason or 'experimenter'}"
+
+
+def publish_trial_start(
+    feed: SessionFeed, plan: SessionPlan, spec: TrialSpec, participant: Any
+) -> dict[str, Any]:
+    """Publish a trial's dots (its seed stream) before its rest.
+
+    Parameters
+    ----------
+    feed : SessionFeed
+    plan : soie.session.plan.SessionPlan
+    spec : TrialSpec
+    participant : object
+        The session's participant side (on ``sim``, its ``human``).
+
+    Returns
+    -------
+    dict
+        Empty: the gate's measures come later (:func:`before_trial`).
+    """
+    human = getattr(participant, "human", None) if plan.device_kind == "sim" else None
+    dots, key = trial_dots(
+        spec, seed=plan.seed, participant=plan.participant, human=human, settings=plan.settings
+    )
+    if dots is not None:
+        feed.writer.publish_dots(
+            spec.index,
+            dots.angle_deg[0],
+            dots.velocity_deg_s[0],
+            dots.vertical_mm[0],
+            dots.duration_s,
+        )
+    feed.publish(
+        trial=spec.index, dot_seed=key[0], dot_key0=key[1], dot_key1=key[2], dot_key2=key[3]
+    )
+    return {}
+
+
+def display_flags(feed: SessionFeed, outcome: TrialOutcome, frames: Any) -> TrialOutcome:
+    """The trial's display counts in its flags; invalid if the screen was lost.
+
+    Parameters
+    ----------
+    feed : SessionFeed
+    outcome : soie.session.record.TrialOutcome
+    frames : pandas.DataFrame or None
+        The trial's flips.
+
+    Returns
+    -------
+    soie.session.record.TrialOutcome
+        With ``display_frames``, ``display_dropped``, ``display_refresh_hz``, ``valid``
+        and, when the screen was lost, ``invalid_reason``.
+    """
+    if not feed.has_display:
+        return outcome
+    flags = dict(outcome.flags)
+    flags["display_frames"] = 0 if frames is None else len(frames)
+    flags["display_dropped"] = 0 if frames is None else int(frames["dropped"].sum())
+    flags["display_refresh_hz"] = feed.refresh_hz
+    flags["valid"] = bool(flags.get("valid", True)) and not feed.lost
+    if feed.lost:
+        flags["invalid_reason"] = DISPLAY_LOST
+    return TrialOutcome(outcome.samples, outcome.measures, flags)
+
+
+def device_between_trials(
+    feed: SessionFeed,
+    device: Any,
+    spec: TrialSpec,
+    *,
+    rest_s: float,
+    countdown_s: float,
+    period_s: float = 0.001,
+    score_deg: float | None = None,
+) -> dict[str, Any]:
+    """Between trials on a device: the link at zero torque, the gate on the handle, live.
+
+    A 1 kHz loop reads the device and commands 0 Nm every cycle (the link keeps running),
+    publishes the robot's and the partner handle's angles, shows the score (if any) and the
+    rest, then runs :class:`soie.session.feed.LiveGate` on the partner handle's measured
+    angle until the countdown completes. A pause asked for meanwhile ends it early.
+
+    Parameters
+    ----------
+    feed : SessionFeed
+    device : soie.device.udp.UdpDevice
+        The link.
+    spec : TrialSpec
+        The coming trial.
+    rest_s, countdown_s : float
+        Rest and countdown, s (wall time).
+    period_s : float
+        The loop's period, s.
+    score_deg : float, optional
+        The previous trial's error, deg.
+
+    Returns
+    -------
+    dict
+        ``centre_wait_s``, ``countdown_restarts`` (the live gate's), ``wall_s`` (the time
+        it took), ``opened`` (False: ended by a pause).
+    """
+    import time
+
+    base = {"trial": spec.index, "visual": 2 if spec.human_noisy else 1, "target_deg": math.nan}
+    gate = LiveGate(countdown_s)
+    t0 = time.perf_counter()
+    score_s = min(SCORE_S, rest_s / 2) if score_deg is not None else 0.0
+    nxt = t0
+    k = 0
+    opened = False
+    human = robot = torque = math.nan
+    while True:
+        device.read()
+        device.write(0.0)
+        p = device.last_packet
+        if p is not None:  # a stale read keeps the last measured values
+            human = p.partner_angle_rad * DEG_PER_RAD
+            robot = p.angle_rad * DEG_PER_RAD
+            torque = p.interaction_torque_Nm
+        t = time.perf_counter() - t0
+        if t < score_s:
+            fields = {"phase": "score", "score_deg": score_deg}
+        elif t < rest_s:
+            fields = {"phase": "rest"}
+        else:
+            phase, left = gate.update(t - rest_s, human)
+            if phase == "go":
+                opened = True
+                break
+            fields = {"phase": phase, "countdown_s": left}
+        feed.publish(**base, **fields, human_deg=human, robot_deg=robot, torque_Nm=torque)
+        k += 1
+        if k % 20 == 0:
+            feed.poll()
+            if not feed.machine.next_trial():
+                break
+        nxt += period_s
+        left_s = nxt - time.perf_counter()
+        if left_s > 0:
+            time.sleep(left_s)
+    return {
+        "centre_wait_s": gate.centre_wait_s,
+        "countdown_restarts": gate.restarts,
+        "wall_s": time.perf_counter() - t0,
+        "opened": opened,
+    }
+
+
+def device_cycle_hook(feed: SessionFeed, device: Any) -> Any:
+    """A trial's per-cycle hook on a device: each cycle published on the live channel.
+
+    Parameters
+    ----------
+    feed : SessionFeed
+    device : soie.device.udp.UdpDevice
+        The link (its newest packet gives the target and the partner handle).
+
+    Returns
+    -------
+    callable
+        ``hook(t_s, q_rad, tau_Nm, tripped)`` (:data:`soie.session.record.CycleHook`).
+    """
+
+    def hook(t_s: float, q_rad: float, tau_Nm: float, tripped: bool) -> None:
+        p = device.last_packet
+        feed.publish(
+            phase="trial",
+            trial_time_s=t_s,
+            robot_deg=q_rad * DEG_PER_RAD,
+            torque_Nm=tau_Nm,
+            human_deg=p.partner_angle_rad * DEG_PER_RAD if p is not None else math.nan,
+            target_deg=p.target_rad * DEG_PER_RAD if p is not None else math.nan,
+        )
+
+    return hook
+
+
+def recorded_stop_s(store: Any, session_id: str, first: int, default: float) -> float:
+    """Where a resumed device session goes on: the recorded ``stop_s`` before trial ``first``.
+
+    Parameters
+    ----------
+    store : soie.data.store.SessionStore
+    session_id : str
+    first : int
+        The first trial still to run.
+    default : float
+        The planned time, s, when nothing before it is recorded.
+
+    Returns
+    -------
+    float
+        Session time, s.
+    """
+    table = store.trial_table(session_id)
+    if table.empty or "stop_s" not in table:
+        return default
+    done = table[table["trial_index"] < first]
+    return float(done["stop_s"].max()) if not done.empty else default

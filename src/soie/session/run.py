@@ -10,8 +10,10 @@ Resume
     the same command resumes at the next trial with the stored plan
     (:mod:`soie.session.plan`). The calibration is never recomputed: it is stored when
     it is made and a resume reuses it (:mod:`soie.session.calibrate`; the result's
-    ``calibration_reused``). The start-gating timeline is recomputed (the simulated one
-    is deterministic), and every trial draws its noise
+    ``calibration_reused``). On ``sim`` the start-gating timeline is recomputed (it is
+    deterministic); on a device it happens live (the link at zero torque, the gate on the
+    measured handle: :func:`soie.session.phases.device_between_trials`), is recorded with
+    each trial, and a resume goes on from the recorded one. Every trial draws its noise
     from its own stream (the simulated participant's ``SeedSequence(seed,
     spawn_key=(participant, 2, trial))``; on a device, the robot's sensing noise from
     ``spawn_key=(participant, 10, trial)``), so a resumed session is bit for bit the
@@ -23,7 +25,9 @@ Devices
 Pacing
     ``speed`` X > 0 runs the session X times faster than real time (rests, start gate,
     countdown and, on ``sim``, the trials themselves); 0 runs it as fast as possible. On a
-    device the trials always run in real time; ``speed`` scales the waits between them.
+    device the trials always run in real time; ``speed`` scales the waits between them
+    (0: no rest and no gate). The session's state is published all along on the live
+    channel (:class:`soie.session.feed.SessionFeed`), with or without a screen or EMG.
 """
 
 from __future__ import annotations
@@ -41,8 +45,19 @@ from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
 from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
-from soie.session.feed import DISPLAY_LOST, SessionFeed, trial_dots
-from soie.session.phases import before_trial, replay_trial, show_calibration, show_score
+from soie.session.feed import SessionFeed
+from soie.session.phases import (
+    before_trial,
+    device_between_trials,
+    device_cycle_hook,
+    display_flags,
+    publish_trial_start,
+    recorded_stop_s,
+    replay_trial,
+    show_calibration,
+    show_score,
+    why_stopped,
+)
 from soie.session.plan import (
     SessionPlan,
     plain_value,
@@ -124,15 +139,6 @@ def open_store(root: str | Path, *, create: bool = False) -> SessionStore:
     if not create and not (path / "store.sqlite").is_file():
         raise InputError(f"no session store in {path}: run `soie session run --store {path}`")
     return SessionStore(path)
-
-
-def _sleep_until(deadline: float) -> None:
-    """Sleep until ``time.perf_counter()`` reaches ``deadline`` (bounded steps)."""
-    for _ in range(1_000_000):
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            return
-        time.sleep(min(left, 0.5))
 
 
 def run_session(
@@ -290,17 +296,19 @@ def run_session(
                 }
                 first = todo[0].index
                 anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
-                anchor_wall = time.perf_counter()
+                on_device = isinstance(participant, DeviceParticipant)
+                if on_device and first > 0:  # a resume goes on from the recorded timeline
+                    anchor_session = recorded_stop_s(st, sid, first, anchor_session)
                 live = plan.device_kind == "sim" and link is None
                 pspec = plan.protocol_spec
                 score: float | None = None
                 last_condition = None
                 for spec in todo:
                     if not machine.next_trial():
-                        stopped = _why_stopped(machine)
+                        stopped = why_stopped(machine)
                         break
                     row = rows[spec.index]
-                    gate = _publish_trial_start(feed, plan, spec, participant)
+                    gate = publish_trial_start(feed, plan, spec, participant)
                     if live:
                         new = last_condition is not None and spec.condition != last_condition
                         gate = before_trial(
@@ -313,25 +321,50 @@ def run_session(
                             new_condition=new,
                         )
                         if not machine.next_trial():  # paused during the rest: no trial
-                            stopped = _why_stopped(machine)
+                            stopped = why_stopped(machine)
                             break
-                    elif speed > 0 and plan.device_kind != "sim":
-                        _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                    elif speed > 0 and on_device:
+                        gate = device_between_trials(
+                            feed,
+                            participant.device,
+                            spec,
+                            rest_s=pspec.rest_s / speed,
+                            countdown_s=pspec.countdown_s / speed,
+                            period_s=participant.period_s,
+                            score_deg=score,
+                        )
+                        if not machine.next_trial():  # paused at the gate: no trial
+                            stopped = why_stopped(machine)
+                            break
+                        # the timeline as it happened, in session time (resumes read it)
+                        start = anchor_session + gate["wall_s"] * speed
+                        row = row | {
+                            "rest_start_s": anchor_session,
+                            "centre_wait_s": gate["centre_wait_s"] * speed,
+                            "countdown_restarts": gate["countdown_restarts"],
+                            "start_s": start,
+                            "stop_s": start + float(spec.duration_s),
+                        }
                     last_condition = spec.condition
+                    hook = device_cycle_hook(feed, participant.device) if on_device else None
                     if link is None:
-                        outcome = participant.run_trial(spec)
+                        outcome = (
+                            participant.run_trial(spec, on_cycle=hook)
+                            if hook is not None
+                            else participant.run_trial(spec)
+                        )
                         emg_frame = None
                     else:
-                        outcome, emg_frame = _lsl_trial(link, participant, spec)
+                        outcome, emg_frame = _lsl_trial(link, participant, spec, hook)
                     if live:
                         replay_trial(feed, spec, outcome.samples)
                         err = outcome.measures.get("human_error_deg", math.nan)
                         show_score(feed, err, pspec.rest_s)
                     elif speed > 0:  # the trial ran in real time: the next waits count from now
-                        anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                        anchor_session = float(row["stop_s"])
                     score = outcome.measures.get("human_error_deg")
                     frames = feed.frames_since(spec.index)
-                    outcome = _display_flags(feed, outcome, frames)
+                    outcome = display_flags(feed, outcome, frames)
                     measures = dict(outcome.measures)
                     measures.update({f"gate_{k}": plain_value(v) for k, v in gate.items()})
                     for k in (
@@ -360,7 +393,7 @@ def run_session(
                         stopped = link.lost_reason
                         break
                 if stopped is None and not machine.next_trial():
-                    stopped = _why_stopped(machine)
+                    stopped = why_stopped(machine)
                 if link is not None:
                     link.marker("session_end", session=sid)
     finally:
@@ -381,61 +414,27 @@ def run_session(
     )
 
 
-def _why_stopped(machine: SessionMachine) -> str:
-    """The run's ``stopped``: ``paused: <reason>`` or ``aborted``."""
-    if machine.state == "aborting":
-        return "aborted"
-    return f"paused: {machine.pause_reason or 'experimenter'}"
-
-
-def _publish_trial_start(
-    feed: SessionFeed, plan: SessionPlan, spec: TrialSpec, participant: Any
-) -> dict[str, Any]:
-    """Publish a trial's dots (its seed stream) before its rest; the gate's measures."""
-    human = getattr(participant, "human", None) if plan.device_kind == "sim" else None
-    dots, key = trial_dots(
-        spec, seed=plan.seed, participant=plan.participant, human=human, settings=plan.settings
-    )
-    if dots is not None:
-        feed.writer.publish_dots(
-            spec.index,
-            dots.angle_deg[0],
-            dots.velocity_deg_s[0],
-            dots.vertical_mm[0],
-            dots.duration_s,
-        )
-    feed.publish(
-        trial=spec.index, dot_seed=key[0], dot_key0=key[1], dot_key1=key[2], dot_key2=key[3]
-    )
-    return {}
-
-
-def _display_flags(feed: SessionFeed, outcome: TrialOutcome, frames: Any) -> TrialOutcome:
-    """The trial's display counts in its flags; invalid if the screen was lost."""
-    if not feed.has_display:
-        return outcome
-    flags = dict(outcome.flags)
-    flags["display_frames"] = 0 if frames is None else len(frames)
-    flags["display_dropped"] = 0 if frames is None else int(frames["dropped"].sum())
-    flags["display_refresh_hz"] = feed.refresh_hz
-    flags["valid"] = bool(flags.get("valid", True)) and not feed.lost
-    if feed.lost:
-        flags["invalid_reason"] = DISPLAY_LOST
-    return TrialOutcome(outcome.samples, outcome.measures, flags)
-
-
 def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
     """A participant's ``calibrate`` that records the holds from the EMG stream."""
     return lambda protocol: link.calibrate(protocol, participant_id)
 
 
-def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
+def _lsl_trial(
+    link: Any, participant: Any, spec: TrialSpec, hook: Any = None
+) -> tuple[TrialOutcome, Any]:
     """One trial with its EMG from LSL: markers, real duration, the state live per cycle."""
     link.marker(
         "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
     )
     state = link.trial_state(link.now(), float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
-    outcome = participant.run_trial(spec, on_cycle=state.cycle, on_start=state.start)
+    on_cycle = state.cycle
+    if hook is not None:
+
+        def on_cycle(t_s: float, q: float, tau: float, tripped: bool) -> None:
+            state.cycle(t_s, q, tau, tripped)
+            hook(t_s, q, tau, tripped)
+
+    outcome = participant.run_trial(spec, on_cycle=on_cycle, on_start=state.start)
     # The trial's time 0 on LSL's clock: on a device the control loop's start, after the
     # device's reset; the cycles' stamps, the samples' lsl_time_s and the EMG window count
     # from it.

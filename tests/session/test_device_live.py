@@ -1,0 +1,88 @@
+"""A device session live: the link at zero torque between trials, the gate on the handle."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from soie.data.live import LiveReader, phase_name
+from soie.data.store import SessionStore
+from soie.device.sim_server import SimHi5Server
+from soie.session import run_session
+from soie.session.feed import SessionFeed
+from soie.sim.target import HUMAN_ROBOT_TARGET
+
+# --quick trials last 1 s: the simulated partner follows the target for 1 s after each
+# reset and holds the centre between trials (soie.device.sim_server).
+TARGET = HUMAN_ROBOT_TARGET.__class__(**{**HUMAN_ROBOT_TARGET.__dict__, "duration_s": 1.0})
+SID = "human-robot-P01"
+
+
+def _watch(name: str, stop: threading.Event, seen: list[dict]) -> None:
+    r = LiveReader(name)
+    try:
+        while not stop.is_set():
+            seen.append(r.state_sample())
+            time.sleep(0.002)
+    finally:
+        r.close()
+
+
+def test_between_trials_the_link_runs_and_the_gate_is_live_and_recorded(tmp_path: Path) -> None:
+    with SimHi5Server(host="127.0.0.1", seed=0, target=TARGET) as srv:
+        feed = SessionFeed(speed=1)
+        seen: list[dict] = []
+        stop = threading.Event()
+        th = threading.Thread(target=_watch, args=(feed.writer.name, stop, seen), daemon=True)
+        th.start()
+        try:
+
+            def pause_after_first(spec, outcome) -> None:
+                if spec.index == 0:
+                    feed.machine.pause()
+
+            res = run_session(
+                tmp_path,
+                "P01",
+                device=srv.url,
+                speed=1,
+                quick=True,
+                trials=3,
+                feed=feed,
+                on_trial=pause_after_first,
+            )
+        finally:
+            stop.set()
+            th.join(5.0)
+            feed.close()
+        assert res.recorded == [0] and res.stopped == "paused: experimenter"
+        phases = [phase_name(s["phase"]) for s in seen]
+        # rest, then the gate or straight into the countdown (the partner is at the centre),
+        # then the trial: all live on the link
+        assert "rest" in phases and "countdown" in phases and "trial" in phases
+        assert phases.index("rest") < phases.index("countdown") < phases.index("trial")
+        cd = [s for s, p in zip(seen, phases, strict=True) if p == "countdown"]
+        assert all(abs(s["human_deg"]) <= 1.0 for s in cd)  # the measured handle is centred
+        tr = [s for s, p in zip(seen, phases, strict=True) if p == "trial"]
+        # every cycle is published; one without a fresh packet (a stale read) carries NaN
+        good = [math.isfinite(s["target_deg"]) and math.isfinite(s["robot_deg"]) for s in tr]
+        assert len(tr) > 100 and np.mean(good) > 0.9, (len(tr), np.mean(good))
+        # resume: the next trial's timeline goes on from the recorded one
+        res = run_session(tmp_path, "P01", device=srv.url, speed=1, quick=True, trials=3)
+    assert res.recorded == [1, 2] and res.stopped is None
+    t = SessionStore(tmp_path).trial_table(SID).set_index("trial_index")
+    for i in (1, 2):
+        assert t.loc[i, "rest_start_s"] == t.loc[i - 1, "stop_s"]
+        assert np.isclose(t.loc[i, "stop_s"] - t.loc[i, "start_s"], 1.0, rtol=0, atol=1e-12)
+        # the gate's measured wait: the countdown (0.15 s quick) follows the 0.25 s rest at
+        # once, since the partner is already at the centre; 0.15 s: the sleeps' lateness on
+        # a shared 2-core machine (a wait for the centre would add seconds)
+        wait = t.loc[i, "start_s"] - t.loc[i, "rest_start_s"]
+        assert t.loc[i, "countdown_restarts"] == 0 and t.loc[i, "gate_opened"]
+        if i == 2:  # (trial 1 opens a new link: its first reads wait for the stream)
+            assert np.isclose(wait, 0.25 + 0.15, atol=0.15), wait
+        assert 0.4 <= wait < 5.0, wait
