@@ -110,3 +110,12 @@ def test_geometry_pixels_and_checks() -> None:
     assert FrameTiming(57.0).off_by(60.0) == pytest.approx(0.05)
     with pytest.raises(InputError):
         ScreenGeometry(pixel_size_mm=0.0)
+
+
+def test_a_refresh_more_than_5_percent_off_gives_one_line() -> None:
+    from soie.display.process import refresh_warning
+
+    assert refresh_warning(FrameTiming(60.0), 60.0) is None
+    assert refresh_warning(FrameTiming(62.9), 60.0) is None  # 4.8 % off
+    line = refresh_warning(FrameTiming(75.0), 60.0)
+    assert line is not None and "\n" not in line and "25.0 % off the rig's 60 Hz" in line

@@ -129,6 +129,9 @@ def register(subparsers: Any) -> None:
         "--screen", type=nonneg_int, default=0, metavar="N", help="its screen (default 0)"
     )
     r.add_argument("--window", action="store_true", help="the screen in a window, not full")
+    r.add_argument(
+        "--photodiode", action="store_true", help="draw the photodiode patch (docs/howto/lab.md)"
+    )
     r.add_argument("--json", action="store_true", help="print one JSON line at the end")
     r.set_defaults(handler=_run)
 
@@ -209,11 +212,12 @@ def _run(args: argparse.Namespace) -> int:
         settings["display"] = {
             "windowed": args.window,
             "screen": args.screen,
+            "photodiode": args.photodiode,
             "geometry": geometry,
         }
         settings["on_pause_request"] = _ask_experimenter
-    elif args.window or args.screen:
-        raise InputError("--window and --screen go with --display")
+    elif args.window or args.screen or args.photodiode:
+        raise InputError("--window, --screen and --photodiode go with --display")
     res = run_session(
         args.store,
         args.participant,

@@ -25,10 +25,29 @@ from soie.display.scene import Scene, build_scene
 from soie.display.window import FlipRecorder, ParticipantWindow
 from soie.sim.visual import CloudTrials, DotCloud
 
-__all__ = ["check_screen", "run_display", "timing_summary"]
+__all__ = ["REFRESH_TOLERANCE", "check_screen", "refresh_warning", "run_display", "timing_summary"]
 
 #: The refresh measured differs from the expected one by more than this: one stderr line.
 REFRESH_TOLERANCE = 0.05
+
+
+def refresh_warning(timing: FrameTiming, expected_hz: float) -> str | None:
+    """The one stderr line of a refresh more than 5 % off the rig's, else None.
+
+    Parameters
+    ----------
+    timing : FrameTiming
+        The measured refresh.
+    expected_hz : float
+        The rig's ``expected_refresh_hz``, Hz.
+    """
+    off = timing.off_by(expected_hz)
+    if off <= REFRESH_TOLERANCE:
+        return None
+    return (
+        f"soie display: measured refresh {timing.refresh_hz:.2f} Hz is {100 * off:.1f} % "
+        f"off the rig's {expected_hz:g} Hz"
+    )
 
 
 def timing_summary(intervals_s: list[float] | np.ndarray, timing: FrameTiming) -> dict[str, Any]:
@@ -186,13 +205,9 @@ def run_display(
         if lsl:
             opener.join(timeout=10.0)
             outlet = outlets[0] if outlets else None
-        off = timing.off_by(g.expected_refresh_hz)
-        if off > REFRESH_TOLERANCE:
-            print(
-                f"soie display: measured refresh {timing.refresh_hz:.2f} Hz is "
-                f"{100 * off:.1f} % off the rig's {g.expected_refresh_hz:g} Hz",
-                file=sys.stderr,
-            )
+        warning = refresh_warning(timing, g.expected_refresh_hz)
+        if warning is not None:
+            print(warning, file=sys.stderr)
         reader.report(pid=os.getpid(), refresh_hz=timing.refresh_hz, closed=0)
         rec = FlipRecorder(timing, spool, outlet)
         key: tuple[int, int] = (-1, -2)

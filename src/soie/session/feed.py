@@ -160,8 +160,9 @@ class SessionFeed:
         The session's pacing (0: as fast as possible; nothing is waited out).
     display : dict, optional
         Open the participant's screen: keywords ``windowed`` (bool), ``screen`` (int),
-        ``geometry`` (dict of :class:`soie.display.geometry.ScreenGeometry`), ``timeout_s``
-        (its start-up, default 60).
+        ``photodiode`` (bool: draw the photodiode patch), ``geometry`` (dict of
+        :class:`soie.display.geometry.ScreenGeometry`), ``timeout_s`` (its start-up,
+        default 60).
     on_pause_request : callable, optional
         ``on_pause_request(machine)`` when the participant asks for a pause (Esc): the
         experimenter's side confirms (``machine.confirm_request()``) or dismisses it.
@@ -273,6 +274,8 @@ class SessionFeed:
         cmd += ["--spool", str(self._spool), "--screen", str(int(opts.get("screen", 0)))]
         if opts.get("windowed"):
             cmd.append("--window")
+        if opts.get("photodiode"):
+            cmd.append("--photodiode")
         for k, v in dict(opts.get("geometry") or {}).items():
             cmd += ["--" + k.replace("_", "-"), repr(float(v))]
         self.writer.back.write({"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0})
