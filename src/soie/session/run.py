@@ -46,6 +46,7 @@ from soie.experiments.protocol import run_session as plan_timeline
 from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
 from soie.session.feed import SessionFeed
+from soie.session.hold import device_calibration
 from soie.session.phases import (
     before_trial,
     device_between_trials,
@@ -277,8 +278,10 @@ def run_session(
                     link.marker("session_start", session=sid, participant=plan.participant_id)
                     if fresh:
                         link.marker("calibration_start", participant=plan.participant_id)
-                    if fresh and link.has_emg:
-                        participant.calibrate = _stream_calibration(link, plan.participant_id)
+                    if fresh and link.has_emg:  # on a device, with the handle held at 0
+                        participant.calibrate = device_calibration(
+                            link, plan.participant_id, participant, feed, limits
+                        )
                 cal, cal_version, reused = session_calibration(
                     st, sid, participant, plan.protocol_spec.calibration
                 )
@@ -414,11 +417,6 @@ def run_session(
     )
 
 
-def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
-    """A participant's ``calibrate`` that records the holds from the EMG stream."""
-    return lambda protocol: link.calibrate(protocol, participant_id)
-
-
 def _lsl_trial(
     link: Any, participant: Any, spec: TrialSpec, hook: Any = None
 ) -> tuple[TrialOutcome, Any]:
@@ -531,7 +529,7 @@ def recalibrate_session(
         with _TrialSource(plan, device, False) as participant:
             if link is not None:
                 link.marker("calibration_start", participant=plan.participant_id)
-                participant.calibrate = _stream_calibration(link, plan.participant_id)
+                participant.calibrate = device_calibration(link, plan.participant_id, None, None)
             session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
             if link is not None:
                 link.marker("calibration_end", participant=plan.participant_id)

@@ -1,0 +1,98 @@
+"""The calibration on a device: a stiff position hold at 0 deg, the measured torque kept."""
+
+from __future__ import annotations
+
+import math
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from soie.analysis.emg import CalibrationProtocol
+from soie.data.live import LiveReader, phase_name
+from soie.device.lsl import liblsl_problem
+from soie.device.sim_server import SimHi5Server
+from soie.device.udp import UdpDevice
+from soie.session.feed import SessionFeed
+from soie.session.hold import (
+    HOLD_STIFFNESS_NM_PER_RAD,
+    PositionHold,
+    add_measured_torque,
+)
+
+SHORT = CalibrationProtocol(levels_Nm=(1.0,), hold_s=0.4, rest_s=0.3)
+FITTABLE = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.5)  # 2 per muscle
+
+
+def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
+    """The simulated partner pulls on the spring (up to 18.5 deg x 17.2 Nm/rad = 5.6 Nm);
+    the hold keeps the handle within that torque over K + spring."""
+    feed = SessionFeed(speed=1)
+    reader = LiveReader(feed.writer.name)
+    try:
+        with SimHi5Server(host="127.0.0.1", seed=0) as srv, UdpDevice(*srv.address) as dev:
+            hold = PositionHold(dev, SHORT, feed, max_torque_Nm=15.38)
+            hold.start()
+            seen = []
+            end = time.monotonic() + SHORT.duration_s
+            while time.monotonic() < end:
+                seen.append(reader.state_sample())
+                time.sleep(0.01)
+            rec = hold.stop()
+    finally:
+        reader.close()
+        feed.close()
+    assert hold.error is None and len(rec) > 30
+    ok = rec.dropna()
+    bound = math.degrees(5.6 / (HOLD_STIFFNESS_NM_PER_RAD + 17.2)) + 0.5  # 0.5 deg: damping
+    assert np.abs(ok["robot_deg"]).max() < bound, ok["robot_deg"].abs().max()
+    # the command is the hold's law on what was read (clipped: never beyond the limit)
+    assert np.abs(ok["command_Nm"]).max() <= 15.38
+    assert ok["measured_torque_Nm"].abs().max() > 0.1  # the partner's pull was measured
+    # the requested torque follows the protocol: 0 at rest, +1 Nm (flexion) in the hold
+    assert set(np.round(rec["requested_Nm"], 6)) <= {0.0, 1.0, -1.0}
+    assert (rec["requested_Nm"] == 1.0).any() and (rec["requested_Nm"] == -1.0).any()
+    cal = [s for s in seen if phase_name(s["phase"]) == "calibration"]
+    assert len(cal) > 10 and any(math.isfinite(s["measured_Nm"]) for s in cal)
+    assert {s["requested_Nm"] for s in cal} >= {0.0, 1.0}  # the screen's prompts
+
+
+def test_measured_torque_beside_the_emg() -> None:
+    emg = pd.DataFrame({"lsl_time_s": [0.5, 1.0, 1.5, 3.0], "emg_flexor_mV": [1, 2, 3, 4]})
+    held = pd.DataFrame({"lsl_time_s": [0.0, 1.0, 2.0], "measured_torque_Nm": [0.0, 2.0, 4.0]})
+    out = add_measured_torque(emg, held)
+    np.testing.assert_allclose(out["measured_torque_Nm"][:3], [1.0, 2.0, 3.0])
+    assert math.isnan(out["measured_torque_Nm"][3])  # after the hold: not made up
+    assert "measured_torque_Nm" not in emg
+
+
+@pytest.mark.skipif(liblsl_problem() is not None, reason=f"liblsl: {liblsl_problem()}")
+def test_a_device_calibration_stores_the_measured_torque(tmp_path: Path) -> None:
+    from soie.data.store import SessionStore
+    from soie.device.lsl_outlets import SimulatedEmgOutlet
+    from soie.session import run_session
+
+    name = f"soie-test-emg-{uuid.uuid4().hex[:10]}"
+    with (
+        SimHi5Server(host="127.0.0.1", seed=0) as srv,
+        SimulatedEmgOutlet(name, duration_s=60.0, fs_hz=500.0) as out,
+    ):
+        out.start()
+        res = run_session(
+            tmp_path,
+            "P01",
+            device=srv.url,
+            speed=0,
+            quick=True,
+            trials=1,
+            emg=f"lsl:{name}",
+            lsl_options={"calibration": FITTABLE},
+        )
+    assert res.calibration_version == 1 and res.stopped is None
+    st = SessionStore(tmp_path)
+    data = st.read_calibration_data("human-robot-P01", 1)
+    assert "measured_torque_Nm" in data and data["measured_torque_Nm"].notna().mean() > 0.8
+    assert np.isfinite(data["measured_torque_Nm"]).any()
