@@ -11,7 +11,7 @@ from soie.bench.timing import peak_traced_MiB, timed_median
 
 
 def test_suites_by_name() -> None:
-    assert list(SUITES) == ["core", "sim", "beyond"]
+    assert list(SUITES) == ["core", "sim", "beyond", "lab"]
 
 
 def test_timed_median_calls_once_more_than_it_times() -> None:

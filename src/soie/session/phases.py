@@ -316,6 +316,7 @@ def device_between_trials(
     countdown_s: float,
     period_s: float = 0.001,
     score_deg: float | None = None,
+    new_condition: bool = False,
 ) -> dict[str, Any]:
     """Between trials on a device: the link at zero torque, the gate on the handle, live.
 
@@ -337,6 +338,8 @@ def device_between_trials(
         The loop's period, s.
     score_deg : float, optional
         The previous trial's error, deg.
+    new_condition : bool
+        The coming trial opens a block of another condition: the rest says so.
 
     Returns
     -------
@@ -366,7 +369,7 @@ def device_between_trials(
         if t < score_s:
             fields = {"phase": "score", "score_deg": score_deg}
         elif t < rest_s:
-            fields = {"phase": "rest"}
+            fields = {"phase": "condition_change" if new_condition else "rest"}
         else:
             phase, left = gate.update(t - rest_s, human)
             if phase == "go":

@@ -312,8 +312,8 @@ def run_session(
                         break
                     row = rows[spec.index]
                     gate = publish_trial_start(feed, plan, spec, participant)
+                    new = last_condition is not None and spec.condition != last_condition
                     if live:
-                        new = last_condition is not None and spec.condition != last_condition
                         gate = before_trial(
                             feed,
                             spec,
@@ -335,6 +335,7 @@ def run_session(
                             countdown_s=pspec.countdown_s / speed,
                             period_s=participant.period_s,
                             score_deg=score,
+                            new_condition=new,
                         )
                         if not machine.next_trial():  # paused at the gate: no trial
                             stopped = why_stopped(machine)
