@@ -72,8 +72,12 @@ def test_measured_torque_beside_the_emg() -> None:
 @pytest.mark.skipif(liblsl_problem() is not None, reason=f"liblsl: {liblsl_problem()}")
 def test_a_device_calibration_stores_the_measured_torque(tmp_path: Path) -> None:
     from soie.data.store import SessionStore
+    from soie.device.lsl import configure_lsl
     from soie.device.lsl_outlets import SimulatedEmgOutlet
     from soie.session import run_session
+
+    # the LSL tests' configuration (liblsl reads it once per process, before any stream)
+    configure_lsl(known_peers=["127.0.0.1"], resolve_scope="machine")
 
     name = f"soie-test-emg-{uuid.uuid4().hex[:10]}"
     with (
