@@ -1,7 +1,7 @@
 """The live session state: the newest per-cycle sample in shared memory, and a back channel.
 
 A session publishes, once per control cycle, what a participant's screen or an
-experimenter's console needs to draw it: the stamp (LSL clock, :func:`pylsl.local_clock`),
+experimenter's console needs to draw it: the stamp (LSL clock, ``pylsl.local_clock``),
 the target, the robot's and the human's handle angles, the interaction torque, lambda, the
 protocol phase and its countdown, the trial with its visual condition and dot seed, the
 session's state and, during the calibration, the requested and the measured torque. The
@@ -10,7 +10,7 @@ session, named ``soie-live-<pid>-<n>`` by the writer (:class:`LiveWriter`) and o
 name by any number of readers (:class:`LiveReader`), in this process or another.
 
 Layout (version :data:`LIVE_VERSION`)
-    One :class:`multiprocessing.shared_memory.SharedMemory` block holding three records,
+    One ``multiprocessing.shared_memory.SharedMemory`` block holding three records,
     each behind its own sequence counter (a *seqlock*):
 
     - the **state**, written by the session (:data:`STATE_DTYPE`, the fields above);
@@ -164,7 +164,7 @@ _lsl_clock: Any = None
 
 
 def clock_s() -> float:
-    """The LSL clock, s: :func:`pylsl.local_clock` (``time.monotonic`` without pylsl).
+    """The LSL clock, s: ``pylsl.local_clock`` (``time.monotonic`` without pylsl).
 
     On Linux both read ``CLOCK_MONOTONIC`` (liblsl's ``steady_clock``), so the fallback is
     the same clock; elsewhere a stamp is on LSL's clock only with pylsl installed.
@@ -389,7 +389,7 @@ class LiveReader(_Channel):
     Parameters
     ----------
     name : str
-        :attr:`LiveWriter.name`.
+        the writer's ``name``.
 
     Raises
     ------

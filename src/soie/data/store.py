@@ -413,10 +413,10 @@ class SessionStore(CalibrationRecords, TrialFiles):
             :meth:`trial_table`.
         emg : pandas.DataFrame, optional
             The trial's EMG on LSL's clock (``<index>.emg.parquet``, committed with the
-            trial's row; :meth:`read_trial_emg`).
+            trial's row; :meth:`~soie.data.trial_files.TrialFiles.read_trial_emg`).
         frames : pandas.DataFrame, optional
             The display's flips during the trial (``<index>.frames.parquet``, committed
-            with the trial's row; :meth:`read_trial_frames`).
+            with the trial's row; :meth:`~soie.data.trial_files.TrialFiles.read_trial_frames`).
         """
         if index in self.completed(session_id):
             raise InputError(f"trial {index} of session {session_id} is already recorded")

@@ -156,7 +156,7 @@ def run_display(
     Parameters
     ----------
     channel : str
-        The live channel's segment name (:attr:`soie.data.live.LiveWriter.name`).
+        The live channel's segment name (the ``name`` of its :class:`soie.data.live.LiveWriter`).
     spool : path, optional
         The flips' spool file (:mod:`soie.data.frames`).
     windowed : bool

@@ -199,7 +199,7 @@ def build_scene(
     Parameters
     ----------
     state : mapping
-        A live state sample (:meth:`soie.data.live.LiveReader.state_sample`).
+        A live state sample (``LiveReader.state_sample()`` of :class:`soie.data.live.LiveReader`).
     frame : int
         Frames since the current phase began (in a trial: since its start).
     timing : FrameTiming

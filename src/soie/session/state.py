@@ -21,11 +21,11 @@ state          meaning                                      moves
 =============  ===========================================  ===========================
 
 A participant's pause request (Esc on the screen) is not a pause: it is *pending*
-(:attr:`SessionMachine.pending_request`) until the experimenter confirms it
+(``SessionMachine.pending_request``) until the experimenter confirms it
 (:meth:`SessionMachine.confirm_request`, which pauses) or dismisses it. The participant's
 screen can never end a session by itself.
 
-Every move is kept in :attr:`SessionMachine.history` (time, from, to, why), and
+Every move is kept in ``SessionMachine.history`` (time, from, to, why), and
 :attr:`SessionMachine.code` is the state's code on the live channel
 (:data:`soie.data.live.SESSION_STATES`). The machine is thread-safe: a console's thread may
 call it while the runner's thread runs a trial.
