@@ -6,8 +6,10 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from soie.bench import run_suite
@@ -63,3 +65,49 @@ def test_lab_bench_keys(xvfb: str) -> None:
     assert 0 <= d["loop_late_fraction"] <= 1 and d["display_frames"] > 100
     # a flip shows a sample stamped before it
     assert d["display_state_latency_median_ms"] > 0
+
+
+def test_every_flip_is_published_on_the_soie_display_stream(xvfb: str, tmp_path: Path) -> None:
+    """The screen's process publishes each flip on LSL, stamped on LSL's clock."""
+    from soie.device.lsl import configure_lsl, liblsl_problem
+
+    if liblsl_problem() is not None:
+        pytest.skip(f"liblsl cannot load: {liblsl_problem()}")
+    import pylsl
+
+    from soie.data.frames import DISPLAY_CHANNELS, read_frames
+    from soie.data.live import LiveWriter, clock_s
+
+    configure_lsl(known_peers=["127.0.0.1"], resolve_scope="machine")
+    w = LiveWriter()
+    spool = tmp_path / "frames.bin"
+    cmd = [sys.executable, "-m", "soie.display", "--channel", w.name, "--window"]
+    proc = subprocess.Popen([*cmd, "--spool", str(spool)], stdout=subprocess.PIPE)
+    try:
+        w.publish(stamp_s=clock_s(), phase="trial", trial=0, target_deg=2.0, human_deg=1.0)
+        found: list = []
+        end = time.monotonic() + 30.0
+        while not found and time.monotonic() < end:
+            streams = pylsl.resolve_byprop("source_id", w.name, 1, 2.0)
+            found = [s for s in streams if s.type() == "Display"]
+        assert found, "no soie-display stream"
+        assert found[0].name() == "soie-display"
+        assert found[0].channel_count() == len(DISPLAY_CHANNELS)
+        inlet = pylsl.StreamInlet(found[0])
+        x, ts = [], []
+        while len(ts) < 30:
+            chunk, stamps = inlet.pull_chunk(timeout=1.0)
+            x += chunk
+            ts += stamps
+    finally:
+        w.publish(display_stop=1)
+        proc.wait(20.0)
+        w.close()
+    x_ = np.asarray(x)
+    frames = x_[:, DISPLAY_CHANNELS.index("frame")]
+    assert np.all(np.diff(frames) == 1)  # one sample per flip, none missing
+    assert np.allclose(x_[:, DISPLAY_CHANNELS.index("target_shown_deg")], 2.0)
+    recs, _ = read_frames(spool)  # the spool holds the same flips with the same stamps
+    by_frame = dict(zip(recs["frame"].tolist(), recs["flip_time_s"].tolist(), strict=True))
+    for f, t in zip(frames, ts, strict=True):
+        assert by_frame[int(f)] == pytest.approx(t, abs=1e-9)
