@@ -12,8 +12,9 @@ process, windowed). Keys:
 - ``loop_late_fraction_with_display``: the same with the screen drawing the live state;
 - ``display_frame_interval_p99_ms``: 99th percentile of the screen's flip intervals, ms;
 - ``display_state_latency_median_ms``, ``display_state_latency_p99_ms``: from a sample's
-  stamp on the live channel to the flip that showed it (the flip's time minus the stamp
-  of the sample it drew), ms. The aim: p99 <= one frame period + 2 ms;
+  stamp on the live channel to the first flip that showed it (the flip's time minus the
+  stamp of the sample it drew), ms, over the flips of the loop's span. The aim: p99 <=
+  one frame period + 2 ms;
 - ``display_refresh_hz``, ``display_frames``, ``display_dropped``,
   ``channel_write_us`` (median time of one live-channel write, us), and the targets.
 
@@ -113,8 +114,9 @@ def _loop(feed: Any, seconds: float) -> dict[str, Any]:
         )
         state["n"] += 1
 
+    t0 = clock_s()
     rt = run_loop(ctrl, dev, seconds=seconds, period_s=0.001, on_cycle=hook)
-    return rt.to_dict()
+    return rt.to_dict() | {"start_s": t0, "stop_s": clock_s()}
 
 
 def bench_lab(repeat: int | None = None, *, seconds: float = 5.0) -> dict[str, Any]:
@@ -160,8 +162,17 @@ def bench_lab(repeat: int | None = None, *, seconds: float = 5.0) -> dict[str, A
             refresh = feed.refresh_hz
         finally:
             feed.close()
-    shown = recs[recs["phase"] == 5] if recs.size else recs
-    lat = (shown["flip_time_s"] - shown["state_stamp_s"]) * 1e3 if shown.size else np.empty(0)
+    # the flips of the loop's span (before it, the screen showed the state left from its
+    # own start-up: not a latency of the channel)
+    if recs.size:
+        span = (recs["flip_time_s"] > rt["start_s"] + 0.05) & (recs["flip_time_s"] <= rt["stop_s"])
+        shown = recs[span & (recs["state_stamp_s"] >= rt["start_s"])]
+    else:
+        shown = recs
+    # each sample's latency: from its stamp to the first flip that showed it
+    _, first = np.unique(shown["state_stamp_s"], return_index=True) if shown.size else (0, [])
+    firsts = shown[np.sort(np.asarray(first, dtype=int))] if shown.size else shown
+    lat = (firsts["flip_time_s"] - firsts["state_stamp_s"]) * 1e3 if shown.size else np.empty(0)
     lat = lat[np.isfinite(lat)]
     flips = np.diff(shown["flip_time_s"]) * 1e3 if shown.size > 1 else np.empty(0)
     out.update(

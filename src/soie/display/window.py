@@ -124,6 +124,7 @@ class ParticipantWindow:
         self._last_flip = 0.0
         self._woke = 0.0
         self._draws: collections.deque[float] = collections.deque(maxlen=60)
+        self._labels: dict[tuple[Any, ...], Any] = {}
         self._period = 1.0 / geometry.expected_refresh_hz
 
     def _key(self, symbol: int, modifiers: int) -> bool:
@@ -161,6 +162,7 @@ class ParticipantWindow:
         self.win.clear()
         batch = pg.graphics.Batch()
         keep: list[Any] = []
+        labels: list[Any] = []
         w, h = self.size_px
         g = self.geometry
         px = g.pixel_size_mm
@@ -180,19 +182,28 @@ class ParticipantWindow:
                     shapes.Rectangle(x - ww / 2, y - hh / 2, ww, hh, color=s.color, batch=batch)
                 )
             elif s.kind == "text":
-                keep.append(
-                    pg.text.Label(
-                        s.text,
-                        x=x,
-                        y=y,
-                        font_size=max(6.0, s.size_mm / px * 0.75),  # px -> pt
-                        anchor_x="center",
-                        anchor_y="center",
-                        color=(*s.color, 255),
-                        batch=batch,
-                    )
-                )
+                labels.append(self._label(s.text, s.size_mm / px, s.color, x, y))
         batch.draw()
+        for label in labels:
+            label.draw()
+
+    def _label(self, text: str, height_px: float, color: Any, x: float, y: float) -> Any:
+        """A text, made once and kept (making a pyglet label can take tens of ms)."""
+        key = (text, round(height_px, 1), tuple(color))
+        label = self._labels.get(key)
+        if label is None:
+            if len(self._labels) > 64:
+                self._labels.clear()
+            label = self.pyglet.text.Label(
+                text,
+                font_size=max(6.0, height_px * 0.75),  # px -> pt
+                anchor_x="center",
+                anchor_y="center",
+                color=(*color, 255),
+            )
+            self._labels[key] = label
+        label.position = (x, y, 0)
+        return label
 
     def pixels(self) -> np.ndarray:
         """The drawn (back) buffer as RGB, shape (height, width, 3), row 0 at the top."""
@@ -204,6 +215,9 @@ class ParticipantWindow:
 
     def flip(self) -> float:
         """Show the drawn frame; the LSL clock right after, s (paced without vsync)."""
+        if self._woke:  # the draw since wait_to_draw, before any wait for the blank
+            self._draws.append(time.perf_counter() - self._woke)
+            self._woke = 0.0
         if not self.vsync:
             # As a vertical blank would: the next blank, or the first one not yet past.
             now = time.perf_counter()
@@ -215,9 +229,6 @@ class ParticipantWindow:
                 if left <= 0:
                     break
                 time.sleep(left if left > 0.002 else 0)
-        if self._woke:
-            self._draws.append(time.perf_counter() - self._woke)
-            self._woke = 0.0
         self.win.flip()
         self._last_flip = time.perf_counter()
         return clock_s()
