@@ -17,7 +17,7 @@ Frames and pacing
     process's, not a monitor's.
 Late reading
     Before each frame the window sleeps until shortly before the flip is due (the last
-    flip plus one period, less 4 ms or 1.5 times its recent slowest draw), then reads the
+    flip plus one period, less 4 ms or 1.5 times its recent slowest draw plus 1 ms), then reads the
     newest state, draws it and flips (:meth:`ParticipantWindow.wait_to_draw`): the state
     shown is about that lead older than the flip, instead of up to a whole period.
 Keys
