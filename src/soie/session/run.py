@@ -10,8 +10,10 @@ Resume
     the same command resumes at the next trial with the stored plan
     (:mod:`soie.session.plan`). The calibration is never recomputed: it is stored when
     it is made and a resume reuses it (:mod:`soie.session.calibrate`; the result's
-    ``calibration_reused``). The start-gating timeline is recomputed (the simulated one
-    is deterministic), and every trial draws its noise
+    ``calibration_reused``). On ``sim`` the start-gating timeline is recomputed (it is
+    deterministic); on a device it happens live (the link at zero torque, the gate on the
+    measured handle: :func:`soie.session.phases.device_between_trials`), is recorded with
+    each trial, and a resume goes on from the recorded one. Every trial draws its noise
     from its own stream (the simulated participant's ``SeedSequence(seed,
     spawn_key=(participant, 2, trial))``; on a device, the robot's sensing noise from
     ``spawn_key=(participant, 10, trial)``), so a resumed session is bit for bit the
@@ -23,7 +25,9 @@ Devices
 Pacing
     ``speed`` X > 0 runs the session X times faster than real time (rests, start gate,
     countdown and, on ``sim``, the trials themselves); 0 runs it as fast as possible. On a
-    device the trials always run in real time; ``speed`` scales the waits between them.
+    device the trials always run in real time; ``speed`` scales the waits between them
+    (0: no rest and no gate). The session's state is published all along on the live
+    channel (:class:`soie.session.feed.SessionFeed`), with or without a screen or EMG.
 """
 
 from __future__ import annotations
@@ -41,6 +45,20 @@ from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
 from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
+from soie.session.feed import SessionFeed
+from soie.session.hold import device_calibration
+from soie.session.phases import (
+    before_trial,
+    device_between_trials,
+    device_cycle_hook,
+    display_flags,
+    publish_trial_start,
+    recorded_stop_s,
+    replay_trial,
+    show_calibration,
+    show_score,
+    why_stopped,
+)
 from soie.session.plan import (
     SessionPlan,
     plain_value,
@@ -49,6 +67,7 @@ from soie.session.plan import (
     session_id,
 )
 from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
+from soie.session.state import SessionMachine
 
 __all__ = ["SessionRunResult", "open_store", "recalibrate_session", "run_session"]
 
@@ -123,15 +142,6 @@ def open_store(root: str | Path, *, create: bool = False) -> SessionStore:
     return SessionStore(path)
 
 
-def _sleep_until(deadline: float) -> None:
-    """Sleep until ``time.perf_counter()`` reaches ``deadline`` (bounded steps)."""
-    for _ in range(1_000_000):
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            return
-        time.sleep(min(left, 0.5))
-
-
 def run_session(
     store: str | Path | SessionStore,
     participant_id: str,
@@ -150,6 +160,9 @@ def run_session(
     lsl_options: dict[str, Any] | None = None,
     limits: dict[str, float] | None = None,
     period_s: float = 0.001,
+    display: dict[str, Any] | None = None,
+    on_pause_request: Callable[[SessionMachine], None] | None = None,
+    feed: SessionFeed | None = None,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -193,6 +206,14 @@ def run_session(
         :meth:`soie.rig.Rig.safety_limits`).
     period_s : float
         On a device, the control period, s (a rig's ``control_period_s``). 0.001.
+    display : dict, optional
+        Open the participant's screen (:class:`soie.session.feed.SessionFeed`'s
+        ``display``: ``windowed``, ``screen``, ``geometry``).
+    on_pause_request : callable, optional
+        ``on_pause_request(machine)`` when the participant presses Esc: confirm with
+        ``machine.confirm_request()`` (the session pauses after the current trial).
+    feed : SessionFeed, optional
+        The live channel to publish on (a console's); one is made otherwise.
 
     Returns
     -------
@@ -237,6 +258,12 @@ def run_session(
     reused = False
     stopped: str | None = None
     link = None
+    own_feed = feed is None
+    if feed is None:
+        feed = SessionFeed(
+            speed=speed, display=display if todo else None, on_pause_request=on_pause_request
+        )
+    machine = feed.machine
     if todo and emg is not None:
         from soie.session.lsl_link import LslSession
 
@@ -251,36 +278,99 @@ def run_session(
                     link.marker("session_start", session=sid, participant=plan.participant_id)
                     if fresh:
                         link.marker("calibration_start", participant=plan.participant_id)
-                    if fresh and link.has_emg:
-                        participant.calibrate = _stream_calibration(link, plan.participant_id)
+                    if fresh and link.has_emg:  # on a device, with the handle held at 0
+                        participant.calibrate = device_calibration(
+                            link, plan.participant_id, participant, feed, limits
+                        )
                 cal, cal_version, reused = session_calibration(
                     st, sid, participant, plan.protocol_spec.calibration
                 )
                 if link is not None and fresh:
                     link.marker("calibration_end", participant=plan.participant_id)
                 participant.calibrate = lambda protocol: cal  # the timeline reuses it
+                if fresh and plan.device_kind == "sim":
+                    show_calibration(feed, plan.protocol_spec.calibration)
                 timeline = plan_timeline(
                     participant, specs, spec=plan.protocol_spec, execute=False
                 ).timeline
-                rows = {int(r["index"]): r for r in timeline.to_dict(orient="records")}
+                rows: dict[int, dict[str, Any]] = {
+                    int(r["index"]): {str(k): v for k, v in r.items()}
+                    for r in timeline.to_dict(orient="records")
+                }
                 first = todo[0].index
                 anchor_session = 0.0 if first == 0 else float(rows[first]["rest_start_s"])
-                anchor_wall = time.perf_counter()
+                on_device = isinstance(participant, DeviceParticipant)
+                if on_device and first > 0:  # a resume goes on from the recorded timeline
+                    anchor_session = recorded_stop_s(st, sid, first, anchor_session)
+                live = plan.device_kind == "sim" and link is None
+                pspec = plan.protocol_spec
+                score: float | None = None
+                last_condition = None
                 for spec in todo:
+                    if not machine.next_trial():
+                        stopped = why_stopped(machine)
+                        break
                     row = rows[spec.index]
-                    if speed > 0 and plan.device_kind != "sim":
-                        _sleep_until(anchor_wall + (row["start_s"] - anchor_session) / speed)
+                    gate = publish_trial_start(feed, plan, spec, participant)
+                    new = last_condition is not None and spec.condition != last_condition
+                    if live:
+                        gate = before_trial(
+                            feed,
+                            spec,
+                            row,
+                            rest_s=pspec.rest_s,
+                            countdown_s=pspec.countdown_s,
+                            score_deg=score,
+                            new_condition=new,
+                        )
+                        if not machine.next_trial():  # paused during the rest: no trial
+                            stopped = why_stopped(machine)
+                            break
+                    elif speed > 0 and on_device:
+                        gate = device_between_trials(
+                            feed,
+                            participant.device,
+                            spec,
+                            rest_s=pspec.rest_s / speed,
+                            countdown_s=pspec.countdown_s / speed,
+                            period_s=participant.period_s,
+                            score_deg=score,
+                            new_condition=new,
+                        )
+                        if not machine.next_trial():  # paused at the gate: no trial
+                            stopped = why_stopped(machine)
+                            break
+                        # the timeline as it happened, in session time (resumes read it)
+                        start = anchor_session + gate["wall_s"] * speed
+                        row = row | {
+                            "rest_start_s": anchor_session,
+                            "centre_wait_s": gate["centre_wait_s"] * speed,
+                            "countdown_restarts": gate["countdown_restarts"],
+                            "start_s": start,
+                            "stop_s": start + float(spec.duration_s),
+                        }
+                    last_condition = spec.condition
+                    hook = device_cycle_hook(feed, participant.device) if on_device else None
                     if link is None:
-                        outcome = participant.run_trial(spec)
+                        outcome = (
+                            participant.run_trial(spec, on_cycle=hook)
+                            if hook is not None
+                            else participant.run_trial(spec)
+                        )
                         emg_frame = None
                     else:
-                        outcome, emg_frame = _lsl_trial(link, participant, spec)
-                    if speed > 0:
-                        if plan.device_kind == "sim" and link is None:
-                            _sleep_until(anchor_wall + (row["stop_s"] - anchor_session) / speed)
-                        else:  # the trial ran in real time: the next waits count from now
-                            anchor_wall, anchor_session = time.perf_counter(), float(row["stop_s"])
+                        outcome, emg_frame = _lsl_trial(link, participant, spec, hook)
+                    if live:
+                        replay_trial(feed, spec, outcome.samples)
+                        err = outcome.measures.get("human_error_deg", math.nan)
+                        show_score(feed, err, pspec.rest_s)
+                    elif speed > 0:  # the trial ran in real time: the next waits count from now
+                        anchor_session = float(row["stop_s"])
+                    score = outcome.measures.get("human_error_deg")
+                    frames = feed.frames_since(spec.index)
+                    outcome = display_flags(feed, outcome, frames)
                     measures = dict(outcome.measures)
+                    measures.update({f"gate_{k}": plain_value(v) for k, v in gate.items()})
                     for k in (
                         "rest_start_s",
                         "centre_wait_s",
@@ -296,7 +386,9 @@ def run_session(
                         measures=measures,
                         flags=outcome.flags,
                         emg=emg_frame,
+                        frames=frames,
                     )
+                    machine.trial_ended()
                     recorded.append(spec.index)
                     marked += bool(outcome.flags.get("device_fault", False))
                     if on_trial is not None:
@@ -304,11 +396,15 @@ def run_session(
                     if link is not None and link.lost_reason is not None:
                         stopped = link.lost_reason
                         break
+                if stopped is None and not machine.next_trial():
+                    stopped = why_stopped(machine)
                 if link is not None:
                     link.marker("session_end", session=sid)
     finally:
         if link is not None:
             link.close()
+        if own_feed:
+            feed.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -322,18 +418,22 @@ def run_session(
     )
 
 
-def _stream_calibration(link: Any, participant_id: str) -> Callable[[Any], Any]:
-    """A participant's ``calibrate`` that records the holds from the EMG stream."""
-    return lambda protocol: link.calibrate(protocol, participant_id)
-
-
-def _lsl_trial(link: Any, participant: Any, spec: TrialSpec) -> tuple[TrialOutcome, Any]:
+def _lsl_trial(
+    link: Any, participant: Any, spec: TrialSpec, hook: Any = None
+) -> tuple[TrialOutcome, Any]:
     """One trial with its EMG from LSL: markers, real duration, the state live per cycle."""
     link.marker(
         "trial_start", trial=spec.index, condition=spec.condition, controller=spec.controller
     )
     state = link.trial_state(link.now(), float(spec.robot_stiffness_Nm_per_rad) / DEG_PER_RAD)
-    outcome = participant.run_trial(spec, on_cycle=state.cycle, on_start=state.start)
+    on_cycle = state.cycle
+    if hook is not None:
+
+        def on_cycle(t_s: float, q: float, tau: float, tripped: bool) -> None:
+            state.cycle(t_s, q, tau, tripped)
+            hook(t_s, q, tau, tripped)
+
+    outcome = participant.run_trial(spec, on_cycle=on_cycle, on_start=state.start)
     # The trial's time 0 on LSL's clock: on a device the control loop's start, after the
     # device's reset; the cycles' stamps, the samples' lsl_time_s and the EMG window count
     # from it.
@@ -430,7 +530,7 @@ def recalibrate_session(
         with _TrialSource(plan, device, False) as participant:
             if link is not None:
                 link.marker("calibration_start", participant=plan.participant_id)
-                participant.calibrate = _stream_calibration(link, plan.participant_id)
+                participant.calibrate = device_calibration(link, plan.participant_id, None, None)
             session_calibration(st, sid, participant, plan.protocol_spec.calibration, force=True)
             if link is not None:
                 link.marker("calibration_end", participant=plan.participant_id)
