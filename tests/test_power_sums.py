@@ -277,3 +277,35 @@ def test_the_map_in_one_chunk_is_the_map_in_chunks_of_eight() -> None:
     pooled = impedance_map(biases, biases, P, workers=2)
     np.testing.assert_array_equal(one.lambda_, pooled.lambda_)
     np.testing.assert_array_equal(one.cost, pooled.cost)
+
+
+def test_the_closed_form_is_finite_at_the_stiffest_edges_of_the_ranges() -> None:
+    # Inertia 1e-5 kg m^2 with 1e5 Nm/rad and 1e4 Nm s/rad (the edges of soie.params.RANGES):
+    # e^{s} underflows while cosh sqrt(k) overflows, and their product was NaN. Formed from
+    # e^{s +- r} it is finite; it agrees with the doubling to 1e-6 relative (the two sum
+    # ~2000 steps of a map whose entries span 300 orders of magnitude differently).
+    import warnings
+
+    from soie import LinearAgent, NoiseModel, exact_cost, paper_defaults
+
+    p = paper_defaults().with_(
+        own_bias_deg=180,
+        partner_bias_deg=-180,
+        own_std_deg=180,
+        partner_std_deg=180,
+        motor_std_Nm=1000,
+        inertia_kgm2=1e-5,
+        coupling_stiffness_Nm_per_rad=1e5,
+        stiffness_Nm_per_rad=1e5,
+        damping_Nms_per_rad=1e4,
+        rho_s=10,
+    )
+    agent, noise = LinearAgent.from_params(p.agent), NoiseModel.from_params(p.noise)
+    lam = np.array([0.0, 1e-4, 0.01, 0.5, 1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        closed = exact_cost(agent, noise, p.cost, lam)
+    assert np.all(np.isfinite(closed))
+    np.testing.assert_allclose(
+        closed, exact_cost(agent, noise, p.cost, lam, solver="doubling"), rtol=1e-6
+    )

@@ -41,6 +41,10 @@ Mat = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 Sym = tuple[FloatArray, FloatArray, FloatArray]
 
 
+#: Past this sqrt(k), cosh overflows a double (it does at about 710).
+_R_OVERFLOW = 700.0
+
+
 def _entire(k: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``cosh sqrt(k)`` and ``sinh sqrt(k) / sqrt(k)`` for real k of either sign."""
     r = np.sqrt(np.abs(k))
@@ -85,12 +89,25 @@ def one_joint_step(
     x21, x22 = (A[..., 1, 0] - B[1] * h1) * dt_s, (A[..., 1, 1] - B[1] * h2) * dt_s
     s = 0.5 * (x11 + x22)
     det = x11 * x22 - x12 * x21
-    c, sh = _entire(s * s - det)
+    k = s * s - det
+    c, sh = _entire(k)
     e = np.exp(s)
-    p11 = e * (c + sh * (x11 - s))
-    p22 = e * (c + sh * (x22 - s))
-    p12 = e * sh * x12
-    p21 = e * sh * x21
+    with np.errstate(invalid="ignore", over="ignore"):
+        p11 = e * (c + sh * (x11 - s))
+        p22 = e * (c + sh * (x22 - s))
+        p12 = e * sh * x12
+        p21 = e * sh * x21
+    big = (k >= 0) & (np.sqrt(np.abs(k)) > _R_OVERFLOW)
+    if np.any(big):
+        # A very stiff, very damped loop: cosh sqrt(k) overflows while e^s underflows, so
+        # their product is formed from the eigenvalues' own exponentials, e^{s +- r}.
+        r = np.sqrt(np.where(big, k, 1.0))
+        up, down = np.exp(np.where(big, s + r, 0.0)), np.exp(np.where(big, s - r, 0.0))
+        ec, esh = 0.5 * (up + down), 0.5 * (up - down) / r
+        p11 = np.where(big, ec + esh * (x11 - s), p11)
+        p22 = np.where(big, ec + esh * (x22 - s), p22)
+        p12 = np.where(big, esh * x12, p12)
+        p21 = np.where(big, esh * x21, p21)
     # G = Abar^-1 (Phi - I) B = X^-1 (Phi - I) B dt.
     v1 = (p11 - 1.0) * B[0] + p12 * B[1]
     v2 = p21 * B[0] + (p22 - 1.0) * B[1]

@@ -135,18 +135,28 @@ def _sums(
             continue
         k = s * s - det
         r = math.sqrt(abs(k))
-        if k >= 0:
-            c = math.cosh(r)
-            num = math.sinh(r)
+        if k >= 0 and r > 700.0:
+            # cosh overflows while e^s underflows (a very stiff, very damped loop): the
+            # product from the eigenvalues' own exponentials, as in soie.cost_1joint.
+            up, down = math.exp(s + r), math.exp(s - r)
+            ec, esh = 0.5 * (up + down), 0.5 * (up - down) / r
+            p11 = ec + esh * (x11 - s)
+            p22 = ec + esh * (x22 - s)
+            p12 = esh * x12
+            p21 = esh * x21
         else:
-            c = math.cos(r)
-            num = math.sin(r)
-        sh = num / r if r > 0 else 1.0
-        e = math.exp(s)
-        p11 = e * (c + sh * (x11 - s))
-        p22 = e * (c + sh * (x22 - s))
-        p12 = e * sh * x12
-        p21 = e * sh * x21
+            if k >= 0:
+                c = math.cosh(r)
+                num = math.sinh(r)
+            else:
+                c = math.cos(r)
+                num = math.sin(r)
+            sh = num / r if r > 0 else 1.0
+            e = math.exp(s)
+            p11 = e * (c + sh * (x11 - s))
+            p22 = e * (c + sh * (x22 - s))
+            p12 = e * sh * x12
+            p21 = e * sh * x21
         v1 = (p11 - 1.0) * B0 + p12 * B1
         v2 = p21 * B0 + (p22 - 1.0) * B1
         G1 = (x22 * v1 - x12 * v2) / det * dt
