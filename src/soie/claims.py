@@ -13,10 +13,10 @@ what the paper prints (``paper``) and a **criterion** as data (:mod:`soie.criter
 
 Each criterion reads its numbers, with their standard errors and resolutions, from a **flat
 dict of measured values** keyed by dotted names (see :mod:`soie.criteria` and
-:mod:`soie.report.claims`) and gives one of six verdicts (:data:`~soie.criteria.VERDICTS`):
+:mod:`soie.report.claims`) and gives one of six verdicts (:data:`~soie.verdicts.VERDICTS`):
 ``held``, ``failed``, ``unresolved``, ``by_design``, ``not_testable``, ``not_modelled``.
 :func:`evaluate` is pure: the same dict and claim give the same
-:class:`~soie.criteria.Verdict`, and nothing is typed by hand. :func:`evaluate_cases`
+:class:`~soie.verdicts.Verdict`, and nothing is typed by hand. :func:`evaluate_cases`
 judges every claim in every case (a model reading and a variant of the modelling choices)
 and gives one row per claim and reading, with its verdict under every variant, whether it
 is ``robust`` and what it ``depends_on``; :func:`summarise` counts the verdicts, each claim
@@ -151,7 +151,7 @@ def retarget(
 def evaluate(claim: Claim | Criterion, measured: Mapping[str, Any]) -> Verdict:
     """Judge one claim (or a bare criterion) on a dict of measured values.
 
-    A claim marked :attr:`Claim.by_design` keeps its measurement and contrast and gets the
+    A claim marked ``Claim.by_design`` keeps its measurement and contrast and gets the
     verdict ``by_design``, its reason as the note.
 
     Parameters
@@ -213,7 +213,7 @@ def verdict_word(verdict: bool | str | None) -> str:
     Parameters
     ----------
     verdict : str, bool or None
-        One of :data:`~soie.criteria.VERDICTS`; or ``Verdict.holds`` (True: held, False:
+        One of :data:`~soie.verdicts.VERDICTS`; or ``Verdict.holds`` (True: held, False:
         failed, None: not modelled), as before the six verdicts.
 
     Returns

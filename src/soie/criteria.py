@@ -18,8 +18,9 @@ Beside a key ``k`` the dict may carry:
 - ``k:degenerate``, ``k:at_bound`` (non-zero when set): the value rests on a degenerate
   modelled partner, or sits on a search bound.
 
-Each criterion gives a :class:`Verdict`: one of :data:`VERDICTS` with its **contrast** (the
-value in the claim's own direction: positive supports the claim) and the contrast's SE.
+Each criterion gives a :class:`~soie.verdicts.Verdict`: one of
+:data:`~soie.verdicts.VERDICTS` with its **contrast** (the value in the claim's own
+direction: positive supports the claim) and the contrast's SE.
 The rules (``docs/claims.md``):
 
 =========  ==================================  ==================================

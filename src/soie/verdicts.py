@@ -275,8 +275,9 @@ class Verdict:
         True for ``held``, False for ``failed``, None for every other verdict.
     measured : float
         The number the verdict rests on, in the unit of the measured keys: the value
-        (:class:`Sign`, :class:`Within`), the smallest gap in the stated order
-        (:class:`Order`, :class:`Least`), or the p value nearest the bound (:class:`PBound`).
+        (:class:`~soie.criteria.Sign`, :class:`~soie.criteria.Within`), the smallest gap in
+        the stated order (:class:`~soie.criteria.Order`, :class:`~soie.criteria.Least`), or
+        the p value nearest the bound (:class:`~soie.criteria.PBound`).
     text : str
         The measured values as the matrix and the tables print them.
     verdict : str

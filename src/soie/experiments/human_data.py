@@ -55,7 +55,9 @@ def condition_biases(
 
 
 def check_conditions(conditions: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    """The conditions upper-case, each one of :data:`CONDITIONS` and at most once.
+    """The conditions upper-case, each one of the four and at most once.
+
+    The four are :data:`~soie.fit.human_data.CONDITIONS`.
 
     Parameters
     ----------
@@ -118,7 +120,7 @@ def noise_pattern(table: pd.DataFrame, column: str = "cocontraction_Nm") -> dict
 
 
 def read_human_data(path: str | Path) -> pd.DataFrame:
-    """Read and validate a human-human data CSV (:func:`validate_human_data`).
+    """Read and validate a human-human data CSV (:func:`~soie.fit.human_data.validate_human_data`).
 
     Parameters
     ----------

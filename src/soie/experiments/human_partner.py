@@ -79,7 +79,7 @@ class HumanPartner:
         ----------
         robot : SOIEParams
             The robot's model; ``noise.partner_bias_deg`` is read as the human's sensing
-            bias, deg, and the human's std is :attr:`sensing_std_deg`.
+            bias, deg, and the human's std is ``sensing_std_deg``.
 
         Returns
         -------

@@ -239,9 +239,10 @@ def part_measures(
 ) -> dict[str, Any]:
     """The units, SEs, floors and flags of one part's run, beside its summary's numbers.
 
-    What :func:`part_verdicts` needs to resolve a claim (``soie reproduce`` passes it):
-    the map's and the closed form's moves under Table I's fitted inputs (recomputed from
-    the reading), the robot-robot and human-robot units (from their run's ``result``).
+    What :func:`soie.report.claims.part_verdicts` needs to resolve a claim (``soie
+    reproduce`` passes it): the map's and the closed form's moves under Table I's fitted
+    inputs (recomputed from the reading), the robot-robot and human-robot units (from
+    their run's ``result``).
 
     Parameters
     ----------

@@ -100,7 +100,7 @@ def reading_verdicts(rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
     Parameters
     ----------
     rows : sequence of mapping
-        The claims table's records (:attr:`soie.report.claims.ClaimsRun.table`):
+        The claims table's records (the ``table`` of :func:`soie.report.claims.run_claims`):
         ``claim``, ``reading``, ``experiment``, ``verdict`` and ``robust`` (or, in an
         older table, ``holds``).
 

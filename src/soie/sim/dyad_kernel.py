@@ -14,8 +14,8 @@ fma(x_1, p_1, x_0 p_0)))``, so that the compiled loop gives the Python loop's bi
 (tests/sim/test_dyad_kernel.py); for a single trial numpy's BLAS takes another order, and
 the compiled loop keeps the chain, so that a trial's bits never depend on the batch.
 
-Without numba (an import error), :data:`AVAILABLE` is False and :func:`soie.sim.dyad.
-simulate_dyad` runs its Python loop.
+Without numba (an import error), :data:`AVAILABLE` is False and :func:`~soie.sim.dyad.simulate_dyad`
+runs its Python loop.
 """
 
 from __future__ import annotations
