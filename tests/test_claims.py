@@ -319,7 +319,7 @@ def test_by_design_keeps_its_numbers() -> None:
 
 def test_the_by_design_claims_of_the_paper_each_give_a_reason() -> None:
     marked = {k: c.by_design for k, c in paper.CLAIMS.items() if c.by_design}
-    assert set(marked) == {"robot_robot.effort_order", "human_robot.sharp_robot_similar"}
+    assert set(marked) == {"robot_robot.effort_order", "human_robot.sharp_robot_similar.SN"}
     assert all(len(reason.splitlines()) == 1 and reason for reason in marked.values())
 
 
@@ -351,7 +351,8 @@ def test_claims_cover_the_issue_list() -> None:
         "human_robot.cost_lower.NS",
         "human_robot.cost_lower.NN",
         "human_robot.effort_lower.NS",
-        "human_robot.sharp_robot_similar",
+        "human_robot.sharp_robot_similar.SN",
+        "human_robot.sharp_robot_similar.SS",
     ):
         assert must in keys, must
 

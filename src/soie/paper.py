@@ -454,19 +454,27 @@ _CLAIMS: tuple[Claim, ...] = (
         HR_NS_EFFORT,
         reading=_HOLM,
     ),
+    # The sentence covers both sharp-robot conditions; only SN's half follows from the
+    # design (HIC is SOIE's SN impedance), so the two halves are two claims.
     Claim(
-        "human_robot.sharp_robot_similar",
-        "sharp robot: error and effort similar",
-        PBound(
-            tuple(f"{_W}.{m}.{c}" for m in ("human_error_deg", "effort_Nm") for c in ("SN", "SS")),
-            0.05,
-            below=False,
-        ),
-        "p > 0.05 (error, effort; SN, SS)",
+        "human_robot.sharp_robot_similar.SN",
+        "sharp robot: error and effort similar, SN",
+        PBound(tuple(f"{_W}.{m}.SN" for m in ("human_error_deg", "effort_Nm")), 0.05, below=False),
+        "p > 0.05 (error, effort; SN)",
         _F4A,
         HR_SHARP_SIMILAR,
-        reading="the human error and effort in SN and SS; " + _HOLM,
+        reading="the human error and effort in SN; " + _HOLM,
         by_design="HIC is SOIE's SN impedance: in SN the two controllers are one",
+    ),
+    Claim(
+        "human_robot.sharp_robot_similar.SS",
+        "sharp robot: error and effort similar, SS",
+        PBound(tuple(f"{_W}.{m}.SS" for m in ("human_error_deg", "effort_Nm")), 0.05, below=False),
+        "p > 0.05 (error, effort; SS)",
+        _F4A,
+        HR_SHARP_SIMILAR,
+        reading="the human error and effort in SS, where HIC (SOIE's SN impedance) differs "
+        "from SOIE's; " + _HOLM,
     ),
 )
 

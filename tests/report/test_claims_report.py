@@ -112,7 +112,10 @@ def test_the_fixture_shows_the_issue_cases() -> None:
     assert row["verdict"] == "not_testable" and "0.5" in row["note"]
     # Design, not finding.
     assert _row(rows, "robot_robot.effort_order")["verdict"] == "by_design"
-    assert _row(rows, "human_robot.sharp_robot_similar")["verdict"] == "by_design"
+    assert _row(rows, "human_robot.sharp_robot_similar.SN")["verdict"] == "by_design"
+    # SS is not the same controller twice: it is judged (a "similar" p claim with no margin
+    # is unresolved unless a p is at or below 0.05, then failed).
+    assert _row(rows, "human_robot.sharp_robot_similar.SS")["verdict"] in ("unresolved", "failed")
     # The time-domain human-human claims: one row each, reading-independent.
     dyad = [r for r in rows if r["experiment"] == "human_human_dyad"]
     assert len(dyad) == 5 and {r["reading"] for r in dyad} == {INDEPENDENT}
@@ -407,3 +410,43 @@ def test_reproduce_claims_part_shows_each_verdict(tmp_path, monkeypatch) -> None
             x for x in md.splitlines() if x.startswith(f"| {r['title']} [{r['reading']}] |")
         )
         assert word in line, (r["claim"], word, line)
+
+
+def test_stiffness_moves_pair_the_conditions_input_by_input() -> None:
+    # SN reads the noisy bias, SS the sharp one: the gap SN - SS moves with both, so its SE
+    # is the norm over the three fitted inputs, not the difference of one shared entry.
+    from soie.experiments.human_robot import robot_gains
+    from soie.report.claims_measures import stiffness_uncertainty
+    from soie.verdicts import paired_gap
+
+    spread = {"sharp_bias_deg": 0.05, "noisy_bias_deg": 0.05, "effort_weight": 0.1}
+    m = stiffness_uncertainty(robot_gains(), "paper", spread)
+    k = "human_robot.stiffness_Nm_per_rad"
+    sn, ss = m[f"{k}.SN:dirs"], m[f"{k}.SS:dirs"]
+    assert sn.shape == ss.shape == (3,)
+    assert sn[0] == 0.0 and sn[1] != 0.0  # SN: the noisy bias only
+    assert ss[1] == 0.0 and ss[0] != 0.0  # SS: the sharp bias only
+    measured = {f"{k}.SN": 30.0, f"{k}.SS": 24.0, f"{k}.SN:dirs": sn, f"{k}.SS:dirs": ss}
+    gap, se = paired_gap(measured, f"{k}.SN", f"{k}.SS", 1.0, False)
+    assert gap == pytest.approx(6.0)
+    assert se == pytest.approx(np.sqrt(sn[1] ** 2 + ss[0] ** 2 + (sn[2] - ss[2]) ** 2))
+
+
+def test_a_map_effect_read_at_a_search_bound_is_unresolved() -> None:
+    # With twice the default motor noise part of the map sits at lambda_max (the doubled
+    # robustness variant): the effects read those cells, so they are bounds, not values.
+    from soie import paper
+    from soie.claims import evaluate
+    from soie.readings import DEFAULT_MOTOR_STD_NM
+    from soie.report.claims_measures import map_values
+
+    spread = {"effort_weight": 0.05}
+    _, ok = map_values("paper", DEFAULT_MOTOR_STD_NM, spread)
+    assert ok["map.own_effect_Nm_per_rad:at_bound"] == 0.0
+    claim = paper.CLAIMS["map.stiffness_falls_with_own_noise"]
+    assert evaluate(claim, ok).verdict == "held"
+    imap, bounded = map_values("paper", 2 * DEFAULT_MOTOR_STD_NM, spread)
+    assert np.any(imap.at_bound)
+    assert bounded["map.own_effect_Nm_per_rad:at_bound"] == 1.0
+    v = evaluate(claim, bounded)
+    assert v.verdict == "unresolved" and "bound" in v.note

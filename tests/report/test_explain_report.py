@@ -150,3 +150,19 @@ def test_out_that_is_a_file_is_refused(tmp_path: Path, capsys: pytest.CaptureFix
     f.write_text("")
     assert main(["explain", "--out", str(f), "--reading", "paper", "--quick"]) == 2
     assert "not a folder" in capsys.readouterr().err
+
+
+def test_the_fit_targets_are_judged_not_left_unresolved() -> None:
+    from soie.experiments.explain_model import stiffness
+    from soie.report.explain_heldout import in_sample
+
+    # Table I under paper: SN 30.79 against the printed 40.93 fails beyond its SE, as in
+    # the claims run; the printed values themselves, as a fitted set with SE 0, hold.
+    k = dict(zip(("SN", "SS", "NS", "NN"), stiffness(None, "paper").tolist(), strict=True))
+    rows = {r["claim"]: r for r in in_sample(k, table_i="paper", quick=True)}
+    assert rows["human_robot.stiffness.SN"]["verdict"] == "failed"
+    assert rows["human_robot.stiffness.SN"]["contrast_se"] is not None
+    printed = {"SN": 40.93, "SS": 29.12, "NS": 8.74, "NN": 11.20}
+    rows = {r["claim"]: r for r in in_sample(printed)}
+    assert rows["human_robot.stiffness.SN"]["verdict"] == "held"
+    assert rows["human_robot.stiffness_order"]["verdict"] == "held"

@@ -51,6 +51,7 @@ __all__ = [
     "part_measures",
     "robot_robot_values",
     "solver_resolution",
+    "stiffness_uncertainty",
     "wilcoxon_floor",
 ]
 
@@ -431,6 +432,11 @@ def map_values(
     for k, v in dirs.items():
         out[f"map.{k}:dirs"] = np.asarray(v)
         out[f"map.{k}:resolution"] = solver_resolution(model.cost)
+    # An effect that reads a lambda* on a search bound (a map flat at lambda_max, as with the
+    # doubled motor noise) is a bound, not a value: its claims are unresolved and say so.
+    at = np.asarray(imap.at_bound, dtype=bool)
+    out["map.own_effect_Nm_per_rad:at_bound"] = float(at[-1, :].any() or at[0, :].any())
+    out["map.partner_effect_Nm_per_rad:at_bound"] = float(at[:, -1].any() or at[:, 0].any())
     return imap, out
 
 
@@ -520,12 +526,29 @@ def human_robot_values(result: Any, reading: str, spread: Mapping[str, float]) -
     for measure, per in result.summary["wilcoxon"].items():
         for cond in per:
             out[f"human_robot.wilcoxon.{measure}.{cond}:floor"] = wilcoxon_floor(n, len(per))
-    out.update(_stiffness_uncertainty(result.gains, reading, spread))
+    out.update(stiffness_uncertainty(result.gains, reading, spread))
     return out
 
 
-def _stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
-    """SE (fitted inputs moved), resolution and flags of the SOIE stiffness per condition."""
+def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
+    """SE (fitted inputs moved), resolution and flags of the SOIE stiffness per condition.
+
+    Parameters
+    ----------
+    gains : pandas.DataFrame
+        :func:`soie.experiments.human_robot.robot_gains` of the run.
+    reading : str
+        The model reading.
+    spread : mapping
+        :func:`fit_spread`.
+
+    Returns
+    -------
+    dict
+        Per condition ``human_robot.stiffness_Nm_per_rad.<c>:dirs`` (shape (3,), Nm/rad:
+        one entry per input of ``FITTED``, 0 for the bias the condition does not read),
+        ``:resolution``, ``:at_bound``, ``:degenerate``, and ``human_robot.partner_lambda.<c>``.
+    """
     from soie.experiments.human_partner import partner_fixed_point
     from soie.optimize import optimal_impedance
     from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
@@ -557,7 +580,12 @@ def _stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]
         base = {"mu": mu, "effort_weight": params.cost.effort_weight}
         sp = {"mu": spread[which], "effort_weight": spread["effort_weight"]}
         key = f"human_robot.stiffness_Nm_per_rad.{cond}"
-        out[f"{key}:dirs"] = np.asarray(input_moves(stiffness, base, sp)["k"])
+        move_mu, move_r = input_moves(stiffness, base, sp)["k"]
+        # One entry per fitted input of Table I (FITTED), so that two conditions are paired
+        # input by input: a condition reads one of the two biases, 0 for the other.
+        out[f"{key}:dirs"] = np.array(
+            [move_mu if name == which else 0.0 for name in FITTED[:2]] + [move_r]
+        )
         out[f"{key}:resolution"] = res
         out[f"{key}:at_bound"] = float(bool(row["at_bound"]))
         out[f"{key}:degenerate"] = float(bool(row.get("degenerate", False)))

@@ -146,7 +146,11 @@ def explain_reading(
         "choice": choice,
         "fit": fit.to_dict(),
         "in_sample": {
-            "table_i": in_sample(dict(zip(CONDITIONS, fit.model_table_i.tolist(), strict=True))),
+            "table_i": in_sample(
+                dict(zip(CONDITIONS, fit.model_table_i.tolist(), strict=True)),
+                table_i=name,
+                quick=quick,
+            ),
             "fitted": in_sample(model),
         },
         "impossibility": impossibility,

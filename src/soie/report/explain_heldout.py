@@ -239,22 +239,54 @@ def _row(c: Any, part: str, t: dict[str, Any] | None, f: dict[str, Any] | None) 
     }
 
 
-def in_sample(stiffness_Nm_per_rad: Mapping[str, float]) -> list[dict[str, Any]]:
+def in_sample(
+    stiffness_Nm_per_rad: Mapping[str, float],
+    *,
+    table_i: str | None = None,
+    quick: bool = False,
+) -> list[dict[str, Any]]:
     """The Fig. 4A claims (the fit's targets) judged on a model's four stiffnesses.
+
+    Each stiffness is a deterministic output of its settings. At Table I (``table_i`` names
+    the reading) it carries the claims run's uncertainty: Table I's fitted inputs moved by
+    soie's swarm spread (:func:`~soie.report.claims_measures.stiffness_uncertainty`). At a
+    fitted set the settings are the fit's own, so its SE is 0 and only the search's
+    resolution (:func:`~soie.report.claims_measures.solver_resolution`) limits it.
 
     Parameters
     ----------
     stiffness_Nm_per_rad : mapping of str to float
         Stiffness by condition (SN, SS, NS, NN), Nm/rad.
+    table_i : str, optional
+        The reading, when these are Table I's stiffnesses.
+    quick : bool
+        The quick swarm for the spread (with ``table_i``).
 
     Returns
     -------
     list of dict
         ``claim``, ``title``, ``paper`` and the verdict (:func:`verdict_of`).
     """
+    from soie.params import paper_defaults
+    from soie.report.claims_measures import solver_resolution, stiffness_uncertainty
+
     claims = [paper.CLAIMS[k] for k in IN_SAMPLE_CLAIMS]
     summary = {"stiffness_Nm_per_rad": dict(stiffness_Nm_per_rad)}
+    key = "human_robot.stiffness_Nm_per_rad"
+    measured: dict[str, Any]
+    if table_i is not None:
+        from soie.experiments.human_robot import robot_gains
+        from soie.experiments.human_robot_sim import HumanRobotSettings
+
+        gains = robot_gains(HumanRobotSettings(reading=table_i))
+        measured = stiffness_uncertainty(gains, table_i, fit_spread(0, quick))
+    else:
+        res = solver_resolution(paper_defaults().cost)
+        measured = {}
+        for c in stiffness_Nm_per_rad:
+            measured[f"{key}.{c}:se"] = 0.0
+            measured[f"{key}.{c}:resolution"] = res
     return [
         {"claim": c.key, "title": c.title, "paper": c.paper, **verdict_of(v)}
-        for c, v in part_verdicts("human_robot", summary, claims)
+        for c, v in part_verdicts("human_robot", summary, claims, measured=measured)
     ]
