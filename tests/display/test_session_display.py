@@ -85,8 +85,14 @@ def test_end_to_end_three_trials_with_the_screen(xvfb: str, tmp_path: Path) -> N
         "n_dots",
         "dot_angles_deg",
         "dropped",
+        "shown_trial",
     ]
     assert len(frames) == trials["display_frames"].sum() and frames["frame"].is_unique
+    # No flip is lost between trials: from the first stored flip to the last, every frame
+    # number once (the score screen drawn while a trial is stored goes with the next one).
+    numbers = np.sort(frames["frame"].to_numpy())
+    assert np.all(np.diff(numbers) == 1)
+    assert set(frames["shown_trial"]) <= {-1, 0, 1, 2}
     assert (trials["display_dropped"] == frames.groupby("trial_index")["dropped"].sum()).all()
     assert len(pd.read_parquet(out / "emg.parquet")) == 0  # no EMG in this session
 

@@ -75,6 +75,7 @@ FRAME_COLUMNS: tuple[str, ...] = (
     "n_dots",
     "dot_angles_deg",
     "dropped",
+    "shown_trial",
     "state_stamp_s",
 )
 
@@ -135,6 +136,8 @@ def frames_frame(records: np.ndarray) -> pd.DataFrame:
                 for row, k in zip(records["dot_angles_deg"], n_dots, strict=True)
             ],
             "dropped": records["dropped"].astype(bool),
+            # the trial the session was in when the flip was drawn (-1: the calibration)
+            "shown_trial": records["trial"].astype(np.int64),
             "state_stamp_s": records["state_stamp_s"],
         }
     )

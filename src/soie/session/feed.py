@@ -323,7 +323,11 @@ class SessionFeed:
             self._proc.wait(5.0)
 
     def frames_since(self, trial: int) -> pd.DataFrame | None:
-        """The flips recorded since the last call that showed ``trial`` (None: no screen).
+        """Every flip recorded since the last call, stored with ``trial`` (None: no screen).
+
+        No flip is left out: the flips drawn after the previous trial was stored (its score
+        screen while the store wrote it, the calibration before the first trial) come with
+        this one, each with the trial it was drawn in as ``shown_trial``.
 
         Parameters
         ----------
@@ -338,7 +342,7 @@ class SessionFeed:
         if self._spool is None:
             return None
         recs, self._spool_at = read_frames(self._spool, self._spool_at)
-        return frames_frame(recs[recs["trial"] == int(trial)])
+        return frames_frame(recs)
 
     def flips(self) -> np.ndarray:
         """Every flip recorded by the screen so far (:data:`soie.data.frames.FRAME_DTYPE`)."""
