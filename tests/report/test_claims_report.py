@@ -450,3 +450,35 @@ def test_a_map_effect_read_at_a_search_bound_is_unresolved() -> None:
     assert bounded["map.own_effect_Nm_per_rad:at_bound"] == 1.0
     v = evaluate(claim, bounded)
     assert v.verdict == "unresolved" and "bound" in v.note
+
+
+def test_every_committed_verdict_is_what_todays_evaluator_gives_on_the_committed_values() -> None:
+    # docs/claims_measured.json is the measured dict of the run that wrote docs/claims.csv
+    # (its measured.json): judging it again with today's rules must give every committed
+    # verdict and robustness, so a change of a rule cannot leave the table stale.
+    import math
+
+    from soie.claims import evaluate_cases
+    from soie.report.claims import INDEPENDENT_PARTS, UNMODELLED
+
+    raw = json.loads((ROOT / "docs" / "claims_measured.json").read_text())
+
+    def back(v):  # JSON's null is NaN; lists are units or moves
+        if v is None:
+            return math.nan
+        if isinstance(v, list):
+            return np.asarray([math.nan if x is None else x for x in v], dtype=float)
+        return v
+
+    cases = {
+        tuple(k.partition("/")[::2]): {kk: back(vv) for kk, vv in d.items()} for k, d in raw.items()
+    }
+    rows = evaluate_cases(
+        paper.CLAIMS.values(), cases, unmodelled=UNMODELLED, independent=INDEPENDENT_PARTS
+    )
+    table = read_claims(COMMITTED)
+    committed = {(r["claim"], r["reading"]): r for r in table.to_dict(orient="records")}
+    assert len(rows) == len(committed)
+    for r in rows:
+        c = committed[(r["claim"], r["reading"])]
+        assert (r["verdict"], str(r["robust"])) == (c["verdict"], str(c["robust"])), r["claim"]
