@@ -469,6 +469,7 @@ def human_human_values(
     """
     from soie.experiments.human_data import noise_pattern
     from soie.experiments.human_model import HumanHyper, predict_human_human
+    from soie.params import CostParams
 
     out: dict[str, Any] = dict(flatten(summary, "human_human"))
     h = model.pop("hyper", None) or HumanHyper()
@@ -485,6 +486,15 @@ def human_human_values(
 
     for k, v in input_moves(effects, base, spread).items():
         out[f"human_human.{k}:dirs"] = np.asarray(v)
+    # A cocontraction is lambda* (180/pi) / kappa: it resolves no finer than the search's
+    # final grid step (as a stiffness, solver_resolution) over kappa. The error effects
+    # have no such linear map to lambda* and keep their moves only.
+    from soie.sim.human import WristParams
+
+    wrist = model.get("wrist") or WristParams()
+    step = solver_resolution(model.get("cost") or CostParams()) / wrist.stiffness_gain_per_rad
+    for name in ("own_noise_effect", "partner_noise_effect"):
+        out[f"human_human.pattern.{name}:resolution"] = step
     return out
 
 
