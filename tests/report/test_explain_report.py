@@ -166,3 +166,20 @@ def test_the_fit_targets_are_judged_not_left_unresolved() -> None:
     rows = {r["claim"]: r for r in in_sample(printed)}
     assert rows["human_robot.stiffness.SN"]["verdict"] == "held"
     assert rows["human_robot.stiffness_order"]["verdict"] == "held"
+
+
+def test_the_docs_table_i_column_is_todays_model() -> None:
+    # docs/explain.md quotes each reading's Table I stiffness: it must be what the model
+    # gives today (to the two decimals printed), or the page is stale.
+    import re
+    from pathlib import Path
+
+    from soie.experiments.explain_model import stiffness
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "explain.md").read_text()
+    for reading in ("paper", "plant", "dyad"):
+        section = text.split(f"### Reading `{reading}`")[1].split("\n### ")[0]
+        for cond, want in zip(("SN", "SS", "NS", "NN"), stiffness(None, reading), strict=True):
+            m = re.search(rf"^\| {cond} \| [\d.]+ \| ([\d.]+) \|", section, re.M)
+            assert m, (reading, cond)
+            assert float(m.group(1)) == pytest.approx(want, abs=0.006), (reading, cond)
