@@ -39,3 +39,22 @@ def test_every_linked_file_exists() -> None:
     for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", README):
         if not target.startswith("http"):
             assert (ROOT / target).exists(), target
+
+
+def test_the_benchmark_lines_are_generated_from_the_committed_results() -> None:
+    import json
+
+    from soie.report.readme import BENCH_BEGIN, BENCH_END, bench_section
+
+    i, j = README.index(BENCH_BEGIN), README.index(BENCH_END)
+    results = json.loads((ROOT / "docs" / "bench.json").read_text(encoding="utf-8"))
+    assert README[i + len(BENCH_BEGIN) : j].strip("\n") + "\n" == bench_section(results), (
+        "run: python -c \"from soie.report.readme import update_bench; "
+        "update_bench('README.md', 'docs/bench.json')\""
+    )
+    assert "| the paper's 8 x 8 map (`map8x8_exact_s`) |" in README
+
+
+def test_no_placeholder_is_left() -> None:
+    assert not re.search(r"\b[A-Z]{3,}_[A-Z]{3,}\b", README.replace("BSD-3-Clause", ""))
+    assert "TODO" not in README and "XXX" not in README

@@ -26,12 +26,16 @@ from soie.claims import INDEPENDENT, VERDICTS, summarise, verdict_mark, verdict_
 
 __all__ = [
     "BEGIN",
+    "BENCH_BEGIN",
+    "BENCH_END",
     "END",
     "KEY_CLAIMS",
+    "bench_section",
     "read_claims",
     "readme_section",
     "readme_summary",
     "section_of",
+    "update_bench",
     "update_readme",
 ]
 
@@ -40,6 +44,26 @@ BEGIN = "<!-- claims:begin (generated from a claims table by `soie claims --read
 #: The line after it.
 END = "<!-- claims:end -->"
 
+#: The lines around the README's benchmark figures (:func:`update_bench`).
+BENCH_BEGIN = "<!-- bench:begin (generated from docs/bench.json by soie.report.readme) -->"
+#: The line after them.
+BENCH_END = "<!-- bench:end -->"
+#: The headline figures, ``(suite, key, label, unit scale, unit)``.
+_BENCH = (
+    (
+        "core",
+        "optimize_exact_s",
+        "lambda* for one condition (exact, 101-point grid + zoom)",
+        1e3,
+        "ms",
+    ),
+    ("core", "optimize_over_floor", "... over one batched 101-point cost by doubling", 1.0, "x"),
+    ("core", "map8x8_exact_s", "the paper's 8 x 8 map", 1e3, "ms"),
+    ("sim", "robot_robot_192_s", "the robot-robot experiment, 192 trials at 1 kHz", 1.0, "s"),
+    ("sim", "human_robot_12_s", "the human-robot experiment, 12 sensing participants", 1.0, "s"),
+    ("sim", "human_human_dyad_s", "human-human in the time domain, 22 pairs", 1.0, "s"),
+    ("sim", "controller_update_us", "one controller update", 1.0, "us"),
+)
 #: The five claims the README shows beside the counts: the paper's main results, one or two
 #: per experiment (Fig. 2A's two effects, Fig. 2's error, Fig. 4A's ordering, Fig. 4's human
 #: cost). Chosen by what the paper's abstract states, not by their verdicts.
@@ -365,6 +389,65 @@ def readme_summary(
         *_part_table(key.drop(columns="_order")),
     ]
     return "\n".join(lines) + "\n"
+
+
+def bench_section(results: Mapping[str, Any]) -> str:
+    """The README's benchmark lines from one session's ``soie bench --json`` results.
+
+    Parameters
+    ----------
+    results : mapping
+        ``{"machine": str, "core": {...}, "sim": {...}}``: the JSON of
+        ``soie bench --suite core --json`` and ``--suite sim --json``, run one after the
+        other, and the machine they ran on.
+
+    Returns
+    -------
+    str
+        Markdown, ending in a newline.
+    """
+    lines = [
+        f"Medians of one `soie bench --suite core` and `--suite sim` run on {results['machine']}"
+        " (`docs/bench.json`; the machine is shared, so compare ratios within a run):",
+        "",
+        "| figure | measured |",
+        "|---|---|",
+    ]
+    for suite, key, label, scale, unit in _BENCH:
+        v = results.get(suite, {}).get(key)
+        if v is None:
+            continue
+        lines.append(f"| {label} (`{key}`) | {float(v) * scale:.3g} {unit} |")
+    return "\n".join(lines) + "\n"
+
+
+def update_bench(readme: str | Path, results: str | Path) -> bool:
+    """Rewrite the README's benchmark lines (between :data:`BENCH_BEGIN` and
+    :data:`BENCH_END`) from a results file (:func:`bench_section`).
+
+    Parameters
+    ----------
+    readme : str or pathlib.Path
+        The README.
+    results : str or pathlib.Path
+        ``docs/bench.json``.
+
+    Returns
+    -------
+    bool
+        Whether the file changed.
+    """
+    p = Path(readme)
+    text = p.read_text(encoding="utf-8")
+    i, j = text.find(BENCH_BEGIN), text.find(BENCH_END)
+    if i < 0 or j < i:
+        raise InputError(f"the README has no benchmark section: add {BENCH_BEGIN} and {BENCH_END}")
+    body = bench_section(json.loads(Path(results).read_text(encoding="utf-8")))
+    new = text[: i + len(BENCH_BEGIN)] + "\n" + body + text[j:]
+    if new == text:
+        return False
+    atomic_write_text(p, new)
+    return True
 
 
 def section_of(text: str) -> str:
