@@ -123,12 +123,17 @@ def _img(path: Path) -> str:
     return f'<figure><img alt="{name}" src="{_src(path)}"><figcaption>{name}</figcaption></figure>'
 
 
+#: How the summary names a reading key (the claims' reading-independent rows are "any").
+_READING_NAMES = {"any": "reading-independent"}
+
+
 def _summary(summary: Summary, sections: Sequence[ReportSection]) -> list[str]:
     """The first screen: verdicts, contents and the claims matrix, then the thumbnails."""
     left = ["<div class='verdicts'><h2>The paper's claims, per reading</h2>"]
     if summary.verdicts:
         left += [
-            f"<p><b>{html.escape(r)}</b>: {html.escape(t)}</p>" for r, t in summary.verdicts.items()
+            f"<p><b>{html.escape(_READING_NAMES.get(r, r))}</b>: {html.escape(t)}</p>"
+            for r, t in summary.verdicts.items()
         ]
     else:
         left.append("<p>The claims part did not run: no verdicts to count.</p>")
