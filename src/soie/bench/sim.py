@@ -29,6 +29,12 @@ Keys of :func:`bench_sim` and their targets:
   :func:`soie.experiments.human_human_dyad.simulate_human_human`, seed 0), s; target <= 8.
   ``human_human_closed_s`` times ``run_human_human`` without the dyad (prediction and swarm
   fit) in the same run.
+- ``reproduce_full_s`` and ``reproduce_quick_s``: wall time of the whole main job,
+  :func:`soie.report.reproduce.reproduce` (``soie reproduce``, seed 0, every part, files
+  written to a temporary folder, no progress bars), and of it with ``quick``, each in a
+  fresh process (imports included, nothing cached from an earlier run); targets <= 60 and
+  <= 20 on a 2-core machine. These two are the suite's longest keys (minutes together):
+  ``bench_sim(reproduce_too=False)`` leaves them out.
 - ``floor_s``: the core's in-run reference (:func:`soie.bench.core.floor_timings`), s, so
   that the times above can be read against the machine's speed in the same run.
 """
@@ -40,7 +46,15 @@ import statistics
 import time
 from typing import Any
 
-__all__ = ["TARGETS", "bench_humans", "bench_sim", "bench_validate", "validate_child"]
+__all__ = [
+    "TARGETS",
+    "bench_humans",
+    "bench_reproduce",
+    "bench_sim",
+    "bench_validate",
+    "reproduce_child",
+    "validate_child",
+]
 
 #: The targets of each benchmark key (upper bounds).
 TARGETS: dict[str, float] = {
@@ -52,6 +66,8 @@ TARGETS: dict[str, float] = {
     "validate_8x8_peak_MiB": 2048.0,
     "human_robot_12_s": 10.0,
     "human_human_dyad_s": 8.0,
+    "reproduce_full_s": 60.0,
+    "reproduce_quick_s": 20.0,
 }
 
 
@@ -99,6 +115,60 @@ def bench_validate(paths: int = 100) -> dict[str, float]:
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
         wall, peak = pool.submit(validate_child, paths).result()
     return {"validate_8x8_s": wall, "validate_8x8_peak_MiB": peak}
+
+
+def reproduce_child(quick: bool, parts: tuple[str, ...] | None = None) -> float:
+    """Run ``soie reproduce`` once into a temporary folder; its wall time, s.
+
+    Meant to run in a fresh process (:func:`bench_reproduce`), so that nothing computed
+    by an earlier run in the same interpreter (a cached fit, a compiled loop) is reused.
+
+    Parameters
+    ----------
+    quick : bool
+        ``--quick``.
+    parts : tuple of str, optional
+        A subset of the parts (all by default, as the keys mean).
+
+    Returns
+    -------
+    float
+        Seconds from the call to the written report, imports of the parts included.
+    """
+    import tempfile
+
+    from soie.report.reproduce import reproduce
+
+    with tempfile.TemporaryDirectory(prefix="soie-bench-reproduce-") as out:
+        t = time.perf_counter()
+        reproduce(out, quick=quick, seed=0, parts=parts, progress=False)
+        return time.perf_counter() - t
+
+
+def _spawned_reproduce(quick: bool) -> float:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+        return float(pool.submit(reproduce_child, quick).result())
+
+
+def bench_reproduce(run: Any = None) -> dict[str, float]:
+    """``reproduce_full_s`` and ``reproduce_quick_s``, each from one run in a fresh process.
+
+    Parameters
+    ----------
+    run : callable, optional
+        ``run(quick) -> seconds``; by default :func:`reproduce_child` in a spawned process.
+
+    Returns
+    -------
+    dict
+        ``reproduce_full_s`` and ``reproduce_quick_s`` (s).
+    """
+    timer = _spawned_reproduce if run is None else run
+    return {"reproduce_full_s": float(timer(False)), "reproduce_quick_s": float(timer(True))}
 
 
 def bench_humans() -> dict[str, float]:
@@ -164,6 +234,7 @@ def bench_sim(
     update_calls: int = 100_000,
     rt_seconds: float = 5.0,
     humans_too: bool = True,
+    reproduce_too: bool = True,
 ) -> dict[str, Any]:
     """Run the simulation benchmarks.
 
@@ -177,6 +248,9 @@ def bench_sim(
         Length of the wall-clock run, s (the key names say 5 s, the default).
     humans_too : bool
         Also time the human experiments (:func:`bench_humans`, about two minutes).
+    reproduce_too : bool
+        Also time the main job, full and quick (:func:`bench_reproduce`: the longest keys,
+        minutes together).
 
     Returns
     -------
@@ -196,6 +270,7 @@ def bench_sim(
     validate = bench_validate()
     rt = run_rt(device="sim", seconds=rt_seconds, realtime=True).to_dict()
     humans = bench_humans() if humans_too else {}
+    main_job = bench_reproduce() if reproduce_too else {}
     from soie.bench.core import floor_timings
 
     floor, _ = floor_timings()
@@ -209,6 +284,7 @@ def bench_sim(
         "rt_realtime": rt["realtime"],
         **validate,
         **humans,
+        **main_job,
         "rt": rt,
         "targets": dict(TARGETS),
     }

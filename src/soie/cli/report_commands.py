@@ -49,6 +49,12 @@ def register(sub: Any) -> None:
         help=f"model reading of the parts: {', '.join(READINGS)} (default paper)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="compute every experiment afresh in each part (by default the claims part "
+        "reuses, in memory, the experiments the other parts ran with the same settings)",
+    )
     p.set_defaults(handler=_reproduce)
 
 
@@ -62,6 +68,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         parts=None if args.parts is None else tuple(args.parts),
         progress=not args.no_progress,
         reading=args.reading,
+        no_cache=args.no_cache,
     )
     print(f"wrote {r.report} ({r.summary['seconds']['total']:.1f} s)")
     return 0

@@ -23,7 +23,8 @@ and of the map's model at half / double its default; 0 is the documented degener
 not a plausible alternative), ``markov`` (the sensing humans read tau/k as a Gauss-Markov
 disturbance, not white). Every result is computed once per run and shared where the part
 does not depend on the reading or the variant (a memo keyed by part, reading, the choices
-the part reads, seed and ``quick``).
+the part reads, seed and ``quick``: a :class:`~soie.report.store.ResultStore`, which
+``soie reproduce`` shares with its other parts).
 
 A reading that does not model an experiment (:data:`UNMODELLED`: the human-human
 prediction is a one-agent model, so it has no ``dyad`` reading) gives its claims a row
@@ -35,7 +36,6 @@ paths. :func:`part_verdicts` judges the claims of one part on one summary, which
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,6 +60,7 @@ from soie.report.claims_measures import (
     part_measures,
     robot_robot_values,
 )
+from soie.report.store import ResultStore
 
 __all__ = [
     "COLUMNS",
@@ -221,20 +222,23 @@ def part_verdicts(
 
 
 class _Run:
-    """One measurement: every result computed once, by what it depends on."""
+    """One measurement: every value computed once, by what it depends on, and every
+    experiment taken from (or put into) the run's :class:`~soie.report.store.ResultStore`."""
 
-    def __init__(self, seed: int, quick: bool, say: Callable[[str], None]) -> None:
-        self.seed, self.quick, self.say = seed, quick, say
-        self.memo: dict[tuple[Any, ...], Any] = {}
+    def __init__(self, store: ResultStore, say: Callable[[str], None]) -> None:
+        self.store, self.say = store, say
+        self.seed, self.quick = store.seed, store.quick
         self.seconds: dict[str, float] = {}
 
     def once(self, key: tuple[Any, ...], label: str, fn: Callable[[], Any]) -> Any:
-        if key not in self.memo:
-            self.say(label)
-            t0 = time.perf_counter()
-            self.memo[key] = fn()
-            self.seconds[label] = time.perf_counter() - t0
-        return self.memo[key]
+        key = ("claims values", *key)
+        if key in self.store:
+            return self.store.once(key, label, fn)
+        self.say(label)
+        t0 = time.perf_counter()
+        value = self.store.once(key, label, fn)
+        self.seconds[label] = time.perf_counter() - t0
+        return value
 
     def spread(self) -> dict[str, float]:
         return dict(self.once(("spread",), "fit spread", lambda: fit_spread(self.seed, self.quick)))
@@ -250,20 +254,11 @@ class _Run:
         )
 
     def robot_robot(self, reading: str, c: _Choice) -> dict[str, Any]:
-        from soie.experiments.robot_robot import run_robot_robot
         from soie.readings import DEFAULT_MOTOR_STD_NM
 
-        imap, _ = self.map(reading, c.motor)
-
         def run() -> dict[str, Any]:
-            rr = run_robot_robot(
-                seed=self.seed,
-                quick=self.quick,
-                reading=reading,
-                hand=c.hand,
-                impedance_map=imap,
-                motor_std_Nm=DEFAULT_MOTOR_STD_NM * c.motor,
-            )
+            std = DEFAULT_MOTOR_STD_NM * c.motor
+            rr = self.store.robot_robot(reading, hand=c.hand, motor_std_Nm=std)
             return robot_robot_values(rr)
 
         hand = "hand" if c.hand else "no hand"
@@ -271,32 +266,25 @@ class _Run:
         return dict(self.once(("robot_robot", reading, c.hand, c.motor), label, run))
 
     def human_human(self, reading: str) -> dict[str, Any]:
-        from soie.experiments.human_human import run_human_human
-
         def run() -> dict[str, Any]:
-            r = run_human_human(seed=self.seed, quick=self.quick, reading=reading, dyad=False)
+            r = self.store.human_human(reading)
             return human_human_values(reading, r.summary, self.spread())
 
         return dict(self.once(("human_human", reading), f"human_human {reading}", run))
 
     def dyad(self, haptic: Literal["white", "markov"]) -> dict[str, float]:
-        from soie.experiments.human_human import dyad_settings, predict_human_human
-        from soie.experiments.human_human_dyad import dyad_summary, simulate_human_human
+        from soie.experiments.human_human import predict_human_human
+        from soie.experiments.human_human_dyad import dyad_summary
 
         def run() -> dict[str, float]:
-            settings = dataclasses.replace(dyad_settings(self.quick), haptic=haptic)
-            d = simulate_human_human(seed=self.seed, settings=settings)
+            d = self.store.dyad(haptic)
             return flatten(dyad_part(dyad_summary(d, predict_human_human())), "human_human_dyad")
 
         return dict(self.once(("dyad", haptic), f"human_human_dyad {haptic}", run))
 
     def human_robot(self, reading: str, haptic: Literal["white", "markov"]) -> dict[str, Any]:
-        from soie.experiments.human_robot import run_human_robot
-        from soie.experiments.human_robot_sim import HumanRobotSettings
-
         def run() -> dict[str, Any]:
-            settings = HumanRobotSettings(reading=reading, haptic=haptic)
-            r = run_human_robot(seed=self.seed, quick=self.quick, settings=settings)
+            r = self.store.human_robot(reading, haptic)
             return human_robot_values(r, reading, self.spread())
 
         key = ("human_robot", reading, haptic)
@@ -325,6 +313,7 @@ def measure(
     seed: int = 0,
     variants: Sequence[str] = tuple(VARIANTS),
     progress: Callable[[str], None] | None = None,
+    store: ResultStore | None = None,
 ) -> tuple[dict[tuple[str, str], dict[str, Any]], dict[str, float]]:
     """Run every experiment for every reading and variant, each result once.
 
@@ -341,6 +330,10 @@ def measure(
         Robustness variants, a subset of :data:`VARIANTS` (none: the defaults only).
     progress : callable, optional
         Called with a short label before each computed step.
+    store : ResultStore, optional
+        The run's experiments (made with the same ``seed`` and ``quick``): an experiment
+        already in it is reused, and each one computed here is put into it. A new store
+        by default.
 
     Returns
     -------
@@ -349,7 +342,7 @@ def measure(
         ``""``; the time-domain human-human values are under (:data:`~soie.claims.INDEPENDENT`,
         variant).
     seconds : dict
-        Wall time of each computed step, s.
+        Wall time of each step computed here (not of those reused from ``store``), s.
     """
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
@@ -360,7 +353,14 @@ def measure(
         raise InputError(
             f"unknown reading(s) {', '.join(unknown) or '(none)'}: choose from {', '.join(known)}"
         )
-    run = _Run(seed, quick, progress or (lambda _label: None))
+    if store is None:
+        store = ResultStore(seed, quick)
+    elif (store.seed, store.quick) != (int(seed), bool(quick)):
+        raise InputError(
+            f"the store holds the experiments of seed {store.seed}, quick {store.quick}, "
+            f"not of seed {seed}, quick {quick}"
+        )
+    run = _Run(store, progress or (lambda _label: None))
     cases: dict[tuple[str, str], dict[str, Any]] = {}
     for reading in reading_names:
         cases[(reading, "")] = run.case(reading, "")
@@ -478,6 +478,7 @@ def run_claims(
     variants: Sequence[str] = tuple(VARIANTS),
     claims: Iterable[Claim] | None = None,
     progress: Callable[[str], None] | None = None,
+    store: ResultStore | None = None,
 ) -> ClaimsResult:
     """Measure, then judge every claim per reading, under the defaults and every variant.
 
@@ -495,6 +496,9 @@ def run_claims(
         Default: every claim of :data:`soie.paper.CLAIMS`.
     progress : callable, optional
         Called with a label before each computed step.
+    store : ResultStore, optional
+        The run's experiments, shared with the caller (``soie reproduce`` passes the one
+        its parts filled): see :func:`measure`.
 
     Returns
     -------
@@ -505,7 +509,12 @@ def run_claims(
     names = tuple(readings() if reading_names is None else reading_names)
     t0 = time.perf_counter()
     cases, seconds = measure(
-        names, quick=quick, seed=int(seed), variants=tuple(variants), progress=progress
+        names,
+        quick=quick,
+        seed=int(seed),
+        variants=tuple(variants),
+        progress=progress,
+        store=store,
     )
     chosen = list(paper.CLAIMS.values()) if claims is None else claims
     rows = evaluate_cases(chosen, cases, unmodelled=UNMODELLED, independent=INDEPENDENT_PARTS)

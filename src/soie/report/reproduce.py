@@ -24,6 +24,7 @@ from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, atomic_write_text
 from soie.report.html import Comparison, ReportSection, render_report
+from soie.report.store import ResultStore
 
 __all__ = ["PAPER", "ReproduceResult", "reproduce"]
 
@@ -68,6 +69,8 @@ class _Run:
     seed: int
     quick: bool
     reading: str
+    #: The experiments of the run (the same store for every part unless ``no_cache``).
+    store: ResultStore
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,10 +147,9 @@ def _flat(params: Any) -> dict[str, Any]:
 
 def _part_robot_robot(out: Path, run: _Run) -> _Part:
     seed, quick, reading = run.seed, run.quick, run.reading
-    from soie.experiments.robot_robot import run_robot_robot
     from soie.figures.fig2_robot_robot import figures
 
-    r = run_robot_robot(seed=seed, quick=quick, reading=reading)
+    r = run.store.robot_robot(reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
     rows = _verdicts("robot_robot", s, reading, r, quick)
@@ -174,12 +176,11 @@ def _figures(paths: dict[str, Path]) -> list[Path]:
 
 def _part_human_human(out: Path, run: _Run) -> _Part:
     seed, quick, reading = run.seed, run.quick, run.reading
-    from soie.experiments.human_human import run_human_human
     from soie.figures.fig3_human_human import result_figure
     from soie.report.claims import UNMODELLED
 
     modelled = (reading, "human_human") not in UNMODELLED
-    r = run_human_human(seed=seed, quick=quick, reading=reading if modelled else "paper")
+    r = run.store.human_human_with_dyad(reading if modelled else "paper")
     paths = r.save(out, figure=result_figure(r))
     s = r.summary
     pat = s["pattern"]
@@ -225,12 +226,9 @@ def _part_human_human(out: Path, run: _Run) -> _Part:
 
 def _part_human_robot(out: Path, run: _Run) -> _Part:
     seed, quick, reading = run.seed, run.quick, run.reading
-    from soie.experiments.human_robot import run_human_robot
-    from soie.experiments.human_robot_sim import HumanRobotSettings
     from soie.figures.fig4_human_robot import figures
 
-    settings = HumanRobotSettings(reading=reading)
-    r = run_human_robot(seed=seed, quick=quick, settings=settings)
+    r = run.store.human_robot(reading)
     paths = r.save(out, figures=figures(r))
     s = r.summary
     rows = _verdicts("human_robot", s, reading, r, quick)
@@ -325,7 +323,7 @@ def _part_claims(out: Path, run: _Run) -> _Part:
 
     # --quick judges the defaults only: the robustness variants double the run.
     variants = () if run.quick else tuple(VARIANTS)
-    r = run_claims(quick=run.quick, seed=run.seed, variants=variants)
+    r = run_claims(quick=run.quick, seed=run.seed, variants=variants, store=run.store)
     paths = r.save(out, figure=matrix_figure(r.table))
     rows = [
         Comparison(
@@ -394,6 +392,7 @@ def reproduce(
     parts: tuple[str, ...] | None = None,
     progress: bool = True,
     reading: str = "paper",
+    no_cache: bool = False,
 ) -> ReproduceResult:
     """Run the SOIE map and the experiments and write ``report.html`` to ``out_dir``.
 
@@ -414,6 +413,11 @@ def reproduce(
     reading : str
         The model reading of the map and experiment parts (:mod:`soie.readings`); the
         ``claims`` part judges every claim under every reading regardless.
+    no_cache : bool
+        Compute every experiment afresh in each part. By default the parts share one
+        :class:`~soie.report.store.ResultStore` (in memory, for this call): the claims part
+        reuses the experiments the other parts ran under the same reading, seed and
+        ``quick`` (the same results: every experiment is seeded by ``seed``).
 
     Returns
     -------
@@ -436,6 +440,7 @@ def reproduce(
     t_start = time.perf_counter()
     results: dict[str, _Part] = {}
     timings: dict[str, float] = {}
+    shared = ResultStore(int(seed), bool(quick))
 
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -454,7 +459,8 @@ def reproduce(
             label, fn = PARTS[name]
             task = bar.add_task(f"  {label}", total=1)
             t0 = time.perf_counter()
-            part = fn(out / name, _Run(int(seed), bool(quick), reading))
+            store = ResultStore(int(seed), bool(quick)) if no_cache else shared
+            part = fn(out / name, _Run(int(seed), bool(quick), reading, store))
             timings[name] = time.perf_counter() - t0
             results[name] = _Part(
                 ReportSection(
