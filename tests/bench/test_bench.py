@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -35,3 +37,26 @@ def test_peak_traced_memory_sees_a_numpy_allocation() -> None:
 def test_bad_suite_or_repeat(name: str, repeat: int | None, message: str) -> None:
     with pytest.raises(InputError, match=message):
         run_suite(name, repeat=repeat)
+
+
+def test_reproduce_keys_come_from_one_full_and_one_quick_run() -> None:
+    from soie.bench.sim import TARGETS, bench_reproduce
+
+    asked: list[bool] = []
+
+    def fake(quick: bool) -> float:
+        asked.append(quick)
+        return 2.0 if quick else 7.0
+
+    assert bench_reproduce(fake) == {"reproduce_full_s": 7.0, "reproduce_quick_s": 2.0}
+    assert asked == [False, True]
+    assert TARGETS["reproduce_full_s"] == 60.0 and TARGETS["reproduce_quick_s"] == 20.0
+
+
+def test_reproduce_child_times_a_real_reproduce() -> None:
+    # The child the keys run, on the map part alone (the keys run every part).
+    from soie.bench.sim import reproduce_child
+
+    t0 = time.perf_counter()
+    wall = reproduce_child(True, parts=("map",))
+    assert 0.0 < wall <= time.perf_counter() - t0
