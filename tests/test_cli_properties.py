@@ -3,9 +3,11 @@
 Hypothesis draws arbitrary floats (NaN, infinities, negatives, huge and tiny values) for
 the parameter objects, and arbitrary flag values for ``soie optimize`` and
 ``soie session``. The contract (README): a bad value ends with one line on stderr and exit
-status 2, never a traceback and never a warning; a good one gives a valid result. The
-commands run in a subprocess, as a user runs them, so that a RuntimeWarning reaching
-stderr (an overflow giving a fake optimum) fails the test. Example counts are modest (60
+status 2, never a traceback and never a warning; a good one gives a valid result. Each
+command runs in a process of its own, as a user runs it (``python -m soie``, every warning
+shown), so that a RuntimeWarning reaching stderr (an overflow giving a fake optimum) fails
+the test: the process is forked from one interpreter that imported soie once (``_SERVER``),
+which takes the half second of imports out of every example. Example counts are modest (60
 for the objects, 25 for the commands) and the optimisation horizon short
 (--horizon 0.1 --dt 0.01) to keep this fast.
 """
@@ -16,8 +18,11 @@ import contextlib
 import json
 import math
 import os
+import select
 import subprocess
 import sys
+import textwrap
+from collections.abc import Iterator
 from dataclasses import fields
 from typing import Any
 
@@ -33,7 +38,7 @@ SETTINGS = settings(
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
-#: A subprocess costs about half a second (the imports), so the commands get fewer examples.
+#: Each command is a process of its own, so the commands get fewer examples.
 COMMAND_SETTINGS = settings(SETTINGS, max_examples=25)
 
 #: Any float, with the awkward ones made likely.
@@ -95,18 +100,165 @@ def test_cost_params_construct_valid_or_refuse(values: dict[str, float]) -> None
         assert c.n_steps >= 1
 
 
-def _run(argv: list[str]) -> tuple[int, str, str]:
-    """``soie ARGV`` in a fresh interpreter; its exit status, stdout and stderr."""
-    env = dict(os.environ, PYTHONWARNINGS="default")  # every warning shown, as a user sees it
-    proc = subprocess.run(
-        [sys.executable, "-m", "soie", *argv],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=120,
-        check=False,
+#: A fork server: one interpreter (``python -c``, apart from pytest's) imports the command
+#: line once, then runs each command line in a child forked from it, as ``python -m soie``
+#: runs it (``runpy``, ``sys.argv``, its exit status), with the child's file descriptors 1
+#: and 2 sent to files, so that every byte a command writes to stdout or stderr (a warning
+#: included) is what the test reads. Each child starts from the state of a fresh interpreter
+#: that has imported the package (its own warning registry, numpy state, caches), so the
+#: examples do not see each other; what the imports alone print is reported once, at start,
+#: where a fresh interpreter would have printed it before each command.
+_SERVER = textwrap.dedent(
+    """
+    import json, os, signal, sys, tempfile, time
+    LIMIT_S = float(sys.argv[1])
+
+    def capture_imports():
+        # What the commands tested here import: the parser (every command's module), the
+        # core, the session. Only the imports: nothing is computed before a command.
+        import soie.cli, soie.optimize, soie.params, soie.session.run  # noqa: F401
+        soie.cli.build_parser()
+
+    with tempfile.TemporaryFile() as f:
+        saved = os.dup(2)
+        os.dup2(f.fileno(), 2)
+        try:
+            capture_imports()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+        f.seek(0)
+        imports_err = f.read().decode(errors="replace")
+    reply = sys.__stdout__
+    print(json.dumps({"imports_stderr": imports_err}), file=reply, flush=True)
+    for line in sys.stdin:
+        argv = json.loads(line)
+        with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+            pid = os.fork()
+            if pid == 0:
+                os.setpgid(0, 0)  # its own group: a timeout ends it and what it started
+                os.dup2(out.fileno(), 1)
+                os.dup2(err.fileno(), 2)
+                rc = 1
+                try:
+                    if isinstance(argv, dict):  # the runner's own check: code, not a command
+                        exec(argv["exec"], {"__name__": "__main__"})
+                    else:
+                        import runpy
+                        sys.argv = ["soie", *argv]
+                        runpy.run_module("soie", run_name="__main__", alter_sys=True)
+                    rc = 0
+                except SystemExit as exc:
+                    code = exc.code
+                    if code is None:
+                        rc = 0
+                    elif isinstance(code, int):
+                        rc = code
+                    else:
+                        print(code, file=sys.stderr)
+                        rc = 1
+                except BaseException:
+                    import traceback
+                    traceback.print_exc()
+                finally:
+                    import atexit, gc
+                    atexit._run_exitfuncs()
+                    gc.collect()
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                    os._exit(rc)
+            deadline = time.monotonic() + LIMIT_S
+            while True:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    break
+                if time.monotonic() > deadline:  # as subprocess.run(timeout=...) ends it
+                    os.killpg(pid, signal.SIGKILL)
+                    done, status = os.waitpid(pid, 0)
+                    break
+                time.sleep(0.005)
+            out.seek(0)
+            err.seek(0)
+            result = [os.waitstatus_to_exitcode(status), out.read().decode(), err.read().decode()]
+        print(json.dumps(result), file=reply, flush=True)
+    """
+)
+
+
+#: A command's wall-clock limit, s (the one-subprocess-per-example runner's timeout).
+TIMEOUT_S = 120
+
+
+class _Soie:
+    """``soie ARGV`` run as a user runs it, each in its own process (:data:`_SERVER`)."""
+
+    def __init__(self) -> None:
+        env = dict(os.environ, PYTHONWARNINGS="default")  # every warning shown, as a user sees it
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _SERVER, str(TIMEOUT_S)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        hello = json.loads(self._reply(120))
+        # A fresh interpreter would print these before every command's own stderr.
+        assert hello["imports_stderr"] == "", hello["imports_stderr"]
+
+    def _reply(self, timeout: float) -> str:
+        assert self.proc.stdout is not None
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        assert ready, f"no reply from the command line within {timeout} s"
+        line = self.proc.stdout.readline()
+        assert line, "the fork server ended"
+        return line
+
+    def __call__(self, argv: list[str] | dict[str, str]) -> tuple[int, str, str]:
+        """``soie ARGV``; its exit status, stdout and stderr (``{"exec": code}``: the code)."""
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(json.dumps(argv) + "\n")
+        self.proc.stdin.flush()
+        rc, out, err = json.loads(self._reply(TIMEOUT_S + 30))
+        assert rc != -9, f"soie {argv} ran past {TIMEOUT_S} s"
+        return int(rc), out, err
+
+    def close(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+@pytest.fixture(scope="module")
+def soie_cli() -> Iterator[_Soie]:
+    cli = _Soie()
+    yield cli
+    cli.close()
+
+
+def test_the_fork_server_shows_what_a_fresh_interpreter_shows(soie_cli: _Soie) -> None:
+    # The runner must not hide what the contract is about: a warning raised by a command
+    # reaches the captured stderr, a traceback too, and each child starts fresh (a warning
+    # shown in one example is shown again in the next, as in a new interpreter).
+    code = (
+        "import os, warnings, numpy as np\n"
+        "np.exp(np.array([1000.0]))\n"  # an overflow: RuntimeWarning under 'default'
+        "warnings.warn('late', RuntimeWarning)\n"
+        "os.write(1, b'fd\\n')\n"
+        "print('x')\n"
     )
-    return proc.returncode, proc.stdout, proc.stderr
+    for _ in range(2):  # shown in each child, as in each fresh interpreter
+        rc, out, err = soie_cli({"exec": code})
+        assert rc == 0 and out == "fd\nx\n"
+        assert "RuntimeWarning: overflow" in err and "RuntimeWarning: late" in err
+    rc, out, err = soie_cli({"exec": "raise ValueError('boom')"})
+    assert rc == 1 and "Traceback" in err and "ValueError: boom" in err
+    rc, out, err = soie_cli({"exec": "raise SystemExit(2)"})
+    assert (rc, out, err) == (2, "", "")
+    rc, out, err = soie_cli(["--help"])
+    assert rc == 0 and "usage" in out and err == ""
+    rc, out, err = soie_cli(["optimize", "--horizon=nan", "--json"])
+    assert rc == 2 and out == "" and len(err.splitlines()) == 1
+    assert err.startswith("soie: error:")
 
 
 def _text(x: float) -> str:
@@ -154,12 +306,12 @@ def _assert_contract(rc: int, out: str, err: str) -> dict[str, Any] | None:
     dt=st.sampled_from(["0.01", "0.01", "0.01", "0.03", "0", "inf"]),
 )
 def test_optimize_works_or_exits_2_with_one_line(
-    chosen: dict[str, str], horizon: str, dt: str
+    soie_cli: _Soie, chosen: dict[str, str], horizon: str, dt: str
 ) -> None:
     argv = ["optimize", "--horizon", horizon, "--dt", dt, "--json"]
     for flag, value in chosen.items():
         argv += [f"{flag}={value}"]  # '=' so that values like '--' or '-1' stay values
-    rc, out, err = _run(argv)
+    rc, out, err = soie_cli(argv)
     d = _assert_contract(rc, out, err)
     if d is not None:
         assert 0.0 <= d["lambda"] <= 1.0
@@ -178,6 +330,7 @@ def test_optimize_works_or_exits_2_with_one_line(
     cohort=st.one_of(st.integers(-2, 30).map(str), st.just("q")),
 )
 def test_session_flags_are_validated_before_anything_runs(
+    soie_cli: _Soie,
     tmp_path_factory: pytest.TempPathFactory,
     speed: str,
     trials: str,
@@ -200,7 +353,7 @@ def test_session_flags_are_validated_before_anything_runs(
         "--device=udp://127.0.0.1:9",  # nothing answers: a valid command fails at connect
         "--json",
     ]
-    rc, out, err = _run(argv)
+    rc, out, err = soie_cli(argv)
     # Never 0: either a flag is refused, or the device does not answer (also exit 2).
     assert rc == 2 and _assert_contract(rc, out, err) is None
 
@@ -216,15 +369,17 @@ def test_session_flags_are_validated_before_anything_runs(
         ("--coupling-stiffness", "1e300"),
     ],
 )
-def test_values_past_the_physical_range_are_refused_not_optimised(flag: str, value: str) -> None:
+def test_values_past_the_physical_range_are_refused_not_optimised(
+    soie_cli: _Soie, flag: str, value: str
+) -> None:
     # Before the ranges, these exited 0 with lambda = 0 and cost null after a screen of
     # overflow warnings: a fake optimum.
-    rc, out, err = _run(["optimize", f"{flag}={value}", "--json"])
+    rc, out, err = soie_cli(["optimize", f"{flag}={value}", "--json"])
     assert rc == 2 and out == ""
     assert len(err.splitlines()) == 1 and "must be in [" in err, err
 
 
-def test_the_range_edges_are_accepted_without_warnings() -> None:
+def test_the_range_edges_are_accepted_without_warnings(soie_cli: _Soie) -> None:
     edges = [
         "--own-bias=180",
         "--partner-bias=-180",
@@ -237,7 +392,7 @@ def test_the_range_edges_are_accepted_without_warnings() -> None:
         "--damping=10000",
         "--rho=10",
     ]
-    rc, out, err = _run(["optimize", *edges, "--json"])
+    rc, out, err = soie_cli(["optimize", *edges, "--json"])
     assert (rc, err) == (0, "")
     d = json.loads(out)
     assert math.isfinite(d["cost"]) and 0.0 <= d["lambda"] <= 1.0
