@@ -49,7 +49,7 @@ def test_the_benchmark_lines_are_generated_from_the_committed_results() -> None:
     i, j = README.index(BENCH_BEGIN), README.index(BENCH_END)
     results = json.loads((ROOT / "docs" / "bench.json").read_text(encoding="utf-8"))
     assert README[i + len(BENCH_BEGIN) : j].strip("\n") + "\n" == bench_section(results), (
-        "run: python -c \"from soie.report.readme import update_bench; "
+        'run: python -c "from soie.report.readme import update_bench; '
         "update_bench('README.md', 'docs/bench.json')\""
     )
     assert "| the paper's 8 x 8 map (`map8x8_exact_s`) |" in README

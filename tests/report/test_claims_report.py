@@ -416,7 +416,7 @@ def test_stiffness_moves_pair_the_conditions_input_by_input() -> None:
     # SN reads the noisy bias, SS the sharp one: the gap SN - SS moves with both, so its SE
     # is the norm over the three fitted inputs, not the difference of one shared entry.
     from soie.experiments.human_robot import robot_gains
-    from soie.report.claims_measures import stiffness_uncertainty
+    from soie.report.claims_human_robot import stiffness_uncertainty
     from soie.verdicts import paired_gap
 
     spread = {"sharp_bias_deg": 0.05, "noisy_bias_deg": 0.05, "effort_weight": 0.1}

@@ -115,7 +115,10 @@ def test_a_device_session_streams_each_cycle_stamped_from_the_loops_start(
     # Never early: the first cycle starts after the loop was called (3 ms for the clocks),
     # not SETUP_S or more before, as a stamp from before the device's reset would be.
     assert ts[0] >= before[0] - 0.003
-    assert ts[0] < before[0] + 0.5  # ... and not long after (gc.collect, a loaded machine)
+    # ... and not long after: under a second, the trial's own length (gc.collect and the
+    # device's reset on a loaded machine have taken 0.54 s; a stamp from another trial or
+    # from the end of this one would be a second or more late).
+    assert ts[0] < before[0] + 1.0
     tau = x[:, 1]
     # tau is the measured interaction torque: NaN only in a cycle without a fresh sample.
     assert np.sum(~np.isfinite(tau)) <= int(row["flag_invalid_cycles"])

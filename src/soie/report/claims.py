@@ -49,17 +49,17 @@ from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, jsonable, write_figure, write_frame
 from soie.claims import INDEPENDENT, Claim, Verdict, evaluate, evaluate_cases, summarise
+from soie.report.claims_human_robot import human_robot_values
 from soie.report.claims_measures import (
     dyad_part,
     fit_spread,
     flatten,
     human_human_values,
-    human_robot_values,
     map_summary,
     map_values,
-    part_measures,
     robot_robot_values,
 )
+from soie.report.part_measures import part_measures
 from soie.report.store import ResultStore
 
 __all__ = [

@@ -25,8 +25,9 @@ Each function turns one experiment's result into the flat measured values its cl
   stiffness that rests on a degenerate modelled partner
   (:func:`soie.experiments.human_partner.partner_fixed_point`).
 
-:func:`part_measures` gives the same for one part of ``soie reproduce``; :func:`dyad_part`
-takes the time-domain human-human part out of a human-human summary.
+:func:`soie.report.part_measures.part_measures` gives the same for one part of ``soie
+reproduce``; :func:`dyad_part` takes the time-domain human-human part out of a human-human
+summary.
 """
 
 from __future__ import annotations
@@ -44,14 +45,11 @@ __all__ = [
     "fit_spread",
     "flatten",
     "human_human_values",
-    "human_robot_values",
     "input_moves",
     "map_summary",
     "map_values",
-    "part_measures",
     "robot_robot_values",
     "solver_resolution",
-    "stiffness_uncertainty",
     "wilcoxon_floor",
 ]
 
@@ -228,56 +226,6 @@ def dyad_part(summary: Mapping[str, Any]) -> dict[str, Any]:
         "error_pattern": summary["dyad_error_pattern"],
         "conditions": summary["dyad"],
     }
-
-
-def part_measures(
-    part: str,
-    reading: str,
-    summary: Mapping[str, Any],
-    result: Any = None,
-    *,
-    quick: bool = False,
-) -> dict[str, Any]:
-    """The units, SEs, floors and flags of one part's run, beside its summary's numbers.
-
-    What :func:`soie.report.claims.part_verdicts` needs to resolve a claim (``soie
-    reproduce`` passes it): the map's and the closed form's moves under Table I's fitted
-    inputs (recomputed from the reading), the robot-robot and human-robot units (from
-    their run's ``result``).
-
-    Parameters
-    ----------
-    part : str
-        One of :data:`soie.report.claims.PARTS`.
-    reading : str
-        The reading of the run.
-    summary : mapping
-        The part's summary.
-    result : optional
-        The run (a ``RobotRobotResult`` or ``HumanRobotResult``), where the part has one.
-    quick : bool
-        The quick swarm for the fitted inputs' spread.
-
-    Returns
-    -------
-    dict
-        Measured values (keys of :mod:`soie.criteria`); empty where none can be had.
-    """
-    from soie.readings import DEFAULT_MOTOR_STD_NM
-
-    if part == "map":
-        motor = summary.get("motor_std_Nm", DEFAULT_MOTOR_STD_NM)
-        motor = DEFAULT_MOTOR_STD_NM if motor is None or not np.isfinite(motor) else motor
-        _, vals = map_values(reading, float(motor), fit_spread(0, quick))
-        return {k: v for k, v in vals.items() if ":" in k}
-    if part == "human_human" and reading != "dyad":  # the closed form is one-agent
-        vals = human_human_values(reading, summary, fit_spread(0, quick))
-        return {k: v for k, v in vals.items() if ":" in k}
-    if part == "robot_robot" and result is not None:
-        return robot_robot_values(result)
-    if part == "human_robot" and result is not None:
-        return human_robot_values(result, reading, fit_spread(0, quick))
-    return {}
 
 
 def map_summary(reading: str = "paper", imap: Any = None) -> tuple[Any, dict[str, Any]]:
@@ -495,110 +443,4 @@ def human_human_values(
     step = solver_resolution(model.get("cost") or CostParams()) / wrist.stiffness_gain_per_rad
     for name in ("own_noise_effect", "partner_noise_effect"):
         out[f"human_human.pattern.{name}:resolution"] = step
-    return out
-
-
-def human_robot_values(result: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
-    """The human-robot values over the participants, with the robot gains' uncertainty.
-
-    Parameters
-    ----------
-    result : HumanRobotResult
-        The run.
-    reading : str
-        The reading that chose the robot's impedance.
-    spread : mapping
-        :func:`fit_spread` (the robot's model reads the human's fitted biases and R).
-
-    Returns
-    -------
-    dict
-        The flattened summary under ``human_robot``; the paired differences per
-        participant (``robot_error_reduction_deg`` = HIC - SOIE, ``human_cost_difference``,
-        ``effort_difference_Nm``, ``human_error_difference_deg`` = SOIE - HIC); the floor
-        of each Wilcoxon p; the SOIE stiffness's SE, resolution and flags.
-    """
-    out: dict[str, Any] = flatten(result.summary, "human_robot")
-    a = result.analysis
-    for measure, key, sign in (
-        ("robot_error_deg", "robot_error_reduction_deg", -1.0),
-        ("J_h", "human_cost_difference", 1.0),
-        ("effort_Nm", "effort_difference_Nm", 1.0),
-        ("human_error_deg", "human_error_difference_deg", 1.0),
-    ):
-        d = a.difference(measure)
-        col = d.columns[-1]
-        for cond, g in d.groupby("condition"):
-            full = f"human_robot.{key}.{cond}"
-            if full in out:
-                out[full] = sign * g.sort_values("participant")[col].to_numpy(float)
-    n = int(result.summary["participants"])
-    for measure, per in result.summary["wilcoxon"].items():
-        for cond in per:
-            out[f"human_robot.wilcoxon.{measure}.{cond}:floor"] = wilcoxon_floor(n, len(per))
-    out.update(stiffness_uncertainty(result.gains, reading, spread))
-    return out
-
-
-def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
-    """SE (fitted inputs moved), resolution and flags of the SOIE stiffness per condition.
-
-    Parameters
-    ----------
-    gains : pandas.DataFrame
-        :func:`soie.experiments.human_robot.robot_gains` of the run.
-    reading : str
-        The model reading.
-    spread : mapping
-        :func:`fit_spread`.
-
-    Returns
-    -------
-    dict
-        Per condition ``human_robot.stiffness_Nm_per_rad.<c>:dirs`` (shape (3,), Nm/rad:
-        one entry per input of ``FITTED``, 0 for the bias the condition does not read),
-        ``:resolution``, ``:at_bound``, ``:degenerate``, and ``human_robot.partner_lambda.<c>``.
-    """
-    from soie.experiments.human_partner import partner_fixed_point
-    from soie.optimize import optimal_impedance
-    from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
-
-    params = paper_defaults()
-    res = solver_resolution(params.cost)
-    out: dict[str, Any] = {}
-    soie = gains[gains["controller"] == "SOIE"]
-    for row in soie.to_dict(orient="records"):
-        cond = str(row["condition"])
-        own, mu = HUMAN_ROBOT_CONDITIONS[cond]
-        which = "noisy_bias_deg" if cond in ("SN", "NN") else "sharp_bias_deg"
-
-        def stiffness(x: dict[str, float], cond: str = cond, own: float = own) -> dict[str, float]:
-            p = params.with_(effort_weight=x["effort_weight"])
-            if reading == "dyad":
-                from dataclasses import replace
-
-                from soie.experiments.human_partner import HumanPartner
-
-                h = replace(HumanPartner(), effort_weight=x["effort_weight"])
-                fp = partner_fixed_point(cond, robot=p, partner=h, biases_deg=(own, x["mu"]))
-                return {"k": fp.robot_stiffness_Nm_per_rad}
-            r = optimal_impedance(
-                p.with_(own_bias_deg=own, partner_bias_deg=x["mu"]), reading=reading
-            )
-            return {"k": r.stiffness_Nm_per_rad}
-
-        base = {"mu": mu, "effort_weight": params.cost.effort_weight}
-        sp = {"mu": spread[which], "effort_weight": spread["effort_weight"]}
-        key = f"human_robot.stiffness_Nm_per_rad.{cond}"
-        move_mu, move_r = input_moves(stiffness, base, sp)["k"]
-        # One entry per fitted input of Table I (FITTED), so that two conditions are paired
-        # input by input: a condition reads one of the two biases, 0 for the other.
-        out[f"{key}:dirs"] = np.array(
-            [move_mu if name == which else 0.0 for name in FITTED[:2]] + [move_r]
-        )
-        out[f"{key}:resolution"] = res
-        out[f"{key}:at_bound"] = float(bool(row["at_bound"]))
-        out[f"{key}:degenerate"] = float(bool(row.get("degenerate", False)))
-        lam = row.get("partner_lambda", math.nan)
-        out[f"human_robot.partner_lambda.{cond}"] = float(lam) if lam is not None else math.nan
     return out

@@ -249,7 +249,7 @@ def in_sample(
 
     Each stiffness is a deterministic output of its settings. At Table I (``table_i`` names
     the reading) it carries the claims run's uncertainty: Table I's fitted inputs moved by
-    soie's swarm spread (:func:`~soie.report.claims_measures.stiffness_uncertainty`). At a
+    soie's swarm spread (:func:`~soie.report.claims_human_robot.stiffness_uncertainty`). At a
     fitted set the settings are the fit's own, so its SE is 0 and only the search's
     resolution (:func:`~soie.report.claims_measures.solver_resolution`) limits it.
 
@@ -268,7 +268,8 @@ def in_sample(
         ``claim``, ``title``, ``paper`` and the verdict (:func:`verdict_of`).
     """
     from soie.params import paper_defaults
-    from soie.report.claims_measures import solver_resolution, stiffness_uncertainty
+    from soie.report.claims_human_robot import stiffness_uncertainty
+    from soie.report.claims_measures import solver_resolution
 
     claims = [paper.CLAIMS[k] for k in IN_SAMPLE_CLAIMS]
     summary = {"stiffness_Nm_per_rad": dict(stiffness_Nm_per_rad)}

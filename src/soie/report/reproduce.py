@@ -88,7 +88,7 @@ def _verdicts(
     part: str, summary: dict[str, Any], reading: str, result: Any = None, quick: bool = False
 ) -> list[Comparison]:
     """The claims of a part, judged on its summary and its run's units and SEs
-    (:func:`soie.report.claims.part_verdicts`, :func:`~soie.report.claims.part_measures`);
+    (:func:`soie.report.claims.part_verdicts`, :func:`~soie.report.part_measures.part_measures`);
     marked not modelled where the reading does not model the part."""
     from soie.claims import verdict_word
     from soie.report.claims import UNMODELLED, part_measures, part_verdicts
