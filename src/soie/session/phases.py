@@ -25,6 +25,7 @@ from typing import Any
 
 import pandas as pd
 
+from soie._errors import InputError
 from soie.analysis.emg import CalibrationProtocol
 from soie.experiments.protocol import TrialSpec
 from soie.model import DEG_PER_RAD
@@ -357,10 +358,21 @@ def device_between_trials(
     k = 0
     opened = False
     human = robot = torque = math.nan
+    # The gate opens on the measured handle: with no sample it never would, so a device that
+    # does not answer (or stops) for the link's own timeout ends the session with one line.
+    limit = float(getattr(device, "timeout_s", 2.0))
+    last_seq, last_new = None, t0
     while True:
         device.read()
         device.write(0.0)
         p = device.last_packet
+        if p is not None and p.seq != last_seq:
+            last_seq, last_new = p.seq, time.perf_counter()
+        elif time.perf_counter() - last_new > limit:
+            raise InputError(
+                f"no answer from the device at {getattr(device, 'url', '?')} within "
+                f"{limit:g} s between trials: is it running?"
+            )
         if p is not None:  # a stale read keeps the last measured values
             human = p.partner_angle_rad * DEG_PER_RAD
             robot = p.angle_rad * DEG_PER_RAD
