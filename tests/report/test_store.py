@@ -86,13 +86,19 @@ def test_reproduce_parts_leave_in_the_store_what_a_fresh_run_gives(tmp_path: Pat
     assert store.hits == hits + 2
 
 
+def _timing(key: object) -> bool:
+    """The fields that hold wall times (s), which differ between any two runs."""
+    k = str(key)
+    return (
+        k in ("seconds", "total time (s)")
+        or k.startswith("time of ")
+        or (k.endswith(("wall_time_s", "solve_s")))
+    )
+
+
 def _without_timings(tree: object) -> object:
     if isinstance(tree, dict):
-        return {
-            k: _without_timings(v)
-            for k, v in tree.items()
-            if k not in ("seconds", "total time (s)") and not str(k).startswith("time of ")
-        }
+        return {k: _without_timings(v) for k, v in tree.items() if not _timing(k)}
     if isinstance(tree, list):
         return [_without_timings(v) for v in tree]
     return tree
@@ -118,7 +124,14 @@ def test_quick_reproduce_is_the_same_with_and_without_the_shared_store(tmp_path:
         return [x for x in lines if not x.startswith(("- total time", "- time of "))]
 
     assert untimed(tmp_path / "shared" / "results.md") == untimed(tmp_path / "alone" / "results.md")
-    for name in ("claims.csv", "measured.json"):
+    claims = ("claims.csv", "claims.parquet")
+    for name in claims:
         a = (tmp_path / "shared" / "claims" / name).read_bytes()
         b = (tmp_path / "alone" / "claims" / name).read_bytes()
         assert a == b, name
+    for name in ("measured.json", "claims.json"):
+        a = json.loads((tmp_path / "shared" / "claims" / name).read_text())
+        b = json.loads((tmp_path / "alone" / "claims" / name).read_text())
+        assert _without_timings(a) == _without_timings(b), name
+    # The filter drops the wall times, not the data.
+    assert _timing("human_robot.wall_time_s") and not _timing("human_robot.trials")
