@@ -135,3 +135,15 @@ def test_quick_reproduce_is_the_same_with_and_without_the_shared_store(tmp_path:
         assert _without_timings(a) == _without_timings(b), name
     # The filter drops the wall times, not the data.
     assert _timing("human_robot.wall_time_s") and not _timing("human_robot.trials")
+
+
+def test_the_command_takes_no_cache(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from soie.cli import main
+
+    argv = ["reproduce", "--parts", "map", "--quick", "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "a"), "--no-cache"]) == 0
+    assert main([*argv, "--out", str(tmp_path / "b")]) == 0
+    assert "wrote" in capsys.readouterr().out
+    a = json.loads((tmp_path / "a" / "summary.json").read_text())
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert _without_timings(a) == _without_timings(b) and "map" in a
