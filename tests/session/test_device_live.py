@@ -86,3 +86,17 @@ def test_between_trials_the_link_runs_and_the_gate_is_live_and_recorded(tmp_path
         if i == 2:  # (trial 1 opens a new link: its first reads wait for the stream)
             assert np.isclose(wait, 0.25 + 0.15, atol=0.15), wait
         assert 0.4 <= wait < 5.0, wait
+
+
+def test_a_device_that_never_answers_ends_the_session_with_one_line(tmp_path: Path) -> None:
+    # Nothing listens on port 9: the live gate would wait for a handle that never reports.
+    import subprocess
+    import sys
+
+    argv = ["session", "run", "--participant=P01", f"--store={tmp_path}", "--speed=50"]
+    argv += ["--trials=2", "--device=udp://127.0.0.1:9", "--json"]
+    p = subprocess.run(
+        [sys.executable, "-m", "soie", *argv], capture_output=True, text=True, timeout=120
+    )
+    assert p.returncode == 2 and p.stdout == ""
+    assert len(p.stderr.splitlines()) == 1 and "no answer from the device" in p.stderr

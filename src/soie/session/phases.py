@@ -359,8 +359,9 @@ def device_between_trials(
     opened = False
     human = robot = torque = math.nan
     # The gate opens on the measured handle: with no sample it never would, so a device that
-    # does not answer (or stops) for the link's own timeout ends the session with one line.
-    limit = float(getattr(device, "timeout_s", 2.0))
+    # does not answer (or stops) for 5 s ends the session with one line. (A resumed session's
+    # first sample took 1.4 s from the simulated server, which resynchronises its inbox.)
+    limit = max(float(getattr(device, "timeout_s", 1.0)), 5.0)
     last_seq, last_new = None, t0
     while True:
         device.read()
