@@ -35,7 +35,8 @@ def human_robot_values(result: Any, reading: str, spread: Mapping[str, float]) -
     reading : str
         The reading that chose the robot's impedance.
     spread : mapping
-        :func:`fit_spread` (the robot's model reads the human's fitted biases and R).
+        :func:`~soie.report.claims_measures.fit_spread` (the robot's model reads the
+        human's fitted biases and R).
 
     Returns
     -------
@@ -77,7 +78,7 @@ def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float])
     reading : str
         The model reading.
     spread : mapping
-        :func:`fit_spread`.
+        :func:`~soie.report.claims_measures.fit_spread`.
 
     Returns
     -------

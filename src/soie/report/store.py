@@ -67,7 +67,7 @@ class ResultStore:
         key : tuple
             What the value depends on besides the store's ``seed`` and ``quick``.
         label : str
-            The step's name in :attr:`seconds`.
+            The step's name in ``seconds``.
         fn : callable
             Computes the value.
 
