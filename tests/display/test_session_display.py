@@ -41,15 +41,25 @@ def test_end_to_end_three_trials_with_the_screen(xvfb: str, tmp_path: Path) -> N
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=os.environ)
     assert p.returncode == 0, p.stderr
     st = SessionStore(store)
+    stored = []
     for i in range(3):
         fr = st.read_trial_frames(SID, i)
         assert fr is not None and len(fr) > 10
-        runs = _phases_in_order(fr["phase"])
-        # every phase drawn, in the protocol's order, each once (the simulated participant
-        # brought the cursor to the centre: the gate opened and the countdown ran)
-        assert [r for r in runs if r != "gate"][-4:] == ["rest", "countdown", "trial", "score"]
-        assert runs.index("gate") < runs.index("countdown") < runs.index("trial")
         assert np.all(np.diff(fr["frame"].to_numpy()) == 1)  # every flip, none twice
+        stored.append(fr)
+    every = pd.concat(stored).sort_values("frame")
+    for i in range(3):
+        # A trial's flips by the trial they were drawn in (its score screen may be stored
+        # with the next trial, the calibration with the first; the last score comes after
+        # the last trial is stored): every phase drawn, in the protocol's order, each once
+        # (the simulated participant brought the cursor to the centre, so the gate opened
+        # and the countdown ran).
+        fr = every[every["shown_trial"] == i]
+        runs = [r for r in _phases_in_order(fr["phase"]) if r not in ("gate", "calibration")]
+        want = ["rest", "countdown", "trial", "score"]
+        assert runs == want or (i == 2 and runs == want[:3]), (i, runs)
+        phases = list(_phases_in_order(fr["phase"]))
+        assert phases.index("gate") < phases.index("countdown") < phases.index("trial")
         shown = fr[fr["phase"] == "trial"]
         assert shown["target_shown_deg"].notna().all() and (shown["n_dots"] == 0).all()
         assert fr.loc[fr["phase"] != "trial", "target_shown_deg"].isna().all()
