@@ -380,3 +380,22 @@ def test_last_trials_slope_is_deterministic() -> None:
     a = last_trials_slope(_trials({"x": 0.1}, seed=9), "err", "trial", "subj")
     b = last_trials_slope(_trials({"x": 0.1}, seed=9), "err", "trial", "subj")
     pd.testing.assert_frame_equal(a, b)
+
+
+def test_holm_is_statsmodels_bit_for_bit():
+    # soie's Holm step-down (written out to skip statsmodels' gc.collect per call) must give
+    # statsmodels' values exactly, ties, ones and tiny p included.
+    from statsmodels.stats.multitest import multipletests
+
+    from soie.analysis.stats import _holm
+
+    rng = np.random.default_rng(7)
+    cases = [
+        rng.uniform(size=1),
+        rng.uniform(size=12),
+        rng.uniform(0, 0.01, size=30),
+        np.array([0.002, 0.002, 0.5, 1.0, 0.002, 0.04]),
+        np.array([1e-300, 0.9, 0.9, 0.3]),
+    ]
+    for p in cases:
+        np.testing.assert_array_equal(_holm(p), multipletests(p, method="holm")[1])

@@ -297,6 +297,32 @@ def paired_wilcoxon(
     return out
 
 
+def _holm(p: np.ndarray) -> np.ndarray:
+    """Holm's step-down adjusted p-values, as ``multipletests(p, method="holm")[1]``.
+
+    Written out because statsmodels' Holm branch runs a full ``gc.collect()`` on each call,
+    which costs a third of a second in a process holding many arrays (soie's claims run
+    corrects hundreds of families); the values are statsmodels' (tests/analysis).
+
+    Parameters
+    ----------
+    p : ndarray, shape (m,)
+        Uncorrected p-values in [0, 1].
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``max_{j <= i} min(1, (m - j + 1) p_(j))`` in the input's order.
+    """
+    p = np.asarray(p, dtype=float)
+    order = np.argsort(p, kind="stable")
+    m = p.size
+    adjusted = np.minimum(np.maximum.accumulate(p[order] * np.arange(m, 0, -1)), 1.0)
+    out = np.empty_like(p)
+    out[order] = adjusted
+    return out
+
+
 def _correct(
     out: pd.DataFrame, by_cols: list[str], correction: str | None, family: str
 ) -> np.ndarray:
@@ -309,6 +335,9 @@ def _correct(
     else:
         families = [np.asarray(ix) for ix in out.groupby(by_cols, sort=False).indices.values()]
     for ix in families:
+        if correction == "holm":
+            corrected[ix] = _holm(p[ix])
+            continue
         try:
             corrected[ix] = multipletests(p[ix], method=correction)[1]
         except ValueError as err:
