@@ -38,6 +38,7 @@ import pandas as pd
 from soie._errors import InputError
 from soie._io import atomic_path
 from soie.data.calibration_store import CalibrationRecords, file_sha256
+from soie.data.control_store import CONTROL_SCHEMA, ControlRecords
 from soie.data.trial_files import TRIAL_FILE_SUFFIXES, TRIAL_FILES_SCHEMA, TrialFiles
 
 __all__ = ["SessionStatus", "SessionStore"]
@@ -124,6 +125,9 @@ class SessionStatus:
         The first planned trial not yet completed.
     calibrated : bool
         Whether the session's calibration is recorded.
+    invalid : int
+        Recorded trials that are invalid, by their flags or an experimenter's annotation
+        (:meth:`~soie.data.control_store.ControlRecords.invalid_trials`).
     """
 
     session_id: str
@@ -134,6 +138,7 @@ class SessionStatus:
     orphans: int
     next_trial: int | None
     calibrated: bool = False
+    invalid: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON keys of ``soie session status --json``."""
@@ -147,10 +152,11 @@ class SessionStatus:
             "next_trial": self.next_trial,
             "complete": self.next_trial is None,
             "calibrated": self.calibrated,
+            "invalid": self.invalid,
         }
 
 
-class SessionStore(CalibrationRecords, TrialFiles):
+class SessionStore(CalibrationRecords, TrialFiles, ControlRecords):
     """An embedded, crash-safe store of experiment sessions (see the module docstring).
 
     Parameters
@@ -167,7 +173,7 @@ class SessionStore(CalibrationRecords, TrialFiles):
         self.db_path = self.root / "store.sqlite"
         try:
             with self._connect() as con:
-                con.executescript(_SCHEMA + TRIAL_FILES_SCHEMA)
+                con.executescript(_SCHEMA + TRIAL_FILES_SCHEMA + CONTROL_SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise InputError(
                 f"{self.db_path} is not a soie store ({exc}): use another --store"
@@ -555,4 +561,5 @@ class SessionStore(CalibrationRecords, TrialFiles):
             orphans=orphans,
             next_trial=nxt,
             calibrated=self.calibration(session_id) is not None,
+            invalid=len(self.invalid_trials(session_id)),
         )

@@ -135,6 +135,7 @@ def run_loop(
     sleep: Callable[[float], None] = time.sleep,
     on_cycle: Callable[[float, Sensors, float], None] | None = None,
     on_start: Callable[[int], None] | None = None,
+    stop: Any = None,
 ) -> RTResult:
     """Run ``controller`` against ``device`` in real time for ``seconds``.
 
@@ -167,6 +168,9 @@ def run_loop(
         that every cycle's time and deadline count from) right after it is read, before the
         first cycle: after the garbage collection and the scheduling policy change, so a
         caller can stamp the loop's true start on another clock (LSL's, in a session).
+    stop : threading.Event, optional
+        The stop flag: once set, the loop ends after the cycle it is in (an experimenter's
+        abort, :mod:`soie.session.controls`); the result counts the cycles run.
 
     Returns
     -------
@@ -198,7 +202,10 @@ def run_loop(
             on_start(start)
         prev = start
         k = 0
+        stopped = stop.is_set if stop is not None else None
         while k < n:
+            if stopped is not None and cycles and stopped():
+                break
             deadline = start + k * period_ns
             remaining = deadline - clock()
             if remaining > spin_ns:

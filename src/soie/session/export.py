@@ -51,12 +51,14 @@ def session_status(
     -------
     dict
         ``completed_trials``, ``expected_trials``, ``duplicates``, ``corrupt``,
-        ``orphans``, ``complete`` (and ``session_id``, ``next_trial`` for one session;
+        ``orphans``, ``complete`` (and ``session_id``, ``next_trial``, ``invalid``,
+        ``paused``, ``aborted`` and ``controls``, the experimenter's controls, for one
+        session (:meth:`~soie.data.control_store.ControlRecords.control_view`);
         ``sessions``, a list of those, for all).
     """
     st = open_store(store)
     ids = _session_ids(st, protocol, participant_id)
-    per = [st.status(s).to_dict() for s in ids]
+    per = [st.status(s).to_dict() | st.control_view(s) for s in ids]
     if participant_id is not None:
         return per[0]
     keys = ("completed_trials", "expected_trials", "duplicates", "corrupt", "orphans")

@@ -25,6 +25,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -177,6 +178,7 @@ class SessionFeed:
     ) -> None:
         self.speed = float(speed)
         self.writer = LiveWriter()
+        self._publishing = threading.Lock()  # the runner's and the controls' threads publish
         self.machine = SessionMachine(on_change=self._state_changed)
         self._on_request = on_pause_request
         self._cycle = 0
@@ -209,11 +211,14 @@ class SessionFeed:
         **fields : Any
             Fields of :data:`soie.data.live.STATE_DTYPE`.
         """
-        self.writer.publish(stamp_s=clock_s(), cycle=self._cycle, **fields)
-        self._cycle += 1
+        with self._publishing:
+            self.writer.publish(stamp_s=clock_s(), cycle=self._cycle, **fields)
+            self._cycle += 1
 
     def wait(self, seconds: float, step: Callable[[float], dict[str, Any]] | None = None) -> None:
         """Wait out ``seconds`` of session time (scaled by the speed), publishing meanwhile.
+
+        An abort (the machine's ``aborting``) ends the wait at its next poll.
 
         Parameters
         ----------
@@ -235,7 +240,7 @@ class SessionFeed:
             if step is not None:
                 self.publish(**step(t))
             self.poll()
-            if now >= end:
+            if now >= end or self.machine.state == "aborting":
                 return
             time.sleep(min(_POLL_S, end - now))
 

@@ -195,6 +195,7 @@ def run_device_trial(
     limits: dict[str, float] | None = None,
     on_cycle: CycleHook | None = None,
     on_start: Callable[[], None] | None = None,
+    stop: Any = None,
 ) -> TrialOutcome:
     """Run one trial of the robot's controller against a device, in real time.
 
@@ -238,6 +239,8 @@ def run_device_trial(
         the handle angle and the measured interaction torque the controller used.
     on_start : callable, optional
         ``on_start()``, called once at the trial's time 0 (above), before its first cycle.
+    stop : threading.Event, optional
+        The loop's stop flag (:func:`soie.device.loop.run_loop`): set, the trial ends early.
 
     Returns
     -------
@@ -276,6 +279,7 @@ def run_device_trial(
         realtime=realtime,
         on_cycle=hook,
         on_start=started,
+        stop=stop,
     )
     device.write(0.0)  # leave the motor at rest until the next trial
     link = device.stats()
@@ -358,6 +362,7 @@ class DeviceParticipant:
         self.seed = int(seed)
         self.participant = int(participant)
         self.robot_std_deg = float(robot_std_deg)
+        self.stop: Any = None  # the session's stop flag (soie.session.controls)
 
     def calibrate(self, protocol: CalibrationProtocol) -> CalibrationResult:
         """No EMG on this link: NaN calibrations, taking no time.
@@ -421,6 +426,7 @@ class DeviceParticipant:
             period_s=self.period_s,
             on_cycle=on_cycle,
             on_start=on_start,
+            stop=self.stop,
         )
 
     def run_trials(self, trials: Sequence[TrialSpec]) -> pd.DataFrame:

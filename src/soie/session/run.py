@@ -45,6 +45,7 @@ from soie.experiments.protocol import TrialSpec
 from soie.experiments.protocol import run_session as plan_timeline
 from soie.model import DEG_PER_RAD
 from soie.session.calibrate import session_calibration
+from soie.session.controls import SessionControls
 from soie.session.feed import SessionFeed
 from soie.session.hold import device_calibration
 from soie.session.phases import (
@@ -264,6 +265,7 @@ def run_session(
             speed=speed, display=display if todo else None, on_pause_request=on_pause_request
         )
     machine = feed.machine
+    controls = SessionControls(st, sid, feed, streams={"emg": emg})  # a console's way in
     if todo and emg is not None:
         from soie.session.lsl_link import LslSession
 
@@ -271,6 +273,7 @@ def run_session(
         opts: dict[str, Any] = {"control_period_s": dt, **(lsl_options or {})}
         link = LslSession(sid, emg, emg_channels, **opts)
     try:
+        controls.start()
         if todo:
             with _TrialSource(plan, device, realtime, limits, period_s) as participant:
                 fresh = st.calibration(sid) is None
@@ -306,8 +309,9 @@ def run_session(
                 pspec = plan.protocol_spec
                 score: float | None = None
                 last_condition = None
+                participant.stop = controls.stop  # an abort reaches the 1 kHz loop
                 for spec in todo:
-                    if not machine.next_trial():
+                    if not controls.go_on():
                         stopped = why_stopped(machine)
                         break
                     row = rows[spec.index]
@@ -323,7 +327,7 @@ def run_session(
                             score_deg=score,
                             new_condition=new,
                         )
-                        if not machine.next_trial():  # paused during the rest: no trial
+                        if not controls.go_on():  # paused during the rest: no trial
                             stopped = why_stopped(machine)
                             break
                     elif speed > 0 and on_device:
@@ -337,7 +341,7 @@ def run_session(
                             score_deg=score,
                             new_condition=new,
                         )
-                        if not machine.next_trial():  # paused at the gate: no trial
+                        if not controls.go_on():  # paused at the gate: no trial
                             stopped = why_stopped(machine)
                             break
                         # the timeline as it happened, in session time (resumes read it)
@@ -384,11 +388,12 @@ def run_session(
                         spec.index,
                         outcome.samples,
                         measures=measures,
-                        flags=outcome.flags,
+                        flags=controls.trial_flags(outcome.flags),
                         emg=emg_frame,
                         frames=frames,
                     )
                     machine.trial_ended()
+                    controls.trial_recorded(spec.index)
                     recorded.append(spec.index)
                     marked += bool(outcome.flags.get("device_fault", False))
                     if on_trial is not None:
@@ -401,6 +406,7 @@ def run_session(
                 if link is not None:
                     link.marker("session_end", session=sid)
     finally:
+        controls.close()
         if link is not None:
             link.close()
         if own_feed:

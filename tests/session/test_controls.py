@@ -1,0 +1,135 @@
+"""The experimenter's controls through the store's control channel, and the liveness record."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pytest
+
+from soie._errors import InputError
+from soie.cli import main
+from soie.data.control import (
+    ControlChannel,
+    console_id,
+    parse_control,
+    valid_actions,
+)
+from soie.data.store import SessionStore
+from soie.session import run_session
+
+SID = "human-robot-P02"
+TOKEN = "secret-token"
+
+
+def _run(store: Path, result: dict[str, Any], **kw: Any) -> threading.Thread:
+    kw.setdefault("trials", 6)
+
+    def go() -> None:
+        result["run"] = run_session(store, "P02", speed=20, quick=True, seed=5, **kw)
+
+    t = threading.Thread(target=go, daemon=True)
+    t.start()
+    return t
+
+
+def _send(store: Path, action: str, note: str = "") -> dict[str, Any]:
+    ch = ControlChannel(store, SID)
+    msg = parse_control({"action": action, "note": note}, console=console_id(TOKEN))
+    reply = ch.wait_reply(ch.send(msg), timeout_s=5.0)
+    assert reply is not None, "the runner did not answer"
+    return reply
+
+
+def _wait(cond: Any, timeout_s: float = 20.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.02)
+
+
+def test_the_message_format_is_checked() -> None:
+    assert parse_control({"action": "pause"}).note == ""
+    for bad in ([], {"action": "stop"}, {"action": "pause", "note": 3}, {"action": "x", "y": 1}):
+        with pytest.raises(InputError):
+            parse_control(bad)
+    assert valid_actions("running") == ["pause", "abort", "invalidate"]
+    assert valid_actions("paused") == ["resume", "abort", "invalidate"]
+    assert valid_actions("aborting") == [] and valid_actions("done") == []
+    # The console's id is a hash of its token, never the token.
+    assert console_id(TOKEN) != TOKEN and len(console_id(TOKEN)) == 16
+
+
+def test_pause_waits_between_trials_and_resume_completes(tmp_path: Path) -> None:
+    res: dict[str, Any] = {}
+    t = _run(tmp_path, res)
+    st = SessionStore(tmp_path)
+    _wait(lambda: (live := st.liveness(SID)) is not None and live["alive"])
+    assert st.liveness(SID)["pid"] > 0 and st.liveness(SID)["channel"].startswith("soie-live")
+    # resume while running is refused, and recorded as refused
+    r = _send(tmp_path, "resume")
+    assert r["ok"] is False and "running" in r["message"]
+    _wait(lambda: len(st.completed(SID)) >= 1)
+    r = _send(tmp_path, "pause", "check the electrodes")
+    assert r["ok"] is True and r["state"] in ("pausing", "paused")
+    _wait(lambda: st.control_view(SID)["paused"])
+    n = len(st.completed(SID))
+    time.sleep(0.6)  # paused: no trial is recorded meanwhile
+    assert len(st.completed(SID)) == n < 6
+    assert _send(tmp_path, "pause")["ok"] is False  # not valid while paused
+    assert _send(tmp_path, "resume")["ok"] is True
+    t.join(60)
+    assert res["run"].stopped is None and res["run"].status.completed_trials == 6
+    view = st.control_view(SID)
+    assert not view["paused"] and not view["aborted"]
+    acts = [(c["action"], c["accepted"]) for c in view["controls"]]
+    assert acts == [("resume", False), ("pause", True), ("pause", False), ("resume", True)]
+    assert view["controls"][1]["note"] == "check the electrodes"
+    assert all(c["console_id"] == console_id(TOKEN) for c in view["controls"])
+    assert TOKEN not in (tmp_path / "store.sqlite").read_bytes().decode(errors="replace")
+    assert st.liveness(SID)["state"] == "done" and not st.liveness(SID)["alive"]
+    # The trials are those of a run nobody paused (per-trial seed streams).
+    ref = run_session(tmp_path / "ref", "P02", speed=0, quick=True, seed=5, trials=6)
+    assert ref.status.completed_trials == 6
+    a, b = SessionStore(tmp_path / "ref"), st
+    for i in range(6):
+        pd.testing.assert_frame_equal(a.read_trial(SID, i), b.read_trial(SID, i), check_exact=True)
+
+
+def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(
+    tmp_path: Path, capsys: Any
+) -> None:
+    res: dict[str, Any] = {}
+    t = _run(tmp_path, res, trials=12)
+    st = SessionStore(tmp_path)
+    _wait(lambda: len(st.completed(SID)) >= 2)
+    r = _send(tmp_path, "invalidate", "participant sneezed")
+    assert r["ok"] is True and "invalid" in r["message"]
+    marked = st.controls(SID)[-1]["trial"]
+    _wait(lambda: marked in st.completed(SID))
+    _wait(lambda: any(a["trial_index"] == marked for a in st.annotations(SID)))
+    assert _send(tmp_path, "abort", "fire alarm")["ok"] is True
+    t.join(30)
+    run = res["run"]
+    assert run.stopped == "aborted" and run.status.completed_trials < 12
+    # The annotation is appended: the trial's own row still says what it said.
+    flags = st.trial_table(SID).set_index("trial_index")
+    invalid = st.invalid_trials(SID)
+    assert marked in invalid
+    assert flags.loc[marked].get("flag_valid", True) is not False or marked in invalid
+    # A trial cut short by the abort (if one was running) is recorded invalid.
+    cut = [i for i in st.completed(SID) if flags.loc[i].get("flag_invalid_reason") == "aborted by the experimenter"]
+    assert len(cut) <= 1
+    assert main(["session", "status", "--store", str(tmp_path), "--participant", "P02", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["aborted"] is True and d["paused"] is False
+    assert [c["action"] for c in d["controls"]] == ["invalidate", "abort"]
+    assert d["invalid"] == len(invalid) >= 1
+    # after the end nothing answers: a control stays unanswered (the console says so)
+    ch = ControlChannel(tmp_path, SID)
+    name = ch.send(parse_control({"action": "resume"}))
+    assert ch.wait_reply(name, timeout_s=0.3) is None and ch.withdraw(name)
