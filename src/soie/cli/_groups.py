@@ -27,6 +27,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
     ),
     "the lab (your rig, your participants, your data)": (
         "session",
+        "console",
         "display",
         "rig",
         "rt",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import subprocess
 import sys
 from pathlib import Path
 from typing import Any
@@ -132,6 +133,18 @@ def register(subparsers: Any) -> None:
     r.add_argument(
         "--photodiode", action="store_true", help="draw the photodiode patch (docs/howto/lab.md)"
     )
+    r.add_argument(
+        "--console",
+        action="store_true",
+        help="start the experimenter's console with the session (soie console), own process",
+    )
+    r.add_argument(
+        "--console-port",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="its port (8765; 0: any free one)",
+    )
     r.add_argument("--json", action="store_true", help="print one JSON line at the end")
     r.set_defaults(handler=_run)
 
@@ -191,8 +204,6 @@ def register(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from soie.session import run_session
-
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)
         mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
@@ -218,7 +229,37 @@ def _run(args: argparse.Namespace) -> int:
         settings["on_pause_request"] = _ask_experimenter
     elif args.window or args.screen or args.photodiode:
         raise InputError("--window, --screen and --photodiode go with --display")
-    res = run_session(
+    if args.console_port is not None and not args.console:
+        raise InputError("--console-port goes with --console")
+    console = _start_console(args) if args.console else None
+    try:
+        res = _run_session(args, settings, progress)
+    finally:
+        if console is not None:  # the session is over: its console goes with it
+            console.terminate()
+            try:
+                console.wait(10)
+            except subprocess.TimeoutExpired:
+                console.kill()
+    return _report(args, res)
+
+
+def _start_console(args: argparse.Namespace) -> Any:
+    """Start ``soie console`` on the run's store as its own process; print its line."""
+    from soie.console.serve import DEFAULT_PORT, spawn_console
+    from soie.data.store import SessionStore
+
+    SessionStore(args.store)  # the console attaches to the store: it must exist
+    port = DEFAULT_PORT if args.console_port is None else args.console_port
+    proc, line = spawn_console(args.store, port=port)
+    print(line, file=sys.stderr if args.json else sys.stdout, flush=True)  # --json: one line
+    return proc
+
+
+def _run_session(args: argparse.Namespace, settings: dict[str, Any], progress: Any) -> Any:
+    from soie.session import run_session
+
+    return run_session(
         args.store,
         args.participant,
         protocol=args.protocol,
@@ -231,7 +272,6 @@ def _run(args: argparse.Namespace) -> int:
         on_trial=None if args.json else progress,
         **settings,
     )
-    return _report(args, res)
 
 
 def _ask_experimenter(machine: Any) -> None:
