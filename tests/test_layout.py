@@ -60,6 +60,7 @@ ABOVE_CORE = frozenset(
         "report",
         "cli",
         "display",
+        "console",
     }
 )
 
@@ -73,6 +74,9 @@ ROOM_RULES: dict[str, frozenset[str]] = {
     "fit": frozenset({"experiments", "session", "device", "figures", "beyond", "bench", "report"}),
     # the participant's screen sits below the session: it reads it through soie.data.live
     "display": frozenset({"session", "experiments", "console"}),
+    # the experimenter's console sits above the session but reads it only through data/
+    # (the live channel, the store, the control channel): it imports none of its internals
+    "console": frozenset({"session", "experiments", "display"}),
 }
 
 MAX_LINES = 600
@@ -444,6 +448,25 @@ def test_rooms_import_only_downwards(package, rule: str) -> None:
     _fail(layer_violations(modules, imps, SRC, rule), text)
 
 
+def console_importers(modules: dict[str, Module], imps: Iterable[Import], src: Path) -> list[str]:
+    """Imports of the console from anywhere but cli and the console itself."""
+    return [
+        f"{_at(imp, modules, src)}: {imp.source} imports {imp.target}"
+        for imp in imps
+        if target_room(imp.target) == "console"
+        and room_of(imp.source, modules) not in ("cli", "console")
+    ]
+
+
+def test_only_cli_imports_the_console(package, tmp_path: Path) -> None:
+    modules, imps = package
+    _fail(console_importers(modules, imps, SRC), "only cli imports the console")
+    files = {"session/run.py": "import soie.console.app\n", "console/app.py": ""}
+    bad = _write(tmp_path, {**CLEAN, **files, "cli/run.py": "import soie.console.app\n"})
+    found = console_importers(bad, imports(bad), tmp_path / "src")
+    assert len(found) == 1 and "soie.session.run imports soie.console.app" in found[0]
+
+
 def test_no_private_name_crosses_a_module(package) -> None:
     modules, imps = package
     _fail(private_violations(modules, imps, SRC), "no module imports another's private name")
@@ -546,6 +569,7 @@ def test_checker_passes_a_clean_package(tmp_path: Path) -> None:
             "display module soie.display.window imports soie.console.app",
         ),
         ("core", {"rig.py": "from soie.display import scene\n", "display/scene.py": ""}, "scene"),
+        ("console", {"console/app.py": "from soie.session import run\n"}, "soie.session.run"),
         ("cli", {"report/html.py": "from soie.cli import main\n"}, "soie.report.html imports"),
         ("cli", {"cost.py": "from soie.cli._flags import public\n"}, "imports soie.cli._flags"),
     ],

@@ -21,6 +21,7 @@ from soie.data.control import (
 )
 from soie.data.store import SessionStore
 from soie.session import run_session
+from soie.session.controls import ABORTED, SessionControls
 
 SID = "human-robot-P02"
 TOKEN = "secret-token"
@@ -100,9 +101,7 @@ def test_pause_waits_between_trials_and_resume_completes(tmp_path: Path) -> None
         pd.testing.assert_frame_equal(a.read_trial(SID, i), b.read_trial(SID, i), check_exact=True)
 
 
-def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(
-    tmp_path: Path, capsys: Any
-) -> None:
+def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(tmp_path: Path, capsys: Any) -> None:
     res: dict[str, Any] = {}
     t = _run(tmp_path, res, trials=12)
     st = SessionStore(tmp_path)
@@ -116,15 +115,17 @@ def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(
     t.join(30)
     run = res["run"]
     assert run.stopped == "aborted" and run.status.completed_trials < 12
-    # The annotation is appended: the trial's own row still says what it said.
+    # The annotation is appended: the trial's own row still says what it said (valid).
     flags = st.trial_table(SID).set_index("trial_index")
     invalid = st.invalid_trials(SID)
     assert marked in invalid
-    assert flags.loc[marked].get("flag_valid", True) is not False or marked in invalid
-    # A trial cut short by the abort (if one was running) is recorded invalid.
-    cut = [i for i in st.completed(SID) if flags.loc[i].get("flag_invalid_reason") == "aborted by the experimenter"]
-    assert len(cut) <= 1
-    assert main(["session", "status", "--store", str(tmp_path), "--participant", "P02", "--json"]) == 0
+    assert "flag_valid" not in flags or flags.loc[marked, "flag_valid"] is not False
+    # Only a trial the abort cut short, the last one, can carry the abort's reason.
+    reasons = flags.get("flag_invalid_reason", pd.Series(dtype=object))
+    cut = sorted(reasons[reasons == ABORTED].index)
+    assert cut in ([], [max(st.completed(SID))])
+    argv = ["session", "status", "--store", str(tmp_path), "--participant", "P02", "--json"]
+    assert main(argv) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["aborted"] is True and d["paused"] is False
     assert [c["action"] for c in d["controls"]] == ["invalidate", "abort"]
@@ -133,3 +134,27 @@ def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(
     ch = ControlChannel(tmp_path, SID)
     name = ch.send(parse_control({"action": "resume"}))
     assert ch.wait_reply(name, timeout_s=0.3) is None and ch.withdraw(name)
+
+
+def test_the_stop_flag_ends_the_1khz_loop_and_marks_the_trial() -> None:
+    from soie.control import Gains, ImpedanceController
+    from soie.device.loop import open_device, run_loop
+
+    stop = threading.Event()
+
+    def cycle(t_s: float, sensors: Any, torque: float) -> None:
+        if t_s >= 0.05:  # 50 ms into a 2 s run, an abort comes
+            stop.set()
+
+    r = run_loop(
+        ImpedanceController(Gains(0.2)), open_device("sim"), seconds=2.0, on_cycle=cycle, stop=stop
+    )
+    # The loop ends after the cycle in which the flag was set: the deadline of index 50 at
+    # the latest (its start is >= 50 ms), plus the deadlines a late cycle skipped; without
+    # the flag it would run 2000.
+    assert 1 <= r.cycles and r.cycles + r.missed_deadlines <= 60
+    c = SessionControls.__new__(SessionControls)
+    c.stop = stop
+    assert c.trial_flags({"valid": True}) == {"valid": False, "invalid_reason": ABORTED}
+    stop.clear()
+    assert c.trial_flags({"a": 1}) == {"a": 1}

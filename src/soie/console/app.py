@@ -160,7 +160,7 @@ def make_app(watch: SessionWatch, token: str) -> Starlette:
                 try:
                     obj = json.loads(text)
                     if not isinstance(obj, dict) or obj.get("type") not in ("control", "ping"):
-                        raise ValueError("a message is {\"type\": \"control\"|\"ping\", ...}")
+                        raise ValueError('a message is {"type": "control"|"ping", ...}')
                 except ValueError as exc:
                     log.warning("malformed console message %.80r: %s", text, exc)
                     await websocket.send_json({"type": "error", "message": str(exc)})

@@ -121,7 +121,11 @@ def serve(
     watch = SessionWatch(SessionStore(root), lsl=lsl)
     app = make_app(watch, token)
     config = uvicorn.Config(
-        app, log_level="warning", ws="websockets-sansio", lifespan="off", timeout_graceful_shutdown=1
+        app,
+        log_level="warning",
+        ws="websockets-sansio",
+        lifespan="off",
+        timeout_graceful_shutdown=1,
     )
     server = uvicorn.Server(config)
     stream = out or sys.stdout

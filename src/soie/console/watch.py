@@ -262,7 +262,7 @@ class SessionWatch:
             rows.append({"stream": "emg"} | {k: _clean(v) for k, v in h.items()})
         else:
             rows.append({"stream": "emg", "name": None, "status": "none"})
-        device = {"stream": "device", "status": "link" if link else "sim"}
+        device: dict[str, Any] = {"stream": "device", "status": "link" if link else "sim"}
         for k in ("link_lost", "link_malformed", "link_late", "watchdog_trips"):
             device[k.removeprefix("link_")] = int(link.get(k, 0))
         rows.append(device)

@@ -142,7 +142,7 @@ def parse_control(obj: Any, *, console: str = "", time_s: float | None = None) -
         another key.
     """
     if not isinstance(obj, dict):
-        raise InputError("a control is a JSON object {\"action\": ..., \"note\": ...}")
+        raise InputError('a control is a JSON object {"action": ..., "note": ...}')
     extra = sorted(set(obj) - {"action", "note"})
     if extra:
         raise InputError(f"a control has only action and note, not {', '.join(extra)}")

@@ -210,9 +210,7 @@ class ControlRecords:
                 (session_id,),
             ).fetchall()
         keys = ("time_unix", "action", "note", "console_id", "accepted", "answer", "trial")
-        return [
-            dict(zip(keys, (*r[:4], bool(r[4]), r[5], int(r[6])), strict=True)) for r in rows
-        ]
+        return [dict(zip(keys, (*r[:4], bool(r[4]), r[5], int(r[6])), strict=True)) for r in rows]
 
     # ------------------------------------------------------------------ annotations
     def annotate_invalid(
