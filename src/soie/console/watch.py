@@ -37,7 +37,7 @@ SAMPLE_S = 0.01
 #: How often the liveness record is read, s.
 LIVENESS_S = 0.25
 #: How often the store's counts are read, s.
-STORE_S = 1.0
+STORE_S = 0.5
 #: History kept for the traces, s.
 KEEP_S = 10.0
 #: The traces: live-channel field -> name in a ``samples`` message.

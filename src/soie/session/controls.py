@@ -204,6 +204,7 @@ class SessionControls:
         if m.state == "pausing":  # between trials a pause takes effect at once
             m.trial_ended()
         while m.state == "paused" and (m.pause_reason or "").startswith(CONSOLE):
+            self.feed.publish(phase="paused", countdown_s=float("nan"))
             self._beat()
             m.wait_until_running(HEARTBEAT_S)
         return m.next_trial()
