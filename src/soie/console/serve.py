@@ -117,6 +117,7 @@ def serve(
     except OSError as exc:
         sock.close()
         raise InputError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    sock.listen(128)  # connections wait from now on, before the server runs
     bound = sock.getsockname()[1]
     watch = SessionWatch(SessionStore(root), lsl=lsl)
     app = make_app(watch, token)
