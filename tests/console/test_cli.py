@@ -57,7 +57,7 @@ def test_bad_input_is_one_line_and_exit_2(
     tmp_path: Path, capsys: Any, argv: list[str], words: str
 ) -> None:
     SessionStore(tmp_path)
-    rc, out, err = _cli(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in argv])
+    rc, _, err = _cli(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert rc == 2 and len(err.strip().splitlines()) == 1 and words in err, err
     assert "Traceback" not in err
 
@@ -116,7 +116,7 @@ def _children(pid: int) -> list[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds the console's process in /proc")
 def test_killing_the_console_changes_nothing_in_the_session(tmp_path: Path) -> None:
-    trials = 8
+    trials = 6
     cmd = [sys.executable, "-m", "soie", "session", "run", "--participant", "P01", "--seed", "4"]
     cmd += ["--store", str(tmp_path / "with"), "--device", "sim", "--speed", "20", "--quick"]
     cmd += ["--trials", str(trials), "--console", "--console-port", "0"]
@@ -129,8 +129,9 @@ def test_killing_the_console_changes_nothing_in_the_session(tmp_path: Path) -> N
     ]
     assert len(consoles) == 1
     st = SessionStore(tmp_path / "with")
-    _wait(lambda: SID in st.sessions() and len(st.completed(SID)) >= 2)
-    os.kill(consoles[0], signal.SIGKILL)
+    _wait(lambda: (live := st.liveness(SID)) is not None and live["alive"])
+    os.kill(consoles[0], signal.SIGKILL)  # mid-session: the trials are still to come
+    assert len(st.completed(SID)) < trials
     assert proc.wait(120) == 0, proc.stdout.read()
     assert st.status(SID).completed_trials == trials
     ref = run_session(tmp_path / "without", "P01", speed=0, quick=True, seed=4, trials=trials)
