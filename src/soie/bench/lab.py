@@ -16,7 +16,10 @@ process, windowed). Keys:
   stamp of the sample it drew), ms, over the flips of the loop's span. The aim: p99 <=
   one frame period + 2 ms;
 - ``display_refresh_hz``, ``display_frames``, ``display_dropped``,
-  ``channel_write_us`` (median time of one live-channel write, us), and the targets.
+  ``channel_write_us`` (median time of one live-channel write, us), and the targets;
+- ``loop_late_fraction_with_console``, ``console_update_hz`` (what a connected client
+  receives) and the console's other rates, measured in the same run with the experimenter's
+  console attached (:mod:`soie.bench.lab_console`).
 
 Where no X display is set, the suite starts its own Xvfb (it needs one to draw). Caveats
 that go with these figures: timing under Xvfb with software GL is not a monitor's timing
@@ -41,12 +44,13 @@ import numpy as np
 
 from soie._errors import InputError
 
-__all__ = ["TARGETS", "bench_lab"]
+__all__ = ["TARGETS", "bench_lab", "lab_loop"]
 
 #: Targets (upper bounds); the latency's is one 60 Hz period + 2 ms.
 TARGETS: dict[str, float] = {
     "loop_late_fraction": 0.001,
     "loop_late_fraction_with_display": 0.001,
+    "loop_late_fraction_with_console": 0.001,
     "display_state_latency_p99_ms": 1000.0 / 60.0 + 2.0,
 }
 
@@ -83,8 +87,22 @@ def _x_display() -> Iterator[str]:
         proc.wait(5.0)
 
 
-def _loop(feed: Any, seconds: float) -> dict[str, Any]:
-    """The 1 kHz loop against the simulated handle, publishing every cycle on ``feed``."""
+def lab_loop(feed: Any, seconds: float) -> dict[str, Any]:
+    """The 1 kHz loop against the simulated handle, publishing every cycle on ``feed``.
+
+    Parameters
+    ----------
+    feed : soie.session.feed.SessionFeed
+        The live channel to publish on.
+    seconds : float
+        The loop's duration, s.
+
+    Returns
+    -------
+    dict
+        :meth:`soie.device.loop.RTResult.to_dict` with ``start_s`` and ``stop_s`` (LSL
+        clock, s).
+    """
     from soie.control.controller import ImpedanceController
     from soie.control.schedule import GainSchedule
     from soie.device.loop import open_device, run_loop
@@ -151,13 +169,16 @@ def bench_lab(repeat: int | None = None, *, seconds: float = 5.0) -> dict[str, A
         w.close()
     plain = SessionFeed(speed=1)
     try:
-        out["loop_late_fraction"] = _loop(plain, secs)["late_fraction"]
+        out["loop_late_fraction"] = lab_loop(plain, secs)["late_fraction"]
     finally:
         plain.close()
+    from soie.bench.lab_console import bench_console
+
+    out.update(bench_console(lab_loop, secs))
     with _x_display():
         feed = SessionFeed(speed=1, display={"windowed": True})
         try:
-            rt = _loop(feed, secs)
+            rt = lab_loop(feed, secs)
             recs = feed.flips()
             refresh = feed.refresh_hz
         finally:

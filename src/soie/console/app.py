@@ -144,6 +144,8 @@ def make_app(watch: SessionWatch, token: str) -> Starlette:
         async def push() -> None:
             last = emg_last = -math.inf
             tick = 0
+            clock = asyncio.get_running_loop().time
+            due = clock()
             while not stop.is_set():
                 msg = watch.samples_since(last, emg_last)
                 last = msg["last"] if msg["last"] is not None else last
@@ -152,7 +154,8 @@ def make_app(watch: SessionWatch, token: str) -> Starlette:
                 if tick % round(STATE_S / SAMPLES_S) == 0:
                     await websocket.send_json({"type": "state"} | watch.state())
                 tick += 1
-                await asyncio.sleep(SAMPLES_S)
+                due = max(due + SAMPLES_S, clock() - SAMPLES_S)  # on deadlines, no drift
+                await asyncio.sleep(max(0.0, due - clock()))
 
         async def listen() -> None:
             while True:
