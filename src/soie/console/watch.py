@@ -150,8 +150,9 @@ class SessionWatch:
             name = emg.split(":", 1)[1] if emg.startswith("lsl:") else ""
             if name and (self._emg is None or self._emg.name != name):
                 self._emg = LslWatch(name, "emg", keep_s=KEEP_S)
-            if self._markers is None and live["alive"]:
-                self._markers = LslWatch(MARKER_STREAM_NAME, "markers")
+            markers = (live.get("streams") or {}).get("markers") or MARKER_STREAM_NAME
+            if name and self._markers is None and live["alive"]:  # markers come with EMG
+                self._markers = LslWatch(str(markers), "markers")
         state = live["state"] if live else "none"
         if live and state != self._last_state:
             if self._last_state:
@@ -183,6 +184,7 @@ class SessionWatch:
             self.link = link
 
     def _read_channel(self) -> None:
+        self._read_streams()
         reader = self._reader
         if reader is None:
             return
@@ -196,6 +198,8 @@ class SessionWatch:
                 while self.samples and self.samples[0][0] < stamp - KEEP_S:
                     self.samples.popleft()
             self.sample = s
+
+    def _read_streams(self) -> None:
         if self._markers is not None:
             for stamp, text in self._markers.markers_since(self._marker_at):
                 self._marker_at = stamp

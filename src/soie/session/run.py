@@ -265,7 +265,8 @@ def run_session(
             speed=speed, display=display if todo else None, on_pause_request=on_pause_request
         )
     machine = feed.machine
-    controls = SessionControls(st, sid, feed, streams={"emg": emg})  # a console's way in
+    markers = (lsl_options or {}).get("marker_name")
+    controls = SessionControls(st, sid, feed, streams={"emg": emg, "markers": markers})
     if todo and emg is not None:
         from soie.session.lsl_link import LslSession
 
