@@ -2,7 +2,7 @@
 
 The console binds 127.0.0.1 unless told otherwise. Another host needs ``allow_remote``,
 and the console then says on stderr that others on the network can reach it (the token
-still guards every request). A random token (:func:`secrets.token_urlsafe`) is made at
+still guards every request). A random token (``secrets.token_urlsafe``) is made at
 each start and printed once, in the one line :func:`serve` writes::
 
     console: http://HOST:PORT/?token=...

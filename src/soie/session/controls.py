@@ -8,7 +8,7 @@ Every ``soie session run`` keeps, from its start to its end, a :class:`SessionCo
 - the same thread reads the session's control channel (:class:`soie.data.control.ControlChannel`)
   every :data:`POLL_S` and acts on each control through the session's
   :class:`soie.session.state.SessionMachine`: pause (after the current trial), resume, abort
-  (which also sets :attr:`SessionControls.stop`, the stop flag the 1 kHz loop of a device
+  (which also sets ``SessionControls.stop``, the stop flag the 1 kHz loop of a device
   trial is given, and ends a simulated trial's replay), invalidate (an annotation appended to
   the current trial once it is recorded). A control given in a state where it is not valid
   (:data:`soie.data.control.VALID_IN`) is refused. Each control, done or refused, is written
@@ -55,6 +55,12 @@ class SessionControls:
         The session's live channel and state machine.
     streams : dict, optional
         The session's LSL stream names, for the liveness record (``emg``, ``markers``).
+
+    Attributes
+    ----------
+    stop : threading.Event
+        The stop flag: set by an abort; the runner gives it to a device trial's 1 kHz loop
+        (:func:`soie.device.loop.run_loop`'s ``stop``).
     """
 
     def __init__(
