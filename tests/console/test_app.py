@@ -15,6 +15,7 @@ from soie.console.app import make_app
 from soie.console.serve import check_host, console_url
 from soie.console.watch import SessionWatch
 from soie.data.control import console_id
+from soie.data.live import LiveReader
 from soie.data.store import SessionStore
 from soie.session import run_session
 
@@ -90,6 +91,10 @@ def test_malformed_messages_get_an_error(idle: TestClient, caplog: Any) -> None:
             while (m := ws.receive_json())["type"] in ("samples", "state"):
                 pass
             assert m["type"] == "error" and m["message"], text
+        ws.send_text('{"type": "control", "action": "pause", "note": ""}')
+        while (m := ws.receive_json())["type"] in ("samples", "state"):
+            pass
+        assert m["type"] == "control" and m["status"] == 409 and m["ok"] is False
         ws.send_text('{"type": "ping"}')
         while (m := ws.receive_json())["type"] in ("samples", "state"):
             pass
@@ -134,6 +139,18 @@ def test_pause_resume_and_abort_through_the_console(tmp_path: Path) -> None:
             with client.websocket_connect(f"/ws?token={TOKEN}") as ws:
                 kinds = [ws.receive_json()["type"] for _ in range(12)]
             assert {"samples", "state"} <= set(kinds)
+            # the participant's screen's row, from the live channel's back channel (what a
+            # display process reports: its frames and dropped frames)
+            reader = LiveReader(st.liveness(SID)["channel"])
+            reader.report(pid=4242, frames=600, dropped=3, refresh_hz=60.0)
+            reader.close()
+
+            def display() -> dict[str, Any]:
+                rows = client.get("/api/state", params=tok).json()["streams"]
+                return next(r for r in rows if r["stream"] == "display")
+
+            _wait(lambda: display()["status"] == "present")
+            assert (display()["frames"], display()["dropped"]) == (600, 3)
             time.sleep(0.3)
             assert len(st.completed(SID)) == n  # paused: nothing runs
             r = client.post("/api/control", params=tok, json={"action": "resume", "note": ""})

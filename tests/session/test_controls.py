@@ -130,6 +130,8 @@ def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(tmp_path: Path, ca
     assert d["aborted"] is True and d["paused"] is False
     assert [c["action"] for c in d["controls"]] == ["invalidate", "abort"]
     assert d["invalid"] == len(invalid) >= 1
+    assert main(argv[:-1]) == 0
+    assert f", {len(invalid)} invalid, aborted" in capsys.readouterr().out
     # after the end nothing answers: a control stays unanswered (the console says so)
     ch = ControlChannel(tmp_path, SID)
     name = ch.send(parse_control({"action": "resume"}))

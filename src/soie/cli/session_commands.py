@@ -381,6 +381,9 @@ def _status(args: argparse.Namespace) -> int:
             f"{r['session_id']}: {r['completed_trials']}/{r['expected_trials']} trials, "
             f"{r['duplicates']} duplicates, {r['corrupt']} corrupt, {r['orphans']} orphans, "
             f"next {r['next_trial'] if r['next_trial'] is not None else '-'}"
+            + (f", {r['invalid']} invalid" if r.get("invalid") else "")
+            + (", paused" if r.get("paused") else "")
+            + (", aborted" if r.get("aborted") else "")
         )
     if not rows:
         print(f"no sessions in {args.store}")
