@@ -128,6 +128,7 @@ def _session(store: Path, speed: int, trials: int) -> tuple[subprocess.Popen[str
 
 
 def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
+    _report_helpers()._browser()  # no Chromium: skip before the session starts
     proc, url = _session(tmp_path, speed, trials)
     page = None
     try:
