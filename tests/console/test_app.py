@@ -163,6 +163,15 @@ def test_pause_resume_and_abort_through_the_console(tmp_path: Path) -> None:
             _wait(lambda: not client.get("/api/state", params=tok).json()["alive"])
             s = client.get("/api/state", params=tok).json()
             assert s["valid_actions"] == [] and s["session_id"] == SID  # the last state
+
+            def texts() -> list[str]:
+                log = client.get("/api/state", params=tok).json()["log"]
+                return [str(entry["text"]) for entry in log]
+
+            # the log: the trials as they are recorded, the controls, the state's changes
+            _wait(lambda: any(t.startswith("trial ") and t.endswith(" recorded") for t in texts()))
+            _wait(lambda: any(t.startswith("pause (n): done") for t in texts()))
+            _wait(lambda: {"session paused", "session done"} <= set(texts()))
     finally:
         watch.close()
     ctl = st.controls(SID)

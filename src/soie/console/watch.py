@@ -88,6 +88,8 @@ class SessionWatch:
         self._last_state = ""
         self._emg_status = ""
         self._n_controls = 0
+        self._sid: str | None = None
+        self._seen: set[int] | None = None
         self._thread = threading.Thread(target=self._run, name="console-watch", daemon=True)
         self._thread.start()
 
@@ -166,6 +168,8 @@ class SessionWatch:
         if live is None:
             return
         sid = live["session_id"]
+        if sid != self._sid:  # another session: its own log from now on
+            self._sid, self._n_controls, self._seen = sid, 0, None
         st = self.store.status(sid).to_dict()
         ctl = self.store.controls(sid)
         for c in ctl[self._n_controls :]:
@@ -179,9 +183,29 @@ class SessionWatch:
             key = str(col)
             if key.startswith("flag_link_") or key == "flag_watchdog_trips":
                 link[key[5:]] = int(table[col].fillna(0).astype(float).sum())
+        self._log_trials(table)
         with self._lock:
             self.counts = st
             self.link = link
+
+    def _log_trials(self, table: Any) -> None:
+        """A line per trial recorded since the watch began; a warning for a bad one."""
+        rows = table.to_dict(orient="records") if not table.empty else []
+        done = {int(r["trial_index"]) for r in rows}
+        if self._seen is None:  # what was there before is not news
+            self._seen = done
+            return
+        for r in rows:
+            i = int(r["trial_index"])
+            if i in self._seen:
+                continue
+            self._seen.add(i)
+            if r.get("flag_valid") in (False,):  # a numpy or a Python bool
+                self.note("warning", f"trial {i + 1} invalid: {r.get('flag_invalid_reason')}")
+            elif r.get("flag_device_fault") in (True,):
+                self.note("warning", f"trial {i + 1} recorded: device fault")
+            else:
+                self.note("info", f"trial {i + 1} recorded")
 
     def _read_channel(self) -> None:
         self._read_streams()
