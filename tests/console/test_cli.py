@@ -141,3 +141,29 @@ def test_killing_the_console_changes_nothing_in_the_session(tmp_path: Path) -> N
         pd.testing.assert_frame_equal(a.read_trial(SID, i), st.read_trial(SID, i), check_exact=True)
     cols = ["human_error_deg", "robot_error_deg", "interaction_torque_rms_Nm"]
     pd.testing.assert_frame_equal(a.trial_table(SID)[cols], st.trial_table(SID)[cols])
+
+
+def test_a_console_started_by_a_session_ends_when_the_session_is_killed(tmp_path: Path) -> None:
+    SessionStore(tmp_path)
+    # a stand-in for `soie session run --console`: it starts the console, prints its pid
+    parent = (
+        "import sys\n"
+        "from soie.console.serve import spawn_console\n"
+        f"proc, line = spawn_console({str(tmp_path)!r}, port=0)\n"
+        "print(proc.pid, flush=True)\n"
+        "import time; time.sleep(120)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", parent], stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    console = int(p.stdout.readline())
+    assert Path(f"/proc/{console}").exists()
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait(10)
+    _wait(lambda: not Path(f"/proc/{console}").exists() or _zombie(console), 15.0)
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True

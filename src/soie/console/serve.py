@@ -11,6 +11,7 @@ each start and printed once, in the one line :func:`serve` writes::
 from __future__ import annotations
 
 import ipaddress
+import os
 import secrets
 import socket
 import subprocess
@@ -21,10 +22,12 @@ from typing import IO, Any
 from soie._errors import InputError
 from soie.data.store import SessionStore
 
-__all__ = ["DEFAULT_PORT", "check_host", "console_url", "serve", "spawn_console"]
+__all__ = ["DEFAULT_PORT", "PARENT_ENV", "check_host", "console_url", "serve", "spawn_console"]
 
 #: The console's default port.
 DEFAULT_PORT = 8765
+#: The environment variable naming the session process a console started with it ends with.
+PARENT_ENV = "SOIE_CONSOLE_PARENT"
 
 
 def check_host(host: str, allow_remote: bool) -> bool:
@@ -129,6 +132,7 @@ def serve(
         timeout_graceful_shutdown=1,
     )
     server = uvicorn.Server(config)
+    _end_with_parent(server)
     stream = out or sys.stdout
     stream.write(f"console: {console_url(host, bound, token)}\n")
     stream.flush()
@@ -137,6 +141,23 @@ def serve(
     finally:
         watch.close()
         sock.close()
+
+
+def _end_with_parent(server: Any) -> None:
+    """Started by a session (:func:`spawn_console`): stop when that process is gone."""
+    import threading
+    import time
+
+    parent = os.environ.get(PARENT_ENV, "")
+    if not parent.isdigit():
+        return
+
+    def watch() -> None:
+        while os.getppid() == int(parent):
+            time.sleep(0.5)
+        server.should_exit = True  # the session was killed: its console goes too
+
+    threading.Thread(target=watch, name="console-parent", daemon=True).start()
 
 
 def spawn_console(
@@ -166,13 +187,20 @@ def spawn_console(
     ------
     soie.InputError
         It exited or said nothing in time.
+
+    Notes
+    -----
+    The console is given this process's id (:data:`PARENT_ENV`): it stops when this
+    process is gone, even killed.
     """
     import selectors
 
     cmd = [sys.executable, "-m", "soie", "console", "--store", str(store)]
     cmd += ["--host", host, "--port", str(int(port))]
     # Its stderr is ours: its warnings reach the experimenter, and no pipe can fill up.
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, bufsize=1)
+    # It ends with this process, even when this one is killed (PARENT_ENV).
+    env = {**os.environ, PARENT_ENV: str(os.getpid())}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, bufsize=1, env=env)
     assert proc.stdout is not None
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)
