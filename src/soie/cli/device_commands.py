@@ -76,6 +76,17 @@ def register(subparsers: Any) -> None:
         help="which experiment's target (default %(default)s)",
     )
     p.add_argument(
+        "--handles",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="1: one handle on a spring to the target; 2: both handles on the spring to "
+        "each other, handle 2 on the next port (docs/device.md, Two handles)",
+    )
+    p.add_argument(
+        "--hand", action="store_true", help="with --handles 2: a relaxed hand in handle 2"
+    )
+    p.add_argument(
         "--seconds",
         type=_seconds,
         default=7200.0,
@@ -131,6 +142,10 @@ def _serve(args: argparse.Namespace) -> int:
     from soie.sim.target import HUMAN_ROBOT_TARGET, ROBOT_ROBOT_TARGET
 
     target = HUMAN_ROBOT_TARGET if args.target == "human-robot" else ROBOT_ROBOT_TARGET
+    if args.handles == 2:
+        return _serve_two(args, target)
+    if args.hand:
+        raise InputError("--hand goes with --handles 2")
     server = SimHi5Server(
         seed=args.seed,
         target=target,
@@ -148,4 +163,26 @@ def _serve(args: argparse.Namespace) -> int:
         f"served {s.states_sent} samples, {s.resets} trials; commands: "
         f"{s.commands.accepted} used, {s.commands.lost} lost, {s.commands.malformed} malformed"
     )
+    return 0
+
+
+def _serve_two(args: argparse.Namespace, target: Any) -> int:
+    """``--handles 2``: the simulated dyad (:class:`soie.device.two_handles.SimDyadServer`)."""
+    from soie.device.two_handles import SimDyadServer
+
+    settings = server_settings(args)
+    server = SimDyadServer(
+        seed=args.seed, target=target, hand=args.hand, max_seconds=args.seconds, **settings
+    )
+    try:
+        sys.stdout.write(f"listening {server.url}\n")
+        sys.stdout.flush()
+        server.serve(args.seconds)
+    finally:
+        server.stop()
+    parts = []
+    for h in (1, 2):
+        c = server.link_stats(h)
+        parts.append(f"handle {h}: {c.sent} samples, {c.accepted} commands used, {c.lost} lost")
+    print(f"served {server.resets} trials; " + "; ".join(parts))
     return 0

@@ -317,24 +317,55 @@ class UdpDevice:
             When nothing answers in time.
         """
         wait_s = self.timeout_s if timeout_s is None else float(timeout_s)
-        self.reset_stats()
-        first_reset = self._cmd_seq + 1
+        first_reset = self.begin_reset()
         end = time.monotonic() + wait_s
         while time.monotonic() < end:
-            self._send(0.0, FLAG_RESET)
+            self.send_reset()
             time.sleep(0.001)
-            self._drain(self._clock())
-            p = self._latest
-            if p is not None and p.flags & FLAG_RESET and p.ack >= first_reset:
-                # Reset acknowledged: counters start now, with this sample as the newest.
-                self._zero_stats()
-                self._inbox.tracker.observe(p.seq)
-                self._latest_rx = self._clock()
-                self._used_seq = -1
+            if self.reset_acknowledged(first_reset):
                 return
         raise InputError(
             f"no answer from the device at {self.url} within {wait_s:g} s: is it running?"
         )
+
+    def begin_reset(self) -> int:
+        """Zero the counters for a reset; the seq the first reset command will have.
+
+        The steps of :meth:`start_trial`, for a caller that resets several links at once
+        (:class:`soie.device.two_handles.PairDevice`): :meth:`begin_reset`, then
+        :meth:`send_reset` every millisecond until :meth:`reset_acknowledged`.
+
+        Returns
+        -------
+        int
+            The seq of the next command sent.
+        """
+        self.reset_stats()
+        return self._cmd_seq + 1
+
+    def send_reset(self) -> None:
+        """Send one reset command (0 Nm, ``FLAG_RESET``)."""
+        self._send(0.0, FLAG_RESET)
+
+    def reset_acknowledged(self, first_reset: int) -> bool:
+        """Whether a STATE acknowledging a reset since ``first_reset`` has come.
+
+        On True the counters start now, with that sample as the newest.
+
+        Parameters
+        ----------
+        first_reset : int
+            :meth:`begin_reset`'s seq.
+        """
+        self._drain(self._clock())
+        p = self._latest
+        if p is not None and p.flags & FLAG_RESET and p.ack >= first_reset:
+            self._zero_stats()
+            self._inbox.tracker.observe(p.seq)
+            self._latest_rx = self._clock()
+            self._used_seq = -1
+            return True
+        return False
 
     def read(self) -> Sensors:
         """The newest fresh sample, with sensing noise on the target; NaN sensors if stale.
