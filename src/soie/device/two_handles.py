@@ -379,12 +379,27 @@ class PairDevice:
     def set_sensing_noise(
         self, biases_deg: Sequence[float], std_deg: float, rngs: Sequence[np.random.Generator]
     ) -> None:
-        """Each handle's sensing noise on the target (bias and std, deg; its generator)."""
+        """Each handle's sensing noise on the target.
+
+        Parameters
+        ----------
+        biases_deg : (float, float)
+            Handle 1's and handle 2's sensing bias, deg.
+        std_deg : float
+            Per-read std, deg.
+        rngs : (Generator, Generator)
+            Each handle's noise source.
+        """
         for dev, b, rng in zip(self.handles, biases_deg, rngs, strict=True):
             dev.set_sensing_noise(float(b), float(std_deg), rng)
 
     def start_trial(self, timeout_s: float | None = None) -> None:
         """Reset both handles (a new trial) and wait until both acknowledge the reset.
+
+        Parameters
+        ----------
+        timeout_s : float, optional
+            How long to wait, s; the constructor's ``timeout_s`` if None.
 
         Raises
         ------
@@ -415,7 +430,13 @@ class PairDevice:
         return self.handles[0].read(), self.handles[1].read()
 
     def write(self, torques_Nm: Sequence[float]) -> None:
-        """Send each handle its torque command, Nm."""
+        """Send each handle its torque command.
+
+        Parameters
+        ----------
+        torques_Nm : (float, float)
+            Handle 1's and handle 2's motor torque, Nm.
+        """
         self.handles[0].write(float(torques_Nm[0]))
         self.handles[1].write(float(torques_Nm[1]))
 
