@@ -54,13 +54,28 @@ def register(subparsers: Any) -> None:
         ),
     )
     r.add_argument(
-        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="protocol: human-robot (default) or robot-robot",
     )
     r.add_argument(
         "--participant",
-        required=True,
+        default=None,
         metavar="ID",
-        help="participant ID ending in its number 1..cohort, e.g. P01",
+        help="participant ID ending in its number 1..cohort, e.g. P01 (robot-robot: the "
+        "session's name, default R01)",
+    )
+    r.add_argument(
+        "--reading",
+        default=None,
+        metavar="NAME",
+        help="robot-robot: the model of the impedance map, paper (default), plant or dyad",
+    )
+    r.add_argument(
+        "--hand",
+        action="store_true",
+        help="robot-robot: an experimenter's relaxed hand is in handle 2",
     )
     r.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     r.add_argument(
@@ -193,6 +208,13 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from soie.session import run_session
 
+    if args.protocol == "robot-robot":
+        return _run_robot_robot(args)
+    if args.participant is None:
+        raise InputError("--participant is required (e.g. --participant P01)")
+    if args.reading is not None or args.hand:
+        raise InputError("--reading and --hand go with --protocol robot-robot")
+
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)
         mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
@@ -230,6 +252,39 @@ def _run(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         on_trial=None if args.json else progress,
         **settings,
+    )
+    return _report(args, res)
+
+
+def _run_robot_robot(args: argparse.Namespace) -> int:
+    """``session run --protocol robot-robot`` (:mod:`soie.session.robot_robot`)."""
+    from soie.session import run_session
+
+    def progress(trial: Any, outcome: Any) -> None:
+        err = outcome.measures.get("error_rms_deg", math.nan)
+        mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        sys.stdout.write(
+            f"trial {trial.index + 1:3d} {trial.controller:<4} b1 {trial.bias_1_deg:g} "
+            f"b2 {trial.bias_2_deg:g} recorded (error {err:.3f} deg){mark}\n"
+        )
+        sys.stdout.flush()
+
+    if args.display or args.emg or args.emg_channels:
+        raise InputError("--display and --emg do not go with --protocol robot-robot")
+    settings = session_run_settings(args)
+    res = run_session(
+        args.store,
+        args.participant or "R01",
+        protocol="robot-robot",
+        seed=args.seed,
+        quick=args.quick,
+        trials=args.trials,
+        realtime=args.realtime,
+        on_trial=None if args.json else progress,
+        device=settings["device"],
+        limits=settings["limits"],
+        period_s=settings["period_s"],
+        options={"reading": args.reading or "paper", "hand": args.hand},
     )
     return _report(args, res)
 

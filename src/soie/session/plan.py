@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 #: Protocols ``soie session run`` knows.
-PROTOCOLS: tuple[str, ...] = ("human-robot",)
+PROTOCOLS: tuple[str, ...] = ("human-robot", "robot-robot")
 #: Timing of ``--quick`` sessions, s (trial, rest, countdown); the rest is the paper's.
 QUICK: dict[str, float] = {"trial_s": 1.0, "rest_s": 0.25, "countdown_s": 0.15}
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
@@ -218,6 +218,8 @@ def plan_session(
     from soie.experiments.human_robot_sim import HumanRobotSettings
 
     sid = session_id(protocol, participant_id)
+    if protocol != "human-robot":
+        raise InputError(f"the {protocol} protocol has its own plan (soie.session.{protocol})")
     if isinstance(cohort, bool) or not isinstance(cohort, int) or cohort < 1:
         raise InputError(f"cohort must be an integer >= 1, got {cohort!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
