@@ -34,11 +34,20 @@ def register(sub: Any) -> None:
         help="the trial table, .parquet or .csv, one row per trial",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--protocol",
+        choices=("human-robot", "robot-robot"),
+        default="human-robot",
+        help="the experiment the trials come from (default %(default)s); robot-robot: "
+        "Fig. 2's measures and statistics, computed as soie robot-robot computes them",
+    )
     p.add_argument("--json", action="store_true", help="print analysis.json as one JSON line")
     p.set_defaults(handler=_analyse)
 
 
 def _analyse(args: argparse.Namespace) -> int:
+    if args.protocol == "robot-robot":
+        return _analyse_robot_robot(args)
     from soie.experiments.user_analysis import analyse_file
     from soie.figures.fig4_human_robot import NOT_FROM_TRIALS, trial_figures
 
@@ -63,5 +72,42 @@ def _analyse(args: argparse.Namespace) -> int:
         )
     for stem, why in NOT_FROM_TRIALS.items():
         print(f"not drawn: {stem} ({why})")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _analyse_robot_robot(args: argparse.Namespace) -> int:
+    """``--protocol robot-robot``: :func:`soie.session.robot_robot.analyse_robot_robot`."""
+    import pandas as pd
+
+    from soie._errors import InputError
+    from soie._io import atomic_write_json, write_frame
+    from soie.experiments.user_analysis import read_trials
+    from soie.session.robot_robot import analyse_robot_robot
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} exists and is not a folder")
+    trials = read_trials(args.trials)
+    summary = analyse_robot_robot(trials)
+    names = ("error_rms_deg", "effort_rms_Nm", "pearson_r", "snr_db", "delay_s")
+    table = pd.DataFrame(
+        [{"controller": c, **{n: summary[n][c] for n in names}} for c in summary[names[0]]]
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_frame(table, args.out / "measures.csv")
+    atomic_write_json(args.out / "analysis.json", summary)
+    if args.json:
+        print_json(summary)
+        return 0
+    print(
+        f"{summary['trials']} robot-robot trials analysed "
+        f"({summary['excluded_device_fault']} flagged device fault left out)"
+    )
+    for _, r in table.iterrows():
+        print(
+            f"{r['controller']:<4}: error {r['error_rms_deg']:.3f} deg, effort "
+            f"{r['effort_rms_Nm']:.3f} Nm, r {r['pearson_r']:.3f}, SNR {r['snr_db']:.2f} dB, "
+            f"delay {r['delay_s']:.3f} s"
+        )
     print(f"wrote {args.out}")
     return 0

@@ -154,7 +154,10 @@ def register(subparsers: Any) -> None:
     s.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     s.add_argument("--participant", default=None, metavar="ID", help="one participant's session")
     s.add_argument(
-        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="protocol of --participant's session: human-robot (default) or robot-robot",
     )
     s.add_argument("--json", action="store_true", help="print one JSON line")
     s.set_defaults(handler=_status)
@@ -201,6 +204,12 @@ def register(subparsers: Any) -> None:
     e.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     e.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     e.add_argument("--participant", default=None, metavar="ID", help="only this participant")
+    e.add_argument(
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="the sessions' protocol: human-robot (default) or robot-robot",
+    )
     e.add_argument("--json", action="store_true", help="print export.json as one JSON line")
     e.set_defaults(handler=_export)
 
@@ -432,7 +441,9 @@ def _export(args: argparse.Namespace) -> int:
 
     if args.out.resolve() == args.store.resolve():
         raise InputError("--out must not be the --store folder")
-    d = export_sessions(args.store, args.out, participant_id=args.participant)
+    d = export_sessions(
+        args.store, args.out, participant_id=args.participant, protocol=args.protocol
+    )
     if args.json:
         print_json(d)
         return 0

@@ -24,9 +24,13 @@ from soie.session.run import open_store
 __all__ = ["export_sessions", "session_status"]
 
 
-def _session_ids(st: SessionStore, protocol: str, participant_id: str | None) -> list[str]:
+def _session_ids(
+    st: SessionStore, protocol: str | None, participant_id: str | None
+) -> list[str]:
     if participant_id is None:
-        return st.sessions()
+        if protocol is None:
+            return st.sessions()
+        return [s for s in st.sessions() if split_session_id(s)[0] == protocol]
     sid = session_id(protocol, participant_id)
     if sid not in st.sessions():
         raise InputError(f"no session of participant {participant_id!r} in {st.root}")
@@ -55,7 +59,7 @@ def session_status(
         ``sessions``, a list of those, for all).
     """
     st = open_store(store)
-    ids = _session_ids(st, protocol, participant_id)
+    ids = _session_ids(st, None if participant_id is None else protocol, participant_id)
     per = [st.status(s).to_dict() for s in ids]
     if participant_id is not None:
         return per[0]
@@ -67,7 +71,11 @@ def session_status(
 
 
 def export_sessions(
-    store: str | Path, out_dir: str | Path, *, participant_id: str | None = None
+    store: str | Path,
+    out_dir: str | Path,
+    *,
+    participant_id: str | None = None,
+    protocol: str = "human-robot",
 ) -> dict[str, Any]:
     """Write the analysis-ready tables of a store.
 
@@ -102,6 +110,13 @@ def export_sessions(
         Output folder (created).
     participant_id : str, optional
         Only this participant's session.
+    protocol : str
+        The sessions' protocol (every session of it without ``participant_id``):
+        ``human-robot``, or ``robot-robot``, whose trials carry the plan (``trial``,
+        ``controller``, ``bias_1_deg``, ``bias_2_deg``, ``lambda_1``, ``lambda_2``,
+        ``rho_s``, ``reading``, ``hand``) and the measures of
+        :func:`soie.experiments.robot_robot_measures.trial_measures`, the columns
+        :func:`soie.session.robot_robot.analyse_robot_robot` reads (no condition means).
 
     Returns
     -------
@@ -114,7 +129,7 @@ def export_sessions(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
-    ids = _session_ids(st, "human-robot", participant_id)
+    ids = _session_ids(st, protocol, participant_id)
     tables: list[pd.DataFrame] = []
     samples: list[pd.DataFrame] = []
     flips: list[pd.DataFrame] = []
@@ -144,7 +159,7 @@ def export_sessions(
                 emgs.append(emg.assign(**key))
         t = table[table["trial_index"].isin(keep)].copy()
         _, pid = split_session_id(sid)
-        t["participant_number"] = t["participant"]
+        t["participant_number"] = t["participant"] if "participant" in t else None
         t["participant"] = t["participant_id"] if "participant_id" in t else pid
         t = t.drop(columns=["index", "participant_id"], errors="ignore")
         t = t.rename(columns={"trial_index": "index"})
@@ -173,7 +188,7 @@ def export_sessions(
     good = trials
     if marked:
         good = trials[~trials["flag_device_fault"].fillna(False).astype(bool)]
-    if not good.empty and (good["phase"] == "interaction").any():
+    if not good.empty and "phase" in good and (good["phase"] == "interaction").any():
         files.append(write_frame(condition_means(good), out / "condition_means.csv"))
     summary = {
         "sessions": len(ids),
