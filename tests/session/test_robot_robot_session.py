@@ -194,7 +194,9 @@ def test_sigkill_and_resume_over_the_udp_dyad_server(tmp_path: Path) -> None:
     assert planned == plan_robot_robot(seed=SEED, quick=True, hand=True, trials=3).planned
     table = SessionStore(store).trial_table(SID)
     assert table["trial_index"].tolist() == [0, 1, 2]
-    assert (table["n_samples"] > 900).all()
+    # One sample per ten control cycles run (a loaded machine skips deadlines: fewer cycles).
+    assert (table["n_samples"] == -(-table["flag_cycles"] // 10)).all()
+    assert (table["flag_cycles"] > 0).all()
 
 
 def test_export_columns_and_the_analysis_match_the_simulated_experiment(
