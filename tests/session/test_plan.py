@@ -75,8 +75,10 @@ def test_session_ids_round_trip() -> None:
     sid = session_id("human-robot", "P07")
     assert sid == "human-robot-P07" and split_session_id(sid) == ("human-robot", "P07")
     assert split_session_id("other-P07") == ("", "other-P07")
+    rr = session_id("robot-robot", "R01")
+    assert rr == "robot-robot-R01" and split_session_id(rr) == ("robot-robot", "R01")
     with pytest.raises(InputError, match="unknown protocol"):
-        session_id("robot-robot", "P07")
+        session_id("human-dog", "P07")
 
 
 def test_the_stored_plan_gives_back_the_specs() -> None:

@@ -267,7 +267,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_robot_robot(args: argparse.Namespace) -> int:
     """``session run --protocol robot-robot`` (:mod:`soie.session.robot_robot`)."""
-    from soie.session import run_session
+    from soie.session.robot_robot import run_robot_robot_session
 
     def progress(trial: Any, outcome: Any) -> None:
         err = outcome.measures.get("error_rms_deg", math.nan)
@@ -281,10 +281,9 @@ def _run_robot_robot(args: argparse.Namespace) -> int:
     if args.display or args.emg or args.emg_channels:
         raise InputError("--display and --emg do not go with --protocol robot-robot")
     settings = session_run_settings(args)
-    res = run_session(
+    res = run_robot_robot_session(
         args.store,
         args.participant or "R01",
-        protocol="robot-robot",
         seed=args.seed,
         quick=args.quick,
         trials=args.trials,
@@ -293,7 +292,8 @@ def _run_robot_robot(args: argparse.Namespace) -> int:
         device=settings["device"],
         limits=settings["limits"],
         period_s=settings["period_s"],
-        options={"reading": args.reading or "paper", "hand": args.hand},
+        reading=args.reading or "paper",
+        hand=args.hand,
     )
     return _report(args, res)
 

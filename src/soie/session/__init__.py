@@ -18,6 +18,9 @@ The modules, in the order a session's data moves:
 - :mod:`soie.session.export`: the store's status and its analysis-ready tables
   (:func:`~soie.session.export.session_status`,
   :func:`~soie.session.export.export_sessions`);
+- :mod:`soie.session.robot_robot`: the robot-robot experiment as a session, both handles
+  (:func:`~soie.session.robot_robot.run_robot_robot_session`; a rig's trial:
+  :mod:`soie.session.robot_robot_device`);
 - :mod:`soie.session.soak`: sessions through a faulty loopback link, and the fault table
   of ``docs/device.md`` (:class:`~soie.session.soak.LoopbackRig`,
   :func:`~soie.session.soak.fault_report`, :func:`~soie.session.soak.fault_table`).

@@ -24,13 +24,13 @@ from soie.session.run import open_store
 __all__ = ["export_sessions", "session_status"]
 
 
-def _session_ids(
-    st: SessionStore, protocol: str | None, participant_id: str | None
-) -> list[str]:
+def _session_ids(st: SessionStore, protocol: str | None, participant_id: str | None) -> list[str]:
     if participant_id is None:
         if protocol is None:
             return st.sessions()
         return [s for s in st.sessions() if split_session_id(s)[0] == protocol]
+    if protocol is None:
+        raise InputError("a participant's session needs its protocol")
     sid = session_id(protocol, participant_id)
     if sid not in st.sessions():
         raise InputError(f"no session of participant {participant_id!r} in {st.root}")

@@ -30,6 +30,7 @@ Measures
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -76,6 +77,7 @@ SAMPLE_COLUMNS: tuple[str, ...] = (
         )
     ),
 )
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
 _ORDER_KEY = 40
 _DEVICE_KEY = 41
 _SIGMA_DEG = 0.05
@@ -150,6 +152,18 @@ class RobotRobotPlan:
     store_settings: dict[str, Any] = field(default_factory=dict)
 
 
+def _device_kind(device: str) -> str:
+    """``sim`` or ``udp`` (a two-handle device's URL is checked, handle 2's port too)."""
+    if device == "sim":
+        return "sim"
+    if str(device).startswith("udp://"):
+        from soie.device.two_handles import handle_addresses
+
+        handle_addresses(device)
+        return "udp"
+    raise InputError(f"unknown device {device!r}: use sim or udp://HOST:PORT")
+
+
 def _impedance_map(reading: str, motor_std_Nm: float) -> Any:
     from soie.experiments.robot_robot import FULL_BIASES_DEG
     from soie.impedance_map import impedance_map
@@ -196,9 +210,8 @@ def plan_robot_robot(
     from soie.control.schedule import GainSchedule
     from soie.experiments.robot_robot import CONTROLLERS, FULL_BIASES_DEG, QUICK_BIASES_DEG
     from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
-    from soie.session.plan import _ID, _device_kind
 
-    if not _ID.match(str(label)):
+    if not _NAME.match(str(label)):
         raise InputError(f"session name {label!r} must be letters, digits, - or _ (e.g. R01)")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
@@ -253,7 +266,7 @@ def plan_robot_robot(
 
 def _trial_of(row: dict[str, Any]) -> RobotRobotTrial:
     keys = RobotRobotTrial.__dataclass_fields__
-    return RobotRobotTrial(**{k: row[k] for k in keys})  # type: ignore[arg-type]
+    return RobotRobotTrial(**{k: row[k] for k in keys})
 
 
 def _dyad(hand: bool, motor_std_Nm: float) -> Any:
@@ -395,7 +408,7 @@ def run_robot_robot_session(
     realtime: bool = False,
     limits: dict[str, float] | None = None,
     period_s: float = 0.001,
-    on_trial: Callable[[RobotRobotTrial, Any], None] | None = None,
+    on_trial: Callable[[Any, Any], None] | None = None,
 ) -> Any:
     """Run (or resume) a robot-robot session, recording each trial as it ends.
 

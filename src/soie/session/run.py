@@ -163,7 +163,6 @@ def run_session(
     display: dict[str, Any] | None = None,
     on_pause_request: Callable[[SessionMachine], None] | None = None,
     feed: SessionFeed | None = None,
-    options: dict[str, Any] | None = None,
 ) -> SessionRunResult:
     """Run (or resume) a participant's session, recording each trial as it ends.
 
@@ -172,13 +171,9 @@ def run_session(
     store : path or SessionStore
         The store folder (created if missing).
     participant_id : str
-        ``P01`` ... (:func:`soie.session.plan.participant_number`); for ``robot-robot``
-        the session's name.
+        ``P01`` ... (:func:`soie.session.plan.participant_number`).
     protocol : str
-        ``"human-robot"``, or ``"robot-robot"``
-        (:func:`soie.session.robot_robot.run_robot_robot_session`, which takes the device,
-        seed, quick, trials, realtime, limits, period and on_trial settings, and
-        ``options``).
+        ``"human-robot"``.
     device : str
         ``"sim"`` or ``"udp://HOST:PORT"``.
     seed : int
@@ -219,29 +214,11 @@ def run_session(
         ``machine.confirm_request()`` (the session pauses after the current trial).
     feed : SessionFeed, optional
         The live channel to publish on (a console's); one is made otherwise.
-    options : dict, optional
-        The protocol's own settings (robot-robot: ``reading``, ``hand``).
 
     Returns
     -------
     SessionRunResult
     """
-    if protocol == "robot-robot":
-        from soie.session.robot_robot import run_robot_robot_session
-
-        return run_robot_robot_session(
-            store,
-            participant_id,
-            device=device,
-            seed=seed,
-            quick=quick,
-            trials=trials,
-            realtime=realtime,
-            limits=limits,
-            period_s=period_s,
-            on_trial=on_trial,
-            **(options or {}),
-        )
     tic = time.perf_counter()
     if not (isinstance(speed, int | float) and math.isfinite(speed) and speed >= 0):
         raise InputError(f"--speed must be a number >= 0 (0: as fast as possible), got {speed!r}")
