@@ -46,7 +46,7 @@ from soie._errors import InputError
 from soie.analysis.metrics import rms_error
 from soie.experiments.human_data import noise_pattern
 from soie.model import DEG_PER_RAD
-from soie.sim.dyad import DyadParams, simulate_dyad
+from soie.sim.dyad import DyadParams, DyadResult, simulate_dyad
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params
 from soie.sim.population import HumanPopulation, SimulatedHuman, draw_humans
 from soie.sim.senses import PRIOR_TAU_S, RunningMean, felt_haptics, sensed_lambda, visual_sense
@@ -58,11 +58,13 @@ __all__ = [
     "BLOCKS",
     "DyadSettings",
     "HumanHumanDyad",
+    "block_lambdas",
     "condition_table",
     "dyad_settings",
     "dyad_summary",
     "pair_effects",
     "simulate_human_human",
+    "simulate_round",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -263,14 +265,33 @@ def pair_effects(trials: pd.DataFrame, last_trials: int) -> dict[str, dict[str, 
     return out
 
 
-def _lambdas(
+def block_lambdas(
     humans: list[SimulatedHuman],
     noisy: NDArray[np.bool_],
     est: FloatArray,
     cloud: DotCloud,
     markov: bool = False,
 ) -> FloatArray:
-    """lambda* of each (human, block) from its visual sense and haptic estimate, batched."""
+    """lambda* of each (human, block) from its visual sense and haptic estimate, batched.
+
+    Parameters
+    ----------
+    humans : list of SimulatedHuman
+        One per learner.
+    noisy : ndarray of bool, shape (n,)
+        Whether each sees the noisy (cloud) feedback.
+    est : ndarray, shape (n, 3)
+        Each learner's haptic estimate: bias (deg), std (deg), time scale (s).
+    cloud : DotCloud
+        The noisy feedback.
+    markov : bool
+        Gauss-Markov haptic model (``DyadSettings.haptic == "markov"``).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        lambda*, Nm/deg.
+    """
     vis = [visual_sense(bool(x), cloud=cloud) for x in noisy]
     return sensed_lambda(
         vis,
@@ -282,14 +303,33 @@ def _lambdas(
     )
 
 
-def _simulate_round(
+def simulate_round(
     pairs: list[tuple[SimulatedHuman, SimulatedHuman]],
     blocks: list[int],
     trial: int,
     lam: FloatArray,
     s: DyadSettings,
-) -> list[dict[str, Any]]:
-    """Trial ``trial`` of the given (pair, block) list; ``lam`` shape (n, 2)."""
+) -> tuple[list[dict[str, Any]], DyadResult]:
+    """Trial ``trial`` of the given (pair, block) list, as one batch.
+
+    Parameters
+    ----------
+    pairs : list of (SimulatedHuman, SimulatedHuman)
+        Partner 0 and partner 1 of each pair.
+    blocks : list of int
+        Each pair's block, an index into :data:`BLOCKS`.
+    trial : int
+        The trial's number in its block (0-based).
+    lam : ndarray, shape (n, 2)
+        Each partner's lambda*, Nm/deg (:func:`block_lambdas`).
+    s : DyadSettings
+
+    Returns
+    -------
+    (list of dict, soie.sim.dyad.DyadResult)
+        One row per partner of each pair (partner 0's rows first), and the recorded
+        samples of the batch.
+    """
     n = len(pairs)
     hi5 = s.hi5
     dt = hi5.control_period_s
@@ -353,7 +393,7 @@ def _simulate_round(
                     "saturated_steps": int(res.saturated_steps[k].sum()),
                 }
             )
-    return rows
+    return rows, res
 
 
 def simulate_human_human(*, seed: int = 0, settings: DyadSettings | None = None) -> HumanHumanDyad:
@@ -385,11 +425,13 @@ def simulate_human_human(*, seed: int = 0, settings: DyadSettings | None = None)
     for j in range(s.trials_per_block):
         est = learner.value.copy()
         flat_h = [pr[i] for pr in pairs for i in range(2)]
-        lam = _lambdas(flat_h, noisy.ravel(), est, s.cloud, s.haptic == "markov").reshape(-1, 2)
+        lam = block_lambdas(flat_h, noisy.ravel(), est, s.cloud, s.haptic == "markov").reshape(
+            -1, 2
+        )
         new: list[dict[str, Any]] = []
         for c0 in range(0, len(keys), s.chunk_trials):
             sl = slice(c0, c0 + s.chunk_trials)
-            new += _simulate_round(pairs[sl], blocks[sl], j, lam[sl], s)
+            new += simulate_round(pairs[sl], blocks[sl], j, lam[sl], s)[0]
         # Rows come side by side per chunk; index each by its learner (pair, block, partner).
         felt = np.full((len(prior), 3), math.nan)
         for r in new:

@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 #: Protocols ``soie session run`` knows.
-PROTOCOLS: tuple[str, ...] = ("human-robot", "robot-robot")
+PROTOCOLS: tuple[str, ...] = ("human-robot", "robot-robot", "human-human")
 #: Timing of ``--quick`` sessions, s (trial, rest, countdown); the rest is the paper's.
 QUICK: dict[str, float] = {"trial_s": 1.0, "rest_s": 0.25, "countdown_s": 0.15}
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")

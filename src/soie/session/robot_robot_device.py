@@ -37,6 +37,7 @@ def run_pair_trial(
     period_s: float = 0.001,
     record_every: int = 10,
     realtime: bool = False,
+    feedforward: bool = True,
 ) -> tuple[pd.DataFrame, dict[str, Any], dict[str, Any]]:
     """Run one robot-robot trial on both handles of a device, in real time.
 
@@ -61,6 +62,9 @@ def run_pair_trial(
         Control cycles per recorded sample.
     realtime : bool
         Run the loop under SCHED_FIFO.
+    feedforward : bool
+        The controllers' feedforward; False with zero gains gives 0 Nm on both motors (the
+        human-human set-up, where the device renders only the spring).
 
     Returns
     -------
@@ -73,7 +77,9 @@ def run_pair_trial(
     kw: dict[str, Any] = dict(limits or {})
     safety = SafetyLimits(**kw) if kw else None
     cs = [
-        ImpedanceController(Gains(lambda_=lam, rho_s=trial.rho_s), limits=safety)
+        ImpedanceController(
+            Gains(lambda_=lam, rho_s=trial.rho_s), limits=safety, feedforward=feedforward
+        )
         for lam in (trial.lambda_1, trial.lambda_2)
     ]
     device.set_sensing_noise((trial.bias_1_deg, trial.bias_2_deg), sigma_deg, rngs)
