@@ -116,7 +116,12 @@ def _wait_lines(proc: subprocess.Popen[str], n: int, timeout_s: float) -> int:
 
 
 def _kill_and_resume(
-    cmd: list[str], store: Path, kills: int, rng: np.random.Generator, first: tuple[float, float]
+    cmd: list[str],
+    store: Path,
+    kills: int,
+    rng: np.random.Generator,
+    first: tuple[float, float],
+    sid: str = SID,
 ) -> list[dict[str, Any]]:
     """SIGKILL ``cmd`` at seeded moments, check the store after each, then finish it.
 
@@ -145,8 +150,8 @@ def _kill_and_resume(
         err = proc.communicate(timeout=30)[1]
         assert not finished or proc.returncode == 0, err
         point: dict[str, Any] = {"after": after, "delay_s": round(delay, 3), "done": finished}
-        if (store / "store.sqlite").exists() and SID in SessionStore(store).sessions():
-            st = SessionStore(store).status(SID).to_dict()
+        if (store / "store.sqlite").exists() and sid in SessionStore(store).sessions():
+            st = SessionStore(store).status(sid).to_dict()
             # A prefix of the plan, each trial once, each file intact.
             assert st["duplicates"] == 0 and st["corrupt"] == 0, st
             assert st["next_trial"] in (st["completed_trials"], None), st

@@ -36,10 +36,11 @@ def register(sub: Any) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument(
         "--protocol",
-        choices=("human-robot", "robot-robot"),
+        choices=("human-robot", "robot-robot", "human-human"),
         default="human-robot",
         help="the experiment the trials come from (default %(default)s); robot-robot: "
-        "Fig. 2's measures and statistics, computed as soie robot-robot computes them",
+        "Fig. 2's measures and statistics, computed as soie robot-robot computes them; "
+        "human-human: Fig. 3's condition table and noise effects, and human_data.csv",
     )
     p.add_argument("--json", action="store_true", help="print analysis.json as one JSON line")
     p.set_defaults(handler=_analyse)
@@ -48,6 +49,8 @@ def register(sub: Any) -> None:
 def _analyse(args: argparse.Namespace) -> int:
     if args.protocol == "robot-robot":
         return _analyse_robot_robot(args)
+    if args.protocol == "human-human":
+        return _analyse_human_human(args)
     from soie.experiments.user_analysis import analyse_file
     from soie.figures.fig4_human_robot import NOT_FROM_TRIALS, trial_figures
 
@@ -108,6 +111,41 @@ def _analyse_robot_robot(args: argparse.Namespace) -> int:
             f"{r['controller']:<4}: error {r['error_rms_deg']:.3f} deg, effort "
             f"{r['effort_rms_Nm']:.3f} Nm, r {r['pearson_r']:.3f}, SNR {r['snr_db']:.2f} dB, "
             f"delay {r['delay_s']:.3f} s"
+        )
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _analyse_human_human(args: argparse.Namespace) -> int:
+    """``--protocol human-human``: :func:`soie.session.human_human.analyse_human_human`."""
+    import pandas as pd
+
+    from soie._errors import InputError
+    from soie._io import atomic_write_json, write_frame
+    from soie.experiments.user_analysis import read_trials
+    from soie.session.human_human import analyse_human_human, human_data_table
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} exists and is not a folder")
+    trials = read_trials(args.trials)
+    summary = analyse_human_human(trials)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_frame(pd.DataFrame(summary["table"]), args.out / "condition_table.csv")
+    table = human_data_table(trials)
+    if len(table) >= 2:  # soie fit-human needs two conditions or more
+        write_frame(table, args.out / "human_data.csv")
+    atomic_write_json(args.out / "analysis.json", summary)
+    if args.json:
+        print_json(summary)
+        return 0
+    print(
+        f"{summary['pairs']} pairs, {summary['participants']} participants analysed "
+        f"({summary['excluded_device_fault']} flagged device fault left out)"
+    )
+    for r in summary["table"]:
+        print(
+            f"{r['condition']}: error {r['error_mean_deg']:.3f} deg (SE {r['error_se_deg']:.3f}), "
+            f"cocontraction {r['cocontraction_mean_Nm']:.3f} Nm (SE {r['cocontraction_se_Nm']:.3f})"
         )
     print(f"wrote {args.out}")
     return 0

@@ -57,7 +57,13 @@ def register(subparsers: Any) -> None:
         "--protocol",
         default="human-robot",
         metavar="NAME",
-        help="protocol: human-robot (default) or robot-robot",
+        help="protocol: human-robot (default), robot-robot or human-human",
+    )
+    r.add_argument(
+        "--partner",
+        default=None,
+        metavar="ID",
+        help="human-human: partner 1's ID (the participant is partner 0), e.g. P02",
     )
     r.add_argument(
         "--participant",
@@ -157,7 +163,8 @@ def register(subparsers: Any) -> None:
         "--protocol",
         default="human-robot",
         metavar="NAME",
-        help="protocol of --participant's session: human-robot (default) or robot-robot",
+        help="protocol of --participant's session: human-robot (default), robot-robot or "
+        "human-human (--participant P01-P02: the pair)",
     )
     s.add_argument("--json", action="store_true", help="print one JSON line")
     s.set_defaults(handler=_status)
@@ -208,7 +215,8 @@ def register(subparsers: Any) -> None:
         "--protocol",
         default="human-robot",
         metavar="NAME",
-        help="the sessions' protocol: human-robot (default) or robot-robot",
+        help="the sessions' protocol: human-robot (default), robot-robot or human-human "
+        "(also writes human_data.csv for soie fit-human --data)",
     )
     e.add_argument("--json", action="store_true", help="print export.json as one JSON line")
     e.set_defaults(handler=_export)
@@ -219,6 +227,10 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.protocol == "robot-robot":
         return _run_robot_robot(args)
+    if args.protocol == "human-human":
+        return _run_human_human(args)
+    if args.partner is not None:
+        raise InputError("--partner goes with --protocol human-human")
     if args.participant is None:
         raise InputError("--participant is required (e.g. --participant P01)")
     if args.reading is not None or args.hand:
@@ -294,6 +306,45 @@ def _run_robot_robot(args: argparse.Namespace) -> int:
         period_s=settings["period_s"],
         reading=args.reading or "paper",
         hand=args.hand,
+    )
+    return _report(args, res)
+
+
+def _run_human_human(args: argparse.Namespace) -> int:
+    """``session run --protocol human-human`` (:mod:`soie.session.human_human`)."""
+    from soie.session.human_human import run_human_human_session
+
+    def progress(row: Any, outcome: Any) -> None:
+        e1 = outcome.measures.get("error_deg_1", math.nan)
+        e2 = outcome.measures.get("error_deg_2", math.nan)
+        mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        sys.stdout.write(
+            f"trial {int(row['index']) + 1:3d} block {row['block']} "
+            f"{int(row['trial_in_block']) + 1:2d} recorded (errors {e1:.3f}, {e2:.3f} deg)"
+            f"{mark}\n"
+        )
+        sys.stdout.flush()
+
+    if args.participant is None or args.partner is None:
+        raise InputError("--protocol human-human needs --participant ID and --partner ID")
+    if args.display or args.emg or args.emg_channels:
+        raise InputError(
+            "--display and --emg do not go with --protocol human-human yet: run the pair's "
+            "screens and EMG from the rig"
+        )
+    if args.reading is not None or args.hand:
+        raise InputError("--reading and --hand go with --protocol robot-robot")
+    settings = session_run_settings(args)
+    res = run_human_human_session(
+        args.store,
+        args.participant,
+        args.partner,
+        device=settings["device"],
+        seed=args.seed,
+        trials=args.trials,
+        realtime=args.realtime,
+        period_s=settings["period_s"],
+        on_trial=None if args.json else progress,
     )
     return _report(args, res)
 

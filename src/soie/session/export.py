@@ -116,7 +116,11 @@ def export_sessions(
         ``controller``, ``bias_1_deg``, ``bias_2_deg``, ``lambda_1``, ``lambda_2``,
         ``rho_s``, ``reading``, ``hand``) and the measures of
         :func:`soie.experiments.robot_robot_measures.trial_measures`, the columns
-        :func:`soie.session.robot_robot.analyse_robot_robot` reads (no condition means).
+        :func:`soie.session.robot_robot.analyse_robot_robot` reads (no condition means);
+        or ``human-human``: one row per trial of a pair (``block``, ``trial_in_block``,
+        ``participant_i``, ``condition_i``, ``error_deg_i``, ``cocontraction_Nm_i``, i = 1,
+        2), and ``human_data.csv``, the per-condition table of ``soie fit-human --data``
+        (:func:`soie.session.human_human.human_data_table`).
 
     Returns
     -------
@@ -190,6 +194,12 @@ def export_sessions(
         good = trials[~trials["flag_device_fault"].fillna(False).astype(bool)]
     if not good.empty and "phase" in good and (good["phase"] == "interaction").any():
         files.append(write_frame(condition_means(good), out / "condition_means.csv"))
+    if protocol == "human-human" and not trials.empty:
+        from soie.session.human_human import human_data_table
+
+        table = human_data_table(trials)
+        if len(table) >= 2:  # the fit needs two conditions or more
+            files.append(write_frame(table, out / "human_data.csv"))
     summary = {
         "sessions": len(ids),
         "trials": len(trials),

@@ -459,20 +459,23 @@ def participant_trials(trials: pd.DataFrame) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def _participant_means(long: pd.DataFrame, last_trials: int) -> pd.DataFrame:
-    per_block = int(long["trial_in_block"].max()) + 1
+def _participant_means(long: pd.DataFrame, last_trials: int, per_block: int) -> pd.DataFrame:
     last = long[long["trial_in_block"] >= per_block - last_trials]
     return last.groupby(["condition", "pair", "participant"])[
         ["error_deg", "cocontraction_Nm"]
     ].mean()
 
 
-def human_data_table(trials: pd.DataFrame, *, last_trials: int = 4) -> pd.DataFrame:
+def human_data_table(
+    trials: pd.DataFrame, *, last_trials: int = 4, trials_per_block: int = 10
+) -> pd.DataFrame:
     """The per-condition table of ``soie fit-human --data`` from an export's trials.
 
     A participant's value in a condition is the mean of the last ``last_trials`` trials of
-    their block in it, as the simulated experiment measures it; the table gives, per
-    condition, the mean and sd (ddof 1) over participants and their number ``n``.
+    their block in it (trials ``trials_per_block - last_trials`` on), as the simulated
+    experiment measures it; the table gives, per condition, the mean and sd (ddof 1) over
+    participants and their number ``n``. A condition with fewer than two participants
+    measured (no sd) is left out.
 
     Parameters
     ----------
@@ -480,6 +483,8 @@ def human_data_table(trials: pd.DataFrame, *, last_trials: int = 4) -> pd.DataFr
         An export's trials (:func:`participant_trials`).
     last_trials : int
         Measured trials at the end of each block. 4.
+    trials_per_block : int
+        Trials of a block in the design. 10.
 
     Returns
     -------
@@ -489,10 +494,10 @@ def human_data_table(trials: pd.DataFrame, *, last_trials: int = 4) -> pd.DataFr
     """
     from soie.fit.human_data import CONDITIONS
 
-    v = _participant_means(participant_trials(trials), last_trials)
+    v = _participant_means(participant_trials(trials), last_trials, trials_per_block)
     rows = []
     for cond in CONDITIONS:
-        if cond not in v.index.get_level_values(0):
+        if cond not in v.index.get_level_values(0) or len(v.loc[cond]) < 2:
             continue
         x = v.loc[cond]
         rows.append(
