@@ -18,10 +18,9 @@ The simulated dyad (:class:`SimDyadServer`)
     ``FLAG_MOTOR_OFF``; NaN: 0 Nm; clipped at the motor limit with ``FLAG_SATURATED``).
     A trial starts when *both* handles' newest commands carry ``FLAG_RESET`` (the rising
     edge of the two together): both handles are put on the target at a new start phase,
-    and each STATE carries ``FLAG_RESET`` while both still ask for it. With
-    ``spring_only`` the device renders only the spring (the human-human set-up): a
-    command is then the torque of the person holding the handle in a simulation (the
-    motor itself applies nothing beyond the spring).
+    and each STATE carries ``FLAG_RESET`` while both still ask for it. In the human-human
+    set-up the controller commands 0 Nm on both motors, so the device renders only the
+    spring.
 The two-handle loop (:func:`run_pair_loop`)
     Both controllers in one 1 kHz loop (:func:`soie.device.loop.run_loop`'s timing): each
     cycle reads both handles, updates both controllers, and writes both torques. When
@@ -118,8 +117,6 @@ class SimDyadServer(ServingThread):
         Virtual spring between the handles, Nm/rad. 17.2.
     hand : bool
         A relaxed hand (1.28 Nm/rad, 0.064 Nm s/rad) in handle 2.
-    spring_only : bool
-        The device renders only the spring (module docstring).
     seed : int
         Seed of the start phases.
     period_s, command_timeout_s, stream_timeout_s, max_seconds : float
@@ -139,7 +136,6 @@ class SimDyadServer(ServingThread):
         target: TargetSpec = ROBOT_ROBOT_TARGET,
         spring_Nm_per_rad: float = SPRING_NM_PER_RAD,
         hand: bool = False,
-        spring_only: bool = False,
         seed: int = 0,
         period_s: float = 0.001,
         command_timeout_s: float = 0.003,
@@ -162,7 +158,6 @@ class SimDyadServer(ServingThread):
         self.hi5 = Hi5Params() if hi5 is None else hi5
         self.target = target
         self.hand = bool(hand)
-        self.spring_only = bool(spring_only)
         self.period_s = float(period_s)
         self.max_seconds = float(max_seconds)
         params = DyadParams(

@@ -141,7 +141,7 @@ def plan_human_human(
         raise InputError(f"--trials must be an integer in 1..{total}, got {trials!r}")
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_ORDER_KEY,)))
     order = rng.permutation(len(BLOCKS)).tolist()
-    planned = []
+    planned: list[dict[str, Any]] = []
     for b in order:
         block = BLOCKS[b]
         for j in range(per_block):
