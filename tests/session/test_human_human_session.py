@@ -21,7 +21,8 @@ from soie.cli import main
 from soie.data.store import SessionStore
 from soie.experiments.human_human_dyad import BLOCKS, DyadSettings, simulate_human_human
 from soie.fit.human_data import validate_human_data
-from soie.session.human_human import analyse_human_human, participant_trials, plan_human_human
+from soie.session.human_human import plan_human_human
+from soie.session.human_human_tables import analyse_human_human, participant_trials
 
 SEED = 2
 SID = "human-human-P01-P02"

@@ -123,7 +123,7 @@ def _analyse_human_human(args: argparse.Namespace) -> int:
     from soie._errors import InputError
     from soie._io import atomic_write_json, write_frame
     from soie.experiments.user_analysis import read_trials
-    from soie.session.human_human import analyse_human_human, human_data_table
+    from soie.session.human_human_tables import analyse_human_human, human_data_table
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out} exists and is not a folder")

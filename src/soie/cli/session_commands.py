@@ -147,7 +147,12 @@ def register(subparsers: Any) -> None:
         help="open the participant's screen (full screen; pyglet, the display extra)",
     )
     r.add_argument(
-        "--screen", type=nonneg_int, default=0, metavar="N", help="its screen (default 0)"
+        "--screen",
+        type=nonneg_int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="its screen (default 0); human-human: two, partner 0's and partner 1's (default 0 1)",
     )
     r.add_argument("--window", action="store_true", help="the screen in a window, not full")
     r.add_argument(
@@ -254,12 +259,12 @@ def _run(args: argparse.Namespace) -> int:
         geometry = load_rig(args.rig).display() if args.rig is not None else {}
         settings["display"] = {
             "windowed": args.window,
-            "screen": args.screen,
+            "screen": _one_screen(args.screen),
             "photodiode": args.photodiode,
             "geometry": geometry,
         }
         settings["on_pause_request"] = _ask_experimenter
-    elif args.window or args.screen or args.photodiode:
+    elif args.window or args.screen is not None or args.photodiode:
         raise InputError("--window, --screen and --photodiode go with --display")
     res = run_session(
         args.store,
@@ -275,6 +280,38 @@ def _run(args: argparse.Namespace) -> int:
         **settings,
     )
     return _report(args, res)
+
+
+def _one_screen(screens: list[int] | None) -> int:
+    """The one ``--screen`` of a one-participant session (0 without the flag)."""
+    if screens is None:
+        return 0
+    if len(screens) != 1:
+        raise InputError(f"--screen takes one number here, got {len(screens)}")
+    return int(screens[0])
+
+
+def _pair_display(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The two screens of ``--protocol human-human --display`` (``--screen A B``)."""
+    if not args.display:
+        if args.window or args.screen is not None or args.photodiode:
+            raise InputError("--window, --screen and --photodiode go with --display")
+        return None
+    screens = [0, 1] if args.screen is None else list(args.screen)
+    if len(screens) != 2:
+        raise InputError(
+            f"--screen takes two numbers with --protocol human-human (one per participant), "
+            f"got {len(screens)}"
+        )
+    from soie.rig import load_rig
+
+    geometry = load_rig(args.rig).display() if args.rig is not None else {}
+    return {
+        "screens": tuple(screens),
+        "windowed": args.window,
+        "photodiode": args.photodiode,
+        "geometry": geometry,
+    }
 
 
 def _run_robot_robot(args: argparse.Namespace) -> int:
@@ -327,13 +364,14 @@ def _run_human_human(args: argparse.Namespace) -> int:
 
     if args.participant is None or args.partner is None:
         raise InputError("--protocol human-human needs --participant ID and --partner ID")
-    if args.display or args.emg or args.emg_channels:
+    if args.emg or args.emg_channels:
         raise InputError(
-            "--display and --emg do not go with --protocol human-human yet: run the pair's "
-            "screens and EMG from the rig"
+            "--emg does not go with --protocol human-human yet: record the pair's EMG with "
+            "the lab's recorder"
         )
     if args.reading is not None or args.hand:
         raise InputError("--reading and --hand go with --protocol robot-robot")
+    display = _pair_display(args)
     settings = session_run_settings(args)
     res = run_human_human_session(
         args.store,
@@ -345,6 +383,8 @@ def _run_human_human(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         period_s=settings["period_s"],
         on_trial=None if args.json else progress,
+        display=display,
+        speed=args.speed,
     )
     return _report(args, res)
 

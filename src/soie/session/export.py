@@ -93,7 +93,8 @@ def export_sessions(
     - ``frames.parquet``: one row per flip of the participant's screen, columns
       ``session_id``, ``trial_index``, ``frame``, ``flip_time_s`` (LSL clock),
       ``phase``, ``target_shown_deg`` (NaN when hidden), ``cursor_deg``, ``n_dots`` (8
-      for the cloud, 0 for the disk), ``dot_angles_deg`` (a list) and ``dropped``; and
+      for the cloud, 0 for the disk), ``dot_angles_deg`` (a list), ``dropped`` (and, for a
+      human-human pair, ``screen``: 1 or 2, whose screen); and
       ``trials.parquet`` gains ``display_frames`` and ``display_dropped`` (0 without a
       screen);
     - ``emg.parquet``: every trial's raw EMG, ``session_id``, ``trial_index``,
@@ -120,7 +121,7 @@ def export_sessions(
         or ``human-human``: one row per trial of a pair (``block``, ``trial_in_block``,
         ``participant_i``, ``condition_i``, ``error_deg_i``, ``cocontraction_Nm_i``, i = 1,
         2), and ``human_data.csv``, the per-condition table of ``soie fit-human --data``
-        (:func:`soie.session.human_human.human_data_table`).
+        (:func:`soie.session.human_human_tables.human_data_table`).
 
     Returns
     -------
@@ -184,7 +185,9 @@ def export_sessions(
         lead = ["session_id", "index"]
         smp = smp[lead + [c for c in smp.columns if c not in lead]]
     files.append(write_frame(smp, out / "samples.parquet"))
-    files.append(write_frame(_keyed(flips, _FRAME_COLUMNS), out / "frames.parquet"))
+    two = any("screen" in f for f in flips)  # a pair's two screens (human-human)
+    cols = (*_FRAME_COLUMNS, "screen") if two else _FRAME_COLUMNS
+    files.append(write_frame(_keyed(flips, cols), out / "frames.parquet"))
     files.append(write_frame(_keyed(emgs, _EMG_COLUMNS), out / "emg.parquet"))
     marked = 0
     if not trials.empty and "flag_device_fault" in trials:
@@ -195,7 +198,7 @@ def export_sessions(
     if not good.empty and "phase" in good and (good["phase"] == "interaction").any():
         files.append(write_frame(condition_means(good), out / "condition_means.csv"))
     if protocol == "human-human" and not trials.empty:
-        from soie.session.human_human import human_data_table
+        from soie.session.human_human_tables import human_data_table
 
         table = human_data_table(trials)
         if len(table) >= 2:  # the fit needs two conditions or more

@@ -26,8 +26,9 @@ Trials
 Measures
     Per participant i = 1, 2: ``error_deg_i`` (RMS of the handle angle minus the target,
     deg), ``cocontraction_Nm_i`` and on ``sim`` the learner's state. The export's
-    ``human_data.csv`` (:func:`human_data_table`) is the per-condition table that
-    ``soie fit-human --data`` reads; :func:`analyse_human_human` gives the simulated
+    ``human_data.csv`` (:func:`soie.session.human_human_tables.human_data_table`) is the
+    per-condition table that ``soie fit-human --data`` reads;
+    :func:`~soie.session.human_human_tables.analyse_human_human` gives the simulated
     experiment's condition table and noise effects.
 """
 
@@ -52,9 +53,6 @@ __all__ = [
     "COHORT",
     "PROTOCOL",
     "HumanHumanPlan",
-    "analyse_human_human",
-    "human_data_table",
-    "participant_trials",
     "plan_human_human",
     "run_human_human_session",
 ]
@@ -255,7 +253,7 @@ def _simulated_trial(
 
 
 def _device_trial(
-    pair: Any, row: dict[str, Any], *, period_s: float, realtime: bool
+    pair: Any, row: dict[str, Any], *, period_s: float, realtime: bool, on_cycle: Any = None
 ) -> tuple[pd.DataFrame, dict[str, Any], dict[str, Any]]:
     """One trial on a rig: both motors at 0 Nm (the device renders the spring), recorded."""
     from soie.analysis.metrics import rms_error
@@ -305,6 +303,8 @@ def run_human_human_session(
     realtime: bool = False,
     period_s: float = 0.001,
     on_trial: Callable[[dict[str, Any], Any], None] | None = None,
+    display: dict[str, Any] | None = None,
+    speed: float = 1.0,
 ) -> Any:
     """Run (or resume) a pair's human-human session, recording each trial as it ends.
 
@@ -326,6 +326,12 @@ def run_human_human_session(
         On a device, the control period, s.
     on_trial : callable, optional
         ``on_trial(planned_row, outcome)`` after each trial is recorded.
+    display : dict, optional
+        Open both participants' screens (:class:`soie.session.pair_screens.PairScreens`):
+        ``screens`` (two screen numbers), ``windowed``, ``photodiode``, ``geometry``.
+    speed : float
+        With the screens: X > 0 paces the rests, scores and, on ``sim``, the trials X times
+        faster than real time; 0 as fast as possible.
 
     Returns
     -------
@@ -361,12 +367,29 @@ def run_human_human_session(
     if todo:
         versions = _calibrate(st, plan, humans)
     pair = None
-    if todo and humans is None:
-        from soie.device.two_handles import PairDevice
+    screens = None
+    stopped: str | None = None
+    from soie.experiments.protocol import ProtocolSpec
+    from soie.sim.target import HUMAN_ROBOT_TARGET
 
-        pair = PairDevice(device)
+    rest_s = ProtocolSpec().rest_s
+    duration = HUMAN_ROBOT_TARGET.duration_s
     try:
+        if todo and humans is None:
+            from soie.device.two_handles import PairDevice
+
+            pair = PairDevice(device)
+        if todo and display is not None:
+            from soie.session.pair_screens import PairScreens
+
+            opts = dict(display)
+            screens = PairScreens(
+                tuple(opts.pop("screens", (0, 1))), plan.numbers, seed=seed, speed=speed, **opts
+            )
+            screens.rest(rest_s)
         for row in todo:
+            if screens is not None:
+                screens.start_trial(row, duration)
             if pair is None:
                 before = [
                     _stored_measures(st, sid, int(p["index"]))
@@ -375,20 +398,41 @@ def run_human_human_session(
                 ]
                 samples, measures = _simulated_trial(row, humans, before)
                 flags: dict[str, Any] = {"device_fault": False}
+                if screens is not None:
+                    screens.replay(samples, duration)
             else:
                 samples, measures, flags = _device_trial(
-                    pair, row, period_s=period_s, realtime=realtime
+                    pair,
+                    row,
+                    period_s=period_s,
+                    realtime=realtime,
+                    on_cycle=None if screens is None else screens.live,
                 )
+            frames = None
+            if screens is not None:
+                errs = (measures["error_deg_1"], measures["error_deg_2"])
+                screens.score(errs, rest_s)
+                frames = screens.frames(int(row["index"]))
+                if screens.lost():
+                    flags["valid"] = False
+                    flags["invalid_reason"] = "display lost"
+                    stopped = "paused: display lost"
             for i, v in enumerate(versions, start=1):
                 measures[f"calibration_version_{i}"] = v
-            st.record_trial(sid, int(row["index"]), samples, measures=measures, flags=flags)
+            st.record_trial(
+                sid, int(row["index"]), samples, measures=measures, flags=flags, frames=frames
+            )
             recorded.append(int(row["index"]))
             marked += bool(flags.get("device_fault", False))
             if on_trial is not None:
                 on_trial(row, TrialOutcome(samples, measures, flags))
+            if stopped is not None:
+                break
     finally:
         if pair is not None:
             pair.close()
+        if screens is not None:
+            screens.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -396,6 +440,7 @@ def run_human_human_session(
         status=st.status(sid),
         marked=marked,
         wall_s=time.perf_counter() - tic,
+        stopped=stopped,
         calibration_version=versions[-1] if versions else None,
         calibration_reused=bool(done),
     )
@@ -407,150 +452,3 @@ def _stored_measures(st: SessionStore, sid: str, index: int) -> dict[str, Any]:
     if row.empty:
         raise InputError(f"trial {index} of {sid} is missing: the block's learning needs it")
     return {str(k): v for k, v in row.iloc[0].to_dict().items()}
-
-
-def participant_trials(trials: pd.DataFrame) -> pd.DataFrame:
-    """One row per participant and trial, from an export's pair trials (long format).
-
-    Parameters
-    ----------
-    trials : pandas.DataFrame
-        ``soie session export --protocol human-human``'s ``trials.parquet``: one row per
-        trial with ``session_id``, ``block``, ``trial_in_block``, ``participant_i``,
-        ``condition_i``, ``error_deg_i``, ``cocontraction_Nm_i`` (i = 1, 2).
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``pair`` (the session id), ``block``, ``trial_in_block``, ``partner`` (0, 1),
-        ``participant``, ``condition``, ``error_deg``, ``cocontraction_Nm``: the columns of
-        :class:`soie.experiments.human_human_dyad.HumanHumanDyad`'s ``trials``.
-    """
-    need = ["session_id", "block", "trial_in_block"]
-    need += [f"{k}_{i}" for i in (1, 2) for k in ("participant", "condition", "error_deg")]
-    missing = [c for c in need if c not in trials.columns]
-    if missing:
-        raise InputError(
-            f"the trial table lacks {', '.join(missing)}: give a human-human export's "
-            "trials.parquet"
-        )
-    bad = np.zeros(len(trials), dtype=bool)
-    if "flag_device_fault" in trials:
-        bad = trials["flag_device_fault"].fillna(False).astype(bool).to_numpy()
-    t = trials.loc[~bad]
-    parts = []
-    for i in (1, 2):
-        parts.append(
-            pd.DataFrame(
-                {
-                    "pair": t["session_id"].astype(str).to_numpy(),
-                    "block": t["block"].astype(str).to_numpy(),
-                    "trial_in_block": t["trial_in_block"].astype(int).to_numpy(),
-                    "partner": i - 1,
-                    "participant": t[f"participant_{i}"].astype(str).to_numpy(),
-                    "condition": t[f"condition_{i}"].astype(str).to_numpy(),
-                    "error_deg": t[f"error_deg_{i}"].to_numpy(float),
-                    "cocontraction_Nm": t.get(
-                        f"cocontraction_Nm_{i}", pd.Series(math.nan, index=t.index)
-                    ).to_numpy(float),
-                }
-            )
-        )
-    return pd.concat(parts, ignore_index=True)
-
-
-def _participant_means(long: pd.DataFrame, last_trials: int, per_block: int) -> pd.DataFrame:
-    last = long[long["trial_in_block"] >= per_block - last_trials]
-    return last.groupby(["condition", "pair", "participant"])[
-        ["error_deg", "cocontraction_Nm"]
-    ].mean()
-
-
-def human_data_table(
-    trials: pd.DataFrame, *, last_trials: int = 4, trials_per_block: int = 10
-) -> pd.DataFrame:
-    """The per-condition table of ``soie fit-human --data`` from an export's trials.
-
-    A participant's value in a condition is the mean of the last ``last_trials`` trials of
-    their block in it (trials ``trials_per_block - last_trials`` on), as the simulated
-    experiment measures it; the table gives, per condition, the mean and sd (ddof 1) over
-    participants and their number ``n``. A condition with fewer than two participants
-    measured (no sd) is left out.
-
-    Parameters
-    ----------
-    trials : pandas.DataFrame
-        An export's trials (:func:`participant_trials`).
-    last_trials : int
-        Measured trials at the end of each block. 4.
-    trials_per_block : int
-        Trials of a block in the design. 10.
-
-    Returns
-    -------
-    pandas.DataFrame
-        :data:`soie.fit.human_data.DATA_COLUMNS`, ``n`` and ``source``, one row per
-        condition recorded (SN, SS, NS, NN order).
-    """
-    from soie.fit.human_data import CONDITIONS
-
-    v = _participant_means(participant_trials(trials), last_trials, trials_per_block)
-    rows = []
-    for cond in CONDITIONS:
-        if cond not in v.index.get_level_values(0) or len(v.loc[cond]) < 2:
-            continue
-        x = v.loc[cond]
-        rows.append(
-            {
-                "condition": cond,
-                "cocontraction_mean_Nm": float(x["cocontraction_Nm"].mean()),
-                "cocontraction_sd_Nm": float(x["cocontraction_Nm"].std(ddof=1)),
-                "error_mean_deg": float(x["error_deg"].mean()),
-                "error_sd_deg": float(x["error_deg"].std(ddof=1)),
-                "n": len(x),
-                "source": "soie session export --protocol human-human",
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def analyse_human_human(trials: pd.DataFrame, *, last_trials: int = 4) -> dict[str, Any]:
-    """Fig. 3's condition table and noise effects of a human-human export.
-
-    Parameters
-    ----------
-    trials : pandas.DataFrame
-        An export's trials (:func:`participant_trials`).
-    last_trials : int
-        Measured trials at the end of each block. 4.
-
-    Returns
-    -------
-    dict
-        ``table`` (:func:`soie.experiments.human_human_dyad.condition_table`: mean over
-        pairs and its standard error per condition, as records), ``effects``
-        (:func:`~soie.experiments.human_human_dyad.pair_effects`, with two or more pairs),
-        ``pairs``, ``participants`` and ``excluded_device_fault``.
-    """
-    from soie.experiments.human_human_dyad import BLOCKS, condition_table, pair_effects
-
-    long = participant_trials(trials)
-    have = set(long["condition"])
-    if not set(BLOCKS) <= have:
-        raise InputError(
-            f"the trials hold conditions {', '.join(sorted(have))}: the analysis needs all of "
-            "SN, SS, NS, NN"
-        )
-    pairs = int(long["pair"].nunique())
-    out: dict[str, Any] = {
-        "table": condition_table(long, last_trials).to_dict(orient="records"),
-        "pairs": pairs,
-        "participants": int(long["participant"].nunique()),
-        "excluded_device_fault": int(
-            trials["flag_device_fault"].fillna(False).astype(bool).sum()
-            if "flag_device_fault" in trials
-            else 0
-        ),
-    }
-    out["effects"] = pair_effects(long, last_trials) if pairs >= 2 else None
-    return out

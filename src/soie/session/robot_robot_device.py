@@ -13,7 +13,7 @@ link's counters (``link1_lost``, ``link2_malformed``, ...).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,6 +38,7 @@ def run_pair_trial(
     record_every: int = 10,
     realtime: bool = False,
     feedforward: bool = True,
+    on_cycle: Callable[[float, tuple[Sensors, Sensors]], None] | None = None,
 ) -> tuple[pd.DataFrame, dict[str, Any], dict[str, Any]]:
     """Run one robot-robot trial on both handles of a device, in real time.
 
@@ -65,6 +66,9 @@ def run_pair_trial(
     feedforward : bool
         The controllers' feedforward; False with zero gains gives 0 Nm on both motors (the
         human-human set-up, where the device renders only the spring).
+    on_cycle : callable, optional
+        ``on_cycle(t_s, (s1, s2))`` at each recorded cycle (100 Hz): the participants'
+        screens.
 
     Returns
     -------
@@ -111,6 +115,8 @@ def run_pair_trial(
         if k % record_every or i >= n:
             return
         state["row"] = i + 1
+        if on_cycle is not None:
+            on_cycle(t_s, sensors)
         cols["time_s"][i] = t_s
         tripped[i] = cs[0].tripped or cs[1].tripped
         if any(p is None for p in pk):
