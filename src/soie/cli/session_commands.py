@@ -139,7 +139,8 @@ def register(subparsers: Any) -> None:
         "--emg-channels",
         default=None,
         metavar="F,E",
-        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
+        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1); "
+        "human-human: F1,E1,F2,E2, two per participant (default 0,1,2,3)",
     )
     r.add_argument(
         "--display",
@@ -364,14 +365,19 @@ def _run_human_human(args: argparse.Namespace) -> int:
 
     if args.participant is None or args.partner is None:
         raise InputError("--protocol human-human needs --participant ID and --partner ID")
-    if args.emg or args.emg_channels:
-        raise InputError(
-            "--emg does not go with --protocol human-human yet: record the pair's EMG with "
-            "the lab's recorder"
-        )
+    from soie.session.pair_emg import parse_pair_channels
+
+    if args.emg_channels is not None and args.emg is None:
+        raise InputError("--emg-channels needs --emg lsl:NAME")
+    pair_channels = parse_pair_channels(args.emg_channels)
+    if args.emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(args.emg)
     if args.reading is not None or args.hand:
         raise InputError("--reading and --hand go with --protocol robot-robot")
     display = _pair_display(args)
+    emg, args.emg, args.emg_channels = args.emg, None, None  # a pair's four channels
     settings = session_run_settings(args)
     res = run_human_human_session(
         args.store,
@@ -385,6 +391,8 @@ def _run_human_human(args: argparse.Namespace) -> int:
         on_trial=None if args.json else progress,
         display=display,
         speed=args.speed,
+        emg=emg,
+        emg_channels=pair_channels,
     )
     return _report(args, res)
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -265,7 +266,7 @@ def synthetic_wrist_emg(duration_s: float, *, fs_hz: float = 1000.0, seed: int =
 
 
 class SimulatedEmgOutlet(_Outlet):
-    """An LSL EMG stream of known samples, for tests and demos (type ``EMG``, 2 channels).
+    """An LSL EMG stream of known samples, for tests and demos (type ``EMG``, 2 channels or more).
 
     Sample ``k`` is stamped ``t0 + k / fs_hz`` on the local LSL clock, ``t0`` the time of the
     first push. :meth:`SimulatedEmgOutlet.push` sends the next samples at once;
@@ -276,21 +277,22 @@ class SimulatedEmgOutlet(_Outlet):
     ----------
     name : str
         Stream name.
-    emg_mV : array_like, shape (n, 2), optional
-        The samples to send (flexor, extensor; mV); by default :func:`synthetic_wrist_emg`
-        of `duration_s`.
+    emg_mV : array_like, shape (n, c), optional
+        The samples to send, c >= 2 channels (flexor, extensor, ...; mV); by default
+        :func:`synthetic_wrist_emg` of `duration_s` (2 channels).
     fs_hz : float
         Nominal rate, Hz (1 kHz).
     duration_s : float
         Length of the default samples, s.
     seed : int
         Seed of the default samples.
-    labels : (str, str)
-        Channel labels.
+    labels : sequence of str, optional
+        Channel labels, one per channel; ``("FCR", "ECRL")`` for 2 channels, ``ch0``,
+        ``ch1``, ... for more.
 
     Attributes
     ----------
-    emg_mV : ndarray, shape (n, 2)
+    emg_mV : ndarray, shape (n, c)
         Everything this outlet will send, mV.
     sent : int
         Samples sent so far.
@@ -304,12 +306,17 @@ class SimulatedEmgOutlet(_Outlet):
         fs_hz: float = 1000.0,
         duration_s: float = 10.0,
         seed: int = 0,
-        labels: tuple[str, str] = ("FCR", "ECRL"),
+        labels: Sequence[str] | None = None,
     ) -> None:
         data = synthetic_wrist_emg(duration_s, fs_hz=fs_hz, seed=seed) if emg_mV is None else emg_mV
         self.emg_mV = np.ascontiguousarray(data, dtype=float)
-        if self.emg_mV.ndim != 2 or self.emg_mV.shape[1] != 2:
-            raise InputError(f"emg_mV must have shape (n, 2), got {self.emg_mV.shape}")
+        if self.emg_mV.ndim != 2 or self.emg_mV.shape[1] < 2:
+            raise InputError(f"emg_mV must have shape (n, c >= 2), got {self.emg_mV.shape}")
+        c = self.emg_mV.shape[1]
+        if labels is None:
+            labels = ("FCR", "ECRL") if c == 2 else tuple(f"ch{i}" for i in range(c))
+        if len(labels) != c:
+            raise InputError(f"labels must name the {c} channels, got {len(labels)}")
         lsl = require_pylsl()
         self.name = name
         self.fs_hz = float(fs_hz)
@@ -318,9 +325,9 @@ class SimulatedEmgOutlet(_Outlet):
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        info = lsl.StreamInfo(name, "EMG", 2, self.fs_hz, lsl.cf_double64, "")
+        info = lsl.StreamInfo(name, "EMG", c, self.fs_hz, lsl.cf_double64, "")
         info.set_channel_labels(list(labels))
-        info.set_channel_units(["mV", "mV"])
+        info.set_channel_units(["mV"] * c)
         self._outlet = lsl.StreamOutlet(info)
 
     def push(self, n_samples: int | None = None) -> int:

@@ -98,7 +98,8 @@ def export_sessions(
       ``trials.parquet`` gains ``display_frames`` and ``display_dropped`` (0 without a
       screen);
     - ``emg.parquet``: every trial's raw EMG, ``session_id``, ``trial_index``,
-      ``lsl_time_s`` (s, LSL clock), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV);
+      ``lsl_time_s`` (s, LSL clock), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV) (and,
+      for a human-human pair, ``partner``: 1 or 2, whose channels);
     - ``condition_means.csv``: :func:`soie.experiments.human_analysis.condition_means` of
       the trials without ``device_fault`` (when there are interaction trials);
     - ``export.json``: the counts below.
@@ -188,7 +189,8 @@ def export_sessions(
     two = any("screen" in f for f in flips)  # a pair's two screens (human-human)
     cols = (*_FRAME_COLUMNS, "screen") if two else _FRAME_COLUMNS
     files.append(write_frame(_keyed(flips, cols), out / "frames.parquet"))
-    files.append(write_frame(_keyed(emgs, _EMG_COLUMNS), out / "emg.parquet"))
+    ecols = (*_EMG_COLUMNS, "partner") if any("partner" in e for e in emgs) else _EMG_COLUMNS
+    files.append(write_frame(_keyed(emgs, ecols), out / "emg.parquet"))
     marked = 0
     if not trials.empty and "flag_device_fault" in trials:
         marked = int(trials["flag_device_fault"].fillna(False).astype(bool).sum())

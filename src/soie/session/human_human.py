@@ -176,8 +176,10 @@ def plan_human_human(
     )
 
 
-def _calibrate(st: SessionStore, plan: HumanHumanPlan, humans: Any) -> list[int]:
-    """Each participant's calibration, made once and stored (versions in pair order)."""
+def _calibrate(
+    st: SessionStore, plan: HumanHumanPlan, humans: Any, link: Any = None
+) -> tuple[list[int], list[Any]]:
+    """Each participant's calibration, made once and stored: versions and results, in order."""
     from soie.analysis.emg import Calibration
     from soie.experiments.protocol import CalibrationResult, ProtocolSpec
     from soie.session.calibrate import calibration_data, calibration_fit, calibration_quality
@@ -188,7 +190,9 @@ def _calibrate(st: SessionStore, plan: HumanHumanPlan, humans: Any) -> list[int]
     for i, pid in enumerate(plan.participants):
         why = f"first {pid}"
         if why not in have:
-            if humans is None:  # a device without EMG: no calibration to fit
+            if link is not None:  # their two channels of the pair's EMG stream
+                result = link.calibrate(i, ProtocolSpec().calibration, pid)
+            elif humans is None:  # a device without EMG: no calibration to fit
                 none = Calibration(a=math.nan, b=math.nan)
                 result = CalibrationResult(flexor=none, extensor=none, duration_s=0.0)
             else:
@@ -205,7 +209,10 @@ def _calibrate(st: SessionStore, plan: HumanHumanPlan, humans: Any) -> list[int]
                 reason=why,
             )
         versions.append(have[why])
-    return versions
+    from soie.session.calibrate import stored_result
+
+    byv = {int(c["version"]): c for c in st.calibrations(sid)}
+    return versions, [stored_result(byv[v]) for v in versions]
 
 
 def _simulated_trial(
@@ -305,6 +312,9 @@ def run_human_human_session(
     on_trial: Callable[[dict[str, Any], Any], None] | None = None,
     display: dict[str, Any] | None = None,
     speed: float = 1.0,
+    emg: str | None = None,
+    emg_channels: Any = ((0, 1), (2, 3)),
+    lsl_options: dict[str, Any] | None = None,
 ) -> Any:
     """Run (or resume) a pair's human-human session, recording each trial as it ends.
 
@@ -332,6 +342,14 @@ def run_human_human_session(
     speed : float
         With the screens: X > 0 paces the rests, scores and, on ``sim``, the trials X times
         faster than real time; 0 as fast as possible.
+    emg : str, optional
+        ``lsl:NAME``: both participants' EMG from that stream (:mod:`soie.session.pair_emg`):
+        their calibrations from it, each trial's EMG recorded with it (trials then last
+        their real duration), the markers published.
+    emg_channels : ((F1, E1), (F2, E2))
+        Partner 0's and partner 1's flexor and extensor channels.
+    lsl_options : dict, optional
+        Further keywords of :class:`soie.session.lsl_link.LslSession`.
 
     Returns
     -------
@@ -364,8 +382,12 @@ def run_human_human_session(
 
         drawn = draw_humans(max(plan.numbers) + 1, seed=seed)
         humans = (drawn[plan.numbers[0]], drawn[plan.numbers[1]])
-    if todo:
-        versions = _calibrate(st, plan, humans)
+    cals: list[Any] = []
+    link = None
+    if todo and emg is not None:
+        from soie.session.pair_emg import PairEmg
+
+        link = PairEmg(sid, emg, emg_channels, **(lsl_options or {}))
     pair = None
     screens = None
     stopped: str | None = None
@@ -375,6 +397,10 @@ def run_human_human_session(
     rest_s = ProtocolSpec().rest_s
     duration = HUMAN_ROBOT_TARGET.duration_s
     try:
+        if todo:
+            if link is not None:
+                link.marker("session_start", session=sid, participant=plan.participants[0])
+            versions, cals = _calibrate(st, plan, humans, link)
         if todo and humans is None:
             from soie.device.two_handles import PairDevice
 
@@ -390,6 +416,15 @@ def run_human_human_session(
         for row in todo:
             if screens is not None:
                 screens.start_trial(row, duration)
+            t0 = math.nan
+            if link is not None:
+                t0 = link.now()
+                link.marker(
+                    "trial_start",
+                    trial=int(row["index"]),
+                    condition=row["block"],
+                    controller="spring",
+                )
             if pair is None:
                 before = [
                     _stored_measures(st, sid, int(p["index"]))
@@ -408,6 +443,12 @@ def run_human_human_session(
                     realtime=realtime,
                     on_cycle=None if screens is None else screens.live,
                 )
+            emg_frame = None
+            if link is not None:
+                emg_frame, lost = _trial_emg(link, t0, duration, cals, measures, flags, humans)
+                if lost is not None:
+                    stopped = lost
+                link.marker("trial_end", trial=int(row["index"]), valid=lost is None)
             frames = None
             if screens is not None:
                 errs = (measures["error_deg_1"], measures["error_deg_2"])
@@ -420,7 +461,13 @@ def run_human_human_session(
             for i, v in enumerate(versions, start=1):
                 measures[f"calibration_version_{i}"] = v
             st.record_trial(
-                sid, int(row["index"]), samples, measures=measures, flags=flags, frames=frames
+                sid,
+                int(row["index"]),
+                samples,
+                measures=measures,
+                flags=flags,
+                frames=frames,
+                emg=emg_frame,
             )
             recorded.append(int(row["index"]))
             marked += bool(flags.get("device_fault", False))
@@ -433,6 +480,9 @@ def run_human_human_session(
             pair.close()
         if screens is not None:
             screens.close()
+        if link is not None:
+            link.marker("session_end", session=sid)
+            link.close()
     return SessionRunResult(
         session_id=sid,
         recorded=recorded,
@@ -444,6 +494,38 @@ def run_human_human_session(
         calibration_version=versions[-1] if versions else None,
         calibration_reused=bool(done),
     )
+
+
+def _trial_emg(
+    link: Any,
+    t0: float,
+    duration_s: float,
+    cals: list[Any],
+    measures: dict[str, Any],
+    flags: dict[str, Any],
+    humans: Any,
+) -> tuple[pd.DataFrame, str | None]:
+    """A trial's EMG of both participants (after its real duration); its measures and flags."""
+    from soie.session.pair_emg import emg_cocontraction
+
+    for _ in range(1_000_000):  # a simulated trial takes its real time too
+        left = t0 + duration_s - link.now()
+        if left <= 0:
+            break
+        time.sleep(min(left, 0.01))
+    parts = link.windows(t0, t0 + duration_s)
+    for i, fr in enumerate(parts, start=1):
+        flags[f"emg_samples_{i}"] = len(fr)
+        coc = emg_cocontraction(fr, cals[i - 1], link.fs_hz)
+        measures[f"emg_cocontraction_Nm_{i}"] = coc
+        if humans is None:  # on a rig the cocontraction is the EMG's
+            measures[f"cocontraction_Nm_{i}"] = coc
+    lost = link.lost_reason
+    flags["valid"] = lost is None
+    if lost is not None:
+        flags["invalid_reason"] = lost
+    frame = pd.concat([fr.assign(partner=i) for i, fr in enumerate(parts, start=1)])
+    return frame.reset_index(drop=True), lost
 
 
 def _stored_measures(st: SessionStore, sid: str, index: int) -> dict[str, Any]:

@@ -149,6 +149,9 @@ class LslSession:
         The holds of :meth:`calibrate` (default: the session's).
     control_period_s : float
         The trials' control period, s: the state stream's nominal rate is its inverse.
+    outlets : bool
+        Open the marker and state outlets (default); False reads the EMG only (the second
+        participant's channels of a human-human pair, whose markers the first's carry).
 
     Attributes
     ----------
@@ -169,17 +172,20 @@ class LslSession:
         state_wait_s: float = 0.0,
         calibration: CalibrationProtocol | None = None,
         control_period_s: float = 0.001,
+        outlets: bool = True,
     ) -> None:
         self.calibration_protocol = calibration
         self.session_id = session_id
-        self.markers = MarkerOutlet(marker_name, source_id=session_id)
-        self.state = StateOutlet(
-            state_name, control_period_s=control_period_s, source_id=session_id
-        )
-        if wait_s > 0:
-            self.markers.wait_for_consumers(wait_s)
-        if state_wait_s > 0:
-            self.state.wait_for_consumers(state_wait_s)
+        self._outlets = bool(outlets)
+        if outlets:
+            self.markers = MarkerOutlet(marker_name, source_id=session_id)
+            self.state = StateOutlet(
+                state_name, control_period_s=control_period_s, source_id=session_id
+            )
+            if wait_s > 0:
+                self.markers.wait_for_consumers(wait_s)
+            if state_wait_s > 0:
+                self.state.wait_for_consumers(state_wait_s)
         self.lost_reason: str | None = None
         self._inlet: EmgInlet | None = None
         self._chunks: list[tuple[np.ndarray, np.ndarray]] = []
@@ -195,6 +201,11 @@ class LslSession:
     def has_emg(self) -> bool:
         """Whether an EMG stream is read."""
         return self._inlet is not None
+
+    @property
+    def emg_fs_hz(self) -> float:
+        """The EMG stream's nominal rate, Hz (NaN without one)."""
+        return math.nan if self._inlet is None else float(self._inlet.fs_hz)
 
     def _read(self) -> None:
         assert self._inlet is not None
@@ -224,7 +235,8 @@ class LslSession:
         **fields : Any
             Its fields.
         """
-        self.markers.push(event, **fields)
+        if self._outlets:
+            self.markers.push(event, **fields)
 
     def emg_window(self, start_s: float, stop_s: float) -> pd.DataFrame:
         """The EMG received with LSL timestamps in ``[start_s, stop_s)``; older ones dropped.
@@ -377,5 +389,6 @@ class LslSession:
         if self._inlet is not None:
             self._inlet.close()
             self._inlet = None
-        self.markers.close()
-        self.state.close()
+        if self._outlets:
+            self.markers.close()
+            self.state.close()
