@@ -1,6 +1,7 @@
 """Experiment sessions that lose nothing: the protocol, trial by trial, into a session store.
 
-``soie session run`` drives one participant through the human-robot protocol and records
+``soie session run`` drives one participant through the human-robot protocol (a pair
+through the human-human one, both robots through the robot-robot one) and records
 every trial into a :class:`soie.data.store.SessionStore` the moment it ends; killed at any
 moment, the same command resumes at the next trial, bit for bit the uninterrupted session.
 The modules, in the order a session's data moves:
@@ -21,6 +22,11 @@ The modules, in the order a session's data moves:
 - :mod:`soie.session.robot_robot`: the robot-robot experiment as a session, both handles
   (:func:`~soie.session.robot_robot.run_robot_robot_session`; a rig's trial:
   :mod:`soie.session.robot_robot_device`);
+- :mod:`soie.session.human_human`: the human-human experiment as a pair's session
+  (:func:`~soie.session.human_human.run_human_human_session`), its tables
+  (:mod:`soie.session.human_human_tables`), its two screens
+  (:mod:`soie.session.pair_screens`) and its four EMG channels
+  (:mod:`soie.session.pair_emg`);
 - :mod:`soie.session.soak`: sessions through a faulty loopback link, and the fault table
   of ``docs/device.md`` (:class:`~soie.session.soak.LoopbackRig`,
   :func:`~soie.session.soak.fault_report`, :func:`~soie.session.soak.fault_table`).
