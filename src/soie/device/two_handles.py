@@ -61,6 +61,7 @@ __all__ = [
     "PairDevice",
     "SimDyadServer",
     "handle_addresses",
+    "pair_device_kind",
     "run_pair_loop",
 ]
 
@@ -82,6 +83,27 @@ def handle_addresses(url: str) -> tuple[tuple[str, int], tuple[str, int]]:
     if port >= 65535:
         raise InputError(f"device {url!r}: handle 2 needs port {port + 1}, above 65535")
     return (host, port), (host, port + 1)
+
+
+def pair_device_kind(device: str) -> str:
+    """The kind of a two-handle ``--device``: ``sim`` (in-process) or ``udp``.
+
+    Parameters
+    ----------
+    device : str
+        ``"sim"`` or handle 1's ``udp://HOST:PORT`` (handle 2's port is checked too).
+
+    Returns
+    -------
+    str
+        ``"sim"`` or ``"udp"``.
+    """
+    if device == "sim":
+        return "sim"
+    if str(device).startswith("udp://"):
+        handle_addresses(device)
+        return "udp"
+    raise InputError(f"unknown device {device!r}: use sim or udp://HOST:PORT")
 
 
 @dataclass

@@ -119,8 +119,8 @@ def plan_human_human(
     -------
     HumanHumanPlan
     """
+    from soie.device.two_handles import pair_device_kind
     from soie.experiments.human_human_dyad import BLOCKS, DyadSettings
-    from soie.session.robot_robot import _device_kind
 
     if partner is None:
         raise InputError("--protocol human-human needs --partner ID (e.g. --partner P02)")
@@ -130,7 +130,7 @@ def plan_human_human(
     n1 = participant_number(partner, COHORT)
     if n0 == n1:
         raise InputError(f"--participant {participant} and --partner {partner} are one person")
-    kind = _device_kind(device)
+    kind = pair_device_kind(device)
     per_block = DyadSettings().trials_per_block
     total = per_block * len(BLOCKS)
     if trials is not None and (

@@ -152,18 +152,6 @@ class RobotRobotPlan:
     store_settings: dict[str, Any] = field(default_factory=dict)
 
 
-def _device_kind(device: str) -> str:
-    """``sim`` or ``udp`` (a two-handle device's URL is checked, handle 2's port too)."""
-    if device == "sim":
-        return "sim"
-    if str(device).startswith("udp://"):
-        from soie.device.two_handles import handle_addresses
-
-        handle_addresses(device)
-        return "udp"
-    raise InputError(f"unknown device {device!r}: use sim or udp://HOST:PORT")
-
-
 def _impedance_map(reading: str, motor_std_Nm: float) -> Any:
     from soie.experiments.robot_robot import FULL_BIASES_DEG
     from soie.impedance_map import impedance_map
@@ -208,6 +196,7 @@ def plan_robot_robot(
     RobotRobotPlan
     """
     from soie.control.schedule import GainSchedule
+    from soie.device.two_handles import pair_device_kind
     from soie.experiments.robot_robot import CONTROLLERS, FULL_BIASES_DEG, QUICK_BIASES_DEG
     from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
 
@@ -216,7 +205,7 @@ def plan_robot_robot(
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     name = check_reading(reading)
-    kind = _device_kind(device)
+    kind = pair_device_kind(device)
     biases = QUICK_BIASES_DEG if quick else FULL_BIASES_DEG
     rows = [(b1, b2, c) for b1 in biases for b2 in biases for c in CONTROLLERS]
     if trials is not None and (
