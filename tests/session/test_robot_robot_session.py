@@ -283,3 +283,36 @@ def test_export_columns_and_the_analysis_match_the_simulated_experiment(
     for name in ("effort_rms_Nm", "error_rms_deg"):
         for k in ("soie_vs_low", "soie_vs_high"):
             assert got["ttest"][name][k]["n"] == want["ttest"][name][k]["n"] == 9
+
+
+def test_the_full_session_gives_fig2s_measures(tmp_path: Path) -> None:
+    """All 192 trials on sim against soie robot-robot's batch for the same seed."""
+    from soie.session.robot_robot import run_robot_robot_session
+
+    res = run_robot_robot_session(tmp_path, seed=1, hand=True)
+    assert res.status.completed_trials == 192
+    got = analyse_robot_robot(SessionStore(tmp_path).trial_table(res.session_id))
+    sim = run_robot_robot(seed=1, hand=True)
+    t = sim.trials
+    # Within 3 SE of the difference of two means of n = 64 trials each, SE = sqrt(2 s^2 / n)
+    # with s the simulated experiment's across-trial std of that controller.
+    for name in ("error_rms_deg", "effort_rms_Nm", "pearson_r", "snr_db", "delay_s"):
+        for c in ("soie", "high", "low"):
+            s = float(t.loc[t["controller"] == c, name].std(ddof=1))
+            assert abs(got[name][c] - sim.summary[name][c]) <= 3 * math.sqrt(2 * s * s / 64), (
+                name,
+                c,
+            )
+    for name in ("effort_rms_Nm", "error_rms_deg"):
+        for k in ("soie_vs_low", "soie_vs_high"):
+            a, b = got["ttest"][name][k], sim.summary["ttest"][name][k]
+            assert a["n"] == b["n"] == 64
+            # The paired t statistic of the same 64 pairs (rounding only).
+            assert abs(a["t"] - b["t"]) <= 1e-6 * max(1.0, abs(b["t"]))
+
+
+def test_flags_of_other_protocols_are_refused(tmp_path: Path, capsys: Any) -> None:
+    assert main([*_args(tmp_path), "--cohort", "6"]) == 2
+    assert "--cohort goes with" in capsys.readouterr().err
+    assert main([*_args(tmp_path), "--display"]) == 2
+    assert "--display" in capsys.readouterr().err

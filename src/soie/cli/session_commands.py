@@ -231,9 +231,13 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from soie.session import run_session
 
+    if args.protocol in ("robot-robot", "human-human") and args.cohort != 12:
+        raise InputError("--cohort goes with --protocol human-robot")
     if args.protocol == "robot-robot":
         return _run_robot_robot(args)
     if args.protocol == "human-human":
+        if args.quick:
+            raise InputError("--quick goes with human-robot and robot-robot: use --trials N")
         return _run_human_human(args)
     if args.partner is not None:
         raise InputError("--partner goes with --protocol human-human")
