@@ -266,6 +266,9 @@ def test_export_columns_and_the_analysis_match_the_simulated_experiment(
         == 0
     )
     capsys.readouterr()
+    for stem in ("fig2a_impedance_map", "fig2b_effort", "fig2c_decoded_target",
+                 "fig2d_error_difference", "fig2e_prediction"):  # fmt: skip
+        assert (tmp_path / "a" / f"{stem}.png").is_file(), stem
     got = analyse_robot_robot(trials)
     sim = run_robot_robot(seed=SEED, quick=True, hand=True)
     want = sim.summary

@@ -98,6 +98,12 @@ def _analyse_robot_robot(args: argparse.Namespace) -> int:
     )
     args.out.mkdir(parents=True, exist_ok=True)
     write_frame(table, args.out / "measures.csv")
+    from soie._io import write_figure
+
+    figs = _robot_robot_figures(trials, summary, args.trials.parent / "samples.parquet")
+    for stem, fig in figs.items():
+        write_figure(fig, args.out / f"{stem}.png")
+    summary["figures"] = sorted(figs)
     atomic_write_json(args.out / "analysis.json", summary)
     if args.json:
         print_json(summary)
@@ -149,3 +155,60 @@ def _analyse_human_human(args: argparse.Namespace) -> int:
         )
     print(f"wrote {args.out}")
     return 0
+
+
+def _robot_robot_figures(
+    trials: Any, summary: dict[str, Any], samples_path: Path
+) -> dict[str, Any]:
+    """Fig. 2's panels from an export: A from its reading's map, C from samples.parquet.
+
+    Panel C (robot 1's decoded target in the condition of the lowest and the highest bias)
+    is drawn when the export's ``samples.parquet`` lies beside the trial table.
+    """
+    import pandas as pd
+
+    from soie.figures.fig2_robot_robot import (
+        decoded_figure,
+        effort_figure,
+        error_difference_figure,
+        prediction_figure,
+    )
+    from soie.model import DEG_PER_RAD
+    from soie.session.robot_robot import reading_impedance_map
+
+    good = trials
+    if "flag_device_fault" in trials:
+        good = trials.loc[~trials["flag_device_fault"].fillna(False).astype(bool)]
+    good = good.copy()
+    for i in (1, 2):
+        if f"stiffness_Nm_per_rad_{i}" not in good and f"lambda_{i}" in good:
+            good[f"stiffness_Nm_per_rad_{i}"] = good[f"lambda_{i}"] * DEG_PER_RAD
+    figs: dict[str, Any] = {}
+    if "reading" in good and good["reading"].nunique() == 1:
+        figs["fig2a_impedance_map"] = reading_impedance_map(str(good["reading"].iloc[0])).plot()
+    figs["fig2b_effort"] = effort_figure(good)
+    b = sorted(set(good["bias_1_deg"]))
+    if samples_path.is_file() and {"session_id", "index", "trial"} <= set(good.columns):
+        cond = (b[0], b[-1])
+        sel = good[(good["bias_1_deg"] == cond[0]) & (good["bias_2_deg"] == cond[1])]
+        smp = pd.read_parquet(samples_path)
+        parts = []
+        for _, row in sel.iterrows():
+            ts = smp[(smp["session_id"] == row["session_id"]) & (smp["index"] == row["index"])]
+            parts.append(
+                pd.DataFrame(
+                    {
+                        "trial": row["trial"],
+                        "robot": 1,
+                        "time_s": ts["time_s"].to_numpy(float),
+                        "target_deg": ts["target_deg"].to_numpy(float),
+                        "decoded_target_deg": ts["decoded_target_deg_1"].to_numpy(float),
+                        "interaction_torque_Nm": ts["interaction_torque_Nm_1"].to_numpy(float),
+                    }
+                )
+            )
+        if parts:
+            figs["fig2c_decoded_target"] = decoded_figure(sel, pd.concat(parts), cond)
+    figs["fig2d_error_difference"] = error_difference_figure(good, summary)
+    figs["fig2e_prediction"] = prediction_figure(good)
+    return figs

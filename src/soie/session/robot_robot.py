@@ -52,6 +52,7 @@ __all__ = [
     "RobotRobotTrial",
     "analyse_robot_robot",
     "plan_robot_robot",
+    "reading_impedance_map",
     "run_robot_robot_session",
     "simulated_trial",
 ]
@@ -150,6 +151,27 @@ class RobotRobotPlan:
     trials: list[RobotRobotTrial] = field(repr=False)
     planned: list[dict[str, Any]] = field(repr=False)
     store_settings: dict[str, Any] = field(default_factory=dict)
+
+
+def reading_impedance_map(reading: str, motor_std_Nm: float | None = None) -> Any:
+    """The SOIE impedance map a robot-robot session's gains come from (Fig. 2A).
+
+    Parameters
+    ----------
+    reading : str
+        The reading (:mod:`soie.readings`).
+    motor_std_Nm : float, optional
+        The motor-noise std of its model, Nm; the experiment's default if None.
+
+    Returns
+    -------
+    soie.impedance_map.ImpedanceMap
+        Over own x partner biases 0..7 deg, as ``soie robot-robot`` computes it.
+    """
+    from soie.readings import DEFAULT_MOTOR_STD_NM
+
+    std = DEFAULT_MOTOR_STD_NM if motor_std_Nm is None else float(motor_std_Nm)
+    return _impedance_map(reading, std)
 
 
 def _impedance_map(reading: str, motor_std_Nm: float) -> Any:
