@@ -55,13 +55,34 @@ def register(subparsers: Any) -> None:
         ),
     )
     r.add_argument(
-        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="protocol: human-robot (default), robot-robot or human-human",
+    )
+    r.add_argument(
+        "--partner",
+        default=None,
+        metavar="ID",
+        help="human-human: partner 1's ID (the participant is partner 0), e.g. P02",
     )
     r.add_argument(
         "--participant",
-        required=True,
+        default=None,
         metavar="ID",
-        help="participant ID ending in its number 1..cohort, e.g. P01",
+        help="participant ID ending in its number 1..cohort, e.g. P01 (robot-robot: the "
+        "session's name, default R01)",
+    )
+    r.add_argument(
+        "--reading",
+        default=None,
+        metavar="NAME",
+        help="robot-robot: the model of the impedance map, paper (default), plant or dyad",
+    )
+    r.add_argument(
+        "--hand",
+        action="store_true",
+        help="robot-robot: an experimenter's relaxed hand is in handle 2",
     )
     r.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     r.add_argument(
@@ -119,7 +140,8 @@ def register(subparsers: Any) -> None:
         "--emg-channels",
         default=None,
         metavar="F,E",
-        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1)",
+        help="flexor and extensor channel of the EMG stream (labels or indices; default 0,1); "
+        "human-human: F1,E1,F2,E2, two per participant (default 0,1,2,3)",
     )
     r.add_argument(
         "--display",
@@ -127,7 +149,12 @@ def register(subparsers: Any) -> None:
         help="open the participant's screen (full screen; pyglet, the display extra)",
     )
     r.add_argument(
-        "--screen", type=nonneg_int, default=0, metavar="N", help="its screen (default 0)"
+        "--screen",
+        type=nonneg_int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="its screen (default 0); human-human: two, partner 0's and partner 1's (default 0 1)",
     )
     r.add_argument("--window", action="store_true", help="the screen in a window, not full")
     r.add_argument(
@@ -152,7 +179,11 @@ def register(subparsers: Any) -> None:
     s.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     s.add_argument("--participant", default=None, metavar="ID", help="one participant's session")
     s.add_argument(
-        "--protocol", default="human-robot", metavar="NAME", help="protocol (human-robot)"
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="protocol of --participant's session: human-robot (default), robot-robot or "
+        "human-human (--participant P01-P02: the pair)",
     )
     s.add_argument("--json", action="store_true", help="print one JSON line")
     s.set_defaults(handler=_status)
@@ -199,11 +230,35 @@ def register(subparsers: Any) -> None:
     e.add_argument("--store", required=True, type=Path, metavar="DIR", help="the session store")
     e.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     e.add_argument("--participant", default=None, metavar="ID", help="only this participant")
+    e.add_argument(
+        "--protocol",
+        default="human-robot",
+        metavar="NAME",
+        help="the sessions' protocol: human-robot (default), robot-robot or human-human "
+        "(also writes human_data.csv for soie fit-human --data)",
+    )
     e.add_argument("--json", action="store_true", help="print export.json as one JSON line")
     e.set_defaults(handler=_export)
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.protocol in ("robot-robot", "human-human") and args.console:
+        raise InputError("--console goes with --protocol human-robot (for now)")
+    if args.protocol in ("robot-robot", "human-human") and args.cohort != 12:
+        raise InputError("--cohort goes with --protocol human-robot")
+    if args.protocol == "robot-robot":
+        return _run_robot_robot(args)
+    if args.protocol == "human-human":
+        if args.quick:
+            raise InputError("--quick goes with human-robot and robot-robot: use --trials N")
+        return _run_human_human(args)
+    if args.partner is not None:
+        raise InputError("--partner goes with --protocol human-human")
+    if args.participant is None:
+        raise InputError("--participant is required (e.g. --participant P01)")
+    if args.reading is not None or args.hand:
+        raise InputError("--reading and --hand go with --protocol robot-robot")
+
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)
         mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
@@ -222,12 +277,12 @@ def _run(args: argparse.Namespace) -> int:
         geometry = load_rig(args.rig).display() if args.rig is not None else {}
         settings["display"] = {
             "windowed": args.window,
-            "screen": args.screen,
+            "screen": _one_screen(args.screen),
             "photodiode": args.photodiode,
             "geometry": geometry,
         }
         settings["on_pause_request"] = _ask_experimenter
-    elif args.window or args.screen or args.photodiode:
+    elif args.window or args.screen is not None or args.photodiode:
         raise InputError("--window, --screen and --photodiode go with --display")
     if args.console_port is not None and not args.console:
         raise InputError("--console-port goes with --console")
@@ -272,6 +327,120 @@ def _run_session(args: argparse.Namespace, settings: dict[str, Any], progress: A
         on_trial=None if args.json else progress,
         **settings,
     )
+
+
+def _one_screen(screens: list[int] | None) -> int:
+    """The one ``--screen`` of a one-participant session (0 without the flag)."""
+    if screens is None:
+        return 0
+    if len(screens) != 1:
+        raise InputError(f"--screen takes one number here, got {len(screens)}")
+    return int(screens[0])
+
+
+def _pair_display(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The two screens of ``--protocol human-human --display`` (``--screen A B``)."""
+    if not args.display:
+        if args.window or args.screen is not None or args.photodiode:
+            raise InputError("--window, --screen and --photodiode go with --display")
+        return None
+    screens = [0, 1] if args.screen is None else list(args.screen)
+    if len(screens) != 2:
+        raise InputError(
+            f"--screen takes two numbers with --protocol human-human (one per participant), "
+            f"got {len(screens)}"
+        )
+    from soie.rig import load_rig
+
+    geometry = load_rig(args.rig).display() if args.rig is not None else {}
+    return {
+        "screens": tuple(screens),
+        "windowed": args.window,
+        "photodiode": args.photodiode,
+        "geometry": geometry,
+    }
+
+
+def _run_robot_robot(args: argparse.Namespace) -> int:
+    """``session run --protocol robot-robot`` (:mod:`soie.session.robot_robot`)."""
+    from soie.session.robot_robot import run_robot_robot_session
+
+    def progress(trial: Any, outcome: Any) -> None:
+        err = outcome.measures.get("error_rms_deg", math.nan)
+        mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        sys.stdout.write(
+            f"trial {trial.index + 1:3d} {trial.controller:<4} b1 {trial.bias_1_deg:g} "
+            f"b2 {trial.bias_2_deg:g} recorded (error {err:.3f} deg){mark}\n"
+        )
+        sys.stdout.flush()
+
+    if args.display or args.emg or args.emg_channels:
+        raise InputError("--display and --emg do not go with --protocol robot-robot")
+    settings = session_run_settings(args)
+    res = run_robot_robot_session(
+        args.store,
+        args.participant or "R01",
+        seed=args.seed,
+        quick=args.quick,
+        trials=args.trials,
+        realtime=args.realtime,
+        on_trial=None if args.json else progress,
+        device=settings["device"],
+        limits=settings["limits"],
+        period_s=settings["period_s"],
+        reading=args.reading or "paper",
+        hand=args.hand,
+    )
+    return _report(args, res)
+
+
+def _run_human_human(args: argparse.Namespace) -> int:
+    """``session run --protocol human-human`` (:mod:`soie.session.human_human`)."""
+    from soie.session.human_human import run_human_human_session
+
+    def progress(row: Any, outcome: Any) -> None:
+        e1 = outcome.measures.get("error_deg_1", math.nan)
+        e2 = outcome.measures.get("error_deg_2", math.nan)
+        mark = "  MARKED: device fault" if outcome.flags.get("device_fault") else ""
+        sys.stdout.write(
+            f"trial {int(row['index']) + 1:3d} block {row['block']} "
+            f"{int(row['trial_in_block']) + 1:2d} recorded (errors {e1:.3f}, {e2:.3f} deg)"
+            f"{mark}\n"
+        )
+        sys.stdout.flush()
+
+    if args.participant is None or args.partner is None:
+        raise InputError("--protocol human-human needs --participant ID and --partner ID")
+    from soie.session.pair_emg import parse_pair_channels
+
+    if args.emg_channels is not None and args.emg is None:
+        raise InputError("--emg-channels needs --emg lsl:NAME")
+    pair_channels = parse_pair_channels(args.emg_channels)
+    if args.emg is not None:
+        from soie.device.lsl import parse_emg_source
+
+        parse_emg_source(args.emg)
+    if args.reading is not None or args.hand:
+        raise InputError("--reading and --hand go with --protocol robot-robot")
+    display = _pair_display(args)
+    emg, args.emg, args.emg_channels = args.emg, None, None  # a pair's four channels
+    settings = session_run_settings(args)
+    res = run_human_human_session(
+        args.store,
+        args.participant,
+        args.partner,
+        device=settings["device"],
+        seed=args.seed,
+        trials=args.trials,
+        realtime=args.realtime,
+        period_s=settings["period_s"],
+        on_trial=None if args.json else progress,
+        display=display,
+        speed=args.speed,
+        emg=emg,
+        emg_channels=pair_channels,
+    )
+    return _report(args, res)
 
 
 def _ask_experimenter(machine: Any) -> None:
@@ -420,7 +589,9 @@ def _export(args: argparse.Namespace) -> int:
 
     if args.out.resolve() == args.store.resolve():
         raise InputError("--out must not be the --store folder")
-    d = export_sessions(args.store, args.out, participant_id=args.participant)
+    d = export_sessions(
+        args.store, args.out, participant_id=args.participant, protocol=args.protocol
+    )
     if args.json:
         print_json(d)
         return 0

@@ -24,9 +24,13 @@ from soie.session.run import open_store
 __all__ = ["export_sessions", "session_status"]
 
 
-def _session_ids(st: SessionStore, protocol: str, participant_id: str | None) -> list[str]:
+def _session_ids(st: SessionStore, protocol: str | None, participant_id: str | None) -> list[str]:
     if participant_id is None:
-        return st.sessions()
+        if protocol is None:
+            return st.sessions()
+        return [s for s in st.sessions() if split_session_id(s)[0] == protocol]
+    if protocol is None:
+        raise InputError("a participant's session needs its protocol")
     sid = session_id(protocol, participant_id)
     if sid not in st.sessions():
         raise InputError(f"no session of participant {participant_id!r} in {st.root}")
@@ -57,7 +61,7 @@ def session_status(
         ``sessions``, a list of those, for all).
     """
     st = open_store(store)
-    ids = _session_ids(st, protocol, participant_id)
+    ids = _session_ids(st, None if participant_id is None else protocol, participant_id)
     per = [st.status(s).to_dict() | st.control_view(s) for s in ids]
     if participant_id is not None:
         return per[0]
@@ -69,7 +73,11 @@ def session_status(
 
 
 def export_sessions(
-    store: str | Path, out_dir: str | Path, *, participant_id: str | None = None
+    store: str | Path,
+    out_dir: str | Path,
+    *,
+    participant_id: str | None = None,
+    protocol: str = "human-robot",
 ) -> dict[str, Any]:
     """Write the analysis-ready tables of a store.
 
@@ -87,11 +95,13 @@ def export_sessions(
     - ``frames.parquet``: one row per flip of the participant's screen, columns
       ``session_id``, ``trial_index``, ``frame``, ``flip_time_s`` (LSL clock),
       ``phase``, ``target_shown_deg`` (NaN when hidden), ``cursor_deg``, ``n_dots`` (8
-      for the cloud, 0 for the disk), ``dot_angles_deg`` (a list) and ``dropped``; and
+      for the cloud, 0 for the disk), ``dot_angles_deg`` (a list), ``dropped`` (and, for a
+      human-human pair, ``screen``: 1 or 2, whose screen); and
       ``trials.parquet`` gains ``display_frames`` and ``display_dropped`` (0 without a
       screen);
     - ``emg.parquet``: every trial's raw EMG, ``session_id``, ``trial_index``,
-      ``lsl_time_s`` (s, LSL clock), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV);
+      ``lsl_time_s`` (s, LSL clock), ``emg_flexor_mV``, ``emg_extensor_mV`` (mV) (and,
+      for a human-human pair, ``partner``: 1 or 2, whose channels);
     - ``condition_means.csv``: :func:`soie.experiments.human_analysis.condition_means` of
       the trials without ``device_fault`` (when there are interaction trials);
     - ``export.json``: the counts below.
@@ -104,6 +114,17 @@ def export_sessions(
         Output folder (created).
     participant_id : str, optional
         Only this participant's session.
+    protocol : str
+        The sessions' protocol (every session of it without ``participant_id``):
+        ``human-robot``, or ``robot-robot``, whose trials carry the plan (``trial``,
+        ``controller``, ``bias_1_deg``, ``bias_2_deg``, ``lambda_1``, ``lambda_2``,
+        ``rho_s``, ``reading``, ``hand``) and the measures of
+        :func:`soie.experiments.robot_robot_measures.trial_measures`, the columns
+        :func:`soie.session.robot_robot.analyse_robot_robot` reads (no condition means);
+        or ``human-human``: one row per trial of a pair (``block``, ``trial_in_block``,
+        ``participant_i``, ``condition_i``, ``error_deg_i``, ``cocontraction_Nm_i``, i = 1,
+        2), and ``human_data.csv``, the per-condition table of ``soie fit-human --data``
+        (:func:`soie.session.human_human_tables.human_data_table`).
 
     Returns
     -------
@@ -116,7 +137,7 @@ def export_sessions(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
-    ids = _session_ids(st, "human-robot", participant_id)
+    ids = _session_ids(st, protocol, participant_id)
     tables: list[pd.DataFrame] = []
     samples: list[pd.DataFrame] = []
     flips: list[pd.DataFrame] = []
@@ -146,7 +167,7 @@ def export_sessions(
                 emgs.append(emg.assign(**key))
         t = table[table["trial_index"].isin(keep)].copy()
         _, pid = split_session_id(sid)
-        t["participant_number"] = t["participant"]
+        t["participant_number"] = t["participant"] if "participant" in t else None
         t["participant"] = t["participant_id"] if "participant_id" in t else pid
         t = t.drop(columns=["index", "participant_id"], errors="ignore")
         t = t.rename(columns={"trial_index": "index"})
@@ -167,16 +188,25 @@ def export_sessions(
         lead = ["session_id", "index"]
         smp = smp[lead + [c for c in smp.columns if c not in lead]]
     files.append(write_frame(smp, out / "samples.parquet"))
-    files.append(write_frame(_keyed(flips, _FRAME_COLUMNS), out / "frames.parquet"))
-    files.append(write_frame(_keyed(emgs, _EMG_COLUMNS), out / "emg.parquet"))
+    two = any("screen" in f for f in flips)  # a pair's two screens (human-human)
+    cols = (*_FRAME_COLUMNS, "screen") if two else _FRAME_COLUMNS
+    files.append(write_frame(_keyed(flips, cols), out / "frames.parquet"))
+    ecols = (*_EMG_COLUMNS, "partner") if any("partner" in e for e in emgs) else _EMG_COLUMNS
+    files.append(write_frame(_keyed(emgs, ecols), out / "emg.parquet"))
     marked = 0
     if not trials.empty and "flag_device_fault" in trials:
         marked = int(trials["flag_device_fault"].fillna(False).astype(bool).sum())
     good = trials
     if marked:
         good = trials[~trials["flag_device_fault"].fillna(False).astype(bool)]
-    if not good.empty and (good["phase"] == "interaction").any():
+    if not good.empty and "phase" in good and (good["phase"] == "interaction").any():
         files.append(write_frame(condition_means(good), out / "condition_means.csv"))
+    if protocol == "human-human" and not trials.empty:
+        from soie.session.human_human_tables import human_data_table
+
+        table = human_data_table(trials)
+        if len(table) >= 2:  # the fit needs two conditions or more
+            files.append(write_frame(table, out / "human_data.csv"))
     summary = {
         "sessions": len(ids),
         "trials": len(trials),
