@@ -129,7 +129,7 @@ def test_pause_resume_and_abort_through_the_console(tmp_path: Path) -> None:
             r = client.post("/api/control", params=tok, json={"action": "pause", "note": "n"})
             assert r.status_code == 200 and r.json()["ok"], r.json()
             _wait(lambda: client.get("/api/state", params=tok).json()["state"] == "paused")
-            assert st.control_view(SID)["paused"]
+            _wait(lambda: st.control_view(SID)["paused"])  # the store says so too
             n = len(st.completed(SID))
             s = client.get("/api/state", params=tok).json()
             assert s["valid_actions"] == ["resume", "abort", "invalidate"]

@@ -210,8 +210,10 @@ class SessionControls:
         if m.state == "pausing":  # between trials a pause takes effect at once
             m.trial_ended()
         while m.state == "paused" and (m.pause_reason or "").startswith(CONSOLE):
-            self.feed.publish(phase="paused", countdown_s=float("nan"))
+            # The store first, then the live channel: whoever sees "paused" live finds the
+            # store saying so too.
             self._beat()
+            self.feed.publish(phase="paused", countdown_s=float("nan"))
             m.wait_until_running(HEARTBEAT_S)
         return m.next_trial()
 
