@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,10 +25,13 @@ from soie.methods import CostMethod, Exact
 from soie.model import DEG_PER_RAD, LinearAgent, NoiseModel
 from soie.parallel import check_executor, parallel_map
 from soie.params import CostParams, SOIEParams
+from soie.ranges import parse_range as parse_range  # the command line's ranges
 from soie.readings import check_reading, dyad_of, one_agent_noise
+from soie.sampled import SampledModel
+from soie.sampled_equilibrium import sampled_equilibria
 from soie.search import optimize_conditions
 
-__all__ = ["ImpedanceMap", "impedance_map", "parse_range"]
+__all__ = ["ImpedanceMap", "impedance_map"]
 
 #: Conditions per task of a map (see :func:`impedance_map`).
 _CHUNK = 8
@@ -70,7 +73,13 @@ class ImpedanceMap:
     reading : str
         The reading of the model that made the map (:mod:`soie.readings`); "paper" by
         default. For "dyad", entry (own b1, partner b2) is the own robot's lambda at the
-        two-agent fixed point of the pair (b1, b2).
+        two-agent fixed point of the pair (b1, b2); for "sampled" likewise under the
+        sampled model (:mod:`soie.sampled`).
+    period_s : float or None
+        "sampled": the model's control period, s; else None.
+    other_equilibria : int or None
+        "sampled": how many conditions have another fixed point from a corner start
+        (:func:`soie.sampled.sampled_equilibria`); else None.
     """
 
     own_bias_deg: NDArray[np.float64]
@@ -83,6 +92,8 @@ class ImpedanceMap:
     method: str = "exact"
     params: SOIEParams | None = None
     reading: str = "paper"
+    period_s: float | None = None
+    other_equilibria: int | None = None
 
     def __post_init__(self) -> None:
         check_reading(self.reading)
@@ -184,9 +195,15 @@ class ImpedanceMap:
             "partner_effect_Nm_per_rad": float(np.mean(k[:, -1] - k[:, 0])),
         }
 
+    def _sampled_keys(self) -> dict[str, Any]:
+        if self.period_s is None:
+            return {}
+        return {"period_s": self.period_s, "other_equilibria": self.other_equilibria}
+
     def to_dict(self) -> dict[str, Any]:
         """JSON form: grid axes, the table rows and the effect sizes."""
         return {
+            **self._sampled_keys(),
             "method": self.method,
             "reading": self.reading,
             "rho_s": self.rho_s,
@@ -212,6 +229,7 @@ class ImpedanceMap:
         out = Path(out_dir)
         df = self.to_frame()
         meta = {
+            **self._sampled_keys(),
             "method": self.method,
             "reading": self.reading,
             "rho_s": self.rho_s,
@@ -282,6 +300,7 @@ class ImpedanceMap:
         rho = 0.01
         method = "exact"
         reading = "paper"
+        period: float | None = None
         meta = p.with_suffix(".json")
         if meta.exists():
             try:
@@ -289,7 +308,8 @@ class ImpedanceMap:
                 rho = float(m.get("rho_s", rho))
                 method = str(m.get("method", method))
                 reading = str(m.get("reading", reading))
-            except (ValueError, OSError):
+                period = None if m.get("period_s") is None else float(m["period_s"])
+            except (ValueError, OSError, TypeError):
                 pass
         return cls(
             own_bias_deg=a,
@@ -301,6 +321,7 @@ class ImpedanceMap:
             rho_s=rho,
             method=method,
             reading=check_reading(reading),
+            period_s=period,
         )
 
     def plot(self, ax: Any = None) -> Any:
@@ -339,48 +360,6 @@ class ImpedanceMap:
         return fig
 
 
-def parse_range(text: str, name: str = "range") -> NDArray[np.float64]:
-    """Parse ``START:STOP:COUNT`` (inclusive linspace) or a single number.
-
-    Raises :class:`~soie._errors.InputError` with a one-line message if malformed.
-
-    Parameters
-    ----------
-    text : str
-        ``"START:STOP:COUNT"`` (e.g. ``"0:7:8"``; STOP > START when COUNT > 1) or one
-        number.
-    name : str, optional
-        What the range is, for the error message (e.g. ``"--own-bias"``).
-
-    Returns
-    -------
-    ndarray, shape (COUNT,)
-        The values, in the units of the text (shape (1,) for a single number).
-    """
-    parts = str(text).split(":")
-    try:
-        if len(parts) == 1:
-            vals = np.array([float(parts[0])])
-        elif len(parts) == 3:
-            start, stop, count = float(parts[0]), float(parts[1]), parts[2]
-            if not count.strip().isdigit() or int(count) < 1:
-                raise ValueError
-            vals = np.linspace(start, stop, int(count))
-            if int(count) > 1 and not stop > start:
-                raise InputError(f"{name} {text!r}: STOP must exceed START")
-        else:
-            raise ValueError
-    except InputError:
-        raise
-    except ValueError:
-        raise InputError(
-            f"{name} {text!r} is malformed: write START:STOP:COUNT, e.g. 0:7:8"
-        ) from None
-    if not np.all(np.isfinite(vals)):
-        raise InputError(f"{name} {text!r} must be finite numbers")
-    return vals
-
-
 def impedance_map(
     own_bias_deg: ArrayLike,
     partner_bias_deg: ArrayLike,
@@ -391,6 +370,8 @@ def impedance_map(
     grid_points: int = 101,
     workers: int = 1,
     scheduler: str | None = None,
+    period_s: float = 0.001,
+    sampled: SampledModel | None = None,
 ) -> ImpedanceMap:
     """lambda* for every own x partner bias of a grid, in one batched optimisation.
 
@@ -402,11 +383,12 @@ def impedance_map(
         Partner biases, deg.
     params : SOIEParams, optional
         Everything else (stds, plant, cost); :func:`~soie.params.paper_defaults` if None.
-    reading : {"paper", "plant", "dyad"}
+    reading : {"paper", "plant", "dyad", "sampled"}
         Which model picks lambda (:mod:`soie.readings`); "paper" (default) is today's map
         bit for bit. "dyad": entry (own b1, partner b2) is the own robot's lambda at the
         two-agent fixed point of (b1, b2), all fixed points iterated in lock step in this
-        process (exact method only; each unordered pair is solved once).
+        process (exact method only; each unordered pair is solved once). "sampled": the
+        same under the sampled model (:mod:`soie.sampled`).
     method : CostMethod, optional
         Exact (default) or Monte Carlo.
     grid_points : int
@@ -414,6 +396,11 @@ def impedance_map(
     workers, scheduler : int, str or None
         Split the conditions over local processes or a dask scheduler
         (:func:`soie.parallel.parallel_map`); the map is the same bits either way.
+    period_s : float
+        "sampled": the control period, s (0.001; the model is
+        :meth:`soie.sampled.SampledModel.robot_robot` of ``params``).
+    sampled : SampledModel, optional
+        "sampled": the model itself, in place of the robot-robot one.
 
     Returns
     -------
@@ -437,6 +424,10 @@ def impedance_map(
     if name == "dyad":
         check_executor(workers, scheduler)
         return _dyad_map(a, p, params, cost_method, grid_points)
+    if name == "sampled":
+        check_executor(workers, scheduler)
+        model = SampledModel.robot_robot(params, period_s=period_s) if sampled is None else sampled
+        return _sampled_map(a, p, params, model, cost_method, grid_points)
     agent = LinearAgent.from_params(params.agent)
     A, P = np.meshgrid(a, p, indexing="ij")
     nz = params.noise
@@ -498,16 +489,55 @@ def _dyad_map(
         raise InputError("the dyad reading is computed from exact moments: use method=Exact()")
     A, P = np.meshgrid(a, p, indexing="ij")
     fp = fixed_points(dyad_of(params), A.ravel(), P.ravel(), grid_points=grid_points)
-    bad = int(np.count_nonzero(~fp.converged))
+    return _two_agent_map(a, p, params, method, "dyad", fp.lam, fp.cost, fp.status)
+
+
+def _sampled_map(
+    a: NDArray[np.float64],
+    p: NDArray[np.float64],
+    params: SOIEParams,
+    model: SampledModel,
+    method: CostMethod,
+    grid_points: int,
+) -> ImpedanceMap:
+    """The ``sampled`` reading's map: the own lambda at each pair's sampled fixed point."""
+    if not isinstance(method, Exact):
+        raise InputError("the sampled reading is computed from exact moments: use method=Exact()")
+    A, P = np.meshgrid(a, p, indexing="ij")
+    eq = sampled_equilibria(model, A.ravel(), P.ravel(), grid_points=grid_points)
+    m = _two_agent_map(
+        a, p, params, method, "sampled", eq.lam, eq.cost, eq.status, model.dyad.own.cost
+    )
+    return replace(
+        m,
+        rho_s=model.dyad.own.agent.rho_s,
+        period_s=model.period_s,
+        other_equilibria=int(np.count_nonzero(eq.several)),
+    )
+
+
+def _two_agent_map(
+    a: NDArray[np.float64],
+    p: NDArray[np.float64],
+    params: SOIEParams,
+    method: CostMethod,
+    reading: str,
+    lam2: NDArray[np.float64],
+    cost2: NDArray[np.float64],
+    status: NDArray[np.str_],
+    c: CostParams | None = None,
+) -> ImpedanceMap:
+    """A map of the own lambdas (column 0) of fixed points, warning of unconverged ones."""
+    bad = int(np.count_nonzero(status != "converged"))
     if bad:
         warnings.warn(
-            f"{bad} of {fp.status.size} two-agent fixed points did not converge "
+            f"{bad} of {status.size} two-agent fixed points did not converge "
             "(the map keeps the last iterate)",
             RuntimeWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
-    lam = fp.lam[:, 0]
-    c = params.cost
+    lam = lam2[:, 0]
+    c = params.cost if c is None else c
     span = c.lambda_max - c.lambda_min
     bound = (lam <= c.lambda_min + 1e-9 * span) | (lam >= c.lambda_max - 1e-9 * span)
     shape = (a.size, p.size)
@@ -515,13 +545,13 @@ def _dyad_map(
         own_bias_deg=a,
         partner_bias_deg=p,
         lambda_=lam.reshape(shape),
-        cost=fp.cost[:, 0].reshape(shape),
+        cost=cost2[:, 0].reshape(shape),
         cost_se=np.zeros(shape),
         at_bound=bound.reshape(shape),
         rho_s=params.agent.rho_s,
         method=method.name,
         params=params,
-        reading="dyad",
+        reading=reading,
     )
 
 

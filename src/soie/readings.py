@@ -27,6 +27,13 @@ command line's ``--reading``):
     agent's plant and cost. Each robot's lambda is the fixed point of the two best
     responses (:mod:`soie.equilibrium`); a map entry (own b1, partner b2) is the own robot's
     lambda at the fixed point of the pair (b1, b2).
+``sampled``
+    The two-agent model sampled as the device is (:mod:`soie.sampled`): the noise and the
+    feedback torque held over each control period (1 ms by default, or the rig's), the
+    plant's spring and partner (the other robot, with the relaxed hand when the run has
+    it; the human partner model in the human-robot experiment), motor noise defaulting to
+    :data:`DEFAULT_MOTOR_STD_NM` (never 0), the cost summed at the record's 100 Hz samples
+    over the trial's horizon. The reading for running SOIE on a device.
 
 No reading carries a constant fitted to the paper's numbers.
 
@@ -69,6 +76,7 @@ __all__ = [
     "DYAD_HAPTIC_STD_DEG",
     "READINGS",
     "SIGMA_ZETA_RAD2",
+    "TWO_AGENT_READINGS",
     "WRIST_DAMPING_NMS_PER_RAD",
     "WRIST_STIFFNESS_NM_PER_RAD",
     "Reading",
@@ -79,9 +87,12 @@ __all__ = [
 ]
 
 #: The readings, by name; the first is the default.
-READINGS: tuple[str, ...] = ("paper", "plant", "dyad")
+READINGS: tuple[str, ...] = ("paper", "plant", "dyad", "sampled")
 
-Reading = Literal["paper", "plant", "dyad"]
+#: The readings that model both agents (a fixed point of two best responses).
+TWO_AGENT_READINGS: tuple[str, ...] = ("dyad", "sampled")
+
+Reading = Literal["paper", "plant", "dyad", "sampled"]
 
 #: Table I, commented-out row (the paper's source, not its text): the trajectory-noise
 #: covariance diag(position, velocity), rad^2 as printed (the velocity entry is rad^2/s^2).
@@ -117,6 +128,12 @@ _DESCRIPTIONS: dict[str, str] = {
         "Both robots modelled (soie.joint, same-sign sides; the text's 'the human control "
         "can be modelled similarly', SPEC §3): the partner's error is computed and each "
         "lambda is the fixed point of the two best responses."
+    ),
+    "sampled": (
+        "The two-agent model sampled as the device is (soie.sampled): noise and feedback "
+        "torque held over each control period (1 ms), the plant's spring and partner, motor "
+        "noise sigma_zeta, the cost at the record's 100 Hz samples over the trial; the "
+        "reading for running SOIE on a device."
     ),
 }
 
@@ -185,7 +202,7 @@ def one_agent_noise(noise: NoiseModel, reading: str) -> NoiseModel:
             partner_std_deg=noise.partner_std_deg,
             motor_std_Nm=noise.motor_std_Nm,
         )
-    raise InputError("the dyad reading models both agents: it has no one-agent noise")
+    raise InputError(f"the {r} reading models both agents: it has no one-agent noise")
 
 
 def dyad_of(params: SOIEParams) -> Dyad:

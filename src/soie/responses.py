@@ -9,6 +9,7 @@ fixed point of the two (the ``dyad`` reading of :mod:`soie.readings`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -22,11 +23,41 @@ from soie.search import optimize_conditions
 
 __all__ = [
     "BestResponseIteration",
+    "PairCosts",
     "best_responses",
     "best_responses_near",
     "detect_cycle",
     "iterate_best_responses",
 ]
+
+
+#: Both members' costs of a batch of lambda pairs, ``costs(lam_own, lam_partner, own_bias,
+#: partner_bias) -> (cost_own, cost_partner)``: another model of the pair than
+#: :func:`soie.joint.two_agent_costs` (the ``sampled`` reading, :mod:`soie.sampled`).
+PairCosts = Callable[..., tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
+def _pair_costs(
+    dyad: Dyad,
+    costs: PairCosts | None,
+    lam_own: ArrayLike,
+    lam_partner: ArrayLike,
+    own_bias: ArrayLike,
+    partner_bias: ArrayLike,
+    m0: NDArray[np.float64] | None,
+    P0: NDArray[np.float64] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    if costs is not None:
+        return costs(lam_own, lam_partner, own_bias, partner_bias)
+    return two_agent_costs(
+        dyad,
+        lam_own,
+        lam_partner,
+        own_bias_deg=own_bias,
+        partner_bias_deg=partner_bias,
+        m0=m0,
+        P0=P0,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,18 +79,14 @@ class _BestResponseCost:
     P0: NDArray[np.float64] | None
     lo: NDArray[np.float64]  # (C, 1)
     span: NDArray[np.float64]  # (C, 1)
+    costs: PairCosts | None = None
     name: str = "exact"
 
     def cost(self, agent: Any, noise: Any, cost: Any, lam: ArrayLike) -> CostEstimate:
         mine = self.lo + self.span * np.asarray(lam, dtype=float)[..., 0]
         pair = (mine, self.other) if self.who == 0 else (self.other, mine)
-        values = two_agent_costs(
-            self.dyad,
-            *pair,
-            own_bias_deg=self.own_bias,
-            partner_bias_deg=self.partner_bias,
-            m0=self.m0,
-            P0=self.P0,
+        values = _pair_costs(
+            self.dyad, self.costs, *pair, self.own_bias, self.partner_bias, self.m0, self.P0
         )
         v = values[self.who]
         return CostEstimate(value=v, se=np.zeros_like(v))
@@ -76,6 +103,7 @@ def best_responses(
     grid_points: int,
     window: NDArray[np.float64] | None = None,
     zoom: tuple[int, int] = (21, 4),
+    costs: PairCosts | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Best responses of member ``who`` for C conditions at once.
 
@@ -97,6 +125,9 @@ def best_responses(
         Restricts each search to [lo, hi], clipped to the member's bounds, dimensionless.
     zoom : (int, int)
         (zoom_points, zoom_levels) of the refine.
+    costs : callable, optional
+        The pair's costs (:data:`PairCosts`); :func:`soie.joint.two_agent_costs` of
+        ``dyad`` by default.
 
     Returns
     -------
@@ -126,6 +157,7 @@ def best_responses(
         P0=P0,
         lo=lo.reshape(C, 1),
         span=span.reshape(C, 1),
+        costs=costs,
     )
     placeholder_agent = LinearAgent.from_params(member.agent)
     placeholder_noise = NoiseModel.create(own_bias_deg=np.zeros((C, 1)))
@@ -157,6 +189,7 @@ def best_responses_near(
     grid_points: int,
     near: NDArray[np.float64] | None,
     half_width: float,
+    costs: PairCosts | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Best responses searched in ``near +- half_width`` first, the full range where missed.
 
@@ -179,6 +212,8 @@ def best_responses_near(
         the full range.
     half_width : float
         Half width of the windows, dimensionless.
+    costs : callable, optional
+        The pair's costs (:data:`PairCosts`), as in :func:`best_responses`.
 
     Returns
     -------
@@ -186,18 +221,20 @@ def best_responses_near(
         The best responses (dimensionless) and the member's Jbar there.
     """
     if near is None:
-        lam, c, _ = best_responses(dyad, who, other, own_bias, partner_bias, m0, P0, grid_points)
+        lam, c, _ = best_responses(
+            dyad, who, other, own_bias, partner_bias, m0, P0, grid_points, costs=costs
+        )
         return lam, c
     # 21 points over the window (spacing half_width / 10) and three zooms of 11 resolve
     # lambda to half_width * 8e-5 before the parabola, as fine as the full search.
     window = np.stack([near - half_width, near + half_width], axis=-1)
     lam, c, edge = best_responses(
-        dyad, who, other, own_bias, partner_bias, m0, P0, 21, window, (11, 3)
+        dyad, who, other, own_bias, partner_bias, m0, P0, 21, window, (11, 3), costs
     )
     if np.any(edge):
         i = np.flatnonzero(edge)
         lam[i], c[i], _ = best_responses(
-            dyad, who, other[i], own_bias[i], partner_bias[i], m0, P0, grid_points
+            dyad, who, other[i], own_bias[i], partner_bias[i], m0, P0, grid_points, costs=costs
         )
     return lam, c
 
@@ -277,6 +314,7 @@ def iterate_best_responses(
     P0: NDArray[np.float64] | None,
     fixed_partner: bool,
     window: float = 0.05,
+    costs: PairCosts | None = None,
 ) -> BestResponseIteration:
     """Relaxed Jacobi best-response iteration for C conditions in lock step.
 
@@ -306,6 +344,9 @@ def iterate_best_responses(
         Hold the partner at its start (only the own agent responds).
     window : float
         Half width of the windowed searches, dimensionless; 0 for full searches only.
+    costs : callable, optional
+        The pair's costs (:data:`PairCosts`); :func:`soie.joint.two_agent_costs` of
+        ``dyad`` by default.
 
     Returns
     -------
@@ -337,6 +378,7 @@ def iterate_best_responses(
             grid_points,
             None if near is None else near[:, 0],
             window,
+            costs,
         )
         if fixed_partner:
             br_partner = x[:, 1]
@@ -352,6 +394,7 @@ def iterate_best_responses(
                 grid_points,
                 None if near is None else near[:, 1],
                 window,
+                costs,
             )
         return np.stack([br_own, br_partner], axis=-1)
 
@@ -386,15 +429,7 @@ def iterate_best_responses(
         if detect_cycle(np.array(history[c]), tol):
             status[c] = "cycle"
     # Costs at the reported point (after the last relaxed step).
-    final = two_agent_costs(
-        dyad,
-        lam[:, 0],
-        lam[:, 1],
-        own_bias_deg=own_bias,
-        partner_bias_deg=partner_bias,
-        m0=m0,
-        P0=P0,
-    )
+    final = _pair_costs(dyad, costs, lam[:, 0], lam[:, 1], own_bias, partner_bias, m0, P0)
     return BestResponseIteration(
         lam=lam,
         cost=np.stack(final, axis=-1),
