@@ -43,42 +43,32 @@ from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
 from soie.experiments.robot_robot import FULL_BIASES_DEG, trial_seed
 from soie.experiments.validate_models import (
-    MODELS,
     SampledMoments,
     best_response_1khz,
     dyad_1khz,
-    equilibrium_1khz,
     reading_moments,
 )
+from soie.experiments.validate_summary import CHECK, MODELS, summarise
 from soie.impedance_map import ImpedanceMap, impedance_map
 from soie.model import DEG_PER_RAD
 from soie.params import SOIEParams, paper_defaults
 from soie.readings import DEFAULT_MOTOR_STD_NM, READINGS, check_reading
+from soie.sampled import SampledModel, sampled_moments
+from soie.sampled_equilibrium import sampled_equilibria
 from soie.sim.dyad import DyadParams
 from soie.sim.linear_dyad import LinearDyadStats, simulate_linear_dyad
 from soie.sim.target import ROBOT_ROBOT_TARGET
 
 __all__ = [
     "CONTROLLERS",
-    "TOLERANCES",
     "ValidateResult",
     "run_validate",
-    "summarise",
 ]
 
 FloatArray = NDArray[np.float64]
 
 #: The controllers run for each reading (and for the dyad_1khz reference: soie, best_response).
 CONTROLLERS: tuple[str, ...] = ("soie", "low", "high", "best_response")
-
-#: The issue's tolerances: dyad_1khz within 3 standard errors; where a bias is >= 1 deg the
-#: dyad reading within 0.005 deg in mean error and 0.5 % in cost.
-TOLERANCES: dict[str, float] = {
-    "dyad_1khz_se": 3.0,
-    "dyad_bias_at_least_deg": 1.0,
-    "dyad_mean_error_deg": 0.005,
-    "dyad_cost_rel": 0.005,
-}
 
 _SAMPLES = 1000  # 100 Hz samples of a 10 s trial
 
@@ -188,14 +178,21 @@ def _plant_rows(
 
 
 def _model_rows(
-    params: SOIEParams, own_b: FloatArray, par_b: FloatArray, l_own: FloatArray, l_par: FloatArray
+    params: SOIEParams,
+    model: SampledModel,
+    own_b: FloatArray,
+    par_b: FloatArray,
+    l_own: FloatArray,
+    l_par: FloatArray,
 ) -> dict[str, SampledMoments]:
     motor = params.noise.motor_std_Nm
     out = {
         r: reading_moments(r, params, own_b, par_b, l_own, l_par, n_samples=_SAMPLES)
         for r in READINGS
+        if r != "sampled"
     }
-    out["dyad_1khz"] = dyad_1khz(
+    out["sampled"] = sampled_moments(model, own_b, par_b, l_own, l_par)[0]
+    out[CHECK] = dyad_1khz(
         own_b, par_b, l_own, l_par, std_deg=params.noise.own_std_deg, motor_std_Nm=motor
     )[0]
     return out
@@ -258,26 +255,42 @@ def run_validate(
     params = paper_defaults().with_(own_std_deg=sigma_deg, motor_std_Nm=float(motor_std_Nm))
     opts: dict[str, Any] = {"std_deg": sigma_deg, "motor_std_Nm": float(motor_std_Nm)}
 
-    t = time.perf_counter()
-    maps = {r: impedance_map(b, b, params, reading=r) for r in names}
-    timing["maps_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    start = maps["dyad"].lambda_ if "dyad" in maps else None
-    eq, eq_iter = equilibrium_1khz(b, start=start, cost=params.cost, **opts)
+    # The sampled reading's model of this plant: both robots' sensing std sigma_deg.
+    model = SampledModel.robot_robot(params.with_(partner_std_deg=sigma_deg))
     b1 = np.repeat(b, B)
     b2 = np.tile(b, B)
+    t = time.perf_counter()
+    maps = {r: impedance_map(b, b, params, reading=r) for r in names if r != "sampled"}
+    timing["maps_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    eq = sampled_equilibria(model, b1, b2)
+    eq_lam = eq.lam[:, 0].reshape(B, B)
+    if "sampled" in names:
+        maps["sampled"] = ImpedanceMap(
+            own_bias_deg=b,
+            partner_bias_deg=b,
+            lambda_=eq_lam,
+            cost=eq.cost[:, 0].reshape(B, B),
+            cost_se=np.zeros((B, B)),
+            at_bound=np.zeros((B, B), dtype=bool),
+            params=params,
+            reading="sampled",
+            period_s=model.period_s,
+            other_equilibria=int(np.count_nonzero(eq.several)),
+        )
+        maps = {r: maps[r] for r in names}
+    timing["sampled_equilibria_s"] = time.perf_counter() - t
+    t = time.perf_counter()
     ctrls: list[_Controller] = []
     stars: dict[str, FloatArray] = {r: maps[r].lambda_ for r in names}
-    stars["dyad_1khz"] = eq
     best: dict[str, FloatArray] = {}
     for r, L in stars.items():
         lb, _ = best_response_1khz(b1, b2, L.T.ravel(), cost=params.cost, **opts)
         best[r] = lb.reshape(B, B)
         ctrls.append(_Controller("soie", r, L, L.T))
-        if r != "dyad_1khz":
-            lo, hi = np.full((B, B), L.min()), np.full((B, B), L.max())
-            ctrls.append(_Controller("low", r, lo, lo))
-            ctrls.append(_Controller("high", r, hi, hi))
+        lo, hi = np.full((B, B), L.min()), np.full((B, B), L.max())
+        ctrls.append(_Controller("low", r, lo, lo))
+        ctrls.append(_Controller("high", r, hi, hi))
         ctrls.append(_Controller("best_response", r, best[r], L.T))
     timing["best_responses_s"] = time.perf_counter() - t
 
@@ -311,7 +324,7 @@ def run_validate(
     par_b = np.stack([b2, b1], axis=-1)[:, None, :].repeat(n_ctrl, axis=1)
     l_own = lam
     l_par = lam[..., ::-1]
-    models = _model_rows(params, own_b, par_b, l_own, l_par)
+    models = _model_rows(params, model, own_b, par_b, l_own, l_par)
     timing["models_s"] = time.perf_counter() - t
 
     cols: dict[str, Any] = {
@@ -338,7 +351,7 @@ def run_validate(
     fb = stats.max_feedback_Nm.ravel()
     cols["measured_max_feedback_Nm"] = fb
     with np.errstate(divide="ignore", invalid="ignore"):
-        for m in MODELS:
+        for m in (*MODELS, CHECK):
             mom = models[m]
             mm = mom.mean[..., 0].ravel()
             mv = mom.variance[..., 0].ravel()
@@ -367,7 +380,14 @@ def run_validate(
         controllers=[f"{c.name}:{c.reading}" for c in ctrls],
         constant_low_high="the minimum and maximum of the same reading's lambda* map",
         maps={r: {"lambda_min": m.lambda_min, "lambda_max": m.lambda_max} for r, m in maps.items()},
-        equilibrium_iterations=int(eq_iter),
+        equilibrium_iterations=int(np.max(eq.iterations)),
+        equilibrium={
+            "reading": "sampled",
+            "start": eq.start.tolist(),
+            "converged": int(np.count_nonzero(eq.status == "converged")),
+            "conditions_with_another_equilibrium": int(np.count_nonzero(eq.several)),
+            "others_checked_from": "the corners (lambda_min, lambda_max), (lambda_max, lambda_min)",
+        },
         hand=False,
         plant="linear 1 kHz kernel (soie.sim.linear_dyad): no hand, no saturation; "
         "feedforward of the handle inertia, start on the target",
@@ -376,8 +396,8 @@ def run_validate(
             "motor_limit_Nm": DyadParams().hi5.motor_max_torque_Nm,
         },
         frame="e = q - q* (deg): positive where the handle leads the target",
-        samples="the plant's 100 Hz samples at 10 ms ... 10 s (1000); the models' 10 ms "
-        "grid i = 1..1000 (10 s); dyad_1khz at the plant's sample times",
+        samples="the plant's 100 Hz samples at 10 ms ... 10 s (1000); the 10 ms models' "
+        "grid i = 1..1000 (10 s); sampled and dyad_1khz at the plant's sample times",
         timing_s=timing,
     )
     return ValidateResult(table=table, regrets=regrets, maps=maps, equilibrium=eq, summary=summary)
@@ -433,107 +453,3 @@ def _regrets(
             )
         )
     return pd.concat(frames, ignore_index=True)
-
-
-def _finite(x: Any) -> float | None:
-    v = float(x)
-    return v if math.isfinite(v) else None
-
-
-def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
-    """The gaps, tolerances and regrets of a validate run.
-
-    Parameters
-    ----------
-    table, regrets : pandas.DataFrame
-        The ``table`` and ``regrets`` of a :class:`ValidateResult`.
-
-    Returns
-    -------
-    dict
-        - ``models``: per model, ``worst_mean_error_gap_deg`` (largest |model - plant| over
-          the rows), ``worst_cost_rel_gap`` and ``median_cost_rel_gap`` (of
-          |model - plant| / plant), ``median_variance_ratio`` (model / plant),
-          ``worst_regret_rel`` (largest Monte Carlo regret of that model's lambda, None
-          where its controllers did not run), ``median_regret_rel``.
-        - ``tolerances``: the checks of :data:`TOLERANCES` with their counts.
-        - ``regret``: per reading, worst and median regret (Monte Carlo and exact), the
-          worst condition, and how many conditions the Monte Carlo confirms.
-    """
-    models: dict[str, Any] = {}
-    for m in MODELS:
-        gap = table[f"{m}_mean_gap_deg"].abs()
-        rel = table[f"{m}_cost_rel_gap"].abs()
-        reg = regrets.loc[regrets["reading"] == m, "regret_mc"]
-        models[m] = {
-            "worst_mean_error_gap_deg": _finite(gap.max()),
-            "worst_cost_rel_gap": _finite(rel.max()),
-            "median_cost_rel_gap": _finite(rel.median()),
-            "median_variance_ratio": _finite(table[f"{m}_variance_ratio"].median()),
-            "worst_regret_rel": _finite(reg.max()) if len(reg) else None,
-            "median_regret_rel": _finite(reg.median()) if len(reg) else None,
-        }
-    k = TOLERANCES["dyad_1khz_se"]
-    within = {
-        q: int((table[f"dyad_1khz_{q}_z"].abs() <= k).sum()) for q in ("mean", "variance", "cost")
-    }
-    n = len(table)
-    biased = table[
-        np.maximum(table["bias_1_deg"], table["bias_2_deg"]) >= TOLERANCES["dyad_bias_at_least_deg"]
-    ]
-    mean_ok = biased["dyad_mean_gap_deg"].abs() <= TOLERANCES["dyad_mean_error_deg"]
-    cost_ok = biased["dyad_cost_rel_gap"].abs() <= TOLERANCES["dyad_cost_rel"]
-    own = (biased["controller"] == "soie") & (biased["reading"] == "dyad")
-    tolerances = {
-        "dyad_1khz": {
-            "standard_errors": k,
-            "rows": n,
-            "within": within,
-            "worst_abs_z": {
-                q: _finite(table[f"dyad_1khz_{q}_z"].abs().max())
-                for q in ("mean", "variance", "cost")
-            },
-            "expected_outside_if_gaussian": float(n * math.erfc(k / math.sqrt(2.0))),
-            "z_mean": {
-                q: _finite(table[f"dyad_1khz_{q}_z"].mean()) for q in ("mean", "variance", "cost")
-            },
-            "z_std": {
-                q: _finite(table[f"dyad_1khz_{q}_z"].std()) for q in ("mean", "variance", "cost")
-            },
-        },
-        "dyad": {
-            "rows_with_a_bias_at_least_1_deg": len(biased),
-            "mean_within_0.005_deg": int(mean_ok.sum()),
-            "cost_within_0.5_percent": int(cost_ok.sum()),
-            "holds": bool(mean_ok.all() and cost_ok.all()) if len(biased) else None,
-            "at_its_own_lambda": {
-                "rows": int(own.sum()),
-                "mean_within_0.005_deg": int((mean_ok & own).sum()),
-                "cost_within_0.5_percent": int((cost_ok & own).sum()),
-                "worst_mean_gap_deg": _finite(biased.loc[own, "dyad_mean_gap_deg"].abs().max())
-                if own.any()
-                else None,
-                "worst_cost_rel_gap": _finite(biased.loc[own, "dyad_cost_rel_gap"].abs().max())
-                if own.any()
-                else None,
-            },
-            "worst_mean_gap_deg": _finite(biased["dyad_mean_gap_deg"].abs().max())
-            if len(biased)
-            else None,
-            "worst_cost_rel_gap": _finite(biased["dyad_cost_rel_gap"].abs().max())
-            if len(biased)
-            else None,
-        },
-    }
-    regret: dict[str, Any] = {}
-    for r, g in regrets.groupby("reading", sort=False):
-        w = g.iloc[int(np.argmax(g["regret_mc"].to_numpy()))]
-        regret[str(r)] = {
-            "worst_mc": _finite(g["regret_mc"].max()),
-            "worst_condition_deg": [float(w["bias_1_deg"]), float(w["bias_2_deg"])],
-            "median_mc": _finite(g["regret_mc"].median()),
-            "worst_exact": _finite(g["regret_exact"].max()),
-            "confirmed": int(g["confirmed"].sum()),
-            "conditions": len(g),
-        }
-    return {"models": models, "tolerances": tolerances, "regret": regret}

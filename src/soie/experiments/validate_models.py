@@ -28,7 +28,6 @@ ill-conditioned or singular (both lambdas 0: the pair is a free mass) is summed 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -36,74 +35,35 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie.joint import Dyad, DyadMember, joint_system
-from soie.methods import CostEstimate
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import discrete_step
 from soie.params import AgentParams, CostParams, SOIEParams
 from soie.power_sums import sampled_sums
 from soie.readings import check_reading, dyad_of, one_agent_noise
-from soie.search import optimize_conditions
+from soie.responses import best_responses
+from soie.sampled import SampledModel, SampledMoments, sampled_costs, sampled_moments
 
 __all__ = [
+    "CHECK",
     "MODELS",
     "SampledMoments",
     "best_response_1khz",
     "compose_steps",
     "dyad_1khz",
     "equilibrium_1khz",
+    "model_1khz",
     "reading_moments",
     "sampled_sums",
 ]
 
 FloatArray = NDArray[np.float64]
 
-#: The models compared with the plant, in the order of the tables.
-MODELS: tuple[str, ...] = ("paper", "plant", "dyad", "dyad_1khz")
+#: The models compared with the plant, in the order of the tables: the readings.
+MODELS: tuple[str, ...] = ("paper", "plant", "dyad", "sampled")
 
-
-@dataclass(frozen=True, eq=False)
-class SampledMoments:
-    """Means over N samples of exact moments of one robot's error, plant frame.
-
-    Attributes
-    ----------
-    mean : ndarray, shape (*batch, 2)
-        Mean over the samples of the mean error ``[e_q, e_qdot]``, deg and deg/s.
-    variance : ndarray, shape (*batch, 2)
-        Mean over the samples of its variance, deg^2 and deg^2/s^2.
-    second : ndarray, shape (*batch, 2)
-        Mean over the samples of ``E[e^2]`` (variance plus squared mean), same units.
-    n_samples : int
-        N.
-    """
-
-    mean: FloatArray
-    variance: FloatArray
-    second: FloatArray
-    n_samples: int
-
-    def cost(self, lam: ArrayLike, cost: CostParams) -> FloatArray:
-        """Jbar on these samples: ``N (Q_q E[e_q^2] + Q_v E[e_v^2] + R lambda^2)``.
-
-        Parameters
-        ----------
-        lam : array_like, shape (*batch,)
-            The robot's own lambda, dimensionless.
-        cost : CostParams
-            Q and R (its horizon and step are not used: N is ``n_samples``).
-
-        Returns
-        -------
-        ndarray, shape (*batch,)
-            Jbar, dimensionless (deg^2-weighted).
-        """
-        a = np.asarray(lam, dtype=float)
-        per = (
-            cost.q_position * self.second[..., 0]
-            + cost.q_velocity * self.second[..., 1]
-            + cost.effort_weight * a * a
-        )
-        return np.asarray(self.n_samples * per)
+#: The consistency check of the simulation: the sampled reading's model written
+#: independently (closed-form Stein sums), against which the plant is held within 3 SE.
+CHECK = "dyad_1khz"
 
 
 def compose_steps(
@@ -125,14 +85,34 @@ def compose_steps(
     Phi_s, g_s, W_s : ndarray
         ``Phi^s``, ``sum_j Phi^j g``, ``sum_j Phi^j W Phi^j'`` (j < s), same shapes.
     """
-    P = Phi
-    gs = g.copy()
-    Ws = W.copy()
-    for _ in range(int(steps) - 1):
-        gs = np.einsum("...ij,...j->...i", Phi, gs) + g
-        Ws = Phi @ Ws @ np.swapaxes(Phi, -1, -2) + W
-        P = Phi @ P
-    return P, gs, Ws
+    # Doubling: the block of 2k steps is the block of k twice, (P, g, W) -> (P P, g + P g,
+    # W + P W P'); the blocks of the bits of ``steps`` are joined the same way.
+    n = int(steps)
+    if n < 1:
+        raise InputError(f"compose at least one step, got {steps!r}")
+    acc: tuple[FloatArray, FloatArray, FloatArray] | None = None
+    blk = (Phi, g.copy(), W.copy())
+    while n:
+        if n & 1:
+            acc = blk if acc is None else _join(acc, blk)
+        n >>= 1
+        if n:
+            blk = _join(blk, blk)
+    assert acc is not None
+    return acc
+
+
+def _join(
+    a: tuple[FloatArray, FloatArray, FloatArray], b: tuple[FloatArray, FloatArray, FloatArray]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The steps of block a followed by those of block b."""
+    Pa, ga, Wa = a
+    Pb, gb, Wb = b
+    return (
+        Pb @ Pa,
+        np.einsum("...ij,...j->...i", Pb, ga) + gb,
+        Pb @ Wa @ np.swapaxes(Pb, -1, -2) + Wb,
+    )
 
 
 def _one_robot(
@@ -247,8 +227,9 @@ def reading_moments(
 
     Parameters
     ----------
-    reading : {"paper", "plant", "dyad"}
-        The reading (:mod:`soie.readings`).
+    reading : {"paper", "plant", "dyad", "sampled"}
+        The reading (:mod:`soie.readings`); ``sampled`` is its robot-robot model
+        (:meth:`soie.sampled.SampledModel.robot_robot`, 1 ms, no hand), not on the SOIE grid.
     params : SOIEParams
         Its parameters (agent, noise stds, motor noise; the biases are overridden).
     own_bias_deg, partner_bias_deg : array_like
@@ -272,6 +253,9 @@ def reading_moments(
             for v in (own_bias_deg, partner_bias_deg, lam_own, lam_partner)
         )
     )
+    if r == "sampled":
+        model = SampledModel.robot_robot(params, duration_s=n_samples * 0.01)
+        return sampled_moments(model, b1, b2, l1, l2)[0]
     if r == "dyad":
         agent, noise = joint_system(dyad_of(params), b1, b2)
         Phi, g, W = _noise_step(agent, noise, np.stack([l1, l2], -1), dt, held=False)
@@ -291,22 +275,49 @@ def reading_moments(
     return _one_robot(mean, var, second, 0, 1, -1.0 if r == "paper" else 1.0, n_samples)
 
 
-@dataclass(frozen=True, eq=False)
-class _Own1kHzCost:
-    """A CostMethod scoring robot 1's lambda against a held partner in ``dyad_1khz``."""
+def model_1khz(
+    cost: CostParams | None = None,
+    *,
+    std_deg: float = 0.05,
+    motor_std_Nm: float = 0.0,
+    spring_Nm_per_rad: float = 17.2,
+    inertia_kgm2: float = 0.008,
+    rho_s: float = 0.01,
+    control_period_s: float = 0.001,
+    record_every: int = 10,
+    n_samples: int = 1000,
+    held_feedback: bool = True,
+) -> SampledModel:
+    """The sampled reading's model (:mod:`soie.sampled`) with the settings of :func:`dyad_1khz`.
 
-    own_bias: FloatArray  # (C, 1)
-    partner_bias: FloatArray  # (C, 1)
-    partner_lam: FloatArray  # (C, 1)
-    options: dict[str, Any]
-    weights: CostParams
-    name: str = "exact"
+    Parameters
+    ----------
+    cost : CostParams, optional
+        Both robots' Q, R and bounds of lambda (``CostParams()``).
+    std_deg, motor_std_Nm, spring_Nm_per_rad, inertia_kgm2, rho_s, control_period_s, \
+record_every, n_samples, held_feedback
+        As in :func:`dyad_1khz`.
 
-    def cost(self, agent: Any, noise: Any, cost: Any, lam: ArrayLike) -> CostEstimate:
-        mine = np.asarray(lam, dtype=float)[..., 0]
-        own, _ = dyad_1khz(self.own_bias, self.partner_bias, mine, self.partner_lam, **self.options)
-        v = own.cost(mine, self.weights)
-        return CostEstimate(value=v, se=np.zeros_like(v))
+    Returns
+    -------
+    SampledModel
+    """
+    c = CostParams() if cost is None else cost
+    agent_p = AgentParams(
+        inertia_kgm2=inertia_kgm2,
+        coupling_stiffness_Nm_per_rad=spring_Nm_per_rad,
+        coupling_damping_Nms_per_rad=0.0,
+        rho_s=rho_s,
+    )
+    member = DyadMember(agent=agent_p, sensing_std_deg=std_deg, motor_std_Nm=motor_std_Nm, cost=c)
+    dyad = Dyad(own=member, partner=member, haptic_std_deg=0.0, bias_sides="same")
+    return SampledModel(
+        dyad=dyad,
+        period_s=control_period_s,
+        record_every=record_every,
+        n_samples=n_samples,
+        held_feedback=held_feedback,
+    )
 
 
 def best_response_1khz(
@@ -318,10 +329,12 @@ def best_response_1khz(
     grid_points: int = 101,
     **options: Any,
 ) -> tuple[FloatArray, FloatArray]:
-    """Robot 1's lambda minimising its plant cost (exact, :func:`dyad_1khz`), partner held.
+    """Robot 1's lambda minimising its plant cost (exact, the sampled model), partner held.
 
-    The search is :func:`soie.search.optimize_conditions` (grid over the cost's bounds,
-    two zoom levels, parabolic polish), batched over C conditions.
+    The cost is the sampled reading's (:func:`soie.sampled.sampled_costs` of
+    :func:`model_1khz`, equal to :func:`dyad_1khz`'s to rtol 1e-12); the search is
+    :func:`soie.responses.best_responses` (grid over the cost's bounds, four zoom levels,
+    parabolic polish), batched over C conditions.
 
     Parameters
     ----------
@@ -339,24 +352,19 @@ def best_response_1khz(
     lam, cost : ndarray, shape (C,)
         The best lambda and robot 1's Jbar on the 100 Hz samples there.
     """
-    c = CostParams() if cost is None else cost
     b1, b2, lp = (
         np.atleast_1d(np.asarray(v, dtype=float))
         for v in (own_bias_deg, partner_bias_deg, partner_lam)
     )
     if not (b1.shape == b2.shape == lp.shape) or b1.ndim != 1:
         raise InputError("biases and partner lambdas must be 1-D arrays of one length")
-    n = b1.size
-    method = _Own1kHzCost(b1[:, None], b2[:, None], lp[:, None], dict(options), c)
-    placeholder = LinearAgent.from_params(AgentParams())
-    r = optimize_conditions(
-        placeholder,
-        NoiseModel.create(own_bias_deg=np.zeros((n, 1))),
-        c,
-        method=method,
-        grid_points=grid_points,
-    )
-    return np.asarray(r.lam, dtype=float), np.asarray(r.cost, dtype=float)
+    model = model_1khz(cost, **options)
+
+    def costs(l1: Any, l2: Any, o: Any, p: Any) -> tuple[FloatArray, FloatArray]:
+        return sampled_costs(model, l1, l2, o, p)
+
+    lam, value, _ = best_responses(model.dyad, 0, lp, b1, b2, None, None, grid_points, costs=costs)
+    return np.asarray(lam, dtype=float), np.asarray(value, dtype=float)
 
 
 def equilibrium_1khz(
