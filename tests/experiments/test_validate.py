@@ -30,24 +30,24 @@ BIASES = (0.0, 3.0, 7.0)
 
 @pytest.fixture(scope="module")
 def small() -> ValidateResult:
-    """3 x 3 conditions x 14 controllers x 30 paths, seed 1 (a few seconds)."""
+    """3 x 3 conditions x 16 controllers x 30 paths, seed 1 (a few seconds)."""
     return run_validate(paths=30, seed=1, biases_deg=BIASES)
 
 
 def test_dyad_1khz_within_3_standard_errors(small: ValidateResult) -> None:
     t = small.table
-    n = len(t)  # 9 conditions x 14 controllers x 2 robots = 252 rows
+    n = len(t)  # 9 conditions x 16 controllers x 2 robots = 288 rows
     for q in ("mean", "variance", "cost"):
         z = t[f"dyad_1khz_{q}_z"].to_numpy(float)
         z = z[np.isfinite(z)]  # (0, 0) rows of the mean: zero error, zero spread
         # If dyad_1khz is the plant's exact law, z is a standard normal: P(|z| > 3) is
-        # 0.27 %, 0.7 of 252 rows. The rows share their paths (common random numbers), so
+        # 0.27 %, 0.8 of 288 rows. The rows share their paths (common random numbers), so
         # the exceedances come in clumps: allow 2 % and none beyond 4 SE. A model error of
         # one SE would push about a sixth of the rows past 3.
         assert np.mean(np.abs(z) > 3.0) <= 0.02, q
         assert np.all(np.abs(z) < 4.0), q
         assert abs(np.mean(z)) < 1.0, q
-    assert n == 252
+    assert n == 288
 
 
 def test_holding_the_feedback_is_what_makes_dyad_1khz_exact(small: ValidateResult) -> None:
@@ -67,7 +67,7 @@ def test_holding_the_feedback_is_what_makes_dyad_1khz_exact(small: ValidateResul
     se = rows["measured_variance_se_deg2"].to_numpy(float)
     z_cont = (cont.variance[:, 0] - meas) / se
     # continuous feedback damps more than the 1 ms hold: every row's variance is low, by
-    # about 5 %, and the 84 rows' mean z is far outside what 84 honest z's give (+-0.33)
+    # about 5 %, and the 96 rows' mean z is far outside what 96 honest z's give (+-0.31)
     assert np.median(cont.variance[:, 0] / meas - 1.0) < -0.03
     assert np.mean(z_cont) < -1.5
     held = rows["dyad_1khz_variance_z"].to_numpy(float)
@@ -96,6 +96,10 @@ def test_plant_reading_exact_on_the_diagonal() -> None:
 
 def test_plant_reading_on_the_diagonal_of_the_run(small: ValidateResult) -> None:
     t = small.table
+    # The sampled reading's map reaches lambda = 0, so its "low" controller leaves both
+    # robots without feedback: a free pair whose measured mean the motor noise moves by
+    # tens of degrees (its standard error as large). The rows where some robot feeds back:
+    t = t[(t["lambda_own"] > 0) | (t["lambda_partner"] > 0)]
     diag = t[t["bias_1_deg"] == t["bias_2_deg"]]
     off = t[(t["bias_1_deg"] == 7.0) & (t["bias_2_deg"] == 0.0)]
     # over a 10 s trial from zero error only the start-up transient differs: < 0.01 deg
@@ -134,19 +138,23 @@ def test_paper_reading_disagrees_with_the_plant_at_7_7(small: ValidateResult) ->
         abs(7 * (h - lam) / (h + lam)), abs=0.01
     )
     assert row["measured_mean_error_deg"] == pytest.approx(7.0, abs=0.01)
-    np.testing.assert_allclose(s["measured_mean_error_deg"], 7.0, atol=0.01)  # every lambda
+    # every lambda where some robot feeds back (the sampled reading's "low", both at 0, is a
+    # free pair whose mean the noise moves)
+    fb = s[(s["lambda_own"] > 0) | (s["lambda_partner"] > 0)]
+    assert len(fb) == len(s) - 1
+    np.testing.assert_allclose(fb["measured_mean_error_deg"], 7.0, atol=0.01)
     # the paper's model puts it between -3.7 and +3.7 deg over those lambdas: never near 7
     assert np.all(np.abs(s["paper_mean_gap_deg"]) > 3.0)
 
 
 def test_regrets_exact_and_confirmed(small: ValidateResult) -> None:
     r = small.regrets
-    assert set(r["reading"]) == {"paper", "plant", "dyad", "dyad_1khz"}
+    assert set(r["reading"]) == {"paper", "plant", "dyad", "sampled"}
     assert len(r) == 4 * 9
     # the best response is the best: exact regrets are >= 0 (up to the search's tolerance)
     assert r["regret_exact"].min() > -1e-7
     assert r["confirmed"].mean() >= 0.9
-    eq = r[r["reading"] == "dyad_1khz"]
+    eq = r[r["reading"] == "sampled"]
     assert eq["regret_exact"].abs().max() < 1e-6  # the fixed point is its own best response
     # a robot with a 7 deg bias against an unbiased partner loses most of its cost at
     # every reading's lambda*: its best response is almost limp
@@ -158,7 +166,9 @@ def test_regrets_exact_and_confirmed(small: ValidateResult) -> None:
 def test_summary_keys(small: ValidateResult) -> None:
     s = small.summary
     assert s["conditions"] == 9 and s["paths"] == 30
-    assert list(s["models"]) == ["paper", "plant", "dyad", "dyad_1khz"]
+    # the readings' rows, then dyad_1khz (the consistency check, kept for its readers)
+    assert list(s["models"]) == ["paper", "plant", "dyad", "sampled", "dyad_1khz"]
+    assert set(s["models"]["sampled"]) == set(s["models"]["dyad"])
     for v in s["models"].values():
         for key in (
             "worst_mean_error_gap_deg",
@@ -231,7 +241,7 @@ def test_figures(small: ValidateResult) -> None:
         "regret_map_paper",
         "regret_map_plant",
         "regret_map_dyad",
-        "regret_map_dyad_1khz",
+        "regret_map_sampled",
     }
     import matplotlib.pyplot as plt
 
@@ -278,7 +288,7 @@ def test_cli_run_writes_the_outputs(tmp_path: object, capsys: pytest.CaptureFixt
     assert rc == 0
     s = json.loads(capsys.readouterr().out)
     assert s["conditions"] == 64 and s["paths"] == 3 and s["readings"] == ["plant"]
-    assert set(s["models"]) == {"paper", "plant", "dyad", "dyad_1khz"}
+    assert set(s["models"]) == {"paper", "plant", "dyad", "sampled", "dyad_1khz"}
     assert s["models"]["paper"]["worst_regret_rel"] is None  # its controllers did not run
     for name in (
         "validate.parquet",
@@ -291,4 +301,4 @@ def test_cli_run_writes_the_outputs(tmp_path: object, capsys: pytest.CaptureFixt
         "regret_map_plant.png",
     ):
         assert (out / name).is_file(), name
-    assert len(pd.read_parquet(out / "validate.parquet")) == 64 * 6 * 2
+    assert len(pd.read_parquet(out / "validate.parquet")) == 64 * 4 * 2  # plant: 4 controllers

@@ -20,13 +20,15 @@ def register(subparsers: Any) -> None:
 
     p = subparsers.add_parser(
         "validate",
-        help="check each reading's model (and dyad_1khz) against the 1 kHz plant, 8 x 8 "
+        help="check each reading's model against the 1 kHz plant (dyad_1khz: the consistency "
+        "check of the sampled reading), 8 x 8 "
         "conditions, with regrets",
         description=(
             "For every robot-robot condition and for lambda* of each reading plus the constant "
             "low/high (min/max of the same reading's map), run the linear 1 kHz plant M times "
             "and compare its mean error, error variance and SOIE cost on the 100 Hz samples "
-            "with each reading's 10 ms model and with dyad_1khz; compute robot 1's regret. "
+            "with each reading's model (the sampled one checked against dyad_1khz, its "
+            "independent writing); compute robot 1's regret. "
             "Writes validate.parquet/.csv, regret.parquet/.csv, the figures and summary.json "
             "to DIR. See docs/validate.md."
         ),
@@ -86,6 +88,8 @@ def validate_command(args: argparse.Namespace) -> int:
         f"{'model':<11}{'mean gap':>10}{'cost gap':>10}{'median':>9}{'var ratio':>10}{'regret':>9}",
     ]
     for m, v in s["models"].items():
+        if m == s["consistency_check"]["model"]:
+            continue  # not a row of the model table: the sampled reading's check below
 
         def f(x: Any, fmt: str) -> str:
             return "-" if x is None else format(x, fmt)
@@ -96,11 +100,26 @@ def validate_command(args: argparse.Namespace) -> int:
             f"{f(v['median_variance_ratio'], '10.3f')}{f(v['worst_regret_rel'], '9.3f')}"
         )
     t = s["tolerances"]
+    c = s["consistency_check"]
     lines.append(
-        "dyad_1khz within 3 SE: mean {mean}, variance {variance}, cost {cost} of {n} rows".format(
-            n=t["dyad_1khz"]["rows"], **t["dyad_1khz"]["within"]
+        "consistency check of the simulation: dyad_1khz (the sampled model, written "
+        "independently) within 3 SE of the plant: mean {mean}, variance {variance}, cost "
+        "{cost} of {n} rows; largest difference from sampled {d:.1e}".format(
+            n=c["rows"],
+            d=max(v for v in c["max_rel_diff_sampled_vs_dyad_1khz"].values() if v is not None),
+            **c["plant_within_3_se"],
         )
     )
+    a = s.get("sampled_aims")
+    if a is not None:
+        met = ", ".join(f"{k} {'met' if v else 'MISSED'}" for k, v in a["met"].items())
+        lines.append(
+            f"sampled aims: worst regret {a['worst_regret']:.2e} (<= 0.01), median "
+            f"{a['median_regret']:.2e} (<= 0.002), worst mean-error gap "
+            f"{a['worst_mean_error_gap_se']:.2f} SE (<= 3; {a['rows_mean_error_within_3_se']} "
+            f"of {a['rows']} rows within, {a['expected_outside_3_se_if_gaussian']:.1f} outside "
+            f"expected by chance): {met}"
+        )
     d = t["dyad"]
     lines.append(
         f"dyad (a bias >= 1 deg, {d['rows_with_a_bias_at_least_1_deg']} rows): mean within "

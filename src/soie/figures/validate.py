@@ -24,7 +24,8 @@ COLOURS: dict[str, str] = {
     "paper": "tab:red",
     "plant": "tab:orange",
     "dyad": "tab:blue",
-    "dyad_1khz": "tab:green",
+    "sampled": "tab:green",
+    "dyad_1khz": "tab:olive",
 }
 
 _QUANTITIES = {
@@ -108,7 +109,7 @@ def regret_map(regrets: pd.DataFrame, reading: str) -> Any:
     regrets : pandas.DataFrame
         The ``regrets`` of a :class:`~soie.experiments.validate.ValidateResult`.
     reading : str
-        One of its readings (or ``dyad_1khz``).
+        One of its readings.
 
     Returns
     -------
