@@ -17,7 +17,8 @@ the library's parameters do, and the values are plain numbers. Sections and keys
     when absent), ``torque_noise_std_Nm``, ``encoder_resolution_rad``.
 ``[control]``
     ``control_period_s`` (required), ``record_period_s``, ``udp_address``
-    (``udp://HOST:PORT``, or empty).
+    (``udp://HOST:PORT``, or empty), ``reading`` (the reading the commands use with this rig
+    when no ``--reading`` is given, e.g. ``sampled``; or empty).
 ``[noise]``
     ``own_bias_deg``, ``own_std_deg``, ``partner_bias_deg``, ``partner_std_deg`` (|value| <=
     180 deg), ``motor_std_Nm``: the condition ``soie optimize --rig`` optimises for.
@@ -64,6 +65,7 @@ from soie.params import (
     NoiseParams,
     SOIEParams,
 )
+from soie.readings import READINGS
 
 __all__ = ["RIG_TEMPLATE", "Rig", "load_rig", "write_rig_template"]
 
@@ -104,6 +106,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool, str]]] = {
         "control_period_s": ("control_period_s", "pos", True, "s"),
         "record_period_s": ("record_period_s", "pos", False, "s"),
         "udp_address": ("udp_address", "url", False, ""),
+        "reading": ("reading", "str", False, ""),
     },
     "noise": {
         "own_bias_deg": ("own_bias_deg", "deg", False, "deg"),
@@ -170,6 +173,9 @@ class Rig:
         Recording period, s (a multiple of the control period). 0.01.
     udp_address : str
         ``udp://HOST:PORT`` of the real-time rig, or empty.
+    reading : str
+        The reading (:mod:`soie.readings`) that the commands given this rig use when no
+        ``--reading`` is given (``sampled``: the impedance for this device), or empty.
     own_bias_deg, own_std_deg, partner_bias_deg, partner_std_deg : float
         The optimised noise condition, deg: |bias| <= 180, 0 <= std <= 180.
     motor_std_Nm : float
@@ -199,6 +205,7 @@ display_gain_mm_per_deg : float
     control_period_s: float = 0.001
     record_period_s: float = 0.01
     udp_address: str = ""
+    reading: str = ""
     own_bias_deg: float = 0.0
     own_std_deg: float = 0.05
     partner_bias_deg: float = 0.0
@@ -218,6 +225,11 @@ display_gain_mm_per_deg : float
             for key, (attr, kind, _, unit) in keys.items():
                 where = f"[{section}] {key}"
                 object.__setattr__(self, attr, _check(where, kind, unit, getattr(self, attr)))
+        if self.reading and self.reading not in READINGS:
+            raise InputError(
+                f"[control] reading {self.reading!r} is unknown: choose one of "
+                f"{', '.join(READINGS)}"
+            )
         ratio = self.record_period_s / self.control_period_s
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise InputError(

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -168,6 +169,8 @@ class SampledModel:
         duration_s: float = 10.0,
         spring_Nm_per_rad: float = ROBOT_ROBOT_SPRING_NM_PER_RAD,
         motor_std_Nm: float | None = None,
+        hand_params: Any = None,
+        record_period_s: float = 0.01,
     ) -> SampledModel:
         """Two robots as the simulated robot-robot plant has them (:mod:`soie.sim.dyad`).
 
@@ -191,12 +194,17 @@ class SampledModel:
             Both motors' sigma_zeta per period, Nm; default ``params.noise.motor_std_Nm``
             where it is positive, else :data:`soie.readings.DEFAULT_MOTOR_STD_NM`
             (0 is the degenerate case where lambda = 0 is an equilibrium).
+        hand_params : object, optional
+            The hand's ``stiffness_Nm_per_rad`` and ``damping_Nms_per_rad`` (a
+            :class:`soie.sim.hi5.RelaxedHand`); Table I's commented rows by default.
+        record_period_s : float
+            The record's sample period, s (0.01: 100 Hz), a multiple of ``period_s``.
 
         Returns
         -------
         SampledModel
         """
-        record, n = _record(period_s, duration_s)
+        record, n = _record(period_s, duration_s, record_period_s)
         a = params.agent
         own_plant = AgentParams(
             inertia_kgm2=a.inertia_kgm2,
@@ -204,8 +212,10 @@ class SampledModel:
             coupling_damping_Nms_per_rad=0.0,
             rho_s=a.rho_s,
         )
+        kh = 1.28 if hand_params is None else float(hand_params.stiffness_Nm_per_rad)
+        dh = 0.064 if hand_params is None else float(hand_params.damping_Nms_per_rad)
         hand_plant = (
-            replace(own_plant, stiffness_Nm_per_rad=1.28, damping_Nms_per_rad=0.064)
+            replace(own_plant, stiffness_Nm_per_rad=kh, damping_Nms_per_rad=dh)
             if hand
             else own_plant
         )
@@ -289,16 +299,25 @@ class SampledModel:
         return A, Y
 
 
-def _record(period_s: float, duration_s: float) -> tuple[int, int]:
-    """Periods per 10 ms record sample and the record samples of a trial."""
-    if not (isinstance(period_s, int | float) and 0 < period_s <= _RECORD_PERIOD_S):
-        raise InputError(f"the control period must be in (0, 10] ms, got {period_s!r} s")
-    r = round(_RECORD_PERIOD_S / period_s)
-    if abs(r * period_s - _RECORD_PERIOD_S) > 1e-9 * _RECORD_PERIOD_S:
-        raise InputError(f"the control period {period_s * 1e3:g} ms must divide the record's 10 ms")
-    n = round(duration_s / _RECORD_PERIOD_S)
-    if n < 1 or abs(n * _RECORD_PERIOD_S - duration_s) > 1e-9:
-        raise InputError(f"the trial {duration_s!r} s must be a whole number of 10 ms samples")
+def _record(
+    period_s: float, duration_s: float, record_s: float = _RECORD_PERIOD_S
+) -> tuple[int, int]:
+    """Periods per record sample and the record samples of a trial."""
+    if not (isinstance(period_s, int | float) and 0 < period_s <= record_s):
+        raise InputError(
+            f"the control period must be in (0, {record_s * 1e3:g}] ms, got {period_s!r} s"
+        )
+    r = round(record_s / period_s)
+    if abs(r * period_s - record_s) > 1e-9 * record_s:
+        raise InputError(
+            f"the control period {period_s * 1e3:g} ms must divide the record's "
+            f"{record_s * 1e3:g} ms"
+        )
+    n = round(duration_s / record_s)
+    if n < 1 or abs(n * record_s - duration_s) > 1e-9:
+        raise InputError(
+            f"the trial {duration_s!r} s must be a whole number of {record_s * 1e3:g} ms samples"
+        )
     return int(r), int(n)
 
 

@@ -17,12 +17,15 @@ from soie.rig import load_rig
 __all__ = [
     "add_executor_flags",
     "add_model_flags",
+    "add_period_flag",
     "add_reading_flag",
     "nonneg_int",
     "params_from_args",
     "positive_int",
     "print_json",
     "ranged_float",
+    "reading_from_args",
+    "sampled_from_args",
 ]
 
 _D_AGENT = AgentParams()
@@ -306,6 +309,14 @@ def print_json(obj: Any) -> None:
     sys.stdout.write(text + "\n")
 
 
+class _GivenReading(argparse.Action):
+    """Stores ``--reading`` and notes that it was given (so a rig's ``reading`` yields)."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option: Any = None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.reading_given = True
+
+
 def add_reading_flag(p: argparse.ArgumentParser, *, default: str = "paper") -> None:
     """``--reading NAME``: which model picks lambda (:mod:`soie.readings`)."""
     from soie.readings import READINGS
@@ -314,7 +325,60 @@ def add_reading_flag(p: argparse.ArgumentParser, *, default: str = "paper") -> N
         "--reading",
         default=default,
         choices=READINGS,
+        action=_GivenReading,
         metavar="|".join(READINGS),
         help="which model picks lambda: paper (eq_mean as written), plant (the plant's "
-        "signs) or dyad (two-agent fixed point) (default %(default)s); see docs/readings.md",
+        "signs), dyad (two-agent fixed point) or sampled (the two-agent model sampled at "
+        "the device's control period: the impedance for a device) (default %(default)s, or "
+        "the rig's [control] reading); see docs/readings.md",
+    )
+
+
+def reading_from_args(args: argparse.Namespace) -> str:
+    """``--reading`` when given, else the ``--rig`` file's ``[control] reading``, else the
+    flag's default."""
+    if getattr(args, "reading_given", False) or getattr(args, "rig", None) is None:
+        return str(args.reading)
+    return load_rig(args.rig).reading or str(args.reading)
+
+
+def add_period_flag(p: argparse.ArgumentParser) -> None:
+    """``--period-ms MS``: the sampled reading's control period."""
+    p.add_argument(
+        "--period-ms",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="sampled reading: the device's control period, ms (default 1, or the rig's "
+        "control_period_s); it must divide the record's period (10 ms)",
+    )
+
+
+def sampled_from_args(args: argparse.Namespace, params: SOIEParams) -> Any:
+    """The sampled reading's robot-robot model from the flags and ``--rig``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``--period-ms`` and ``--rig`` (its control and record periods and spring).
+    params : SOIEParams
+        The model flags' parameters (:func:`params_from_args`).
+
+    Returns
+    -------
+    soie.sampled.SampledModel
+        At ``--period-ms`` (else the rig's control period, else 1 ms).
+    """
+    from soie.sampled import ROBOT_ROBOT_SPRING_NM_PER_RAD, SampledModel
+
+    rig = load_rig(args.rig) if getattr(args, "rig", None) is not None else None
+    ms = getattr(args, "period_ms", None)
+    if ms is not None and not (math.isfinite(ms) and ms > 0):
+        raise InputError(f"--period-ms must be a positive number of ms, got {ms!r}")
+    period = ms / 1e3 if ms is not None else (rig.control_period_s if rig else 0.001)
+    return SampledModel.robot_robot(
+        params,
+        period_s=period,
+        record_period_s=rig.record_period_s if rig else 0.01,
+        spring_Nm_per_rad=rig.spring_Nm_per_rad if rig else ROBOT_ROBOT_SPRING_NM_PER_RAD,
     )

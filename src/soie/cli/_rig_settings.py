@@ -83,15 +83,17 @@ def robot_robot_rig_settings(
     rig = load_rig(rig_path)
     full = np.asarray(FULL_BIASES_DEG)
     params = rig.soie_params().with_(motor_std_Nm=float(motor_std_Nm))
-    return {
+    out: dict[str, Any] = {
         "dyad": DyadParams(
             hi5=Hi5Params(**_any(rig.hi5_params())),
             spring_Nm_per_rad=rig.spring_Nm_per_rad,
             limits=SafetyLimits(**_any(rig.safety_limits())),
         ),
         "sigma_deg": rig.own_std_deg if std is None else std,
-        "impedance_map": impedance_map(full, full, params, reading=reading),
     }
+    if reading != "sampled":  # the sampled map models the run's plant: the run makes it
+        out["impedance_map"] = impedance_map(full, full, params, reading=reading)
+    return out
 
 
 def human_robot_rig_settings(

@@ -6,7 +6,15 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from soie.cli._flags import add_model_flags, add_reading_flag, params_from_args, print_json
+from soie.cli._flags import (
+    add_model_flags,
+    add_period_flag,
+    add_reading_flag,
+    params_from_args,
+    print_json,
+    reading_from_args,
+    sampled_from_args,
+)
 
 __all__ = ["register"]
 
@@ -16,6 +24,7 @@ def register(sub: Any) -> None:
     p = sub.add_parser("optimize", help="optimal impedance lambda* for one noise condition")
     add_model_flags(p)
     add_reading_flag(p)
+    add_period_flag(p)
     p.set_defaults(handler=_optimize)
 
     p = sub.add_parser("map", help="impedance map over own x partner biases (Fig. 2A)")
@@ -33,6 +42,7 @@ def register(sub: Any) -> None:
     )
     add_model_flags(p, biases=False)
     add_reading_flag(p)
+    add_period_flag(p)
     p.add_argument(
         "--out",
         type=Path,
@@ -78,7 +88,9 @@ def _optimize(args: argparse.Namespace) -> int:
 
     params = params_from_args(args)
     method = _method(args)
-    r = optimal_impedance(params, reading=args.reading, method=method)
+    reading = reading_from_args(args)
+    sampled = sampled_from_args(args, params) if reading == "sampled" else None
+    r = optimal_impedance(params, reading=reading, method=method, sampled=sampled)
     out = r.to_dict()
     out.update(
         own_bias_deg=params.noise.own_bias_deg, partner_bias_deg=params.noise.partner_bias_deg
@@ -108,11 +120,13 @@ def _map(args: argparse.Namespace) -> int:
     partner = parse_range(args.partner_bias, "--partner-bias")
     params = params_from_args(args)
     method = _method(args)
+    reading = reading_from_args(args)
     m = impedance_map(
         own,
         partner,
         params,
-        reading=args.reading,
+        reading=reading,
+        sampled=sampled_from_args(args, params) if reading == "sampled" else None,
         method=method,
         workers=args.workers,
         scheduler=args.scheduler,

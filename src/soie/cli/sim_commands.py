@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import add_reading_flag, nonneg_int, print_json
+from soie.cli._flags import add_reading_flag, nonneg_int, print_json, reading_from_args
 from soie.readings import DEFAULT_MOTOR_STD_NM
 
 __all__ = ["register", "robot_robot_command", "rt_command", "rt_settings"]
@@ -129,16 +129,17 @@ def robot_robot_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file: give a folder")
+    reading = reading_from_args(args)
     rig = robot_robot_rig_settings(
         args.rig,
         motor_std_Nm=args.motor_std,
-        reading=args.reading,
+        reading=reading,
         sensing_std_deg=args.sensing_std,
     )
     result = run_robot_robot(
         seed=args.seed,
         quick=args.quick,
-        reading=args.reading,
+        reading=reading,
         hand=args.hand,
         motor_std_Nm=args.motor_std,
         **rig,

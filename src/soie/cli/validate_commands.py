@@ -95,10 +95,11 @@ def validate_command(args: argparse.Namespace) -> int:
             return "-" if x is None else format(x, fmt)
 
         lines.append(
-            f"{m:<11}{f(v['worst_mean_error_gap_deg'], '10.4f')}"
+            f"{m:<11}{f(v['worst_mean_error_gap_deg_with_feedback'], '10.4f')}"
             f"{f(v['worst_cost_rel_gap'], '10.3f')}{f(v['median_cost_rel_gap'], '9.3f')}"
             f"{f(v['median_variance_ratio'], '10.3f')}{f(v['worst_regret_rel'], '9.3f')}"
         )
+    lines.append("(mean gap: deg, over the rows where some robot feeds back)")
     t = s["tolerances"]
     c = s["consistency_check"]
     lines.append(

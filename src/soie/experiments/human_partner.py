@@ -25,11 +25,12 @@ degenerate fixed point's stiffness are ``unresolved`` (:mod:`soie.report.claims`
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from soie.equilibrium import fixed_points
+from soie.experiments.human_robot_sim import HumanRobotSettings
 from soie.joint import Dyad
 from soie.model import DEG_PER_RAD
 from soie.params import HUMAN_ROBOT_CONDITIONS, AgentParams, SOIEParams, paper_defaults
@@ -39,13 +40,24 @@ from soie.readings import (
     WRIST_DAMPING_NMS_PER_RAD,
     WRIST_STIFFNESS_NM_PER_RAD,
 )
+from soie.sampled import ROBOT_ROBOT_SPRING_NM_PER_RAD, SampledModel
+from soie.sampled_equilibrium import sampled_equilibria
 
-__all__ = ["HumanPartner", "PartnerFixedPoint", "partner_fixed_point"]
+__all__ = [
+    "HumanPartner",
+    "PartnerFixedPoint",
+    "partner_fixed_point",
+    "sampled_model",
+    "sampled_partner_point",
+]
 
 
 @dataclass(frozen=True)
 class HumanPartner:
     """The human as the robot's modelled partner (values: Table I and SPEC §2b).
+
+    :meth:`dyad` is the partner of the ``dyad`` reading, :meth:`sampled` that of the
+    ``sampled`` reading (the same human, its noises held per control period).
 
     Attributes
     ----------
@@ -104,6 +116,61 @@ class HumanPartner:
             haptic_std_deg=self.haptic_std_deg,
             bias_sides="same",
         )
+
+    def sampled(
+        self,
+        robot: SOIEParams,
+        *,
+        period_s: float = 0.001,
+        spring_Nm_per_rad: float = ROBOT_ROBOT_SPRING_NM_PER_RAD,
+        duration_s: float = 20.0,
+        robot_motor_std_Nm: float | None = None,
+    ) -> SampledModel:
+        """The ``sampled`` reading's model of the robot (own) and this human (partner).
+
+        Parameters
+        ----------
+        robot : SOIEParams
+            The robot's model: its inertia, rho, sensing std, cost; ``noise.partner_bias_deg``
+            is the human's sensing bias, deg.
+        period_s : float
+            The robot's control period, s (1 ms).
+        spring_Nm_per_rad : float
+            The plant's virtual spring, Nm/rad (17.2).
+        duration_s : float
+            The trial, s (20: the human-robot trial).
+        robot_motor_std_Nm : float, optional
+            The robot motor's sigma_zeta, Nm; the robot's ``noise.motor_std_Nm`` where
+            positive, else :data:`soie.readings.DEFAULT_MOTOR_STD_NM` (never 0).
+
+        Returns
+        -------
+        SampledModel
+            The human with its wrist, effort weight and motor noise (this model's values),
+            its sensing std and haptic channel noise, both noises held per control period.
+        """
+        base = SampledModel.robot_robot(
+            robot.with_(partner_std_deg=self.sensing_std_deg),
+            period_s=period_s,
+            duration_s=duration_s,
+            spring_Nm_per_rad=spring_Nm_per_rad,
+            motor_std_Nm=robot_motor_std_Nm,
+        )
+        own = base.dyad.own
+        wrist = replace(
+            own.agent,
+            inertia_kgm2=self.inertia_kgm2,
+            stiffness_Nm_per_rad=self.wrist_stiffness_Nm_per_rad,
+            damping_Nms_per_rad=self.wrist_damping_Nms_per_rad,
+        )
+        human = replace(
+            base.dyad.partner,
+            agent=wrist,
+            motor_std_Nm=self.motor_std_Nm,
+            cost=replace(own.cost, effort_weight=self.effort_weight),
+        )
+        dyad = replace(base.dyad, partner=human, haptic_std_deg=self.haptic_std_deg)
+        return replace(base, dyad=dyad)
 
 
 @dataclass(frozen=True)
@@ -184,4 +251,81 @@ def partner_fixed_point(
         status=str(fp.status[0]),
         degenerate=bool(reason) or not bool(np.all(fp.converged)),
         reason=reason or ("" if bool(np.all(fp.converged)) else f"status {fp.status[0]}"),
+    )
+
+
+def sampled_model(
+    settings: HumanRobotSettings, partner: HumanPartner | None = None
+) -> SampledModel:
+    """The ``sampled`` reading's model of a human-robot run: the robot and the human partner.
+
+    Parameters
+    ----------
+    settings : HumanRobotSettings
+        The run: the robot's SOIE model (``soie``), its sensing std (``robot_std_deg``),
+        control period (``hi5``), spring and the trial (20 s).
+    partner : HumanPartner, optional
+        The human (defaults: Table I / SPEC).
+
+    Returns
+    -------
+    SampledModel
+        :meth:`HumanPartner.sampled` of the run's robot.
+    """
+    h = HumanPartner() if partner is None else partner
+    robot = settings.soie.with_(own_std_deg=settings.robot_std_deg)
+    return h.sampled(
+        robot,
+        period_s=settings.hi5.control_period_s,
+        spring_Nm_per_rad=settings.spring_Nm_per_rad,
+        duration_s=settings.target.duration_s,
+    )
+
+
+def sampled_partner_point(
+    condition: str, settings: HumanRobotSettings, partner: HumanPartner | None = None
+) -> PartnerFixedPoint:
+    """The robot's and the human's lambdas at the sampled reading's fixed point.
+
+    Parameters
+    ----------
+    condition : str
+        A key of :data:`soie.params.HUMAN_ROBOT_CONDITIONS` (robot bias, human bias).
+    settings : HumanRobotSettings
+        The run (:func:`sampled_model`).
+    partner : HumanPartner, optional
+        The human.
+
+    Returns
+    -------
+    PartnerFixedPoint
+        Degenerate as in :func:`partner_fixed_point`, or when another fixed point exists
+        (:func:`soie.sampled_equilibrium.sampled_equilibria`, its ``reason`` says so).
+    """
+    model = sampled_model(settings, partner)
+    own, mu = HUMAN_ROBOT_CONDITIONS[condition]
+    eq = sampled_equilibria(model, [own], [mu])
+    lam_r, lam_h = float(eq.lam[0, 0]), float(eq.lam[0, 1])
+    c = model.dyad.own.cost
+    step = (c.lambda_max - c.lambda_min) / 100 * (2 / 20) ** 2
+    reason = ""
+    if lam_h <= c.lambda_min + step or lam_h >= c.lambda_max - step:
+        reason = (
+            f"the partner's lambda {lam_h:.3g} is at a bound of "
+            f"[{c.lambda_min:g}, {c.lambda_max:g}]"
+        )
+    if eq.several[0]:
+        o = eq.other[0]
+        reason = reason or f"another fixed point ({o[0]:.3g}, {o[1]:.3g}) exists"
+    if eq.status[0] != "converged":
+        reason = reason or f"status {eq.status[0]}"
+    return PartnerFixedPoint(
+        condition=condition,
+        robot_lambda=lam_r,
+        partner_lambda=lam_h,
+        robot_stiffness_Nm_per_rad=lam_r * DEG_PER_RAD,
+        partner_stiffness_Nm_per_rad=lam_h * DEG_PER_RAD,
+        status=str(eq.status[0]),
+        degenerate=bool(reason),
+        reason=reason,
     )

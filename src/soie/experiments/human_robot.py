@@ -44,7 +44,11 @@ import pandas as pd
 from soie._errors import InputError
 from soie._io import atomic_write_json, write_figure, write_frame
 from soie.experiments.human_analysis import HumanRobotAnalysis, analyse
-from soie.experiments.human_partner import partner_fixed_point
+from soie.experiments.human_partner import (
+    partner_fixed_point,
+    sampled_model,
+    sampled_partner_point,
+)
 from soie.experiments.human_robot_sim import HumanRobotSettings, TrialBatch, simulate_trials
 from soie.experiments.human_robot_summary import summarise
 from soie.experiments.participant import SimulatedParticipant
@@ -102,6 +106,11 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
             partner[cond] = point
             bound = point.robot_lambda <= lo or point.robot_lambda >= hi
             soie[cond] = (own, mu, point.robot_lambda, bound)
+        elif s.reading == "sampled":
+            point = sampled_partner_point(cond, s)
+            partner[cond] = point
+            bound = point.robot_lambda <= lo or point.robot_lambda >= hi
+            soie[cond] = (own, mu, point.robot_lambda, bound)
         else:
             r = optimal_impedance(
                 s.soie.with_(own_bias_deg=own, partner_bias_deg=mu), reading=s.reading
@@ -113,7 +122,10 @@ def robot_gains(settings: HumanRobotSettings | None = None) -> pd.DataFrame:
         from soie.impedance_map import impedance_map
 
         grid = np.arange(8.0)
-        hic_lambda = impedance_map(grid, grid, s.soie, reading=s.reading).lambda_max
+        sampled = sampled_model(s) if s.reading == "sampled" else None
+        hic_lambda = impedance_map(
+            grid, grid, s.soie, reading=s.reading, sampled=sampled
+        ).lambda_max
     rho = s.soie.agent.rho_s
     for cond in CONDITIONS:
         own, mu, lam_soie, at_bound = soie[cond]

@@ -51,6 +51,7 @@ from soie.impedance_map import impedance_map as compute_impedance_map
 from soie.model import DEG_PER_RAD
 from soie.params import SOIEParams
 from soie.readings import DEFAULT_MOTOR_STD_NM, check_reading
+from soie.sampled import SampledModel
 from soie.sim.dyad import (
     DyadParams,
     DyadResult,
@@ -69,6 +70,7 @@ __all__ = [
     "QUICK_BIASES_DEG",
     "RobotRobotResult",
     "run_robot_robot",
+    "sampled_model",
     "summarise",
     "trial_measures",
     "trial_seed",
@@ -242,6 +244,37 @@ def _biases(biases_deg: Sequence[float] | None, quick: bool) -> tuple[float, ...
     return b
 
 
+def sampled_model(dyad: DyadParams, params: SOIEParams, sigma_deg: float) -> SampledModel:
+    """The ``sampled`` reading's model of a robot-robot run's plant.
+
+    Parameters
+    ----------
+    dyad : DyadParams
+        The run's plant: handle inertia and control period, spring, the relaxed hand in
+        handle 2 (or none), each motor's sigma_zeta.
+    params : SOIEParams
+        The robots' cost (Q, R, bounds) and rho.
+    sigma_deg : float
+        Both robots' sensing std per control sample, deg.
+
+    Returns
+    -------
+    SampledModel
+        :meth:`soie.sampled.SampledModel.robot_robot` with these settings (10 s trial).
+    """
+    base = params.with_(
+        inertia_kgm2=dyad.hi5.inertia_kgm2, own_std_deg=sigma_deg, partner_std_deg=sigma_deg
+    )
+    return SampledModel.robot_robot(
+        base,
+        period_s=dyad.hi5.control_period_s,
+        hand=dyad.hand_2 is not None,
+        spring_Nm_per_rad=dyad.spring_Nm_per_rad,
+        motor_std_Nm=dyad.motor_std_Nm,
+        hand_params=dyad.hand_2,
+    )
+
+
 def run_robot_robot(
     *,
     seed: int = 0,
@@ -286,9 +319,11 @@ def run_robot_robot(
         Search window of the cross-correlation delay, s.
     example_condition : (float, float), optional
         (b1, b2) shown in Fig. 2C; default (min bias, max bias).
-    reading : {"paper", "plant", "dyad"}
+    reading : {"paper", "plant", "dyad", "sampled"}
         The model that computes the SOIE map (:mod:`soie.readings`); default "paper". The
-        constant low / high impedances are the min / max of this reading's map.
+        constant low / high impedances are the min / max of this reading's map. "sampled"
+        models this run's plant (:func:`sampled_model`: its control period, spring, hand,
+        motor noise and sensing std).
     hand : bool
         Put a relaxed hand (:class:`~soie.sim.hi5.RelaxedHand`: 1.28 Nm/rad,
         0.064 Nm s/rad) in handle 2 (default True, as in the paper's experiment); robot 2's
@@ -324,7 +359,8 @@ def run_robot_robot(
     if impedance_map is None:
         full = np.asarray(FULL_BIASES_DEG)
         params = SOIEParams().with_(motor_std_Nm=float(motor_std_Nm))
-        imap = compute_impedance_map(full, full, params, reading=name)
+        model = sampled_model(dyad, params, sigma_deg) if name == "sampled" else None
+        imap = compute_impedance_map(full, full, params, reading=name, sampled=model)
     elif isinstance(impedance_map, ImpedanceMap):
         imap = impedance_map
         if imap.reading != name:

@@ -46,8 +46,9 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
     -------
     dict
         - ``models``: per model, ``worst_mean_error_gap_deg`` (largest |model - plant| over
-          the rows), ``worst_cost_rel_gap`` and ``median_cost_rel_gap`` (of
-          |model - plant| / plant), ``median_variance_ratio`` (model / plant),
+          the rows; ``_with_feedback``: over the rows where some robot's lambda is > 0),
+          ``worst_cost_rel_gap`` and ``median_cost_rel_gap`` (of |model - plant| / plant),
+          ``median_variance_ratio`` (model / plant),
           ``worst_regret_rel`` (largest Monte Carlo regret of that model's lambda, None
           where its controllers did not run), ``median_regret_rel``.
         - ``tolerances``: the checks of :data:`TOLERANCES` with their counts.
@@ -59,8 +60,15 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
         gap = table[f"{m}_mean_gap_deg"].abs()
         rel = table[f"{m}_cost_rel_gap"].abs()
         reg = regrets.loc[regrets["reading"] == m, "regret_mc"]
+        # rows where some robot feeds back: a pair with both lambdas 0 (the sampled
+        # reading's constant low) is a free mass whose measured mean the noise moves by
+        # tens of degrees, with a standard error as large
+        fed = (table["lambda_own"] > 0) | (table["lambda_partner"] > 0)
         models[m] = {
             "worst_mean_error_gap_deg": _finite(gap.max()),
+            "worst_mean_error_gap_deg_with_feedback": _finite(gap[fed].max())
+            if fed.any()
+            else None,
             "worst_cost_rel_gap": _finite(rel.max()),
             "median_cost_rel_gap": _finite(rel.median()),
             "median_variance_ratio": _finite(table[f"{m}_variance_ratio"].median()),
