@@ -22,10 +22,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
 from soie.joint import Dyad
-from soie.responses import iterate_best_responses
+from soie.responses import best_responses, iterate_best_responses
 from soie.sampled import SampledModel, sampled_costs
 
 __all__ = ["DISTINCT_LAMBDA", "SampledEquilibria", "sampled_equilibria"]
+
+#: The finite-difference step of the Newton iteration on lambda, dimensionless.
+_H = 1e-4
 
 FloatArray = NDArray[np.float64]
 
@@ -147,12 +150,12 @@ def sampled_equilibria(
         back = np.asarray(inv).reshape(-1)
         uo, up = pairs[:, 0].copy(), pairs[:, 1].copy()
 
-    def run(s: FloatArray, tol_: float, iters: int, grid: int) -> Any:
+    def run(s: FloatArray, tol_: float, iters: int, grid: int, idx: Any) -> Any:
         return iterate_best_responses(
             model.dyad,
-            uo,
-            up,
-            np.broadcast_to(s, (uo.size, 2)).copy(),
+            uo[idx],
+            up[idx],
+            np.broadcast_to(s, (len(idx), 2)).copy(),
             relaxation=1.0,
             tol=tol_,
             max_iter=iters,
@@ -163,18 +166,30 @@ def sampled_equilibria(
             costs=costs,
         )
 
-    r = run(x0, tol, max_iter, grid_points)
-    lam, cost, its, status = r.lam, r.cost, r.iterations, r.status
+    solver = _Newton(model, uo, up, costs)
+    lam, newton_ok = solver.solve(np.broadcast_to(x0, (uo.size, 2)), verify=True)
+    its = np.full(uo.size, solver.rounds, dtype=np.int64)
+    status = np.where(newton_ok, "converged", "max_iterations").astype("<U16")
+    if not np.all(newton_ok):
+        # Where Newton's method did not reach a verified fixed point: the Jacobi iteration.
+        bad = np.flatnonzero(~newton_ok)
+        r = run(x0, tol, max_iter, grid_points, bad)
+        lam[bad], its[bad], status[bad] = r.lam, r.iterations, r.status
+    cost = np.stack(costs(lam[:, 0], lam[:, 1], uo, up), axis=-1)
     other = np.full((uo.size, 2), np.nan)
     if check_others:
-        # A coarser search suffices to tell fixed points DISTINCT_LAMBDA apart.
         lo, hi = c.lambda_min, c.lambda_max
         for corner in (np.array([lo, hi]), np.array([hi, lo])):
-            q = run(corner, 1e-4, 40, 41)
-            ok = q.status == "converged"
-            new = ok & (np.max(np.abs(q.lam - lam), axis=-1) > DISTINCT_LAMBDA)
+            q, ok = solver.solve(np.broadcast_to(corner, (uo.size, 2)), verify=False, grid=21)
+            new = ok & (np.max(np.abs(q - lam), axis=-1) > DISTINCT_LAMBDA)
             new &= ~np.all(np.isfinite(other), axis=-1)
-            other[new] = q.lam[new]
+            if np.any(new):
+                # a distinct point counts only if it is a fixed point of the full searches
+                idx = np.flatnonzero(new)
+                sub = _Newton(model, uo[idx], up[idx], costs)
+                _, real = sub.solve(q[idx], verify=True, start_round=False)
+                new[idx] = real
+            other[new] = q[new]
 
     def spread(x: NDArray[Any]) -> NDArray[Any]:
         y = x[back]
@@ -193,3 +208,95 @@ def sampled_equilibria(
         other=spread(other),
         checked=bool(check_others),
     )
+
+
+class _Newton:
+    """Newton's method on the two first-order conditions of a Nash equilibrium, batched.
+
+    Each round evaluates both robots' costs on the 3 x 3 stencil ``lambda + (i h, j h)``
+    (central differences: each robot's gradient and curvature in its own lambda and the
+    cross derivative), then solves ``[[J1_11, J1_12], [J2_21, J2_22]] d = -[J1_1, J2_2]``
+    for the robots off their bounds; a robot on a bound whose gradient points outwards
+    stays there (the complementarity of a bounded best response). The start is one round
+    of full-range best responses; the end is verified by full-range best responses (the
+    point must be each robot's global best response, within :data:`DISTINCT_LAMBDA`).
+    """
+
+    def __init__(self, model: SampledModel, ob: FloatArray, pb: FloatArray, costs: Any) -> None:
+        self.model, self.ob, self.pb, self.costs = model, ob, pb, costs
+        c = model.dyad.own.cost, model.dyad.partner.cost
+        self.lo = np.array([c[0].lambda_min, c[1].lambda_min])
+        self.hi = np.array([c[0].lambda_max, c[1].lambda_max])
+        self.rounds = 0
+
+    def _responses(self, x: FloatArray, grid: int, idx: Any = None) -> FloatArray:
+        ob = self.ob if idx is None else self.ob[idx]
+        pb = self.pb if idx is None else self.pb[idx]
+        zoom = (11, 3)
+        br1, _, _ = best_responses(
+            self.model.dyad, 0, x[:, 1], ob, pb, None, None, grid, zoom=zoom, costs=self.costs
+        )
+        br2, _, _ = best_responses(
+            self.model.dyad, 1, x[:, 0], ob, pb, None, None, grid, zoom=zoom, costs=self.costs
+        )
+        return np.stack([br1, br2], axis=-1)
+
+    def solve(
+        self,
+        start: FloatArray,
+        *,
+        verify: bool,
+        grid: int = 41,
+        start_round: bool = True,
+        tol: float = 1e-9,
+        max_rounds: int = 30,
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The fixed points from ``start`` (C, 2), and where they were reached (and verified)."""
+        x = np.array(start, dtype=float)
+        if start_round:
+            x = self._responses(x, grid)
+        C = x.shape[0]
+        d = np.array([-1.0, 0.0, 1.0]) * _H
+        done = np.zeros(C, dtype=bool)
+        for k in range(1, max_rounds + 1):
+            act = np.flatnonzero(~done)
+            if act.size == 0:
+                break
+            self.rounds = max(self.rounds, k)
+            xa = x[act]
+            l1 = xa[:, 0, None, None] + d[None, :, None]
+            l2 = xa[:, 1, None, None] + d[None, None, :]
+            j1, j2 = self.costs(l1, l2, self.ob[act, None, None], self.pb[act, None, None])
+            g1 = (j1[:, 2, 1] - j1[:, 0, 1]) / (2 * _H)
+            h11 = (j1[:, 2, 1] - 2 * j1[:, 1, 1] + j1[:, 0, 1]) / _H**2
+            h12 = (j1[:, 2, 2] - j1[:, 2, 0] - j1[:, 0, 2] + j1[:, 0, 0]) / (4 * _H**2)
+            g2 = (j2[:, 1, 2] - j2[:, 1, 0]) / (2 * _H)
+            h22 = (j2[:, 1, 2] - 2 * j2[:, 1, 1] + j2[:, 1, 0]) / _H**2
+            h21 = (j2[:, 2, 2] - j2[:, 0, 2] - j2[:, 2, 0] + j2[:, 0, 0]) / (4 * _H**2)
+            g = np.stack([g1, g2], axis=-1)
+            pinned = ((xa <= self.lo) & (g >= 0)) | ((xa >= self.hi) & (g <= 0))
+            f1, f2 = ~pinned[:, 0], ~pinned[:, 1]
+            step = np.zeros_like(xa)
+            both = f1 & f2
+            det = h11 * h22 - h12 * h21
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step[both, 0] = (-g1 * h22 + g2 * h12)[both] / det[both]
+                step[both, 1] = (-g2 * h11 + g1 * h21)[both] / det[both]
+                one1, one2 = f1 & ~f2, f2 & ~f1
+                step[one1, 0] = -g1[one1] / h11[one1]
+                step[one2, 1] = -g2[one2] / h22[one2]
+            convex = (~f1 | (h11 > 0)) & (~f2 | (h22 > 0)) & (~both | (det > 0))
+            new = np.clip(xa + np.where(np.isfinite(step), step, 0.0), self.lo, self.hi)
+            moved = np.max(np.abs(new - xa), axis=-1)
+            x[act] = new
+            finished = (moved <= tol) | ~convex
+            done[act[finished]] = True
+            bad = act[finished & ~convex]
+            x[bad] = np.nan
+        ok = done & np.all(np.isfinite(x), axis=-1)
+        if verify and np.any(ok):
+            idx = np.flatnonzero(ok)
+            br = self._responses(x[idx], grid, idx)
+            ok[idx] = np.max(np.abs(br - x[idx]), axis=-1) <= DISTINCT_LAMBDA
+        x = np.where(np.isfinite(x), x, np.asarray(start, dtype=float))
+        return x, ok

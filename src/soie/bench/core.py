@@ -52,7 +52,12 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
     ``optimize_over_floor`` (their quotient; aim <= 1), ``map8x8_exact_s`` (aim <= 0.01),
     ``optimize_montecarlo500_s``, ``montecarlo_over_exact`` (speed ratio),
     ``montecarlo500_peak_MiB`` (traced numpy and Python allocations during one Monte Carlo
-    optimisation), ``peak_rss_MiB`` (process).
+    optimisation), ``peak_rss_MiB`` (process); the two-agent readings in the same run:
+    ``optimize_dyad_s`` (one condition's fixed point), ``optimize_sampled_s`` (the same under
+    the sampled model at 1 ms, other equilibria checked; aim <= 2 ``optimize_dyad_s``),
+    ``sampled_over_dyad`` (their quotient), ``map8x8_sampled_s`` (aim <= 1 s) and
+    ``sampled_lambda_rate_hz`` (one sampled lambda* per second: the rate at which it can be
+    re-solved online, 1 / ``optimize_sampled_s``).
 
     Parameters
     ----------
@@ -80,6 +85,10 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
     mc = MonteCarlo(n_paths=500, seed=0)
     t_mc = timed_median(lambda: optimal_impedance(params, method=mc), r_slow)
     peak_mc = peak_traced_MiB(lambda: optimal_impedance(params, method=mc))
+    optimal_impedance(params, reading="sampled")  # compile / load the kernel first
+    t_dyad = timed_median(lambda: optimal_impedance(params, reading="dyad"), r_slow)
+    t_sampled = timed_median(lambda: optimal_impedance(params, reading="sampled"), r_slow)
+    t_map_s = timed_median(lambda: impedance_map(biases, biases, params, reading="sampled"), r_slow)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     return {
         "suite": "core",
@@ -92,5 +101,10 @@ def bench_core(repeat: int | None = None) -> dict[str, Any]:
         "montecarlo_over_exact": t_mc / t_exact,
         "montecarlo500_peak_MiB": peak_mc,
         "peak_rss_MiB": rss,
+        "optimize_dyad_s": t_dyad,
+        "optimize_sampled_s": t_sampled,
+        "sampled_over_dyad": t_sampled / t_dyad,
+        "map8x8_sampled_s": t_map_s,
+        "sampled_lambda_rate_hz": 1.0 / t_sampled,
         "grid_points": 101,
     }

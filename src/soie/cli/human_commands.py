@@ -7,7 +7,14 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import add_executor_flags, nonneg_int, positive_int, print_json
+from soie.cli._flags import (
+    add_executor_flags,
+    add_reading_flag,
+    nonneg_int,
+    positive_int,
+    print_json,
+    reading_from_args,
+)
 
 __all__ = ["register"]
 
@@ -194,6 +201,14 @@ def register(sub: Any) -> None:
         metavar="FILE",
         help="a rig file (soie rig init): the handles, the spring, the robot's sensing "
         "noise std and the SOIE model's plant; flags override it",
+    )
+    add_reading_flag(p)
+    p.add_argument(
+        "--sampled-regret",
+        action="store_true",
+        help="also run the SOIE trials at the sampled reading's lambda* and at constant "
+        "lambdas 0..0.6, the same participants and seeds, and write the regret against the "
+        "best constant lambda (sampled_regret.json)",
     )
     add_executor_flags(p)
     p.add_argument("--json", action="store_true", help="print summary.json as one JSON line")
@@ -389,7 +404,12 @@ def _human_robot(args: argparse.Namespace) -> int:
 
     rig = human_robot_rig_settings(args.rig, sensing_std_deg=args.sensing_std)
     settings = HumanRobotSettings(
-        hic=args.hic, samples=args.samples, human=args.human, haptic=args.haptic, **rig
+        hic=args.hic,
+        samples=args.samples,
+        human=args.human,
+        haptic=args.haptic,
+        reading=reading_from_args(args),
+        **rig,
     )
     result = run_human_robot(
         participants=args.participants,
@@ -401,9 +421,23 @@ def _human_robot(args: argparse.Namespace) -> int:
     )
     result.save(args.out, figures=figures(result))
     s = result.summary
+    if args.sampled_regret:
+        from soie._io import atomic_write_json
+        from soie.experiments.human_robot_regret import run_sampled_regret
+
+        n = min(args.participants, 4) if args.quick else args.participants
+        reg = run_sampled_regret(participants=n, seed=args.seed, settings=settings)
+        atomic_write_json(Path(args.out) / "sampled_regret.json", reg)
+        s = {**s, "sampled_regret": reg}
     if args.json:
         print_json(s)
         return 0
+    if args.sampled_regret:
+        r = s["sampled_regret"]
+        print(
+            f"sampled lambda* against the best constant lambda (plant Monte Carlo): worst "
+            f"regret {r['worst_regret']:+.4f}, median {r['median_regret']:+.4f}"
+        )
     paper = s["paper"]
     print(
         f"{s['participants']} simulated participants, {s['trials']} trials, "
