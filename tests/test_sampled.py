@@ -157,19 +157,38 @@ def test_equilibrium_is_a_fixed_point_and_mirrors() -> None:
     assert eq.to_dict(0)["equilibrium_start"] == [0.5, 0.5]
 
 
-def test_another_equilibrium_is_reported() -> None:
-    """Without motor noise and haptic noise, lambda = 0 on both robots is an equilibrium of
-    zero cost (the degenerate case); from the middle the iteration may go elsewhere, but
-    from a corner start it is found whenever it differs from the chosen one."""
-    p = paper_defaults().with_(own_bias_deg=0.0, partner_bias_deg=0.0)
-    model = SampledModel.robot_robot(p, motor_std_Nm=0.0)
-    eq = sampled_equilibria(model, [0.0], [0.0])
-    # with no disturbance at all, both lambdas 0 cost nothing: the chosen point is it
-    assert np.all(eq.lam[0] < 1e-3)
-    m2 = SampledModel.robot_robot(p, motor_std_Nm=0.05)
-    e2 = sampled_equilibria(m2, [3.0, 0.5], [0.5, 3.0])
-    assert e2.other.shape == (2, 2)
-    assert np.all(e2.several == np.all(np.isfinite(e2.other), axis=-1))
+def test_no_other_equilibrium_on_the_validate_grid() -> None:
+    """The robot-robot model of soie validate: from the middle and from both corners the
+    iteration reaches the same fixed point in all 64 conditions."""
+    model = SampledModel.robot_robot(paper_defaults())
+    b = np.arange(8.0)
+    eq = sampled_equilibria(model, np.repeat(b, 8), np.tile(b, 8))
+    assert eq.checked and not eq.several.any() and set(eq.status) == {"converged"}
+
+
+def test_another_equilibrium_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A coordination game with three symmetric fixed points (x = B(x) at 0.5 and near 0.1
+    and 0.9, B(x) = 0.5 + 0.4 tanh(10 (x - 0.5))): the middle start finds 0.5, a corner
+    start another, and it is reported."""
+    import soie.sampled_equilibrium as se
+
+    def B(x):
+        return 0.5 + 0.4 * np.tanh(10.0 * (np.asarray(x) - 0.5))
+
+    def costs(model, l1, l2, b1=None, b2=None):
+        l1, l2 = np.broadcast_arrays(np.asarray(l1, float), np.asarray(l2, float))
+        return 100.0 * (l1 - B(l2)) ** 2, 100.0 * (l2 - B(l1)) ** 2
+
+    monkeypatch.setattr(se, "sampled_costs", costs)
+    model = SampledModel.robot_robot(paper_defaults())
+    eq = sampled_equilibria(model, [1.0], [1.0])
+    np.testing.assert_allclose(eq.lam[0], [0.5, 0.5], atol=1e-6)
+    assert eq.several[0]
+    o = eq.other[0]
+    # the other point is a fixed point of both best responses, away from the chosen one
+    np.testing.assert_allclose(o, [B(o[1]), B(o[0])], atol=1e-6)
+    assert np.max(np.abs(o - 0.5)) > 0.3
+    assert eq.to_dict(0)["other_equilibrium"] == o.tolist()
 
 
 def test_reading_everywhere() -> None:

@@ -1,15 +1,34 @@
 """The ``sampled`` reading's equilibria: each robot's lambda at the fixed point of the two
 best responses under the sampled two-agent model (:mod:`soie.sampled`).
 
-Each robot's lambda is the fixed point of the two best responses (its own cost, the
-other's lambda held), found by the Jacobi iteration of :func:`soie.responses.
-iterate_best_responses` **from the start (0.5, 0.5)** (the middle of the lambda bounds), with
-windowed searches after the first round. The two-agent model has more than one equilibrium
-in places (a robot that free-rides at lambda = 0 while the other stiffens, or the
-reverse). :func:`sampled_equilibria` iterates again from the two corner starts
-``(lambda_min, lambda_max)`` and ``(lambda_max, lambda_min)`` when ``check_others`` is set,
-and reports a fixed point that differs from the chosen one by more than
-:data:`DISTINCT_LAMBDA` as ``other``.
+Which fixed point, from where
+-----------------------------
+A robot's best response minimises its own cost with the other's lambda held; a fixed point
+of the two is a Nash equilibrium. :func:`sampled_equilibria` finds it **from the start
+(0.5, 0.5)**, the middle of the lambda bounds:
+
+1. one round of full-range best responses from the start (grid 41, three zooms; the
+   search of :func:`soie.responses.best_responses`) puts both robots in the basin of
+   their best responses;
+2. Newton's method on the two first-order conditions ``dJ1/dlambda1 = 0``,
+   ``dJ2/dlambda2 = 0`` (central differences on a 3 x 3 stencil of step 1e-4; a robot on a
+   bound whose gradient points outwards stays there, as a bounded best response does)
+   until no lambda moves by more than 1e-9;
+3. the point is verified by full-range best responses of both robots: each must be its
+   robot's global best response within :data:`DISTINCT_LAMBDA`. Where Newton's method
+   fails or the check does, the Jacobi iteration of
+   :func:`soie.responses.iterate_best_responses` from the same start is used instead
+   (tolerance 1e-6). Both agree to 1e-7 in lambda on the 8 x 8 robot-robot grid.
+
+The two-agent model can have more than one equilibrium (a robot that free-rides at
+lambda = 0 while the other stiffens, or the reverse; a coordination of both). With
+``check_others`` (the default), steps 1-2 are run again from the four corners of the
+bounds, ``(lambda_min, lambda_max)``, ``(lambda_max, lambda_min)``, ``(lambda_min,
+lambda_min)`` and ``(lambda_max, lambda_max)``; a point they reach that differs from the
+chosen one by more than :data:`DISTINCT_LAMBDA` and passes step 3 is reported as
+``other``. The chosen point is always the one from the middle. On the robot-robot grid of
+``soie validate`` (0..7 deg, 1 ms, sigma_zeta 0.2395 Nm, with or without the hand) and for
+the human partner model no condition has another.
 """
 
 from __future__ import annotations
@@ -113,11 +132,12 @@ def sampled_equilibria(
         Sensing biases of each condition, deg.
     start : (float, float), optional
         Start of the iteration; the middle of the own robot's bounds by default (0.5, 0.5).
-    check_others : bool
-        Iterate also from the corners (lambda_min, lambda_max) and (lambda_max,
-        lambda_min) and report a distinct fixed point (about three times the time).
     tol, max_iter, grid_points
-        As in :func:`soie.equilibrium.fixed_point`.
+        Of the Jacobi iteration used where Newton's method fails (as in
+        :func:`soie.equilibrium.fixed_point`).
+    check_others : bool
+        Iterate also from the four corners of the bounds and report a distinct fixed point
+        (the module docstring; about 1.6 times the time).
 
     Returns
     -------
@@ -137,7 +157,7 @@ def sampled_equilibria(
         return sampled_costs(model, l1, l2, b1, b2)
 
     # Alike members: solve each unordered pair once; (b2, b1) is (b1, b2) mirrored. The
-    # start (0.5, 0.5) and the two corners are mirror images of themselves or each other.
+    # start (0.5, 0.5) and the corners are mirror images of themselves or of each other.
     swap = np.zeros(ob.size, dtype=bool)
     uo, up, back = ob, pb, np.arange(ob.size)
     if _alike(model.dyad) and x0[0] == x0[1]:
@@ -179,8 +199,10 @@ def sampled_equilibria(
     other = np.full((uo.size, 2), np.nan)
     if check_others:
         lo, hi = c.lambda_min, c.lambda_max
-        for corner in (np.array([lo, hi]), np.array([hi, lo])):
-            q, ok = solver.solve(np.broadcast_to(corner, (uo.size, 2)), verify=False, grid=21)
+        for corner in ([lo, hi], [hi, lo], [lo, lo], [hi, hi]):
+            q, ok = solver.solve(
+                np.broadcast_to(np.array(corner), (uo.size, 2)), verify=False, grid=21
+            )
             new = ok & (np.max(np.abs(q - lam), axis=-1) > DISTINCT_LAMBDA)
             new &= ~np.all(np.isfinite(other), axis=-1)
             if np.any(new):
@@ -285,7 +307,7 @@ class _Newton:
                 one1, one2 = f1 & ~f2, f2 & ~f1
                 step[one1, 0] = -g1[one1] / h11[one1]
                 step[one2, 1] = -g2[one2] / h22[one2]
-            convex = (~f1 | (h11 > 0)) & (~f2 | (h22 > 0)) & (~both | (det > 0))
+            convex = (~f1 | (h11 > 0)) & (~f2 | (h22 > 0)) & (~both | (det != 0))
             new = np.clip(xa + np.where(np.isfinite(step), step, 0.0), self.lo, self.hi)
             moved = np.max(np.abs(new - xa), axis=-1)
             x[act] = new

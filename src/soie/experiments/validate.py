@@ -386,7 +386,7 @@ def run_validate(
             "start": eq.start.tolist(),
             "converged": int(np.count_nonzero(eq.status == "converged")),
             "conditions_with_another_equilibrium": int(np.count_nonzero(eq.several)),
-            "others_checked_from": "the corners (lambda_min, lambda_max), (lambda_max, lambda_min)",
+            "others_checked_from": "the four corners of the lambda bounds",
         },
         hand=False,
         plant="linear 1 kHz kernel (soie.sim.linear_dyad): no hand, no saturation; "
