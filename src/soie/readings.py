@@ -76,6 +76,7 @@ __all__ = [
     "DYAD_HAPTIC_STD_DEG",
     "READINGS",
     "SIGMA_ZETA_RAD2",
+    "TEN_MS_READINGS",
     "TWO_AGENT_READINGS",
     "WRIST_DAMPING_NMS_PER_RAD",
     "WRIST_STIFFNESS_NM_PER_RAD",
@@ -88,6 +89,10 @@ __all__ = [
 
 #: The readings, by name; the first is the default.
 READINGS: tuple[str, ...] = ("paper", "plant", "dyad", "sampled")
+
+#: The readings of the paper's 10 ms model grid (the sampled reading is the device's):
+#: ``soie explain`` fits the paper's settings under these.
+TEN_MS_READINGS: tuple[str, ...] = ("paper", "plant", "dyad")
 
 #: The readings that model both agents (a fixed point of two best responses).
 TWO_AGENT_READINGS: tuple[str, ...] = ("dyad", "sampled")

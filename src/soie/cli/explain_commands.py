@@ -15,7 +15,7 @@ __all__ = ["explain_command", "register"]
 
 def register(sub: Any) -> None:
     """Add ``explain`` to an argparse subparsers object."""
-    from soie.readings import READINGS
+    from soie.readings import TEN_MS_READINGS as READINGS
 
     p = sub.add_parser(
         "explain",

@@ -99,8 +99,10 @@ VARIANT_PARTS: dict[str, frozenset[str]] = {
     "markov": frozenset({"human_robot", "human_human_dyad"}),
 }
 #: (reading, experiment) pairs a reading does not model: the human-human closed form is a
-#: one-agent model (paper and plant readings).
-UNMODELLED: frozenset[tuple[str, str]] = frozenset({("dyad", "human_human")})
+#: one-agent model (paper and plant readings); the two-agent readings have none.
+UNMODELLED: frozenset[tuple[str, str]] = frozenset(
+    {("dyad", "human_human"), ("sampled", "human_human")}
+)
 #: Experiments that do not depend on the robot's reading: judged once (reading "any").
 INDEPENDENT_PARTS: frozenset[str] = frozenset({"human_human_dyad"})
 #: Columns of ``claims.csv`` / ``claims.parquet``, in order.

@@ -110,6 +110,16 @@ def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float])
                 h = replace(HumanPartner(), effort_weight=x["effort_weight"])
                 fp = partner_fixed_point(cond, robot=p, partner=h, biases_deg=(own, x["mu"]))
                 return {"k": fp.robot_stiffness_Nm_per_rad}
+            if reading == "sampled":
+                from dataclasses import replace
+
+                from soie.experiments.human_partner import HumanPartner
+                from soie.model import DEG_PER_RAD
+                from soie.sampled_equilibrium import sampled_equilibria
+
+                h = replace(HumanPartner(), effort_weight=x["effort_weight"])
+                eq = sampled_equilibria(h.sampled(p), [own], [x["mu"]])
+                return {"k": float(eq.lam[0, 0]) * DEG_PER_RAD}
             r = optimal_impedance(
                 p.with_(own_bias_deg=own, partner_bias_deg=x["mu"]), reading=reading
             )

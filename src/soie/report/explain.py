@@ -353,7 +353,8 @@ def run_explain(
     Parameters
     ----------
     reading_names : sequence of str, optional
-        Readings; all of :data:`soie.readings.READINGS` by default.
+        Readings; all of :data:`soie.readings.TEN_MS_READINGS` by default (the paper's
+        10 ms model; the sampled reading has no settings of the paper to fit).
     free : sequence of str, optional
         Free settings (the same for every reading); chosen per reading when None.
     fixed : mapping of str to float, optional
@@ -369,7 +370,8 @@ def run_explain(
     -------
     ExplainResult
     """
-    from soie.readings import READINGS, check_reading
+    from soie.readings import TEN_MS_READINGS as READINGS
+    from soie.readings import check_reading
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"seed must be an integer >= 0, got {seed!r}")

@@ -56,14 +56,14 @@ def part_measures(
     dict
         Measured values (keys of :mod:`soie.criteria`); empty where none can be had.
     """
-    from soie.readings import DEFAULT_MOTOR_STD_NM
+    from soie.readings import DEFAULT_MOTOR_STD_NM, TWO_AGENT_READINGS
 
     if part == "map":
         motor = summary.get("motor_std_Nm", DEFAULT_MOTOR_STD_NM)
         motor = DEFAULT_MOTOR_STD_NM if motor is None or not np.isfinite(motor) else motor
         _, vals = map_values(reading, float(motor), fit_spread(0, quick))
         return {k: v for k, v in vals.items() if ":" in k}
-    if part == "human_human" and reading != "dyad":  # the closed form is one-agent
+    if part == "human_human" and reading not in TWO_AGENT_READINGS:  # one-agent closed form
         vals = human_human_values(reading, summary, fit_spread(0, quick))
         return {k: v for k, v in vals.items() if ":" in k}
     if part == "robot_robot" and result is not None:
