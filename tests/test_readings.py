@@ -41,12 +41,12 @@ H_DEG = 17.32 / DEG_PER_RAD  # Nm/deg
 
 
 def test_names_and_descriptions() -> None:
-    assert READINGS == ("paper", "plant", "dyad")
+    assert READINGS == ("paper", "plant", "dyad", "sampled")
     for name in READINGS:
         assert check_reading(name) == name
         text = describe(name)
         assert text.endswith(".") and "\n" not in text
-    with pytest.raises(InputError, match="paper, plant, dyad"):
+    with pytest.raises(InputError, match="paper, plant, dyad, sampled"):
         check_reading("papers")
     with pytest.raises(InputError, match="unknown reading"):
         optimal_impedance(paper_defaults(), reading="x")

@@ -215,3 +215,26 @@ def test_cli_optimize_gives_reading_and_period(capsys: pytest.CaptureFixture[str
     assert json.loads(capsys.readouterr().out)["period_s"] == 0.002
     assert main([*argv, "--period-ms", "3"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_rig_reading_key_and_period(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    rig = tmp_path / "rig.toml"
+    assert main(["rig", "init", "--out", str(rig)]) == 0
+    text = rig.read_text()
+    assert 'reading = ""' in text and "control_period_s = 0.001" in text
+    rig.write_text(
+        text.replace('reading = ""', 'reading = "sampled"').replace(
+            "control_period_s = 0.001", "control_period_s = 0.002"
+        )
+    )
+    capsys.readouterr()
+    assert main(["optimize", "--rig", str(rig), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # the rig's reading and period, its spring (17.32 Nm/rad) in the model
+    assert out["reading"] == "sampled" and out["period_s"] == 0.002
+    assert main(["optimize", "--rig", str(rig), "--reading", "paper", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["reading"] == "paper"  # the flag wins
+    rig.write_text(text.replace('reading = ""', 'reading = "nonsense"'))
+    assert main(["optimize", "--rig", str(rig)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "[control] reading" in err

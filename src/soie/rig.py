@@ -65,7 +65,6 @@ from soie.params import (
     NoiseParams,
     SOIEParams,
 )
-from soie.readings import READINGS
 
 __all__ = ["RIG_TEMPLATE", "Rig", "load_rig", "write_rig_template"]
 
@@ -174,8 +173,8 @@ class Rig:
     udp_address : str
         ``udp://HOST:PORT`` of the real-time rig, or empty.
     reading : str
-        The reading (:mod:`soie.readings`) that the commands given this rig use when no
-        ``--reading`` is given (``sampled``: the impedance for this device), or empty.
+        The commands' reading without ``--reading`` (``sampled``: for this device), or empty;
+        checked where it is read (:func:`soie.readings.check_reading`).
     own_bias_deg, own_std_deg, partner_bias_deg, partner_std_deg : float
         The optimised noise condition, deg: |bias| <= 180, 0 <= std <= 180.
     motor_std_Nm : float
@@ -225,11 +224,6 @@ display_gain_mm_per_deg : float
             for key, (attr, kind, _, unit) in keys.items():
                 where = f"[{section}] {key}"
                 object.__setattr__(self, attr, _check(where, kind, unit, getattr(self, attr)))
-        if self.reading and self.reading not in READINGS:
-            raise InputError(
-                f"[control] reading {self.reading!r} is unknown: choose one of "
-                f"{', '.join(READINGS)}"
-            )
         ratio = self.record_period_s / self.control_period_s
         if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise InputError(
@@ -530,6 +524,8 @@ control_period_s = 0.001
 record_period_s = 0.01
 # The real-time rig's address, udp://HOST:PORT (docs/device.md); "" for none.
 udp_address = "udp://127.0.0.1:9870"
+# The reading without --reading (docs/readings.md): "sampled" for this device; "" paper.
+reading = ""
 
 [noise]
 # The noise condition `soie optimize --rig` optimises for: biases and stds of the position

@@ -96,7 +96,19 @@ class SampledEquilibria:
         return np.asarray(np.all(np.isfinite(self.other), axis=-1))
 
     def to_dict(self, index: int = 0) -> dict[str, Any]:
-        """The JSON of condition ``index``: the start, status and any other equilibrium."""
+        """The JSON of one condition: the start, status and any other equilibrium.
+
+        Parameters
+        ----------
+        index : int
+            The condition.
+
+        Returns
+        -------
+        dict
+            ``equilibrium_start``, ``equilibrium_status``, ``other_equilibria_checked`` and
+            ``other_equilibrium`` (the other fixed point's lambdas, or None).
+        """
         o = self.other[index]
         return {
             "equilibrium_start": self.start.tolist(),

@@ -339,7 +339,12 @@ def reading_from_args(args: argparse.Namespace) -> str:
     flag's default."""
     if getattr(args, "reading_given", False) or getattr(args, "rig", None) is None:
         return str(args.reading)
-    return load_rig(args.rig).reading or str(args.reading)
+    from soie.readings import READINGS
+
+    r = load_rig(args.rig).reading
+    if r and r not in READINGS:
+        raise InputError(f"{args.rig}: [control] reading {r!r}: use one of {', '.join(READINGS)}")
+    return r or str(args.reading)
 
 
 def add_period_flag(p: argparse.ArgumentParser) -> None:

@@ -35,7 +35,7 @@ def overview_data() -> dict[str, Any]:
     from soie.experiments.human_robot import robot_gains
     from soie.experiments.human_robot_sim import HumanRobotSettings
     from soie.impedance_map import impedance_map
-    from soie.readings import READINGS
+    from soie.readings import TEN_MS_READINGS as READINGS
 
     grid = np.arange(8.0)
     m = impedance_map(grid, grid, reading="paper")
