@@ -84,9 +84,9 @@ class _BestResponseCost:
 
     def cost(self, agent: Any, noise: Any, cost: Any, lam: ArrayLike) -> CostEstimate:
         mine = self.lo + self.span * np.asarray(lam, dtype=float)[..., 0]
-        pair = (mine, self.other) if self.who == 0 else (self.other, mine)
+        first, second = (mine, self.other) if self.who == 0 else (self.other, mine)
         values = _pair_costs(
-            self.dyad, self.costs, *pair, self.own_bias, self.partner_bias, self.m0, self.P0
+            self.dyad, self.costs, first, second, self.own_bias, self.partner_bias, self.m0, self.P0
         )
         v = values[self.who]
         return CostEstimate(value=v, se=np.zeros_like(v))

@@ -246,7 +246,7 @@ class SampledModel:
             Phi0, G = discrete_step(agent, np.zeros(2), self.period_s)
             cached = (agent, Phi0, G)
             object.__setattr__(self, "_cached_plant", cached)
-        return cached  # type: ignore[no-any-return]
+        return cached
 
     def step(
         self, own_bias_deg: ArrayLike, partner_bias_deg: ArrayLike, lam: ArrayLike

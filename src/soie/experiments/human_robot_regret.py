@@ -71,12 +71,13 @@ def robot_trial_costs(samples: pd.DataFrame, lam: pd.Series, settings: HumanRobo
         The cost by (participant, index), dimensionless (deg^2-weighted).
     """
     c = settings.soie.cost
+    lams = lam.to_dict()
     out = {}
     for key, g in samples.groupby(["participant", "index"], sort=True):
         t = g["time_s"].to_numpy(float)
         e = g["robot_deg"].to_numpy(float) - g["target_deg"].to_numpy(float)
         v = np.gradient(e, t)
-        a = float(lam.loc[key])
+        a = float(lams[key])
         out[key] = float(
             np.sum(c.q_position * e * e + c.q_velocity * v * v) + e.size * c.effort_weight * a * a
         )

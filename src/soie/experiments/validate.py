@@ -104,7 +104,8 @@ class ValidateResult:
     maps : dict of str to ImpedanceMap
         The readings' lambda* maps (own x partner bias).
     equilibrium : ndarray, shape (B, B)
-        The dyad_1khz fixed point: robot 1's lambda in condition (b1, b2).
+        The sampled reading's fixed point (:func:`soie.sampled_equilibrium.
+        sampled_equilibria`): robot 1's lambda in condition (b1, b2).
     summary : dict
         :func:`summarise` of the two tables, with the settings.
     """
@@ -400,7 +401,9 @@ def run_validate(
         "grid i = 1..1000 (10 s); sampled and dyad_1khz at the plant's sample times",
         timing_s=timing,
     )
-    return ValidateResult(table=table, regrets=regrets, maps=maps, equilibrium=eq, summary=summary)
+    return ValidateResult(
+        table=table, regrets=regrets, maps=maps, equilibrium=eq_lam, summary=summary
+    )
 
 
 def _regrets(

@@ -143,7 +143,7 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
         "tolerances": tolerances,
         "regret": regret,
         "sampled_aims": _sampled_aims(table, regrets),
-        "consistency_check": _consistency(table, tolerances[CHECK]),
+        "consistency_check": _consistency(table, tolerances[CHECK]),  # type: ignore[arg-type]
     }
 
 
