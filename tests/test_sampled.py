@@ -238,3 +238,18 @@ def test_rig_reading_key_and_period(tmp_path, capsys: pytest.CaptureFixture[str]
     assert main(["optimize", "--rig", str(rig)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "[control] reading" in err
+
+
+def test_session_plan_under_the_sampled_reading() -> None:
+    from soie.experiments.human_robot import robot_gains
+    from soie.session.plan import plan_session
+
+    plan = plan_session("P01", quick=True, reading="sampled")
+    assert plan.settings.reading == "sampled" and plan.store_settings["reading"] == "sampled"
+    gains = robot_gains(plan.settings)
+    soie = gains[gains["controller"] == "SOIE"].set_index("condition")["stiffness_Nm_per_rad"]
+    mine = [t for t in plan.specs if t.controller == "SOIE"]
+    assert len(mine) == 40
+    for spec in mine:
+        assert spec.robot_stiffness_Nm_per_rad == pytest.approx(soie[spec.condition])
+    assert "reading" not in plan_session("P01", quick=True, trials=12).store_settings

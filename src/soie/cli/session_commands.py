@@ -9,7 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, positive_int, print_json
+from soie.cli._flags import (
+    add_reading_flag,
+    nonneg_int,
+    positive_int,
+    print_json,
+    reading_from_args,
+)
 
 __all__ = ["register", "session_run_settings"]
 
@@ -98,6 +104,7 @@ def register(subparsers: Any) -> None:
     r.add_argument(
         "--trials", type=positive_int, default=None, metavar="N", help="only the first N trials"
     )
+    add_reading_flag(r)
     r.add_argument(
         "--quick",
         action="store_true",
@@ -227,6 +234,7 @@ def _run(args: argparse.Namespace) -> int:
         cohort=args.cohort,
         quick=args.quick,
         trials=args.trials,
+        reading=reading_from_args(args),
         realtime=args.realtime,
         on_trial=None if args.json else progress,
         **settings,

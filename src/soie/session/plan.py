@@ -190,6 +190,7 @@ def plan_session(
     cohort: int = 12,
     quick: bool = False,
     trials: int | None = None,
+    reading: str = "paper",
 ) -> SessionPlan:
     """The plan of a participant's session (what the store fixes when it is created).
 
@@ -209,6 +210,9 @@ def plan_session(
         1 s trials, 0.25 s rests, 0.15 s countdowns (:data:`QUICK`); same code path.
     trials : int, optional
         Only the first N trials of the protocol.
+    reading : str
+        The reading that picks the robot's gains (:mod:`soie.readings`; ``sampled``: the
+        human partner model at the device's period). Part of the plan.
 
     Returns
     -------
@@ -237,7 +241,7 @@ def plan_session(
         raise InputError(f"--trials must be an integer >= 1, got {trials!r}")
     if trials is not None and trials > pspec.n_trials:
         raise InputError(f"--trials {trials}: the protocol has {pspec.n_trials} trials")
-    base = HumanRobotSettings()
+    base = HumanRobotSettings(reading=reading)
     settings = replace(
         base, target=replace(base.target, duration_s=pspec.trial_s), samples="all", chunk_trials=1
     )
@@ -259,6 +263,8 @@ def plan_session(
         "hic": settings.hic,
         "format": 1,
     }
+    if reading != "paper":  # the stores made before the key resume unchanged
+        store_settings["reading"] = reading
     return SessionPlan(
         session_id=sid,
         protocol=protocol,

@@ -153,6 +153,7 @@ def run_session(
     cohort: int = 12,
     quick: bool = False,
     trials: int | None = None,
+    reading: str = "paper",
     realtime: bool = False,
     on_trial: Callable[[TrialSpec, TrialOutcome], None] | None = None,
     emg: str | None = None,
@@ -187,6 +188,9 @@ def run_session(
         Shortened timing (:data:`soie.session.plan.QUICK`); part of the session.
     trials : int, optional
         Only the first N trials; part of the session.
+    reading : str
+        The reading that picks the robot's gains (:func:`soie.session.plan.plan_session`);
+        part of the session.
     realtime : bool
         On a device, run each trial's control loop under SCHED_FIFO (Linux, needs the
         privilege; :func:`soie.device.loop.run_loop`).
@@ -235,6 +239,7 @@ def run_session(
         cohort=cohort,
         quick=quick,
         trials=trials,
+        reading=reading,
     )
     st = store if isinstance(store, SessionStore) else SessionStore(store)
     sid = plan.session_id
@@ -518,6 +523,7 @@ def recalibrate_session(
         cohort=int(cfg.get("cohort", 12)),
         quick=bool(cfg.get("quick", False)),
         trials=cfg.get("trials"),
+        reading=str(cfg.get("reading", "paper")),
     )
     if plan.device_kind != cfg.get("device", plan.device_kind):
         raise InputError(f"session {sid} runs on a {cfg.get('device')} device: give its --device")
