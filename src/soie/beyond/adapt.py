@@ -87,7 +87,11 @@ def settling_time(
 
 
 def adaptation_map(
-    params: SOIEParams | None = None, *, max_bias_deg: float = 8.0, step_deg: float = 0.5
+    params: SOIEParams | None = None,
+    *,
+    max_bias_deg: float = 8.0,
+    step_deg: float = 0.5,
+    reading: str = "paper",
 ) -> ImpedanceMap:
     """The SOIE map the adaptation looks up: own x partner biases 0 ... max.
 
@@ -99,6 +103,9 @@ def adaptation_map(
         Largest bias of both axes, deg.
     step_deg : float
         Grid step of both axes, deg.
+    reading : str
+        The reading of the map (:mod:`soie.readings`; ``sampled``: the device's model at
+        1 ms, whose lambda* is also fast enough to re-solve online, docs/readings.md).
 
     Returns
     -------
@@ -108,7 +115,7 @@ def adaptation_map(
     positive("max bias", max_bias_deg)
     positive("bias step", step_deg)
     grid = np.arange(0.0, max_bias_deg + 0.5 * step_deg, step_deg)
-    return impedance_map(grid, grid, params)
+    return impedance_map(grid, grid, params, reading=reading)
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,7 +330,8 @@ def simulate_adaptation(
     rho = params.agent.rho_s
 
     def offline(own: float, partner: float) -> float:
-        return optimal_impedance(params.with_(own_bias_deg=own, partner_bias_deg=partner)).lambda_
+        p = params.with_(own_bias_deg=own, partner_bias_deg=partner)
+        return optimal_impedance(p, reading=imap.reading).lambda_
 
     lam_off_before = offline(own_bias_deg, partner_bias_deg)
     lam_off_after = offline(own_after, partner_after) if change_at_s is not None else lam_off_before

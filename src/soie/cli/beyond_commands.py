@@ -9,6 +9,7 @@ from typing import Any
 from soie._errors import InputError
 from soie.cli._flags import (
     add_model_flags,
+    add_reading_flag,
     params_from_args,
     positive_int,
     print_json,
@@ -210,6 +211,7 @@ def register(sub: Any) -> None:
         p, "--partner-bias", "true sensing bias of the partner robot, deg (default %(default)s)"
     )
     _set_help(p, "--seed", "seed of the target phase and of all noise (default %(default)s)")
+    add_reading_flag(p)
     g = p.add_argument_group("adaptation")
     g.add_argument(
         "--seconds",
@@ -409,7 +411,7 @@ def _schedule(args: argparse.Namespace) -> int:
 
 def _adapt(args: argparse.Namespace) -> int:
     from soie._io import atomic_write_json, write_figure
-    from soie.beyond.adapt import simulate_adaptation
+    from soie.beyond.adapt import adaptation_map, simulate_adaptation
     from soie.control.adaptive import AdaptationSettings
     from soie.figures.beyond import adaptation_figure
 
@@ -433,6 +435,7 @@ def _adapt(args: argparse.Namespace) -> int:
         settings=settings,
         partner_stiffness_Nm_per_rad=args.partner_stiffness,
         partner_stiffness_known=not args.unknown_partner_stiffness,
+        impedance=None if args.reading == "paper" else adaptation_map(params, reading=args.reading),
     )
     out = r.to_dict()
     if args.out is not None:
