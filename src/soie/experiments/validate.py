@@ -256,8 +256,11 @@ def run_validate(
     params = paper_defaults().with_(own_std_deg=sigma_deg, motor_std_Nm=float(motor_std_Nm))
     opts: dict[str, Any] = {"std_deg": sigma_deg, "motor_std_Nm": float(motor_std_Nm)}
 
-    # The sampled reading's model of this plant: both robots' sensing std sigma_deg.
-    model = SampledModel.robot_robot(params.with_(partner_std_deg=sigma_deg))
+    # The sampled reading's model of this plant: both robots' sensing std sigma_deg, the
+    # plant's motor noise (0 too: the degenerate case is the plant's here).
+    model = SampledModel.robot_robot(
+        params.with_(partner_std_deg=sigma_deg), motor_std_Nm=float(motor_std_Nm)
+    )
     b1 = np.repeat(b, B)
     b2 = np.tile(b, B)
     t = time.perf_counter()

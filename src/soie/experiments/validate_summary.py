@@ -183,7 +183,10 @@ def _consistency(table: pd.DataFrame, check: dict[str, Any]) -> dict[str, Any]:
     for q in ("mean_error_deg", "variance_deg2", "cost"):
         x = table[f"sampled_{q}"].to_numpy(float)
         y = table[f"{CHECK}_{q}"].to_numpy(float)
-        scale = np.maximum(np.abs(y), 1e-9 if q == "mean_error_deg" else 1e-300)
+        # relative to each value, with a floor of 1e-12 of the column's largest (the zero
+        # error and variance of the degenerate case's limp pairs)
+        top = float(np.max(np.abs(y))) if len(y) else 0.0
+        scale = np.maximum(np.abs(y), max(1e-12 * top, 1e-300))
         diff[q] = _finite(np.max(np.abs(x - y) / scale)) if len(x) else None
     return {
         "model": CHECK,
