@@ -253,3 +253,27 @@ def test_session_plan_under_the_sampled_reading() -> None:
     for spec in mine:
         assert spec.robot_stiffness_Nm_per_rad == pytest.approx(soie[spec.condition])
     assert "reading" not in plan_session("P01", quick=True, trials=12).store_settings
+
+
+def test_robot_robot_and_human_robot_under_the_sampled_reading() -> None:
+    from soie.experiments.human_partner import HumanPartner, sampled_model
+    from soie.experiments.human_robot import robot_gains
+    from soie.experiments.human_robot_sim import HumanRobotSettings
+    from soie.experiments.robot_robot import run_robot_robot
+
+    r = run_robot_robot(quick=True, reading="sampled", controllers=("soie",))
+    assert r.impedance_map.reading == "sampled" and r.impedance_map.period_s == 0.001
+    # the map models the run's plant: the hand in handle 2 (the members differ)
+    assert r.summary["reading"] == "sampled" and r.summary["hand"]
+    s = HumanRobotSettings(reading="sampled")
+    m = sampled_model(s)
+    h = HumanPartner()
+    assert m.horizon_s == pytest.approx(20.0) and m.n_samples == 2000
+    assert m.dyad.partner.agent.stiffness_Nm_per_rad == h.wrist_stiffness_Nm_per_rad
+    assert m.dyad.partner.cost.effort_weight == h.effort_weight
+    assert m.dyad.partner.motor_std_Nm == h.motor_std_Nm and m.dyad.own.motor_std_Nm > 0
+    g = robot_gains(s)
+    soie = g[g["controller"] == "SOIE"].set_index("condition")
+    # the robot with the 7.01 deg bias free-rides against the sharper human
+    assert soie.loc["NS", "lambda"] == 0.0 and soie.loc["SS", "lambda"] > 0.2
+    assert not soie["degenerate"].any()

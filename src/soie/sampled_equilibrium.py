@@ -215,15 +215,17 @@ def sampled_equilibria(
             q, ok = solver.solve(
                 np.broadcast_to(np.array(corner), (uo.size, 2)), verify=False, grid=21
             )
-            new = ok & (np.max(np.abs(q - lam), axis=-1) > DISTINCT_LAMBDA)
-            new &= ~np.all(np.isfinite(other), axis=-1)
-            if np.any(new):
-                # a distinct point counts only if it is a fixed point of the full searches
-                idx = np.flatnonzero(new)
-                sub = _Newton(model, uo[idx], up[idx], costs)
-                _, real = sub.solve(q[idx], verify=True, start_round=False)
-                new[idx] = real
-            other[new] = q[new]
+            # Newton's point, and the round of best responses it started from: a fixed
+            # point where the cost is not smooth (both limp, no disturbance) is found so.
+            for cand, where in ((q, ok), (solver.first, ~ok)):
+                new = where & (np.max(np.abs(cand - lam), axis=-1) > DISTINCT_LAMBDA)
+                new &= ~np.all(np.isfinite(other), axis=-1)
+                if np.any(new):
+                    # a distinct point counts only if it is a fixed point of the full searches
+                    idx = np.flatnonzero(new)
+                    br = _Newton(model, uo[idx], up[idx], costs).responses(cand[idx], 41)
+                    new[idx] = np.max(np.abs(br - cand[idx]), axis=-1) <= DISTINCT_LAMBDA
+                other[new] = cand[new]
 
     def spread(x: NDArray[Any]) -> NDArray[Any]:
         y = x[back]
@@ -262,11 +264,14 @@ class _Newton:
         self.lo = np.array([c[0].lambda_min, c[1].lambda_min])
         self.hi = np.array([c[0].lambda_max, c[1].lambda_max])
         self.rounds = 0
+        self.first = np.full((ob.size, 2), np.nan)
 
-    def _responses(self, x: FloatArray, grid: int, idx: Any = None) -> FloatArray:
+    def responses(
+        self, x: FloatArray, grid: int, idx: Any = None, zoom: tuple[int, int] = (11, 3)
+    ) -> FloatArray:
+        """Both robots' full-range best responses at ``x`` (C, 2) (conditions ``idx``)."""
         ob = self.ob if idx is None else self.ob[idx]
         pb = self.pb if idx is None else self.pb[idx]
-        zoom = (11, 3)
         br1, _, _ = best_responses(
             self.model.dyad, 0, x[:, 1], ob, pb, None, None, grid, zoom=zoom, costs=self.costs
         )
@@ -285,10 +290,16 @@ class _Newton:
         tol: float = 1e-9,
         max_rounds: int = 30,
     ) -> tuple[FloatArray, NDArray[np.bool_]]:
-        """The fixed points from ``start`` (C, 2), and where they were reached (and verified)."""
+        """The fixed points from ``start`` (C, 2), and where they were reached (and verified).
+
+        Where Newton's method fails, the point returned is the round of best responses.
+        """
         x = np.array(start, dtype=float)
         if start_round:
-            x = self._responses(x, grid)
+            # a coarse grid only needs the basin: Newton's method refines it
+            x = self.responses(x, grid, zoom=(11, 3) if grid > 21 else (7, 2))
+        first = x.copy()
+        self.first = first
         C = x.shape[0]
         d = np.array([-1.0, 0.0, 1.0]) * _H
         done = np.zeros(C, dtype=bool)
@@ -330,7 +341,7 @@ class _Newton:
         ok = done & np.all(np.isfinite(x), axis=-1)
         if verify and np.any(ok):
             idx = np.flatnonzero(ok)
-            br = self._responses(x[idx], grid, idx)
+            br = self.responses(x[idx], grid, idx)
             ok[idx] = np.max(np.abs(br - x[idx]), axis=-1) <= DISTINCT_LAMBDA
-        x = np.where(np.isfinite(x), x, np.asarray(start, dtype=float))
+        x = np.where(np.isfinite(x), x, first)
         return x, ok
