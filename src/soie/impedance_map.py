@@ -79,7 +79,7 @@ class ImpedanceMap:
         "sampled": the model's control period, s; else None.
     other_equilibria : int or None
         "sampled": how many conditions have another fixed point from a corner start
-        (:func:`soie.sampled.sampled_equilibria`); else None.
+        (:func:`soie.sampled_equilibrium.sampled_equilibria`); else None.
     """
 
     own_bias_deg: NDArray[np.float64]

@@ -62,7 +62,7 @@ class OptimalImpedance:
         ``sampled`` reading: the control period of the model, s; else None.
     equilibrium : dict or None
         ``sampled`` reading: the iteration's start, and another fixed point where one was
-        found (:meth:`soie.sampled.SampledEquilibria.to_dict`); else None.
+        found (:meth:`soie.sampled_equilibrium.SampledEquilibria.to_dict`); else None.
     """
 
     lambda_: float

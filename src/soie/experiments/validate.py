@@ -104,10 +104,12 @@ class ValidateResult:
     maps : dict of str to ImpedanceMap
         The readings' lambda* maps (own x partner bias).
     equilibrium : ndarray, shape (B, B)
-        The sampled reading's fixed point (:func:`soie.sampled_equilibrium.
-        sampled_equilibria`): robot 1's lambda in condition (b1, b2).
+        The sampled reading's fixed point
+        (:func:`soie.sampled_equilibrium.sampled_equilibria`): robot 1's lambda in
+        condition (b1, b2).
     summary : dict
-        :func:`summarise` of the two tables, with the settings.
+        :func:`~soie.experiments.validate_summary.summarise` of the two tables, with the
+        settings.
     """
 
     table: pd.DataFrame

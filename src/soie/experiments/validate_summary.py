@@ -1,7 +1,7 @@
 """The summary of ``soie validate``: each model's gaps and regrets, the tolerances, the
 sampled reading's aims and its consistency check (:func:`summarise`).
 
-The model table holds the readings (:data:`MODELS`); ``dyad_1khz``
+The model table holds the readings (:data:`~soie.experiments.validate_models.MODELS`); ``dyad_1khz``
 (:data:`~soie.experiments.validate_models.CHECK`) is not a row of it but the sampled
 reading's consistency check: the same model written independently, which the plant must
 match within 3 standard errors. Its entry in ``models`` is kept for the tools that read it.
@@ -40,7 +40,8 @@ def summarise(table: pd.DataFrame, regrets: pd.DataFrame) -> dict[str, Any]:
     Parameters
     ----------
     table, regrets : pandas.DataFrame
-        The ``table`` and ``regrets`` of a :class:`ValidateResult`.
+        The ``table`` and ``regrets`` of a
+        :class:`~soie.experiments.validate.ValidateResult`.
 
     Returns
     -------
