@@ -109,8 +109,8 @@ def run_sampled_regret(
     participants : int
         Simulated participants (>= 1).
     seed : int
-        Root seed of the cohort and its trials (as :func:`soie.experiments.human_robot.
-        run_human_robot`).
+        Root seed of the cohort and its trials (as
+        :func:`soie.experiments.human_robot.run_human_robot`).
     grid : sequence of float
         The constant lambdas tried, dimensionless.
     settings : HumanRobotSettings, optional
