@@ -58,7 +58,7 @@ def robot_trial_costs(samples: pd.DataFrame, lam: pd.Series, settings: HumanRobo
     Parameters
     ----------
     samples : pandas.DataFrame
-        :attr:`~soie.experiments.human_robot_sim.TrialBatch.samples` (every trial kept):
+        ``samples`` of a :class:`~soie.experiments.human_robot_sim.TrialBatch` (every trial kept):
         ``participant``, ``index``, ``time_s``, ``target_deg``, ``robot_deg``.
     lam : pandas.Series
         The robot's lambda by (participant, index), dimensionless.

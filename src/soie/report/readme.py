@@ -239,23 +239,36 @@ def _validate_lines(validate: Mapping[str, Any] | None, readings: list[str]) -> 
             "--validate docs/claims_validate.json` -->"
         ]
     models = validate.get("models", {})
-    names = [r for r in readings if r in models] + [m for m in models if m not in readings]
+    check = validate.get("consistency_check") or {}
+    # The consistency check (dyad_1khz, the sampled reading's model written independently)
+    # is not a row of the model table; a summary without the key lists every model.
+    rows = {m: v for m, v in models.items() if m != check.get("model")}
+    names = [r for r in readings if r in rows] + [m for m in rows if m not in readings]
     head = ["model", *[label for _, label in _VALIDATE]]
+    note = (
+        f" `{check['model']}` is not a row: it is the `sampled` reading's model written "
+        "independently, the consistency check of the simulation (the plant within 3 SE of "
+        "it in {mean} / {variance} / {cost} of {rows} rows in mean, variance and cost).".format(
+            rows=check.get("rows", "?"), **check.get("plant_within_3_se", {})
+        )
+        if check.get("plant_within_3_se")
+        else " `dyad_1khz` is the two-agent model sampled as the plant is, not a reading."
+    )
     lines = [
         "How well each model predicts the simulated 1 kHz robot-robot plant (`soie validate`, "
         f"{validate.get('conditions', '?')} conditions, {validate.get('paths', '?')} paths "
         "each; `docs/validate.md`): the gaps between a model's prediction and the plant's "
-        "measurement, and the regret of its lambda in the plant. `dyad_1khz` is the "
-        "two-agent model sampled as the plant is, not a reading.",
+        "measurement, and the regret of its lambda in the plant." + note,
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
     for name in names:
-        vals = models[name] or {}
+        vals = rows[name] or {}
         cells = [f"`{name}`"]
         for key, _ in _VALIDATE:
-            v = vals.get(key)
+            # the mean-error gap over the rows where some robot feeds back, where reported
+            v = vals.get(f"{key}_with_feedback", vals.get(key))
             cells.append("" if v is None or not math.isfinite(float(v)) else f"{float(v):.3g}")
         lines.append("| " + " | ".join(cells) + " |")
     return lines
