@@ -324,7 +324,8 @@ def test_matrix_figure_has_a_cell_per_row_and_a_legend_of_six_verdicts() -> None
     ax = fig.axes[0]
     cells = [p for p in ax.patches if p.get_width() == 1]
     assert len(cells) == len(table)
-    assert len(ax.get_xticklabels()) == len(READINGS) + 1  # and the reading-independent
+    # the table's readings and the reading-independent column
+    assert len(ax.get_xticklabels()) == table["reading"].nunique()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels[:6] == [
         "✓ holds",
