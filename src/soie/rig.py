@@ -17,7 +17,8 @@ the library's parameters do, and the values are plain numbers. Sections and keys
     when absent), ``torque_noise_std_Nm``, ``encoder_resolution_rad``.
 ``[control]``
     ``control_period_s`` (required), ``record_period_s``, ``udp_address``
-    (``udp://HOST:PORT``, or empty).
+    (``udp://HOST:PORT``, or empty), ``reading`` (the reading the commands use with this rig
+    when no ``--reading`` is given, e.g. ``sampled``; or empty).
 ``[noise]``
     ``own_bias_deg``, ``own_std_deg``, ``partner_bias_deg``, ``partner_std_deg`` (|value| <=
     180 deg), ``motor_std_Nm``: the condition ``soie optimize --rig`` optimises for.
@@ -104,6 +105,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str, bool, str]]] = {
         "control_period_s": ("control_period_s", "pos", True, "s"),
         "record_period_s": ("record_period_s", "pos", False, "s"),
         "udp_address": ("udp_address", "url", False, ""),
+        "reading": ("reading", "str", False, ""),
     },
     "noise": {
         "own_bias_deg": ("own_bias_deg", "deg", False, "deg"),
@@ -170,6 +172,9 @@ class Rig:
         Recording period, s (a multiple of the control period). 0.01.
     udp_address : str
         ``udp://HOST:PORT`` of the real-time rig, or empty.
+    reading : str
+        The commands' reading without ``--reading`` (``sampled``: for this device), or empty;
+        checked where it is read (:func:`soie.readings.check_reading`).
     own_bias_deg, own_std_deg, partner_bias_deg, partner_std_deg : float
         The optimised noise condition, deg: |bias| <= 180, 0 <= std <= 180.
     motor_std_Nm : float
@@ -199,6 +204,7 @@ display_gain_mm_per_deg : float
     control_period_s: float = 0.001
     record_period_s: float = 0.01
     udp_address: str = ""
+    reading: str = ""
     own_bias_deg: float = 0.0
     own_std_deg: float = 0.05
     partner_bias_deg: float = 0.0
@@ -518,6 +524,8 @@ control_period_s = 0.001
 record_period_s = 0.01
 # The real-time rig's address, udp://HOST:PORT (docs/device.md); "" for none.
 udp_address = "udp://127.0.0.1:9870"
+# The reading without --reading (docs/readings.md): "sampled" for this device; "" paper.
+reading = ""
 
 [noise]
 # The noise condition `soie optimize --rig` optimises for: biases and stds of the position

@@ -10,7 +10,13 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, positive_int, print_json
+from soie.cli._flags import (
+    add_reading_flag,
+    nonneg_int,
+    positive_int,
+    print_json,
+    reading_from_args,
+)
 
 __all__ = ["register", "session_run_settings"]
 
@@ -120,6 +126,7 @@ def register(subparsers: Any) -> None:
     r.add_argument(
         "--trials", type=positive_int, default=None, metavar="N", help="only the first N trials"
     )
+    add_reading_flag(r)
     r.add_argument(
         "--quick",
         action="store_true",
@@ -327,6 +334,7 @@ def _run_session(args: argparse.Namespace, settings: dict[str, Any], progress: A
         cohort=args.cohort,
         quick=args.quick,
         trials=args.trials,
+        reading=reading_from_args(args),
         realtime=args.realtime,
         on_trial=None if args.json else progress,
         **settings,
