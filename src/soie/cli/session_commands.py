@@ -80,12 +80,6 @@ def register(subparsers: Any) -> None:
         "session's name, default R01)",
     )
     r.add_argument(
-        "--reading",
-        default=None,
-        metavar="NAME",
-        help="robot-robot: the model of the impedance map, paper (default), plant or dyad",
-    )
-    r.add_argument(
         "--hand",
         action="store_true",
         help="robot-robot: an experimenter's relaxed hand is in handle 2",
@@ -267,8 +261,8 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--partner goes with --protocol human-human")
     if args.participant is None:
         raise InputError("--participant is required (e.g. --participant P01)")
-    if args.reading is not None or args.hand:
-        raise InputError("--reading and --hand go with --protocol robot-robot")
+    if args.hand:
+        raise InputError("--hand goes with --protocol robot-robot")
 
     def progress(spec: Any, outcome: Any) -> None:
         err = outcome.measures.get("robot_error_deg", math.nan)

@@ -9,6 +9,7 @@ from collections.abc import Callable
 from typing import Any
 
 from soie._errors import InputError
+from soie.cli._flags import reading_from_args
 
 __all__ = ["run_human_human", "run_robot_robot"]
 
@@ -71,7 +72,7 @@ def run_robot_robot(
         device=settings["device"],
         limits=settings["limits"],
         period_s=settings["period_s"],
-        reading=args.reading or "paper",
+        reading=reading_from_args(args),
         hand=args.hand,
     )
     return report(args, res)
@@ -105,8 +106,11 @@ def run_human_human(
         from soie.device.lsl import parse_emg_source
 
         parse_emg_source(args.emg)
-    if args.reading is not None or args.hand:
-        raise InputError("--reading and --hand go with --protocol robot-robot")
+    if getattr(args, "reading_given", False) or args.hand:
+        raise InputError(
+            "--reading and --hand go with --protocol robot-robot or human-robot (a pair of "
+            "people has no robot to choose an impedance for)"
+        )
     display = _pair_display(args)
     emg, args.emg, args.emg_channels = args.emg, None, None  # a pair's four channels
     settings = session_run_settings(args)

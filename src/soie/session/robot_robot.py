@@ -174,14 +174,26 @@ def reading_impedance_map(reading: str, motor_std_Nm: float | None = None) -> An
     return _impedance_map(reading, std)
 
 
-def _impedance_map(reading: str, motor_std_Nm: float) -> Any:
-    from soie.experiments.robot_robot import FULL_BIASES_DEG
+def _impedance_map(reading: str, motor_std_Nm: float, hand: bool = True) -> Any:
+    # As soie.experiments.robot_robot.run_robot_robot makes it: "sampled" models the run's
+    # plant (its period, spring, the hand in handle 2 or not, motor and sensing noise).
+    from dataclasses import replace
+
+    from soie.experiments.robot_robot import FULL_BIASES_DEG, sampled_model
     from soie.impedance_map import impedance_map
     from soie.params import SOIEParams
+    from soie.sim.dyad import DyadParams
+    from soie.sim.hi5 import RelaxedHand
 
     full = np.asarray(FULL_BIASES_DEG)
     params = SOIEParams().with_(motor_std_Nm=float(motor_std_Nm))
-    return impedance_map(full, full, params, reading=reading)
+    model = None
+    if reading == "sampled":
+        dyad = replace(
+            DyadParams(), hand_2=RelaxedHand() if hand else None, motor_std_Nm=motor_std_Nm
+        )
+        model = sampled_model(dyad, params, _SIGMA_DEG)
+    return impedance_map(full, full, params, reading=reading, sampled=model)
 
 
 def plan_robot_robot(
@@ -235,7 +247,7 @@ def plan_robot_robot(
     ):
         raise InputError(f"--trials must be an integer in 1..{len(rows)}, got {trials!r}")
     motor_std = float(DEFAULT_MOTOR_STD_NM)
-    imap = _impedance_map(name, motor_std)
+    imap = _impedance_map(name, motor_std, hand)
     order = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_ORDER_KEY,)))
     perm = order.permutation(len(rows))
     if trials is not None:
