@@ -380,3 +380,25 @@ def test_last_trials_slope_is_deterministic() -> None:
     a = last_trials_slope(_trials({"x": 0.1}, seed=9), "err", "trial", "subj")
     b = last_trials_slope(_trials({"x": 0.1}, seed=9), "err", "trial", "subj")
     pd.testing.assert_frame_equal(a, b)
+
+
+def test_holm_is_statsmodels_holm_bit_for_bit() -> None:
+    # soie adjusts Holm p-values itself (statsmodels' Holm branch calls gc.collect() on every
+    # call); the same operations must give the same bits as multipletests(method="holm").
+    from statsmodels.stats.multitest import multipletests
+
+    from soie.analysis.stats import _holm_adjusted
+
+    rng = np.random.default_rng(7)
+    cases = [
+        rng.uniform(0, 1, 12),
+        rng.uniform(0, 0.02, 9),  # every adjusted value below 1
+        np.array([0.3, 0.01, 0.3, 0.01, 0.5]),  # ties
+        np.array([0.9, 0.8, 0.95]),  # clipped at 1
+        np.array([0.04, np.nan, 0.001]),  # a NaN (an untestable pair) sorts last
+        np.array([0.2]),
+        np.array([], dtype=float),
+    ]
+    for p in cases:
+        want = multipletests(p, method="holm")[1]
+        assert _holm_adjusted(p).tobytes() == want.tobytes(), p

@@ -297,6 +297,33 @@ def paired_wilcoxon(
     return out
 
 
+def _holm_adjusted(p: np.ndarray) -> np.ndarray:
+    """Holm-Bonferroni adjusted p-values, the arithmetic of statsmodels' ``"holm"``.
+
+    The same operations as :func:`statsmodels.stats.multitest.multipletests` with
+    ``method="holm"`` (sort, ``p_(i) (n - i)``, running maximum, clip at 1, unsort), so the
+    bits are the same; that function also calls :func:`gc.collect` on every Holm call, which
+    takes a sizeable fraction of a second in a process holding many objects.
+
+    Parameters
+    ----------
+    p : ndarray, shape (n,)
+        Unadjusted p-values.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Adjusted p-values, in the order of ``p``.
+    """
+    p = np.asarray(p)
+    order = np.argsort(p)
+    adjusted = np.maximum.accumulate(np.take(p, order) * np.arange(p.size, 0, -1))
+    adjusted[adjusted > 1] = 1
+    out = np.empty_like(adjusted)
+    out[order] = adjusted
+    return out
+
+
 def _correct(
     out: pd.DataFrame, by_cols: list[str], correction: str | None, family: str
 ) -> np.ndarray:
@@ -309,6 +336,9 @@ def _correct(
     else:
         families = [np.asarray(ix) for ix in out.groupby(by_cols, sort=False).indices.values()]
     for ix in families:
+        if correction.lower() in ("h", "holm"):
+            corrected[ix] = _holm_adjusted(p[ix])
+            continue
         try:
             corrected[ix] = multipletests(p[ix], method=correction)[1]
         except ValueError as err:
