@@ -83,29 +83,43 @@ def test_bad_executor_settings() -> None:
         parallel_map(abs, [1], workers=0)
 
 
-def test_an_unreachable_scheduler_is_one_line() -> None:
+def test_an_unreachable_scheduler_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("dask.distributed")
+    import soie.parallel
+
+    # Nothing listens on port 1: the client retries until its timeout (10 s by default; 1 s
+    # here, the same refusal sooner).
+    monkeypatch.setattr(soie.parallel, "SCHEDULER_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match="cannot reach the dask scheduler"):
         parallel_map(abs, [1], scheduler="tcp://127.0.0.1:1")
 
 
-def _participants(monkeypatch: pytest.MonkeyPatch, **executor: object):
+def _participants(**executor: object):
     import soie.experiments.human_robot as hr
 
     # Two groups of one participant each, so the loop really is split into tasks.
-    monkeypatch.setattr(hr, "PARTICIPANTS_PER_TASK", 1)
-    return hr.run_human_robot(participants=2, seed=5, quick=True, **executor)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(hr, "PARTICIPANTS_PER_TASK", 1)
+        return hr.run_human_robot(participants=2, seed=5, quick=True, **executor)
 
 
-def test_participant_loop_identical_in_process_and_on_two_processes(monkeypatch) -> None:
-    one = _participants(monkeypatch)
-    two = _participants(monkeypatch, workers=2)
+@pytest.fixture(scope="module")
+def in_process():
+    """The quick participant loop of 2 participants, in this process (computed once)."""
+    return _participants()
+
+
+def test_participant_loop_identical_in_process_and_on_two_processes(in_process) -> None:
+    one = in_process
+    two = _participants(workers=2)
+    assert len(one.trials) == 2 * 90 and not one.samples.empty
     pd.testing.assert_frame_equal(one.trials, two.trials, check_exact=True)
     pd.testing.assert_frame_equal(one.samples, two.samples, check_exact=True)
 
 
-def test_participant_loop_identical_on_dask(dask_address: str, monkeypatch) -> None:
+def test_participant_loop_identical_on_dask(dask_address: str, in_process) -> None:
     # The groups are formed here; the dask workers only simulate them.
-    one = _participants(monkeypatch)
-    dask = _participants(monkeypatch, scheduler=dask_address)
+    one = in_process
+    dask = _participants(scheduler=dask_address)
     pd.testing.assert_frame_equal(one.trials, dask.trials, check_exact=True)
+    pd.testing.assert_frame_equal(one.samples, dask.samples, check_exact=True)

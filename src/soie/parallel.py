@@ -17,6 +17,9 @@ __all__ = ["check_executor", "parallel_map"]
 T = TypeVar("T")
 R = TypeVar("R")
 
+#: How long :func:`parallel_map` tries to reach a dask scheduler before giving up, s.
+SCHEDULER_TIMEOUT_S = 10.0
+
 
 def check_executor(workers: int, scheduler: str | None) -> None:
     """Validate ``--workers`` and ``--scheduler`` before any work starts.
@@ -74,7 +77,7 @@ def parallel_map(
                 "--scheduler needs dask.distributed: pip install 'soie[dask]'"
             ) from None
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
         except (OSError, TimeoutError) as exc:
             raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
         try:
