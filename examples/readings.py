@@ -13,11 +13,12 @@ condition, the reading whose gains give the pair the lowest plant cost.
 from __future__ import annotations
 
 import argparse
+import functools
 
 import numpy as np
 
-from soie.experiments.robot_robot import run_robot_robot, trial_seed
-from soie.impedance_map import impedance_map
+from soie.experiments.robot_robot import FULL_BIASES_DEG, run_robot_robot, trial_seed
+from soie.impedance_map import ImpedanceMap, impedance_map
 from soie.model import DEG_PER_RAD
 from soie.params import SOIEParams
 from soie.readings import DEFAULT_MOTOR_STD_NM, READINGS
@@ -38,6 +39,14 @@ VARIANTS = {
 MEASURES = ("pearson_r", "snr_db", "delay_s", "effort_rms_Nm", "error_rms_deg")
 
 
+@functools.cache
+def soie_map(reading: str, motor_std_Nm: float) -> ImpedanceMap:
+    """The robot-robot SOIE map (own x partner biases 0..7 deg) under one reading and motor
+    noise: Table I with ``motor_std_Nm``, made once (two variants share a motor noise)."""
+    full = np.asarray(FULL_BIASES_DEG)
+    return impedance_map(full, full, SOIEParams().with_(motor_std_Nm=motor_std_Nm), reading=reading)
+
+
 def variant_table(name: str, hand: bool, motor_std_Nm: float, quick: bool) -> str:
     """One markdown table: rows (reading, controller), the summary measures."""
     head = (
@@ -48,7 +57,12 @@ def variant_table(name: str, hand: bool, motor_std_Nm: float, quick: bool) -> st
     rows = []
     for reading in READINGS:
         r = run_robot_robot(
-            seed=0, quick=quick, reading=reading, hand=hand, motor_std_Nm=motor_std_Nm
+            seed=0,
+            quick=quick,
+            reading=reading,
+            hand=hand,
+            motor_std_Nm=motor_std_Nm,
+            impedance_map=soie_map(reading, motor_std_Nm),
         )
         s, t = r.summary, r.trials
         for c in ("soie", "high", "low"):
@@ -107,10 +121,8 @@ def degenerate(quick: bool) -> str:
         + " |",
         "|---|---|---|" + "---|" * len(READINGS),
     ]
-    full = np.arange(8.0)
     for label, kw in VARIANTS.items():
-        params = SOIEParams().with_(motor_std_Nm=kw["motor_std_Nm"])
-        maps = {r: impedance_map(full, full, params, reading=r) for r in READINGS}
+        maps = {r: soie_map(r, kw["motor_std_Nm"]) for r in READINGS}
         lam_sets = {"0": np.zeros((len(conds), 2))}
         for r, m in maps.items():
             lam_sets[r] = np.stack(
@@ -128,12 +140,10 @@ def degenerate(quick: bool) -> str:
 
 def where_each_wins(hand: bool, motor_std_Nm: float, biases: tuple[float, ...], trials: int) -> str:
     """Per condition, the reading whose SOIE gains give the lowest plant cost of the pair."""
-    params = SOIEParams().with_(motor_std_Nm=motor_std_Nm)
-    full = np.arange(8.0)
     b = np.array([(x, y) for x in biases for y in biases])
     costs = {}
     for r in READINGS:
-        m = impedance_map(full, full, params, reading=r)
+        m = soie_map(r, motor_std_Nm)
         lam = np.stack([m.lookup(b[:, 0], b[:, 1]), m.lookup(b[:, 1], b[:, 0])], axis=1)
         costs[r] = plant_cost(lam, b, hand=hand, motor_std_Nm=motor_std_Nm, trials=trials).sum(1)
     stack = np.stack([costs[r] for r in READINGS])  # (readings, C)
