@@ -107,8 +107,7 @@ def test_cost_params_construct_valid_or_refuse(values: dict[str, float]) -> None
 #: included) is what the test reads. Each child starts from the state of a fresh interpreter
 #: that has imported the package (its own warning registry, numpy state, caches), so the
 #: examples do not see each other; what the imports alone print is reported once, at start,
-#: where a fresh interpreter would have printed it before each command. The one thing loaded
-#: beyond imports is the optimiser's compiled kernel (from numba's cache, on an empty batch).
+#: where a fresh interpreter would have printed it before each command.
 _SERVER = textwrap.dedent(
     """
     import json, os, signal, sys, tempfile, time
@@ -119,12 +118,6 @@ _SERVER = textwrap.dedent(
         # core, the session. Only the imports: nothing is computed before a command.
         import soie.cli, soie.optimize, soie.params, soie.session.run  # noqa: F401
         soie.cli.build_parser()
-        # The optimiser's compiled kernel, loaded from numba's on-disk cache on an empty
-        # batch (no item is computed): 0.7 s of numba import and loading per example
-        # otherwise, the same machine code either way.
-        import numpy as np, soie.cost_kernel as ck
-        ck.one_joint_sums(np.empty(0), np.empty((0, 2, 2)), np.empty(0), np.empty(0),
-                          np.zeros(16), 1)
 
     with tempfile.TemporaryFile() as f:
         saved = os.dup(2)
