@@ -297,28 +297,29 @@ def paired_wilcoxon(
     return out
 
 
-def _holm(p: np.ndarray) -> np.ndarray:
-    """Holm's step-down adjusted p-values, as ``multipletests(p, method="holm")[1]``.
+def _holm_adjusted(p: np.ndarray) -> np.ndarray:
+    """Holm-Bonferroni adjusted p-values, the arithmetic of statsmodels' ``"holm"``.
 
-    Written out because statsmodels' Holm branch runs a full ``gc.collect()`` on each call,
-    which costs a third of a second in a process holding many arrays (soie's claims run
-    corrects hundreds of families); the values are statsmodels' (tests/analysis).
+    The same operations as :func:`statsmodels.stats.multitest.multipletests` with
+    ``method="holm"`` (sort, ``p_(i) (n - i)``, running maximum, clip at 1, unsort), so the
+    bits are the same; that function also calls :func:`gc.collect` on every Holm call, which
+    takes a sizeable fraction of a second in a process holding many objects.
 
     Parameters
     ----------
-    p : ndarray, shape (m,)
-        Uncorrected p-values in [0, 1].
+    p : ndarray, shape (n,)
+        Unadjusted p-values.
 
     Returns
     -------
-    ndarray, shape (m,)
-        ``max_{j <= i} min(1, (m - j + 1) p_(j))`` in the input's order.
+    ndarray, shape (n,)
+        Adjusted p-values, in the order of ``p``.
     """
-    p = np.asarray(p, dtype=float)
-    order = np.argsort(p, kind="stable")
-    m = p.size
-    adjusted = np.minimum(np.maximum.accumulate(p[order] * np.arange(m, 0, -1)), 1.0)
-    out = np.empty_like(p)
+    p = np.asarray(p)
+    order = np.argsort(p)
+    adjusted = np.maximum.accumulate(np.take(p, order) * np.arange(p.size, 0, -1))
+    adjusted[adjusted > 1] = 1
+    out = np.empty_like(adjusted)
     out[order] = adjusted
     return out
 
@@ -335,8 +336,8 @@ def _correct(
     else:
         families = [np.asarray(ix) for ix in out.groupby(by_cols, sort=False).indices.values()]
     for ix in families:
-        if correction == "holm":
-            corrected[ix] = _holm(p[ix])
+        if correction.lower() in ("h", "holm"):
+            corrected[ix] = _holm_adjusted(p[ix])
             continue
         try:
             corrected[ix] = multipletests(p[ix], method=correction)[1]
