@@ -61,13 +61,13 @@ from soie.session.phases import (
     why_stopped,
 )
 from soie.session.plan import (
-    SessionPlan,
     plain_value,
     plan_session,
     planned_spec,
     session_id,
 )
-from soie.session.record import DeviceParticipant, TrialOutcome, simulated_participant
+from soie.session.record import DeviceParticipant, TrialOutcome
+from soie.session.source import TrialSource
 from soie.session.state import SessionMachine
 
 __all__ = ["SessionRunResult", "open_store", "recalibrate_session", "run_session"]
@@ -281,7 +281,7 @@ def run_session(
     try:
         controls.start()
         if todo:
-            with _TrialSource(plan, device, realtime, limits, period_s) as participant:
+            with TrialSource(plan, device, realtime, limits, period_s) as participant:
                 fresh = st.calibration(sid) is None
                 if link is not None:
                     link.marker("session_start", session=sid, participant=plan.participant_id)
@@ -540,7 +540,7 @@ def recalibrate_session(
 
         link = LslSession(sid, emg, emg_channels, **(lsl_options or {}))
     try:
-        with _TrialSource(plan, device, False) as participant:
+        with TrialSource(plan, device, False) as participant:
             if link is not None:
                 link.marker("calibration_start", participant=plan.participant_id)
                 participant.calibrate = device_calibration(link, plan.participant_id, None, None)
@@ -558,47 +558,3 @@ def recalibrate_session(
         "fit": cals[-1]["fit"],
         "quality": cals[-1]["quality"],
     }
-
-
-class _TrialSource:
-    """Context manager: the participant side of a plan (opens and closes a device link)."""
-
-    def __init__(
-        self,
-        plan: SessionPlan,
-        device: str,
-        realtime: bool,
-        limits: dict[str, float] | None = None,
-        period_s: float = 0.001,
-    ) -> None:
-        self.limits = limits
-        self.period_s = period_s
-        self.plan = plan
-        self.device = device
-        self.realtime = realtime
-        self._link: Any = None
-
-    def __enter__(self) -> Any:
-        plan = self.plan
-        if plan.device_kind == "sim":
-            from soie.sim.population import draw_humans
-
-            human = draw_humans(plan.participant + 1, seed=plan.seed)[plan.participant]
-            return simulated_participant(human, plan.settings)
-        from soie.device.udp import UdpDevice, parse_udp_url
-
-        host, port = parse_udp_url(self.device)
-        self._link = UdpDevice(host, port)
-        return DeviceParticipant(
-            self._link,
-            seed=plan.seed,
-            participant=plan.participant,
-            robot_std_deg=plan.settings.robot_std_deg,
-            realtime=self.realtime,
-            limits=self.limits,
-            period_s=self.period_s,
-        )
-
-    def __exit__(self, *exc: object) -> None:
-        if self._link is not None:
-            self._link.close()
