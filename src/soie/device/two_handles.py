@@ -362,7 +362,7 @@ class SimDyadServer(ServingThread):
 
 
 class PairDevice:
-    """The controller side of a two-handle device: one :class:`UdpDevice` per handle.
+    """The controller side of a two-handle device: one :class:`soie.device.udp.UdpDevice` per handle.
 
     Parameters
     ----------

@@ -8,8 +8,8 @@ A pair
     numbers, 1..44 for Börner et al.'s 22 pairs) pick the simulated participants on
     ``sim``: P01 and P02 are pair 0 of ``soie human-human``'s simulation.
 The plan
-    Four blocks of 10 trials, one per feedback pair of :data:`~soie.experiments.
-    human_human_dyad.BLOCKS` (SN, SS, NS, NN: partner 0's then partner 1's view, S sharp,
+    Four blocks of 10 trials, one per feedback pair of ``soie.experiments.
+    human_human_dyad.BLOCKS`` (SN, SS, NS, NN: partner 0's then partner 1's view, S sharp,
     N noisy), in an order fixed by the seed (``SeedSequence(seed, spawn_key=(50,))``'s
     permutation), as :mod:`soie.experiments.human_human_dyad` simulates them; each
     participant's condition is self-partner (in block SN partner 0 is in SN, partner 1 in

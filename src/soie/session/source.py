@@ -22,7 +22,7 @@ class TrialSource:
     realtime : bool
         Ask for the real-time scheduling policy for the 1 kHz loop (a device only).
     limits : dict, optional
-        Safety limits of the device's loop (:class:`soie.device.loop.SafetyLimits` fields).
+        Safety limits of the device's loop (:class:`soie.control.safety.SafetyLimits` fields).
     period_s : float
         The device loop's control period, s.
     """
