@@ -88,9 +88,14 @@ def test_both_links_under_faults_record_nothing_garbage(
     name: str, rates: FaultRates, counter: str
 ) -> None:
     out = _run(rates)
-    assert _nothing_garbage(out) > 500
-    # Each link counts its own faults: with 5-10 % of ~600 STATEs faulted on each link,
-    # a count of 0 has probability below 0.95**600 ~ 1e-13.
+    # The loop runs in real time, so a loaded machine runs fewer than the 600 cycles of
+    # 0.6 s: the checks scale with the cycles that ran. At least half of the 2 x cycles
+    # handle readings must be a packet that was used (the faults spoil 5-10 % of them).
+    cycles = len(out["seen"])
+    assert cycles >= 150, cycles
+    assert _nothing_garbage(out) >= cycles
+    # Each link counts its own faults: with 5-10 % of >= 150 STATEs faulted on each link,
+    # a count of 0 has probability below 0.95**150 ~ 5e-4 per link.
     for st in out["stats"]:
         assert getattr(st, counter) > 0, (name, st)
 
