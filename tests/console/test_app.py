@@ -82,15 +82,32 @@ def test_a_path_outside_the_console_is_refused(idle: TestClient, path: str) -> N
 
 def test_malformed_messages_get_an_error(idle: TestClient, caplog: Any) -> None:
     tok = {"token": TOKEN}
-    for body in (b"not json", b"[1, 2]", b'{"action": "explode"}', b'{"action": "pause", "x": 1}'):
+    deep = b"[" * 100_000 + b"]" * 100_000  # deeper than the JSON parser's recursion
+    for body in (
+        b"not json",
+        b"[1, 2]",
+        b'{"action": "explode"}',
+        b'{"action": "pause", "x": 1}',
+        deep,
+    ):
         r = idle.post("/api/control", params=tok, content=body)
-        assert r.status_code == 400 and r.json()["ok"] is False, body
+        assert r.status_code == 400 and r.json()["ok"] is False, body[:20]
     with idle.websocket_connect(f"/ws?token={TOKEN}") as ws:
-        for text in ("{oops", '"a string"', '{"type": "dance"}', '{"type": "control"}'):
-            ws.send_text(text)
+        for text in (
+            "{oops",
+            '"a string"',
+            '{"type": "dance"}',
+            '{"type": "control"}',
+            deep.decode(),
+            b"\x00binary",
+        ):
+            if isinstance(text, bytes):
+                ws.send_bytes(text)  # a binary frame is malformed too
+            else:
+                ws.send_text(text)
             while (m := ws.receive_json())["type"] in ("samples", "state"):
                 pass
-            assert m["type"] == "error" and m["message"], text
+            assert m["type"] == "error" and m["message"], text[:20]
         ws.send_text('{"type": "control", "action": "pause", "note": ""}')
         while (m := ws.receive_json())["type"] in ("samples", "state"):
             pass

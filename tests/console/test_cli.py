@@ -47,6 +47,16 @@ def _wait(cond: Any, timeout_s: float = 60.0) -> None:
         (["console", "--store", "{tmp}", "--host", "0.0.0.0"], "--allow-remote"),
         (["console", "--store", "{tmp}", "--host", "192.168.1.9"], "--allow-remote"),
         (["console", "--store", "{tmp}", "--port", "-1"], "--port"),
+        (["console", "--store", "{tmp}", "--port", "99999"], "0..65535"),
+        (
+            ["session", "run", "--participant", "P01", "--store", "{tmp}", "--console"]
+            + ["--console-port", "70000"],
+            "0..65535",
+        ),
+        (
+            ["session", "run", "--protocol", "robot-robot", "--store", "{tmp}", "--console"],
+            "--console goes with",
+        ),
         (
             ["session", "run", "--participant", "P01", "--store", "{tmp}", "--console-port", "5"],
             "--console",

@@ -222,11 +222,7 @@ def test_committed_file_has_the_rows_a_run_gives() -> None:
     table = read_claims(COMMITTED)
     assert list(table.columns) == list(COLUMNS)
     got = list(zip(table["claim"], table["reading"], strict=True))
-    # every reading of the table, in the order a run gives (a reading newer than the table,
-    # sampled, is added when `soie claims` regenerates it)
-    present = [r for r in READINGS if r in set(table["reading"])]
-    assert {"paper", "plant", "dyad"} <= set(present)
-    assert got == case_ids(reading_names=present)
+    assert got == case_ids(reading_names=READINGS)
     # Each row's criterion and paper text are today's claims'.
     for r in table.to_dict(orient="records"):
         c = paper.CLAIMS[r["claim"]]
@@ -294,9 +290,7 @@ def test_claims_cli_reads_a_table_and_rewrites_a_readme(tmp_path, capsys) -> Non
     assert rc == 0
     payload = json.loads(capsys.readouterr().out)
     assert set(payload) == {"claims", "summary"}
-    # the committed table may predate a reading (sampled) until `soie claims` regenerates it
-    assert {"paper", "plant", "dyad", INDEPENDENT} <= set(payload["summary"])
-    assert set(payload["summary"]) <= {*READINGS, INDEPENDENT}
+    assert set(payload["summary"]) == {*READINGS, INDEPENDENT}
     text = readme.read_text(encoding="utf-8")
     assert "OLD SECTION" not in text and text.endswith(f"{END}\n\ntail\n")
     assert "| claim | paper |" in text and "Marks: ✓ holds, ✗ fails, ? unresolved" in text
@@ -324,8 +318,7 @@ def test_matrix_figure_has_a_cell_per_row_and_a_legend_of_six_verdicts() -> None
     ax = fig.axes[0]
     cells = [p for p in ax.patches if p.get_width() == 1]
     assert len(cells) == len(table)
-    # the table's readings and the reading-independent column
-    assert len(ax.get_xticklabels()) == table["reading"].nunique()
+    assert len(ax.get_xticklabels()) == len(READINGS) + 1  # and the reading-independent
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels[:6] == [
         "✓ holds",

@@ -160,3 +160,17 @@ def test_the_stop_flag_ends_the_1khz_loop_and_marks_the_trial() -> None:
     assert c.trial_flags({"valid": True}) == {"valid": False, "invalid_reason": ABORTED}
     stop.clear()
     assert c.trial_flags({"a": 1}) == {"a": 1}
+
+
+def test_a_control_left_from_an_earlier_run_is_refused_not_applied(tmp_path: Path) -> None:
+    # An abort that reached the inbox but was never answered (its runner was killed, or its
+    # console died before withdrawing it) must not end the next run of the session.
+    ch = ControlChannel(tmp_path, SID)
+    name = ch.send(parse_control({"action": "abort", "note": "old"}, console=console_id(TOKEN)))
+    res: dict[str, Any] = {}
+    _run(tmp_path, res, trials=2).join(120)
+    run = res["run"]
+    assert len(run.recorded) == 2 and run.stopped is None, run
+    reply = ch.wait_reply(name, timeout_s=1.0)
+    assert reply is not None and reply["ok"] is False and "earlier run" in reply["message"]
+    assert SessionStore(tmp_path).control_view(SID)["aborted"] is False

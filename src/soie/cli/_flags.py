@@ -71,6 +71,14 @@ def positive_int(text: str) -> int:
     return v
 
 
+def port_number(text: str) -> int:
+    """argparse type: a TCP/UDP port, 0..65535 (0: any free one)."""
+    v = nonneg_int(text)
+    if v > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port: give 0..65535")
+    return v
+
+
 class ranged_float:
     """argparse type: a finite float in a physical range, refused before any arithmetic.
 

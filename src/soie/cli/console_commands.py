@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from soie.cli._flags import nonneg_int
+from soie.cli._flags import port_number
 
 __all__ = ["register"]
 
@@ -29,7 +29,7 @@ def register(subparsers: Any) -> None:
         "--host", default="127.0.0.1", metavar="ADDR", help="address to listen on (127.0.0.1)"
     )
     p.add_argument(
-        "--port", type=nonneg_int, default=8765, metavar="N", help="port (8765; 0: any free)"
+        "--port", type=port_number, default=8765, metavar="N", help="port (8765; 0: any free)"
     )
     p.add_argument(
         "--allow-remote",

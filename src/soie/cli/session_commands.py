@@ -13,6 +13,7 @@ from soie._errors import InputError
 from soie.cli._flags import (
     add_reading_flag,
     nonneg_int,
+    port_number,
     positive_int,
     print_json,
     reading_from_args,
@@ -168,7 +169,7 @@ def register(subparsers: Any) -> None:
     )
     r.add_argument(
         "--console-port",
-        type=nonneg_int,
+        type=port_number,
         default=None,
         metavar="N",
         help="its port (8765; 0: any free one)",

@@ -128,7 +128,7 @@ def make_app(watch: SessionWatch, token: str) -> Starlette:
             return PlainTextResponse("forbidden: give the console's token", 403)
         try:
             obj = json.loads(await request.body())
-        except ValueError:
+        except (ValueError, RecursionError):  # RecursionError: nested beyond the parser
             log.warning("a control that is not JSON")
             return JSONResponse({"ok": False, "message": "the body is not JSON"}, 400)
         code, body = await control(obj)
@@ -159,9 +159,17 @@ def make_app(watch: SessionWatch, token: str) -> Starlette:
 
         async def listen() -> None:
             while True:
-                text = await websocket.receive_text()
+                frame = await websocket.receive()
+                if frame["type"] == "websocket.disconnect":
+                    raise WebSocketDisconnect(int(frame.get("code", 1000)))
+                text = frame.get("text")
                 try:
-                    obj = json.loads(text)
+                    if text is None:
+                        raise ValueError("a message is a text frame of JSON, not binary")
+                    try:
+                        obj = json.loads(text)
+                    except RecursionError:
+                        raise ValueError("the message is nested too deeply") from None
                     if not isinstance(obj, dict) or obj.get("type") not in ("control", "ping"):
                         raise ValueError('a message is {"type": "control"|"ping", ...}')
                 except ValueError as exc:

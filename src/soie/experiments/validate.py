@@ -272,13 +272,16 @@ def run_validate(
     eq = sampled_equilibria(model, b1, b2)
     eq_lam = eq.lam[:, 0].reshape(B, B)
     if "sampled" in names:
+        c = model.dyad.own.cost
+        span = c.lambda_max - c.lambda_min
+        on_bound = (eq_lam <= c.lambda_min + 1e-9 * span) | (eq_lam >= c.lambda_max - 1e-9 * span)
         maps["sampled"] = ImpedanceMap(
             own_bias_deg=b,
             partner_bias_deg=b,
             lambda_=eq_lam,
             cost=eq.cost[:, 0].reshape(B, B),
-            cost_se=np.zeros((B, B)),
-            at_bound=np.zeros((B, B), dtype=bool),
+            cost_se=np.zeros((B, B)),  # exact: no sampling error
+            at_bound=on_bound,
             params=params,
             reading="sampled",
             period_s=model.period_s,

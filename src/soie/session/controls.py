@@ -86,7 +86,15 @@ class SessionControls:
 
     # ------------------------------------------------------------------ lifetime
     def start(self) -> SessionControls:
-        """Write the first heartbeat, then beat and poll from a thread."""
+        """Refuse what an earlier run left in the inbox, write the first heartbeat, then beat
+        and poll from a thread."""
+        # A control sent to an earlier run of this session (killed before it answered, or
+        # a console that died before withdrawing it) is not for this one: an old abort
+        # must not end a resumed session.
+        for name, _, _ in self.channel.take():
+            self.channel.answer(
+                name, ok=False, message="sent to an earlier run of the session", state="idle"
+            )
         self._beat(start=True)
         self._thread = threading.Thread(target=self._run, name="soie-controls", daemon=True)
         self._thread.start()
