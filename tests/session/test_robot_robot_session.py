@@ -283,6 +283,9 @@ def test_export_columns_and_the_analysis_match_the_simulated_experiment(
             s = float(t.loc[t["controller"] == c, name].std(ddof=1))
             se = math.sqrt(2 * s * s / 9)
             assert abs(got[name][c] - want[name][c]) <= 3 * se + 1e-12, (name, c)
+            # and, since the streams are the same, rounding only: a regression that moved
+            # a mean by far less than an SE would still show here (measured: <= 1e-14).
+            np.testing.assert_allclose(got[name][c], want[name][c], rtol=1e-9, atol=1e-12)
     for name in ("effort_rms_Nm", "error_rms_deg"):
         for k in ("soie_vs_low", "soie_vs_high"):
             assert got["ttest"][name][k]["n"] == want["ttest"][name][k]["n"] == 9

@@ -59,10 +59,13 @@ _BENCH = (
     ),
     ("core", "optimize_over_floor", "... over one batched 101-point cost by doubling", 1.0, "x"),
     ("core", "map8x8_exact_s", "the paper's 8 x 8 map", 1e3, "ms"),
+    ("core", "map8x8_sampled_s", "the 8 x 8 map of the sampled reading (1 ms)", 1.0, "s"),
     ("sim", "robot_robot_192_s", "the robot-robot experiment, 192 trials at 1 kHz", 1.0, "s"),
     ("sim", "human_robot_12_s", "the human-robot experiment, 12 sensing participants", 1.0, "s"),
     ("sim", "human_human_dyad_s", "human-human in the time domain, 22 pairs", 1.0, "s"),
     ("sim", "controller_update_us", "one controller update", 1.0, "us"),
+    ("sim", "reproduce_full_s", "`soie reproduce`, the whole main job", 1.0, "s"),
+    ("sim", "reproduce_quick_s", "`soie reproduce --quick`", 1.0, "s"),
 )
 #: The five claims the README shows beside the counts: the paper's main results, one or two
 #: per experiment (Fig. 2A's two effects, Fig. 2's error, Fig. 4A's ordering, Fig. 4's human
