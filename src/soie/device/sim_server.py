@@ -46,7 +46,7 @@ from soie.device.udp import LinkStats
 from soie.sim.hi5 import SPRING_NM_PER_RAD, Hi5Params, SimDevice
 from soie.sim.target import HUMAN_ROBOT_TARGET, TargetSpec
 
-__all__ = ["ServerStats", "SimHi5Server"]
+__all__ = ["ServerStats", "SimHi5Server", "check_server_settings"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,28 @@ class ServerStats:
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict."""
         return asdict(self)
+
+
+def check_server_settings(*, seed: object, **seconds: object) -> None:
+    """Refuse a simulated server's settings that are not numbers > 0 s, or a bad seed.
+
+    Parameters
+    ----------
+    seed : int
+        Must be an integer >= 0.
+    **seconds : float
+        The timing settings by name (``period_s``, ``command_timeout_s``, ...), s.
+
+    Raises
+    ------
+    InputError
+        Naming the first bad setting.
+    """
+    for name, v in seconds.items():
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be a number > 0, got {v!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
 
 
 class SimHi5Server(ServingThread):
@@ -139,16 +161,13 @@ class SimHi5Server(ServingThread):
         log_states: bool = False,
         realtime: bool = False,
     ) -> None:
-        for name, v in (
-            ("period_s", period_s),
-            ("command_timeout_s", command_timeout_s),
-            ("stream_timeout_s", stream_timeout_s),
-            ("max_seconds", max_seconds),
-        ):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be a number > 0, got {v!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+        check_server_settings(
+            period_s=period_s,
+            command_timeout_s=command_timeout_s,
+            stream_timeout_s=stream_timeout_s,
+            max_seconds=max_seconds,
+            seed=seed,
+        )
         super().__init__("server", "soie-sim-hi5", realtime=realtime)
         self.hi5 = Hi5Params() if hi5 is None else hi5
         self.target = target

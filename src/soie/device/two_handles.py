@@ -29,7 +29,6 @@ The two-handle loop (:func:`run_pair_loop`)
 
 from __future__ import annotations
 
-import math
 import socket
 import time
 from collections.abc import Callable, Sequence
@@ -51,6 +50,7 @@ from soie.device.packet import (
     Packet,
     encode,
 )
+from soie.device.sim_server import check_server_settings
 from soie.device.transport import PacketInbox, ServingThread, udp_socket
 from soie.device.udp import LinkStats, UdpDevice, parse_udp_url
 from soie.sim.dyad import DyadParams, DyadPlant
@@ -166,16 +166,13 @@ class SimDyadServer(ServingThread):
         log_states: bool = False,
         realtime: bool = False,
     ) -> None:
-        for name, v in (
-            ("period_s", period_s),
-            ("command_timeout_s", command_timeout_s),
-            ("stream_timeout_s", stream_timeout_s),
-            ("max_seconds", max_seconds),
-        ):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise InputError(f"{name} must be a number > 0, got {v!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+        check_server_settings(
+            period_s=period_s,
+            command_timeout_s=command_timeout_s,
+            stream_timeout_s=stream_timeout_s,
+            max_seconds=max_seconds,
+            seed=seed,
+        )
         super().__init__("server", "soie-sim-dyad", realtime=realtime)
         self.hi5 = Hi5Params() if hi5 is None else hi5
         self.target = target
@@ -362,7 +359,7 @@ class SimDyadServer(ServingThread):
 
 
 class PairDevice:
-    """The controller side of a two-handle device: one :class:`soie.device.udp.UdpDevice` per handle.
+    """The controller side of a two-handle device: a :class:`soie.device.udp.UdpDevice` each.
 
     Parameters
     ----------
