@@ -49,8 +49,7 @@ def _wait(cond: Any, timeout_s: float = 60.0) -> None:
         (["console", "--store", "{tmp}", "--port", "-1"], "--port"),
         (["console", "--store", "{tmp}", "--port", "99999"], "0..65535"),
         (
-            ["session", "run", "--participant", "P01", "--store", "{tmp}", "--console"]
-            + ["--console-port", "70000"],
+            "session run --participant P01 --store {tmp} --console --console-port 70000".split(),
             "0..65535",
         ),
         (
