@@ -129,10 +129,13 @@ def _session(store: Path, speed: int, trials: int) -> tuple[subprocess.Popen[str
 
 def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
     _report_helpers()._browser()  # no Chromium: skip before the session starts
-    proc, url = _session(tmp_path, speed, trials)
-    page = None
+    # The browser starts first (it takes seconds), so that the session, which runs at
+    # `speed` from its start, is still early in its trials when the page is up.
+    page = DevTools("about:blank", SHOT)
+    proc: subprocess.Popen[str] | None = None
     try:
-        page = DevTools(url, SHOT)
+        proc, url = _session(tmp_path, speed, trials)
+        page.call("Page.navigate", url=url)
         st = SessionStore(tmp_path)
         state = "window.soieConsole && window.soieConsole.state"
         _wait(lambda: page.eval(f"{state} && {state}.alive"), 60, "the console's state")
@@ -149,7 +152,14 @@ def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
         assert page.eval("document.getElementById('pause').disabled") is False
         assert page.eval("document.getElementById('resume').disabled") is True
         page.eval("document.getElementById('pause').click()")
-        _wait(lambda: st.control_view(SID)["paused"], 30, "the store to say paused")
+        try:
+            _wait(lambda: st.control_view(SID)["paused"], 30, "the store to say paused")
+        except AssertionError as exc:
+            log = page.eval("JSON.stringify(window.soieConsole.log || [])")
+            raise AssertionError(
+                f"{exc}; controls {st.controls(SID)}; liveness {st.liveness(SID)}; "
+                f"completed {len(st.completed(SID))}; page log {log}"
+            ) from None
         n = len(st.completed(SID))
         assert n < trials
         _wait(lambda: page.eval("document.body.dataset.state") == "paused", 10, "paused shown")
@@ -167,9 +177,8 @@ def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
         page.eval("document.getElementById('resume').click()")
         assert proc.wait(120) == 0
     finally:
-        if page is not None:
-            page.close()
-        if proc.poll() is None:
+        page.close()
+        if proc is not None and proc.poll() is None:
             proc.kill()
     status = st.status(SID)
     assert status.completed_trials == trials and status.next_trial is None
@@ -178,7 +187,8 @@ def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
 
 
 def test_a_browser_follows_pauses_and_resumes_a_session(tmp_path: Path) -> None:
-    _follow_pause_and_resume(tmp_path, speed=20, trials=8)
+    # 24 trials of about 0.5 s each at this pace: the pause comes well before the end.
+    _follow_pause_and_resume(tmp_path, speed=20, trials=24)
 
 
 @pytest.mark.slow
