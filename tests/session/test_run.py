@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -204,8 +205,12 @@ def test_session_over_udp_records_and_marks(tmp_path: Path, capsys: Any) -> None
     ts = st.read_trial("human-robot-P01", 0)
     for col in ("time_s", "seq", "valid", "tripped", "robot_deg", "target_deg", "command_Nm"):
         assert col in ts.columns
-    # About 100 samples of a 1 s trial at 100 Hz (fewer if the machine skipped periods).
-    assert 60 <= len(ts) <= 101
+    # About 100 samples of a 1 s trial at 100 Hz, fewer if the machine skipped periods: a
+    # real-time loop beside another test worker on 2 cores has kept only 56. The record
+    # still spans the whole trial, in time order.
+    assert 30 <= len(ts) <= 101
+    t = ts["time_s"].to_numpy()
+    assert np.all(np.diff(t) > 0) and t[-1] - t[0] >= 0.9
     valid = ts["valid"].to_numpy()
     assert valid.mean() > 0.5
     assert ts.loc[~valid, "robot_deg"].isna().all()  # nothing recorded from bad data
