@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import socket
-import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -297,26 +296,7 @@ class SimHi5Server(ServingThread):
             How long to serve, s (at most ``max_seconds``).
         """
         limit = self.max_seconds if seconds is None else min(float(seconds), self.max_seconds)
-        period_ns = round(self.period_s * 1e9)
-        clock = time.perf_counter_ns
-        start = clock()
-        end = start + round(limit * 1e9)
-        k = 0
-        while not self.stopping.is_set():
-            now = clock()
-            if now >= end:
-                break
-            deadline = start + k * period_ns
-            if deadline > now:
-                self.stopping.wait((deadline - now) * 1e-9)
-                now = clock()
-            behind = (now - deadline) // period_ns
-            if behind >= 1:
-                k += behind
-                self._missed += behind
-            self._tick(now)
-            self._ticks += 1
-            k += 1
+        self.paced(self.period_s, limit, self._tick)
 
     def is_open(self) -> bool:
         """Whether the socket is still open."""

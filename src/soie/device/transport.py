@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import socket
 import threading
+import time
 from collections.abc import Callable, Iterator
 from typing import Any, Self
 
@@ -228,6 +229,44 @@ class ServingThread:
         self.stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
+        self._ticks = self._missed = 0  # periods served and skipped by :meth:`paced`
+
+    def paced(self, period_s: float, seconds: float, tick: Callable[[int], None]) -> None:
+        """Call ``tick(now_ns)`` once per period until ``stopping`` or ``seconds`` pass.
+
+        The deadlines are fixed from the start (no drift); periods the thread fell behind
+        on are skipped, not caught up. ``_ticks`` and ``_missed`` count the periods served
+        and skipped as it goes, so a subclass's statistics can be read while it serves.
+
+        Parameters
+        ----------
+        period_s : float
+            The period, s.
+        seconds : float
+            How long to serve, s.
+        tick : callable
+            Called with ``time.perf_counter_ns()`` at each period served.
+        """
+        period_ns = round(period_s * 1e9)
+        clock = time.perf_counter_ns
+        start = clock()
+        end = start + round(seconds * 1e9)
+        k = 0
+        while not self.stopping.is_set():
+            now = clock()
+            if now >= end:
+                break
+            deadline = start + k * period_ns
+            if deadline > now:
+                self.stopping.wait((deadline - now) * 1e-9)
+                now = clock()
+            behind = (now - deadline) // period_ns
+            if behind >= 1:
+                k += behind
+                self._missed += behind
+            tick(now)
+            self._ticks += 1
+            k += 1
 
     def run(self, seconds: float | None) -> None:
         """Serve until ``stopping`` is set or ``seconds`` pass (the subclass's loop).
