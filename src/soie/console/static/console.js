@@ -32,9 +32,14 @@
     }
   }
 
+  let shownState = null;
   function onState(s) {
     window.soieConsole.state = s;
     stats.states++;
+    // A control's answer ("pausing after the current trial") describes the state it was
+    // given in: it goes when the session's state moves on.
+    if (shownState !== null && s.state !== shownState) text("answer", "");
+    shownState = s.state;
     text("session_id", s.session_id);
     text("participant", s.participant);
     text("state", s.alive ? s.state : "not running (" + s.state + ")");
