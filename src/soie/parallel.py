@@ -12,13 +12,34 @@ from typing import Any, TypeVar
 
 from soie._errors import InputError
 
-__all__ = ["check_executor", "parallel_map"]
+__all__ = ["available_cpus", "check_executor", "default_workers", "parallel_map"]
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 #: How long :func:`parallel_map` tries to reach a dask scheduler before giving up, s.
 SCHEDULER_TIMEOUT_S = 10.0
+
+
+#: The most local processes :func:`default_workers` chooses (each holds its own interpreter,
+#: a few hundred MiB).
+MAX_DEFAULT_WORKERS = 8
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the system has one), >= 1."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no affinity on this system (macOS, Windows)
+        return max(1, os.cpu_count() or 1)
+
+
+def default_workers() -> int:
+    """Local processes for a job of independent experiments: :func:`available_cpus`, at
+    most :data:`MAX_DEFAULT_WORKERS`."""
+    return min(available_cpus(), MAX_DEFAULT_WORKERS)
 
 
 def check_executor(workers: int, scheduler: str | None) -> None:

@@ -16,6 +16,7 @@ from soie.rig import load_rig
 
 __all__ = [
     "add_executor_flags",
+    "add_jobs_flag",
     "add_model_flags",
     "add_period_flag",
     "add_reading_flag",
@@ -285,6 +286,22 @@ def add_executor_flags(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> 
         default=None,
         metavar="ADDRESS",
         help="a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786",
+    )
+
+
+def add_jobs_flag(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` for a job of independent experiments (reproduce, claims): local
+    processes, by default the CPUs this process may use (:func:`soie.parallel.default_workers`).
+    The results are the same bits for every N."""
+    from soie.parallel import default_workers
+
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=default_workers(),
+        metavar="N",
+        help="local processes, this one included, for the independent experiments; the "
+        "same results for any N (default: the CPUs available, here %(default)s)",
     )
 
 

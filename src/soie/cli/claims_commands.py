@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from soie._errors import InputError
-from soie.cli._flags import nonneg_int, print_json
+from soie.cli._flags import add_jobs_flag, nonneg_int, print_json
 
 __all__ = ["claims_command", "register", "summary_line"]
 
@@ -53,6 +53,7 @@ def register(sub: Any) -> None:
         metavar="NAME",
         help=f"robustness variants (default: all of {', '.join(VARIANTS)}; 'none': defaults only)",
     )
+    add_jobs_flag(p)
     p.add_argument(
         "--from",
         dest="from_table",
@@ -141,6 +142,7 @@ def claims_command(args: argparse.Namespace) -> int:
             seed=args.seed,
             variants=_variants(args.variant, VARIANTS),
             progress=None if args.json else _say,
+            workers=args.workers,
         )
         result.save(out, figure=matrix_figure(result.table))
         table, summary, payload = result.table, result.summary, result.to_json()

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from soie.cli._flags import nonneg_int
+from soie.cli._flags import add_jobs_flag, nonneg_int
 
 __all__ = ["register"]
 
@@ -49,6 +49,7 @@ def register(sub: Any) -> None:
         help=f"model reading of the parts: {', '.join(READINGS)} (default paper)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_jobs_flag(p)
     p.add_argument(
         "--no-cache",
         action="store_true",
@@ -69,6 +70,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         reading=args.reading,
         no_cache=args.no_cache,
+        workers=args.workers,
     )
     print(f"wrote {r.report} ({r.summary['seconds']['total']:.1f} s)")
     return 0

@@ -40,7 +40,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -49,15 +49,17 @@ from soie import paper
 from soie._errors import InputError
 from soie._io import atomic_write_json, jsonable, write_figure, write_frame
 from soie.claims import INDEPENDENT, Claim, Verdict, evaluate, evaluate_cases, summarise
-from soie.report.claims_human_robot import human_robot_values
-from soie.report.claims_measures import (
-    dyad_part,
-    fit_spread,
-    flatten,
-    human_human_values,
-    map_summary,
-    map_values,
-    robot_robot_values,
+from soie.parallel import check_executor
+from soie.report.claims_measures import dyad_part, flatten, map_summary
+from soie.report.claims_steps import (
+    INDEPENDENT_PARTS,
+    PARTS,
+    UNMODELLED,
+    VARIANT_PARTS,
+    VARIANTS,
+    Measurer,
+    Prefetch,
+    plan,
 )
 from soie.report.part_measures import part_measures
 from soie.report.store import ResultStore
@@ -82,29 +84,6 @@ __all__ = [
     "run_claims",
 ]
 
-#: The experiments measured, in the order of the paper (the first part of a claim's key).
-PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_human_dyad", "human_robot")
-#: The robustness variants: one modelling choice changed from its default, in words.
-VARIANTS: dict[str, str] = {
-    "no_hand": "robot-robot without the relaxed hand in handle 2",
-    "motor_half": "motor noise at half its default (robot-robot plant and the map's model)",
-    "motor_double": "motor noise at double its default (robot-robot plant and the map's model)",
-    "markov": "the sensing humans read tau/k as a Gauss-Markov disturbance (not white)",
-}
-#: The experiments each variant applies to.
-VARIANT_PARTS: dict[str, frozenset[str]] = {
-    "no_hand": frozenset({"robot_robot"}),
-    "motor_half": frozenset({"robot_robot", "map"}),
-    "motor_double": frozenset({"robot_robot", "map"}),
-    "markov": frozenset({"human_robot", "human_human_dyad"}),
-}
-#: (reading, experiment) pairs a reading does not model: the human-human closed form is a
-#: one-agent model (paper and plant readings); the two-agent readings have none.
-UNMODELLED: frozenset[tuple[str, str]] = frozenset(
-    {("dyad", "human_human"), ("sampled", "human_human")}
-)
-#: Experiments that do not depend on the robot's reading: judged once (reading "any").
-INDEPENDENT_PARTS: frozenset[str] = frozenset({"human_human_dyad"})
 #: Columns of ``claims.csv`` / ``claims.parquet``, in order.
 COLUMNS: tuple[str, ...] = (
     "claim",
@@ -127,24 +106,6 @@ COLUMNS: tuple[str, ...] = (
     "experiment",
     "source",
 )
-
-
-@dataclass(frozen=True)
-class _Choice:
-    """The modelling choices of a case: relaxed hand, motor-noise factor, haptic model."""
-
-    hand: bool = True
-    motor: float = 1.0
-    haptic: Literal["white", "markov"] = "white"
-
-
-_CHOICES: dict[str, _Choice] = {
-    "": _Choice(),
-    "no_hand": _Choice(hand=False),
-    "motor_half": _Choice(motor=0.5),
-    "motor_double": _Choice(motor=2.0),
-    "markov": _Choice(haptic="markov"),
-}
 
 
 def readings() -> tuple[str, ...]:
@@ -223,91 +184,6 @@ def part_verdicts(
 # ----------------------------------------------------------------------------- measuring
 
 
-class _Run:
-    """One measurement: every value computed once, by what it depends on, and every
-    experiment taken from (or put into) the run's :class:`~soie.report.store.ResultStore`."""
-
-    def __init__(self, store: ResultStore, say: Callable[[str], None]) -> None:
-        self.store, self.say = store, say
-        self.seed, self.quick = store.seed, store.quick
-        self.seconds: dict[str, float] = {}
-
-    def once(self, key: tuple[Any, ...], label: str, fn: Callable[[], Any]) -> Any:
-        key = ("claims values", *key)
-        if key in self.store:
-            return self.store.once(key, label, fn)
-        self.say(label)
-        t0 = time.perf_counter()
-        value = self.store.once(key, label, fn)
-        self.seconds[label] = time.perf_counter() - t0
-        return value
-
-    def spread(self) -> dict[str, float]:
-        return dict(self.once(("spread",), "fit spread", lambda: fit_spread(self.seed, self.quick)))
-
-    def map(self, reading: str, motor: float) -> tuple[Any, dict[str, float]]:
-        from soie.readings import DEFAULT_MOTOR_STD_NM
-
-        std = DEFAULT_MOTOR_STD_NM * motor
-        return self.once(
-            ("map", reading, motor),
-            f"map {reading} motor x{motor:g}",
-            lambda: map_values(reading, std, self.spread()),
-        )
-
-    def robot_robot(self, reading: str, c: _Choice) -> dict[str, Any]:
-        from soie.readings import DEFAULT_MOTOR_STD_NM
-
-        def run() -> dict[str, Any]:
-            std = DEFAULT_MOTOR_STD_NM * c.motor
-            rr = self.store.robot_robot(reading, hand=c.hand, motor_std_Nm=std)
-            return robot_robot_values(rr)
-
-        hand = "hand" if c.hand else "no hand"
-        label = f"robot_robot {reading} {hand} motor x{c.motor:g}"
-        return dict(self.once(("robot_robot", reading, c.hand, c.motor), label, run))
-
-    def human_human(self, reading: str) -> dict[str, Any]:
-        def run() -> dict[str, Any]:
-            r = self.store.human_human(reading)
-            return human_human_values(reading, r.summary, self.spread())
-
-        return dict(self.once(("human_human", reading), f"human_human {reading}", run))
-
-    def dyad(self, haptic: Literal["white", "markov"]) -> dict[str, float]:
-        from soie.experiments.human_human import predict_human_human
-        from soie.experiments.human_human_dyad import dyad_summary
-
-        def run() -> dict[str, float]:
-            d = self.store.dyad(haptic)
-            return flatten(dyad_part(dyad_summary(d, predict_human_human())), "human_human_dyad")
-
-        return dict(self.once(("dyad", haptic), f"human_human_dyad {haptic}", run))
-
-    def human_robot(self, reading: str, haptic: Literal["white", "markov"]) -> dict[str, Any]:
-        def run() -> dict[str, Any]:
-            r = self.store.human_robot(reading, haptic)
-            return human_robot_values(r, reading, self.spread())
-
-        key = ("human_robot", reading, haptic)
-        return dict(self.once(key, f"human_robot {reading} {haptic}", run))
-
-    def case(self, reading: str, variant: str) -> dict[str, Any]:
-        """The measured values of the parts a variant applies to (all for the default)."""
-        c = _CHOICES[variant]
-        parts = VARIANT_PARTS.get(variant, frozenset(PARTS))
-        out: dict[str, Any] = {}
-        if "map" in parts:
-            out.update(self.map(reading, c.motor)[1])
-        if "robot_robot" in parts:
-            out.update(self.robot_robot(reading, c))
-        if "human_human" in parts and (reading, "human_human") not in UNMODELLED:
-            out.update(self.human_human(reading))
-        if "human_robot" in parts:
-            out.update(self.human_robot(reading, c.haptic))
-        return out
-
-
 def measure(
     reading_names: Sequence[str],
     *,
@@ -316,6 +192,8 @@ def measure(
     variants: Sequence[str] = tuple(VARIANTS),
     progress: Callable[[str], None] | None = None,
     store: ResultStore | None = None,
+    workers: int = 1,
+    prefetch: Prefetch | None = None,
 ) -> tuple[dict[tuple[str, str], dict[str, Any]], dict[str, float]]:
     """Run every experiment for every reading and variant, each result once.
 
@@ -336,6 +214,14 @@ def measure(
         The run's experiments (made with the same ``seed`` and ``quick``): an experiment
         already in it is reused, and each one computed here is put into it. A new store
         by default.
+    workers : int
+        Local processes for the steps not in ``store``, this one included
+        (:class:`~soie.report.claims_steps.Prefetch`); 1 computes every step here. The
+        values are the same bits for every ``workers``.
+    prefetch : Prefetch, optional
+        Steps already handed to other processes by the caller (``soie reproduce`` starts
+        them before its other parts), collected here into ``store``; ``workers`` is then
+        not used.
 
     Returns
     -------
@@ -344,7 +230,8 @@ def measure(
         ``""``; the time-domain human-human values are under (:data:`~soie.claims.INDEPENDENT`,
         variant).
     seconds : dict
-        Wall time of each step computed here (not of those reused from ``store``), s.
+        Wall time of each step computed here or by ``prefetch`` (not of those reused from
+        ``store``), s.
     """
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
@@ -362,17 +249,20 @@ def measure(
             f"the store holds the experiments of seed {store.seed}, quick {store.quick}, "
             f"not of seed {seed}, quick {quick}"
         )
-    run = _Run(store, progress or (lambda _label: None))
+    check_executor(workers, None)
+    say = progress or (lambda _label: None)
+    run = Measurer(store, say)
+    cases_plan = plan(reading_names, variants, INDEPENDENT)
+    if prefetch is None:
+        prefetch = Prefetch(store, [s for _, steps in cases_plan for s in steps], workers)
+    elif prefetch.store is not store:
+        raise InputError("the prefetch fills another store than the one measured")
+    if prefetch.workers:
+        say(f"{len(prefetch.steps)} steps shared with {prefetch.workers} other processes")
+    prefetch.collect(run)
     cases: dict[tuple[str, str], dict[str, Any]] = {}
-    for reading in reading_names:
-        cases[(reading, "")] = run.case(reading, "")
-        for v in variants:
-            if VARIANT_PARTS[v] - INDEPENDENT_PARTS:
-                cases[(reading, v)] = run.case(reading, v)
-    cases[(INDEPENDENT, "")] = run.dyad("white")
-    for v in variants:
-        if "human_human_dyad" in VARIANT_PARTS[v]:
-            cases[(INDEPENDENT, v)] = run.dyad(_CHOICES[v].haptic)
+    for case, steps in cases_plan:
+        cases[case] = {k: v for s in steps for k, v in run.values(s).items()}
     return cases, run.seconds
 
 
@@ -481,6 +371,8 @@ def run_claims(
     claims: Iterable[Claim] | None = None,
     progress: Callable[[str], None] | None = None,
     store: ResultStore | None = None,
+    workers: int = 1,
+    prefetch: Prefetch | None = None,
 ) -> ClaimsResult:
     """Measure, then judge every claim per reading, under the defaults and every variant.
 
@@ -501,6 +393,11 @@ def run_claims(
     store : ResultStore, optional
         The run's experiments, shared with the caller (``soie reproduce`` passes the one
         its parts filled): see :func:`measure`.
+    workers : int
+        Local processes for the steps, this one included (see :func:`measure`; the same
+        bits for every ``workers``).
+    prefetch : Prefetch, optional
+        Steps the caller already handed to other processes (see :func:`measure`).
 
     Returns
     -------
@@ -517,6 +414,8 @@ def run_claims(
         variants=tuple(variants),
         progress=progress,
         store=store,
+        workers=workers,
+        prefetch=prefetch,
     )
     chosen = list(paper.CLAIMS.values()) if claims is None else claims
     rows = evaluate_cases(chosen, cases, unmodelled=UNMODELLED, independent=INDEPENDENT_PARTS)

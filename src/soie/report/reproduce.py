@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from soie._errors import InputError
 from soie._io import atomic_write_json, atomic_write_text
 from soie.report.html import Comparison, ReportSection, render_report
 from soie.report.store import ResultStore
+
+if TYPE_CHECKING:
+    from soie.report.claims_steps import Prefetch, Step
 
 __all__ = ["PAPER", "ReproduceResult", "reproduce"]
 
@@ -71,6 +74,8 @@ class _Run:
     reading: str
     #: The experiments of the run (the same store for every part unless ``no_cache``).
     store: ResultStore
+    #: The claims' steps handed to other processes at the start (None: all computed here).
+    prefetch: Prefetch | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,14 +321,38 @@ def _part_beyond(out: Path, run: _Run) -> _Part:
     return _Part(section, summary)
 
 
+def _claims_variants(quick: bool) -> tuple[str, ...]:
+    from soie.report.claims import VARIANTS
+
+    # --quick judges the defaults only: the robustness variants double the run.
+    return () if quick else tuple(VARIANTS)
+
+
+def _parts_steps(names: tuple[str, ...], reading: str) -> set[Step]:
+    """The claims' steps whose experiments the other parts of ``names`` run under
+    ``reading`` (into the shared store): the claims part reads them from there."""
+    out: set[Step] = set()
+    if "robot_robot" in names:
+        out.add(("robot_robot", reading, True, 1.0))
+    if "human_human" in names:
+        out |= {("human_human", reading), ("dyad", "white")}
+    if "human_robot" in names:
+        out.add(("human_robot", reading, "white"))
+    return out
+
+
 def _part_claims(out: Path, run: _Run) -> _Part:
     from soie.claims import verdict_word
     from soie.figures.claims import matrix_figure
-    from soie.report.claims import VARIANTS, run_claims
+    from soie.report.claims import run_claims
 
-    # --quick judges the defaults only: the robustness variants double the run.
-    variants = () if run.quick else tuple(VARIANTS)
-    r = run_claims(quick=run.quick, seed=run.seed, variants=variants, store=run.store)
+    r = run_claims(
+        quick=run.quick,
+        seed=run.seed,
+        variants=_claims_variants(run.quick),
+        store=run.store,
+        prefetch=run.prefetch,
+    )
     paths = r.save(out, figure=matrix_figure(r.table))
     rows = [
         Comparison(
@@ -393,6 +422,7 @@ def reproduce(
     progress: bool = True,
     reading: str = "paper",
     no_cache: bool = False,
+    workers: int = 1,
 ) -> ReproduceResult:
     """Run the SOIE map and the experiments and write ``report.html`` to ``out_dir``.
 
@@ -418,6 +448,12 @@ def reproduce(
         :class:`~soie.report.store.ResultStore` (in memory, for this call): the claims part
         reuses the experiments the other parts ran under the same reading, seed and
         ``quick`` (the same results: every experiment is seeded by ``seed``).
+    workers : int
+        Local processes, this one included, for the claims part's experiments
+        (:class:`~soie.report.claims_steps.Prefetch`): with more than 1, those the other
+        parts do not run are handed to ``workers - 1`` spawned processes at the start, and
+        this one joins them when its claims part begins. The results are the same bits for
+        every ``workers``.
 
     Returns
     -------
@@ -426,7 +462,10 @@ def reproduce(
     """
     if int(seed) != seed or seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {seed!r}")
+    from soie.parallel import check_executor
     from soie.readings import check_reading
+
+    check_executor(workers, None)
 
     check_reading(reading)
     names = tuple(PARTS) if parts is None else parts
@@ -441,40 +480,55 @@ def reproduce(
     results: dict[str, _Part] = {}
     timings: dict[str, float] = {}
     shared = ResultStore(int(seed), bool(quick))
+    claims_store = ResultStore(int(seed), bool(quick)) if no_cache else shared
+    prefetch = None
+    if "claims" in names and workers > 1:
+        from soie.report.claims import readings
+        from soie.report.claims_steps import start
 
+        skip = set() if no_cache else _parts_steps(names, reading)
+        variants = _claims_variants(bool(quick))
+        prefetch = start(claims_store, readings(), variants, int(workers), skip=skip)
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    console = Console(stderr=True, quiet=not progress)
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-    ) as bar:
-        overall = bar.add_task("soie reproduce", total=len(names))
-        for name in names:
-            label, fn = PARTS[name]
-            task = bar.add_task(f"  {label}", total=1)
-            t0 = time.perf_counter()
-            store = ResultStore(int(seed), bool(quick)) if no_cache else shared
-            part = fn(out / name, _Run(int(seed), bool(quick), reading, store))
-            timings[name] = time.perf_counter() - t0
-            results[name] = _Part(
-                ReportSection(
-                    **{
-                        **part.section.__dict__,
-                        "seconds": timings[name],
-                        "anchor": f"part-{name}",
-                    }
-                ),
-                part.summary,
-                part.rows,
-            )
-            bar.update(task, completed=1)
-            bar.update(overall, advance=1)
+    try:
+        console = Console(stderr=True, quiet=not progress)
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=False,
+        ) as bar:
+            overall = bar.add_task("soie reproduce", total=len(names))
+            for name in names:
+                label, fn = PARTS[name]
+                task = bar.add_task(f"  {label}", total=1)
+                t0 = time.perf_counter()
+                if name == "claims":
+                    store = claims_store
+                else:
+                    store = ResultStore(int(seed), bool(quick)) if no_cache else shared
+                part = fn(out / name, _Run(int(seed), bool(quick), reading, store, prefetch))
+                timings[name] = time.perf_counter() - t0
+                results[name] = _Part(
+                    ReportSection(
+                        **{
+                            **part.section.__dict__,
+                            "seconds": timings[name],
+                            "anchor": f"part-{name}",
+                        }
+                    ),
+                    part.summary,
+                    part.rows,
+                )
+                bar.update(task, completed=1)
+                bar.update(overall, advance=1)
+    finally:
+        if prefetch is not None:
+            prefetch.close()
     total = time.perf_counter() - t_start
     versions = _versions()
     meta = {

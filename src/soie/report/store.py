@@ -59,6 +59,22 @@ class ResultStore:
     def __contains__(self, key: tuple[Hashable, ...]) -> bool:
         return key in self._memo
 
+    def get(self, key: tuple[Hashable, ...]) -> Any:
+        """The value stored under ``key`` (KeyError if none)."""
+        return self._memo[key]
+
+    def put(self, key: tuple[Hashable, ...], value: Any) -> None:
+        """Store ``value`` under ``key``, computed elsewhere (another process of the run).
+
+        Raises
+        ------
+        KeyError
+            When ``key`` holds a value already: a stored value is never replaced.
+        """
+        if key in self._memo:
+            raise KeyError(f"the store holds {key!r} already")
+        self._memo[key] = value
+
     def once(self, key: tuple[Hashable, ...], label: str, fn: Callable[[], Any]) -> Any:
         """``fn()`` the first time ``key`` is asked for; the stored value after that.
 

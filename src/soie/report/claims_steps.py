@@ -1,0 +1,397 @@
+"""The claims' measurement as steps: what each case runs, each step once, on local processes.
+
+A case ``(reading, variant)`` of :func:`soie.report.claims.measure` is a short list of
+**steps**, each a tuple that names an experiment and what it depends on:
+
+- ``("map", reading, motor)``: the map's effect sizes at ``motor`` times the default motor
+  noise;
+- ``("robot_robot", reading, hand, motor)``;
+- ``("human_human", reading)``;
+- ``("human_robot", reading, haptic)``;
+- ``("dyad", haptic)``: the time-domain human-human pairs, once per run (they do not read
+  the robot's reading).
+
+A step's measured values are a deterministic function of the step, the store's ``seed`` and
+``quick``, and the fit spread (:func:`~soie.report.claims_measures.fit_spread`): every random
+stream is seeded from ``seed`` and nothing reads global state. So a step computed in another
+process gives the same bits as in this one, and :class:`Prefetch` runs the steps of a run on
+local processes (:mod:`concurrent.futures`, spawned interpreters) while the caller does other
+work: ``soie reproduce`` starts the claims' steps before its parts and collects them when its
+claims part begins. ``tests/report/test_claims_steps.py`` checks the bits against one process.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+from soie.report.claims_human_robot import human_robot_values
+from soie.report.claims_measures import (
+    dyad_part,
+    fit_spread,
+    flatten,
+    human_human_values,
+    map_values,
+    robot_robot_values,
+)
+from soie.report.store import ResultStore
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future, ProcessPoolExecutor
+
+__all__ = [
+    "CHOICES",
+    "INDEPENDENT_PARTS",
+    "PARTS",
+    "UNMODELLED",
+    "VARIANTS",
+    "VARIANT_PARTS",
+    "Choice",
+    "Measurer",
+    "Prefetch",
+    "Step",
+    "case_steps",
+    "plan",
+    "start",
+    "step_label",
+]
+
+#: One step: ``(kind, *what it depends on)`` (see the module's text).
+Step = tuple[Any, ...]
+
+#: The experiments measured, in the order of the paper (the first part of a claim's key).
+PARTS: tuple[str, ...] = ("map", "robot_robot", "human_human", "human_human_dyad", "human_robot")
+#: The robustness variants: one modelling choice changed from its default, in words.
+VARIANTS: dict[str, str] = {
+    "no_hand": "robot-robot without the relaxed hand in handle 2",
+    "motor_half": "motor noise at half its default (robot-robot plant and the map's model)",
+    "motor_double": "motor noise at double its default (robot-robot plant and the map's model)",
+    "markov": "the sensing humans read tau/k as a Gauss-Markov disturbance (not white)",
+}
+#: The experiments each variant applies to.
+VARIANT_PARTS: dict[str, frozenset[str]] = {
+    "no_hand": frozenset({"robot_robot"}),
+    "motor_half": frozenset({"robot_robot", "map"}),
+    "motor_double": frozenset({"robot_robot", "map"}),
+    "markov": frozenset({"human_robot", "human_human_dyad"}),
+}
+#: (reading, experiment) pairs a reading does not model: the human-human closed form is a
+#: one-agent model (paper and plant readings); the two-agent readings have none.
+UNMODELLED: frozenset[tuple[str, str]] = frozenset(
+    {("dyad", "human_human"), ("sampled", "human_human")}
+)
+#: Experiments that do not depend on the robot's reading: judged once (reading "any").
+INDEPENDENT_PARTS: frozenset[str] = frozenset({"human_human_dyad"})
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The modelling choices of a case: relaxed hand, motor-noise factor, haptic model."""
+
+    hand: bool = True
+    motor: float = 1.0
+    haptic: Literal["white", "markov"] = "white"
+
+
+#: The choices of the default case (``""``) and of each variant.
+CHOICES: dict[str, Choice] = {
+    "": Choice(),
+    "no_hand": Choice(hand=False),
+    "motor_half": Choice(motor=0.5),
+    "motor_double": Choice(motor=2.0),
+    "markov": Choice(haptic="markov"),
+}
+
+
+def case_steps(reading: str, variant: str) -> list[Step]:
+    """The steps of the case ``(reading, variant)``, in the order their values are merged.
+
+    Parameters
+    ----------
+    reading : str
+        A model reading.
+    variant : str
+        ``""`` (every part at its default) or a key of :data:`VARIANTS`.
+
+    Returns
+    -------
+    list of Step
+    """
+    c = CHOICES[variant]
+    parts = VARIANT_PARTS.get(variant, frozenset(PARTS))
+    steps: list[Step] = []
+    if "map" in parts:
+        steps.append(("map", reading, c.motor))
+    if "robot_robot" in parts:
+        steps.append(("robot_robot", reading, c.hand, c.motor))
+    if "human_human" in parts and (reading, "human_human") not in UNMODELLED:
+        steps.append(("human_human", reading))
+    if "human_robot" in parts:
+        steps.append(("human_robot", reading, c.haptic))
+    return steps
+
+
+def plan(
+    reading_names: Sequence[str], variants: Sequence[str], independent: str
+) -> list[tuple[tuple[str, str], list[Step]]]:
+    """Every case of a claims run and its steps, in the order :func:`measure` fills them.
+
+    Parameters
+    ----------
+    reading_names : sequence of str
+        Model readings.
+    variants : sequence of str
+        Robustness variants (keys of :data:`VARIANTS`).
+    independent : str
+        The reading name of the reading-independent cases (:data:`soie.claims.INDEPENDENT`).
+
+    Returns
+    -------
+    list of ((reading, variant), list of Step)
+        A variant's case only where it changes a reading-dependent part.
+    """
+    out: list[tuple[tuple[str, str], list[Step]]] = []
+    for reading in reading_names:
+        out.append(((reading, ""), case_steps(reading, "")))
+        for v in variants:
+            if VARIANT_PARTS[v] - INDEPENDENT_PARTS:
+                out.append(((reading, v), case_steps(reading, v)))
+    out.append(((independent, ""), [("dyad", "white")]))
+    for v in variants:
+        if "human_human_dyad" in VARIANT_PARTS[v]:
+            out.append(((independent, v), [("dyad", CHOICES[v].haptic)]))
+    return out
+
+
+def step_label(step: Step) -> str:
+    """The step's name in the progress lines and the run's ``seconds``."""
+    kind, *args = step
+    if kind == "map":
+        return f"map {args[0]} motor x{args[1]:g}"
+    if kind == "robot_robot":
+        return f"robot_robot {args[0]} {'hand' if args[1] else 'no hand'} motor x{args[2]:g}"
+    if kind == "dyad":
+        return f"human_human_dyad {args[0]}"
+    return " ".join(str(a) for a in step)
+
+
+class Measurer:
+    """One measurement: every step computed once, and every experiment taken from (or put
+    into) the run's :class:`~soie.report.store.ResultStore`.
+
+    Parameters
+    ----------
+    store : ResultStore
+        The run's experiments and steps.
+    say : callable
+        Called with a step's label before it is computed here.
+    """
+
+    def __init__(self, store: ResultStore, say: Callable[[str], None]) -> None:
+        self.store, self.say = store, say
+        self.seed, self.quick = store.seed, store.quick
+        #: Wall time of each step computed by this run (here or by a collected prefetch), s.
+        self.seconds: dict[str, float] = {}
+
+    @staticmethod
+    def key(step: Step) -> tuple[Any, ...]:
+        """The store's key of a step's values."""
+        return ("claims values", *step)
+
+    def once(self, step: Step, fn: Callable[[], Any]) -> Any:
+        key, label = self.key(step), step_label(step)
+        if key in self.store:
+            return self.store.once(key, label, fn)
+        self.say(label)
+        t0 = time.perf_counter()
+        value = self.store.once(key, label, fn)
+        self.seconds[label] = time.perf_counter() - t0
+        return value
+
+    def spread(self) -> dict[str, float]:
+        """The fit spread of Table I's fitted inputs (computed once per store)."""
+        return dict(self.once(("spread",), lambda: fit_spread(self.seed, self.quick)))
+
+    def values(self, step: Step) -> dict[str, Any]:
+        """A step's measured values (computed once; a fresh dict)."""
+        kind, *args = step
+        if kind == "map":
+            return dict(self.map(*args)[1])
+        kinds: dict[str, Callable[..., dict[str, Any]]] = {
+            "robot_robot": self._robot_robot,
+            "human_human": self._human_human,
+            "dyad": self._dyad,
+            "human_robot": self._human_robot,
+        }
+        fn = kinds[kind]
+        return dict(self.once(step, lambda: fn(*args)))
+
+    def map(self, reading: str, motor: float) -> tuple[Any, dict[str, float]]:
+        """The map under ``reading`` at ``motor`` times the default motor noise, and its
+        measured values."""
+        from soie.readings import DEFAULT_MOTOR_STD_NM
+
+        std = DEFAULT_MOTOR_STD_NM * motor
+        return self.once(("map", reading, motor), lambda: map_values(reading, std, self.spread()))
+
+    def _robot_robot(self, reading: str, hand: bool, motor: float) -> dict[str, Any]:
+        from soie.readings import DEFAULT_MOTOR_STD_NM
+
+        std = DEFAULT_MOTOR_STD_NM * motor
+        return robot_robot_values(self.store.robot_robot(reading, hand=hand, motor_std_Nm=std))
+
+    def _human_human(self, reading: str) -> dict[str, Any]:
+        r = self.store.human_human(reading)
+        return human_human_values(reading, r.summary, self.spread())
+
+    def _dyad(self, haptic: Literal["white", "markov"]) -> dict[str, float]:
+        from soie.experiments.human_human import predict_human_human
+        from soie.experiments.human_human_dyad import dyad_summary
+
+        d = self.store.dyad(haptic)
+        return flatten(dyad_part(dyad_summary(d, predict_human_human())), "human_human_dyad")
+
+    def _human_robot(self, reading: str, haptic: Literal["white", "markov"]) -> dict[str, Any]:
+        r = self.store.human_robot(reading, haptic)
+        return human_robot_values(r, reading, self.spread())
+
+
+# ------------------------------------------------------------------------ other processes
+
+#: The order in which steps are handed to the processes: the longest kinds first, so that
+#: no process is left with a long step at the end (measured: a human-robot run 3-7 s, a
+#: dyad map 1-4 s, a robot-robot run 0.3-1.7 s on a 2-core machine).
+_ORDER = ("human_robot", "dyad", "map", "human_human", "robot_robot")
+
+
+def _compute(seed: int, quick: bool, spread: dict[str, float], step: Step) -> tuple[Any, float]:
+    """A step's stored value and its wall time (s), computed in a fresh store."""
+    m = Measurer(ResultStore(seed, quick), lambda _label: None)
+    m.store.put(m.key(("spread",)), spread)
+    t0 = time.perf_counter()
+    m.values(step)
+    return m.store.get(m.key(step)), time.perf_counter() - t0
+
+
+class Prefetch:
+    """Steps computed on other local processes while this one goes on, then shared.
+
+    ``workers`` counts this process: ``workers - 1`` others are spawned and take the steps
+    from the front of the queue (the longest kinds first). When this process collects, it
+    takes steps from the back of the queue that no other process has started, one at a
+    time, so that every process works until the queue is empty and no core waits while
+    another has several steps left.
+
+    Parameters
+    ----------
+    store : ResultStore
+        The run's store: it receives each step's value on :meth:`collect`.
+    steps : iterable of Step
+        The steps; those already in the store, and repeats, are skipped.
+    workers : int
+        Processes in all, this one included (>= 1; with 1 nothing is started and every
+        step is computed by :meth:`collect`).
+    """
+
+    def __init__(self, store: ResultStore, steps: Iterable[Step], workers: int) -> None:
+        self.store = store
+        key = Measurer.key
+        todo = list(dict.fromkeys(s for s in steps if key(s) not in store))
+        todo.sort(key=lambda s: _ORDER.index(s[0]))
+        self._futures: list[tuple[Step, Future[tuple[Any, float]]]] = []
+        self._pool: ProcessPoolExecutor | None = None
+        #: The other processes started (0 when every step is left to this one).
+        self.workers = 0
+        others = min(int(workers) - 1, len(todo))
+        if others < 1:
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        spread = Measurer(store, lambda _label: None).spread()
+        # Spawned, not forked: the caller may hold threads (progress bars, a console).
+        ctx = multiprocessing.get_context("spawn")
+        self.workers = others
+        self._pool = ProcessPoolExecutor(max_workers=others, mp_context=ctx)
+        args = (store.seed, store.quick, spread)
+        self._futures = [(s, self._pool.submit(_compute, *args, s)) for s in todo]
+
+    @property
+    def steps(self) -> list[Step]:
+        """The steps handed to other processes, in the order they were handed."""
+        return [s for s, _ in self._futures]
+
+    def collect(self, measurer: Measurer) -> None:
+        """Compute the steps not yet started here, wait for the others, store every value.
+
+        Parameters
+        ----------
+        measurer : Measurer
+            Of this process, on :attr:`store`: it computes the steps taken back, and its
+            ``seconds`` receive each step's wall time (in the process that computed it).
+
+        Raises
+        ------
+        Exception
+            A step's error, re-raised here.
+        """
+        if measurer.store is not self.store:
+            raise ValueError("the measurer measures another store than the one prefetched")
+        try:
+            queue = list(self._futures)
+            while queue:
+                step, future = queue[-1]
+                if not future.cancel():
+                    break
+                queue.pop()
+                measurer.values(step)
+            for step, future in queue:
+                value, seconds = future.result()
+                if Measurer.key(step) not in self.store:
+                    self.store.put(Measurer.key(step), value)
+                    measurer.seconds[step_label(step)] = seconds
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the other processes; steps not yet collected are dropped."""
+        self._futures = []
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def start(
+    store: ResultStore,
+    reading_names: Sequence[str],
+    variants: Sequence[str],
+    workers: int,
+    *,
+    skip: Iterable[Step] = (),
+) -> Prefetch:
+    """Hand every step of a claims run but ``skip`` to ``workers`` processes.
+
+    Parameters
+    ----------
+    store : ResultStore
+        The store the claims run will measure into.
+    reading_names, variants : sequence of str
+        As :func:`soie.report.claims.measure` will be given them.
+    workers : int
+        Processes.
+    skip : iterable of Step
+        Steps left to this process (``soie reproduce``: those whose experiments its other
+        parts run into ``store``).
+
+    Returns
+    -------
+    Prefetch
+        To pass to :func:`soie.report.claims.measure`, which collects it.
+    """
+    from soie.claims import INDEPENDENT
+
+    left = set(skip)
+    cases = plan(reading_names, variants, INDEPENDENT)
+    return Prefetch(store, [s for _, steps in cases for s in steps if s not in left], workers)
