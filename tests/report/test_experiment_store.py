@@ -84,6 +84,19 @@ def test_reproduce_parts_leave_in_the_store_what_a_fresh_run_gives(tmp_path: Pat
     store.robot_robot("paper")
     store.dyad("white")
     assert store.hits == hits + 2
+    # The steps reproduce leaves to its own process (not handed to others) are those
+    # whose experiments these parts ran: their values come without a new run.
+    from soie.report.claims_steps import Measurer
+    from soie.report.reproduce import _parts_steps
+
+    runs = set(store.seconds)
+    m = Measurer(store, lambda _label: None)
+    for step in sorted(_parts_steps(("robot_robot", "human_human"), "paper"), key=str):
+        m.values(step)
+    new = set(store.seconds) - runs
+    assert {"robot_robot paper hand motor x1", "human_human paper"} <= new
+    assert "human_human_dyad white" in new
+    assert not [label for label in new if label.startswith("run ")]  # no experiment ran
 
 
 def _timing(key: object) -> bool:
@@ -107,11 +120,14 @@ def _without_timings(tree: object) -> object:
 @pytest.mark.slow
 def test_quick_reproduce_is_the_same_with_and_without_the_shared_store(tmp_path: Path) -> None:
     # The byte comparison of the issue: every part, quick, seed 0, once sharing the store
-    # and once with --no-cache (each part, and the claims part, computing its own).
+    # on one process, and once with --no-cache (each part, and the claims part, computing
+    # its own) with the claims' steps on two processes.
     from soie.report.reproduce import reproduce
 
-    shared = reproduce(tmp_path / "shared", quick=True, seed=0, progress=False)
-    alone = reproduce(tmp_path / "alone", quick=True, seed=0, progress=False, no_cache=True)
+    shared = reproduce(tmp_path / "shared", quick=True, seed=0, progress=False, workers=1)
+    alone = reproduce(
+        tmp_path / "alone", quick=True, seed=0, progress=False, no_cache=True, workers=2
+    )
     assert json.dumps(_without_timings(shared.summary), sort_keys=True, default=str) == (
         json.dumps(_without_timings(alone.summary), sort_keys=True, default=str)
     )

@@ -22,6 +22,7 @@ claims part begins. ``tests/report/test_claims_steps.py`` checks the bits agains
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -302,6 +303,7 @@ class Prefetch:
         todo.sort(key=lambda s: _ORDER.index(s[0]))
         self._futures: list[tuple[Step, Future[tuple[Any, float]]]] = []
         self._pool: ProcessPoolExecutor | None = None
+        self._threads = contextlib.ExitStack()
         #: The other processes started (0 when every step is left to this one).
         self.workers = 0
         others = min(int(workers) - 1, len(todo))
@@ -310,7 +312,12 @@ class Prefetch:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        from soie.parallel import one_blas_thread
+
         spread = Measurer(store, lambda _label: None).spread()
+        # One BLAS thread in every process while they share the cores, this one included
+        # (until close); the processes are spawned in the first submits below.
+        self._threads.enter_context(one_blas_thread())
         # Spawned, not forked: the caller may hold threads (progress bars, a console).
         ctx = multiprocessing.get_context("spawn")
         self.workers = others
@@ -361,6 +368,7 @@ class Prefetch:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._threads.close()
 
 
 def start(

@@ -1,0 +1,175 @@
+"""soie.report.claims_steps: a claims run as steps, the same bits on one process or several."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from soie._errors import InputError
+from soie.report.claims import measure
+from soie.report.claims_steps import (
+    VARIANTS,
+    Measurer,
+    Prefetch,
+    case_steps,
+    plan,
+    start,
+    step_label,
+)
+from soie.report.store import ResultStore
+
+#: Steps that are cheap under --quick (0.1-0.3 s each: two robot-robot runs of 27 trials,
+#: the human-human prediction with its seeded swarm fit, a closed-form map).
+CHEAP = [
+    ("robot_robot", "paper", True, 1.0),
+    ("robot_robot", "paper", False, 1.0),
+    ("human_human", "paper"),
+    ("map", "plant", 0.5),
+]
+
+
+def _equal(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for k in a:
+        x, y = a[k], b[k]
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), k
+        else:
+            assert repr(x) == repr(y), k  # the same bits, NaN included
+
+
+def test_a_default_case_runs_every_part_a_variant_only_its_own() -> None:
+    assert case_steps("paper", "") == [
+        ("map", "paper", 1.0),
+        ("robot_robot", "paper", True, 1.0),
+        ("human_human", "paper"),
+        ("human_robot", "paper", "white"),
+    ]
+    # The human-human closed form is a one-agent model: no step under a two-agent reading.
+    assert ("human_human", "dyad") not in case_steps("dyad", "")
+    assert case_steps("plant", "no_hand") == [("robot_robot", "plant", False, 1.0)]
+    assert case_steps("plant", "motor_double") == [
+        ("map", "plant", 2.0),
+        ("robot_robot", "plant", True, 2.0),
+    ]
+    assert case_steps("plant", "markov") == [("human_robot", "plant", "markov")]
+
+
+def test_the_plan_has_each_case_once_and_the_pairs_once_per_haptic_model() -> None:
+    cases = plan(("paper", "plant"), tuple(VARIANTS), "any")
+    ids = [c for c, _ in cases]
+    assert len(ids) == len(set(ids)) == 2 * (1 + len(VARIANTS)) + 2
+    assert dict(cases)[("any", "")] == [("dyad", "white")]
+    assert dict(cases)[("any", "markov")] == [("dyad", "markov")]
+    assert dict(plan(("paper",), (), "any")).keys() == {("paper", ""), ("any", "")}
+
+
+def test_labels_name_the_step() -> None:
+    assert step_label(("map", "dyad", 0.5)) == "map dyad motor x0.5"
+    assert step_label(("robot_robot", "paper", False, 2.0)) == "robot_robot paper no hand motor x2"
+    assert step_label(("dyad", "markov")) == "human_human_dyad markov"
+    assert step_label(("human_robot", "plant", "white")) == "human_robot plant white"
+
+
+def test_steps_on_another_process_are_the_bits_of_one_process() -> None:
+    # One other process takes the first steps of the queue (at most two at once: the one
+    # it runs and one queued for it); this one takes back the last, still queued, and
+    # computes it here. Every value is the bits of a run on one process.
+    one = Measurer(ResultStore(0, True), lambda _label: None)
+    alone = {s: one.values(s) for s in CHEAP}
+
+    store = ResultStore(0, True)
+    prefetch = Prefetch(store, CHEAP, workers=2)
+    # The longest kinds first (by the times measured of each kind), the given order within
+    # a kind: the other process takes the map and the human-human prediction, and this one
+    # takes back the robot-robot runs, the last first.
+    assert prefetch.workers == 1
+    assert prefetch.steps == [CHEAP[3], CHEAP[2], CHEAP[0], CHEAP[1]]
+    said: list[str] = []
+    here = Measurer(store, said.append)
+    prefetch.collect(here)
+    assert said == [step_label(CHEAP[1]), step_label(CHEAP[0])]
+    for s in CHEAP:
+        assert Measurer.key(s) in store
+        _equal(here.values(s), alone[s])
+    # Every step has its time, whichever process computed it.
+    assert set(here.seconds) == {step_label(s) for s in CHEAP}
+
+
+def test_one_worker_starts_nothing_and_known_steps_are_skipped() -> None:
+    store = ResultStore(0, True)
+    assert Prefetch(store, CHEAP, workers=1).workers == 0
+    m = Measurer(store, lambda _label: None)
+    m.values(CHEAP[0])
+    p = start(store, ["paper"], (), workers=1)
+    assert p.workers == 0 and p.steps == []
+    p = Prefetch(store, [CHEAP[0], CHEAP[0]], workers=4)
+    assert p.workers == 0  # the only step is in the store already
+
+
+def test_measure_refuses_a_bad_worker_count_and_another_stores_prefetch() -> None:
+    with pytest.raises(InputError, match="--workers must be an integer >= 1"):
+        measure(("paper",), quick=True, variants=(), workers=0)
+    other = Prefetch(ResultStore(0, True), [], workers=1)
+    with pytest.raises(InputError, match="another store"):
+        measure(("paper",), quick=True, variants=(), store=ResultStore(0, True), prefetch=other)
+
+
+def test_a_stored_value_is_never_replaced() -> None:
+    store = ResultStore(0, True)
+    store.put(("x",), 1)
+    with pytest.raises(KeyError, match="holds"):
+        store.put(("x",), 2)
+    assert store.get(("x",)) == 1
+
+
+_CHILD = """
+import numpy, scipy.linalg
+from threadpoolctl import threadpool_info
+print(sorted({p["num_threads"] for p in threadpool_info()}))
+"""
+
+
+def test_one_blas_thread_here_and_in_the_processes_started_meanwhile(tmp_path: Path) -> None:
+    from threadpoolctl import threadpool_info
+
+    from soie.parallel import one_blas_thread
+
+    before = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
+    env_before = os.environ.get("OPENBLAS_NUM_THREADS")
+    with one_blas_thread():
+        assert {p["num_threads"] for p in threadpool_info()} == {1}
+        out = subprocess.run(
+            [sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True
+        )
+        assert out.stdout.strip() == "[1]"
+    after = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
+    assert {k: after[k] for k in before} == before
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == env_before
+
+
+@pytest.mark.parametrize("argv", [["reproduce"], ["claims", "--out", "x"]])
+def test_the_commands_refuse_zero_workers(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    from soie.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--workers", "0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2
+    assert err[-1].startswith("soie") and "--workers" in err[-1] and "must be >= 1" in err[-1]
+    assert not any("Traceback" in line for line in err)
+
+
+def test_the_default_is_the_cpus_available() -> None:
+    from soie.cli import build_parser
+    from soie.parallel import MAX_DEFAULT_WORKERS, available_cpus
+
+    args = build_parser().parse_args(["reproduce"])
+    assert args.workers == min(available_cpus(), MAX_DEFAULT_WORKERS) >= 1
