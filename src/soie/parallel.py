@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 from soie._errors import InputError
 
 __all__ = [
+    "MAX_DEFAULT_WORKERS",
     "available_cpus",
     "check_executor",
     "default_workers",

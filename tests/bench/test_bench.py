@@ -41,15 +41,22 @@ def test_bad_suite_or_repeat(name: str, repeat: int | None, message: str) -> Non
 
 def test_reproduce_keys_come_from_one_full_and_one_quick_run() -> None:
     from soie.bench.sim import TARGETS, bench_reproduce
+    from soie.parallel import default_workers
 
-    asked: list[bool] = []
+    asked: list[tuple[bool, int | None]] = []
 
-    def fake(quick: bool) -> float:
-        asked.append(quick)
-        return 2.0 if quick else 7.0
+    def fake(quick: bool, workers: int | None) -> float:
+        asked.append((quick, workers))
+        return {(False, None): 7.0, (True, None): 2.0, (True, 1): 3.0}[(quick, workers)]
 
-    assert bench_reproduce(fake) == {"reproduce_full_s": 7.0, "reproduce_quick_s": 2.0}
-    assert asked == [False, True]
+    assert bench_reproduce(fake) == {
+        "reproduce_full_s": 7.0,
+        "reproduce_quick_s": 2.0,
+        "reproduce_quick_1proc_s": 3.0,
+        "reproduce_quick_ratio": 1.5,
+        "reproduce_workers": float(default_workers()),
+    }
+    assert asked == [(False, None), (True, None), (True, 1)]
     assert TARGETS["reproduce_full_s"] == 60.0 and TARGETS["reproduce_quick_s"] == 20.0
 
 

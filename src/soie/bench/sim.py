@@ -32,8 +32,11 @@ Keys of :func:`bench_sim` and their targets:
 - ``reproduce_full_s`` and ``reproduce_quick_s``: wall time of the whole main job,
   :func:`soie.report.reproduce.reproduce` (``soie reproduce``, seed 0, every part, files
   written to a temporary folder, no progress bars), and of it with ``quick``, each in a
-  fresh process (imports included, nothing cached from an earlier run); targets <= 60 and
-  <= 20 on a 2-core machine. These two are the suite's longest keys (minutes together):
+  fresh process (imports included, nothing cached from an earlier run), with the command's
+  default ``--workers`` (the CPUs available; ``reproduce_workers`` says how many); targets
+  <= 60 and <= 20 on a 2-core machine. ``reproduce_quick_1proc_s`` times ``quick`` on one
+  process in the same run, and ``reproduce_quick_ratio`` is the quotient (one process over
+  the default). These are the suite's longest keys (minutes together):
   ``bench_sim(reproduce_too=False)`` leaves them out.
 - ``floor_s``: the core's in-run reference (:func:`soie.bench.core.floor_timings`), s, so
   that the times above can be read against the machine's speed in the same run.
@@ -117,7 +120,9 @@ def bench_validate(paths: int = 100) -> dict[str, float]:
     return {"validate_8x8_s": wall, "validate_8x8_peak_MiB": peak}
 
 
-def reproduce_child(quick: bool, parts: tuple[str, ...] | None = None) -> float:
+def reproduce_child(
+    quick: bool, parts: tuple[str, ...] | None = None, workers: int | None = None
+) -> float:
     """Run ``soie reproduce`` once into a temporary folder; its wall time, s.
 
     Meant to run in a fresh process (:func:`bench_reproduce`), so that nothing computed
@@ -129,6 +134,9 @@ def reproduce_child(quick: bool, parts: tuple[str, ...] | None = None) -> float:
         ``--quick``.
     parts : tuple of str, optional
         A subset of the parts (all by default, as the keys mean).
+    workers : int, optional
+        Processes, this one included; by default the command's
+        (:func:`soie.parallel.default_workers`).
 
     Returns
     -------
@@ -137,38 +145,53 @@ def reproduce_child(quick: bool, parts: tuple[str, ...] | None = None) -> float:
     """
     import tempfile
 
+    from soie.parallel import default_workers
     from soie.report.reproduce import reproduce
 
+    n = default_workers() if workers is None else int(workers)
     with tempfile.TemporaryDirectory(prefix="soie-bench-reproduce-") as out:
         t = time.perf_counter()
-        reproduce(out, quick=quick, seed=0, parts=parts, progress=False)
+        reproduce(out, quick=quick, seed=0, parts=parts, progress=False, workers=n)
         return time.perf_counter() - t
 
 
-def _spawned_reproduce(quick: bool) -> float:
+def _spawned_reproduce(quick: bool, workers: int | None = None) -> float:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        return float(pool.submit(reproduce_child, quick).result())
+        return float(pool.submit(reproduce_child, quick, None, workers).result())
 
 
 def bench_reproduce(run: Any = None) -> dict[str, float]:
-    """``reproduce_full_s`` and ``reproduce_quick_s``, each from one run in a fresh process.
+    """The ``reproduce_*`` keys, each from one run in a fresh process.
 
     Parameters
     ----------
     run : callable, optional
-        ``run(quick) -> seconds``; by default :func:`reproduce_child` in a spawned process.
+        ``run(quick, workers) -> seconds`` (``workers`` None for the command's default);
+        by default :func:`reproduce_child` in a spawned process.
 
     Returns
     -------
     dict
-        ``reproduce_full_s`` and ``reproduce_quick_s`` (s).
+        ``reproduce_full_s``, ``reproduce_quick_s``, ``reproduce_quick_1proc_s`` (s),
+        ``reproduce_quick_ratio`` and ``reproduce_workers``.
     """
+    from soie.parallel import default_workers
+
     timer = _spawned_reproduce if run is None else run
-    return {"reproduce_full_s": float(timer(False)), "reproduce_quick_s": float(timer(True))}
+    full = float(timer(False, None))
+    quick = float(timer(True, None))
+    one = float(timer(True, 1))
+    return {
+        "reproduce_full_s": full,
+        "reproduce_quick_s": quick,
+        "reproduce_quick_1proc_s": one,
+        "reproduce_quick_ratio": one / quick,
+        "reproduce_workers": float(default_workers()),
+    }
 
 
 def bench_humans() -> dict[str, float]:

@@ -15,7 +15,7 @@ A step's measured values are a deterministic function of the step, the store's `
 ``quick``, and the fit spread (:func:`~soie.report.claims_measures.fit_spread`): every random
 stream is seeded from ``seed`` and nothing reads global state. So a step computed in another
 process gives the same bits as in this one, and :class:`Prefetch` runs the steps of a run on
-local processes (:mod:`concurrent.futures`, spawned interpreters) while the caller does other
+local processes (``concurrent.futures``, spawned interpreters) while the caller does other
 work: ``soie reproduce`` starts the claims' steps before its parts and collects them when its
 claims part begins. ``tests/report/test_claims_steps.py`` checks the bits against one process.
 """
@@ -52,7 +52,6 @@ __all__ = [
     "Choice",
     "Measurer",
     "Prefetch",
-    "Step",
     "case_steps",
     "plan",
     "start",
@@ -137,7 +136,8 @@ def case_steps(reading: str, variant: str) -> list[Step]:
 def plan(
     reading_names: Sequence[str], variants: Sequence[str], independent: str
 ) -> list[tuple[tuple[str, str], list[Step]]]:
-    """Every case of a claims run and its steps, in the order :func:`measure` fills them.
+    """Every case of a claims run and its steps, in the order
+    :func:`soie.report.claims.measure` fills them.
 
     Parameters
     ----------
@@ -336,7 +336,7 @@ class Prefetch:
         Parameters
         ----------
         measurer : Measurer
-            Of this process, on :attr:`store`: it computes the steps taken back, and its
+            Of this process, on the prefetch's ``store``: it computes the steps taken back, and its
             ``seconds`` receive each step's wall time (in the process that computed it).
 
         Raises

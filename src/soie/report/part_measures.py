@@ -41,7 +41,7 @@ def part_measures(
     Parameters
     ----------
     part : str
-        One of :data:`soie.report.claims.PARTS`.
+        One of :data:`soie.report.claims_steps.PARTS`.
     reading : str
         The reading of the run.
     summary : mapping

@@ -64,8 +64,15 @@ _BENCH = (
     ("sim", "human_robot_12_s", "the human-robot experiment, 12 sensing participants", 1.0, "s"),
     ("sim", "human_human_dyad_s", "human-human in the time domain, 22 pairs", 1.0, "s"),
     ("sim", "controller_update_us", "one controller update", 1.0, "us"),
-    ("sim", "reproduce_full_s", "`soie reproduce`, the whole main job", 1.0, "s"),
+    (
+        "sim",
+        "reproduce_full_s",
+        "`soie reproduce`, the whole main job (default `--workers`: the machine's cores)",
+        1.0,
+        "s",
+    ),
     ("sim", "reproduce_quick_s", "`soie reproduce --quick`", 1.0, "s"),
+    ("sim", "reproduce_quick_1proc_s", "`soie reproduce --quick --workers 1`", 1.0, "s"),
 )
 #: The five claims the README shows beside the counts: the paper's main results, one or two
 #: per experiment (Fig. 2A's two effects, Fig. 2's error, Fig. 4A's ordering, Fig. 4's human
