@@ -31,8 +31,8 @@ A reading that does not model an experiment
 (:data:`~soie.report.claims_steps.UNMODELLED`: the human-human prediction is a one-agent
 model, so it has no ``dyad`` reading) gives its claims a row ``not_modelled``. Every claim
 of :data:`soie.paper.CLAIMS` is then judged by :func:`soie.claims.evaluate_cases`;
-``quick`` runs smaller designs through the same code paths. :func:`part_verdicts` judges the claims of one part on one summary, which is how
-``soie reproduce`` takes its verdicts.
+``quick`` runs smaller designs through the same code paths. :func:`part_verdicts` judges the
+claims of one part on one summary, which is how ``soie reproduce`` takes its verdicts.
 """
 
 from __future__ import annotations
