@@ -88,7 +88,17 @@ INDEPENDENT_PARTS: frozenset[str] = frozenset({"human_human_dyad"})
 
 @dataclass(frozen=True)
 class Choice:
-    """The modelling choices of a case: relaxed hand, motor-noise factor, haptic model."""
+    """The modelling choices of a case: relaxed hand, motor-noise factor, haptic model.
+
+    Attributes
+    ----------
+    hand : bool
+        The relaxed hand in robot-robot's handle 2.
+    motor : float
+        The motor noise as a multiple of :data:`soie.readings.DEFAULT_MOTOR_STD_NM`.
+    haptic : {"white", "markov"}
+        How the sensing humans model what they feel.
+    """
 
     hand: bool = True
     motor: float = 1.0
@@ -167,7 +177,18 @@ def plan(
 
 
 def step_label(step: Step) -> str:
-    """The step's name in the progress lines and the run's ``seconds``."""
+    """The step's name in the progress lines and the run's ``seconds``.
+
+    Parameters
+    ----------
+    step : Step
+        The step.
+
+    Returns
+    -------
+    str
+        For example ``"map dyad motor x0.5"``.
+    """
     kind, *args = step
     if kind == "map":
         return f"map {args[0]} motor x{args[1]:g}"
@@ -198,10 +219,35 @@ class Measurer:
 
     @staticmethod
     def key(step: Step) -> tuple[Any, ...]:
-        """The store's key of a step's values."""
+        """The store's key of a step's values.
+
+        Parameters
+        ----------
+        step : Step
+            The step.
+
+        Returns
+        -------
+        tuple
+            ``("claims values", *step)``.
+        """
         return ("claims values", *step)
 
     def once(self, step: Step, fn: Callable[[], Any]) -> Any:
+        """``fn()`` stored under the step's key, timed and announced when computed here.
+
+        Parameters
+        ----------
+        step : Step
+            The step (or ``("spread",)``).
+        fn : callable
+            Computes its value.
+
+        Returns
+        -------
+        object
+            The stored value.
+        """
         key, label = self.key(step), step_label(step)
         if key in self.store:
             return self.store.once(key, label, fn)
@@ -216,7 +262,18 @@ class Measurer:
         return dict(self.once(("spread",), lambda: fit_spread(self.seed, self.quick)))
 
     def values(self, step: Step) -> dict[str, Any]:
-        """A step's measured values (computed once; a fresh dict)."""
+        """A step's measured values (computed once; a fresh dict).
+
+        Parameters
+        ----------
+        step : Step
+            One of the module's kinds.
+
+        Returns
+        -------
+        dict
+            The flat measured values of :mod:`soie.report.claims_measures`.
+        """
         kind, *args = step
         if kind == "map":
             return dict(self.map(*args)[1])
@@ -231,7 +288,20 @@ class Measurer:
 
     def map(self, reading: str, motor: float) -> tuple[Any, dict[str, float]]:
         """The map under ``reading`` at ``motor`` times the default motor noise, and its
-        measured values."""
+        measured values.
+
+        Parameters
+        ----------
+        reading : str
+            The model reading.
+        motor : float
+            The motor noise as a multiple of the default.
+
+        Returns
+        -------
+        (ImpedanceMap, dict)
+            As :func:`~soie.report.claims_measures.map_values` gives them.
+        """
         from soie.readings import DEFAULT_MOTOR_STD_NM
 
         std = DEFAULT_MOTOR_STD_NM * motor

@@ -60,11 +60,29 @@ class ResultStore:
         return key in self._memo
 
     def get(self, key: tuple[Hashable, ...]) -> Any:
-        """The value stored under ``key`` (KeyError if none)."""
+        """The value stored under ``key``.
+
+        Parameters
+        ----------
+        key : tuple
+            As given to :meth:`once` or :meth:`put`.
+
+        Returns
+        -------
+        object
+            The stored value (KeyError if none).
+        """
         return self._memo[key]
 
     def put(self, key: tuple[Hashable, ...], value: Any) -> None:
         """Store ``value`` under ``key``, computed elsewhere (another process of the run).
+
+        Parameters
+        ----------
+        key : tuple
+            What the value depends on besides the store's ``seed`` and ``quick``.
+        value : object
+            The value.
 
         Raises
         ------
