@@ -77,23 +77,25 @@ def test_labels_name_the_step() -> None:
 
 
 def test_steps_on_another_process_are_the_bits_of_one_process() -> None:
-    # One other process takes the first steps of the queue (at most two at once: the one
-    # it runs and one queued for it); this one takes back the last, still queued, and
-    # computes it here. Every value is the bits of a run on one process.
+    # One other process holds one step at a time, from the front of the queue; this one
+    # takes steps back from the end and computes them here. Every value is the bits of a
+    # run on one process, whichever process computed it.
     one = Measurer(ResultStore(0, True), lambda _label: None)
     alone = {s: one.values(s) for s in CHEAP}
 
     store = ResultStore(0, True)
     prefetch = Prefetch(store, CHEAP, workers=2)
     # The longest kinds first (by the times measured of each kind), the given order within
-    # a kind: the other process takes the map and the human-human prediction, and this one
-    # takes back the robot-robot runs, the last first.
+    # a kind: the other process has the map, the rest waits in that order.
     assert prefetch.workers == 1
     assert prefetch.steps == [CHEAP[3], CHEAP[2], CHEAP[0], CHEAP[1]]
     said: list[str] = []
     here = Measurer(store, said.append)
     prefetch.collect(here)
-    assert said == [step_label(CHEAP[1]), step_label(CHEAP[0])]
+    # This one took the robot-robot runs back, the last first; never the map, handed out
+    # at once (the other process still starting: it imports soie first).
+    assert said[:2] == [step_label(CHEAP[1]), step_label(CHEAP[0])]
+    assert step_label(CHEAP[3]) not in said and len(said) == len(set(said)) <= 3
     for s in CHEAP:
         assert Measurer.key(s) in store
         _equal(here.values(s), alone[s])

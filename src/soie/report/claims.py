@@ -261,7 +261,8 @@ def measure(
     elif prefetch.store is not store:
         raise InputError("the prefetch fills another store than the one measured")
     if prefetch.workers:
-        say(f"{len(prefetch.steps)} steps shared with {prefetch.workers} other processes")
+        others = f"{prefetch.workers} other process" + ("es" if prefetch.workers > 1 else "")
+        say(f"{len(prefetch.steps)} steps shared with {others}")
     prefetch.collect(run)
     cases: dict[tuple[str, str], dict[str, Any]] = {}
     for case, steps in cases_plan:

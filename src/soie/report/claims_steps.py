@@ -22,7 +22,9 @@ claims part begins. ``tests/report/test_claims_steps.py`` checks the bits agains
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -196,6 +198,8 @@ def step_label(step: Step) -> str:
         return f"robot_robot {args[0]} {'hand' if args[1] else 'no hand'} motor x{args[2]:g}"
     if kind == "dyad":
         return f"human_human_dyad {args[0]}"
+    if kind == "spread":
+        return "fit spread"
     return " ".join(str(a) for a in step)
 
 
@@ -349,11 +353,12 @@ def _compute(seed: int, quick: bool, spread: dict[str, float], step: Step) -> tu
 class Prefetch:
     """Steps computed on other local processes while this one goes on, then shared.
 
-    ``workers`` counts this process: ``workers - 1`` others are spawned and take the steps
-    from the front of the queue (the longest kinds first). When this process collects, it
-    takes steps from the back of the queue that no other process has started, one at a
-    time, so that every process works until the queue is empty and no core waits while
-    another has several steps left.
+    ``workers`` counts this process: ``workers - 1`` others are spawned. Each holds one step
+    at a time, taken from the front of the queue (the longest kinds first) as it finishes
+    the last. When this process collects, it takes steps from the back of the queue, one at
+    a time, until none is left, then waits for the others' last steps: no process idles
+    while the queue holds work, and none is left at the end with steps that another could
+    have taken.
 
     Parameters
     ----------
@@ -363,7 +368,7 @@ class Prefetch:
         The steps; those already in the store, and repeats, are skipped.
     workers : int
         Processes in all, this one included (>= 1; with 1 nothing is started and every
-        step is computed by :meth:`collect`).
+        step is left to the caller).
     """
 
     def __init__(self, store: ResultStore, steps: Iterable[Step], workers: int) -> None:
@@ -371,7 +376,9 @@ class Prefetch:
         key = Measurer.key
         todo = list(dict.fromkeys(s for s in steps if key(s) not in store))
         todo.sort(key=lambda s: _ORDER.index(s[0]))
-        self._futures: list[tuple[Step, Future[tuple[Any, float]]]] = []
+        self._queue: collections.deque[Step] = collections.deque()
+        self._handed: list[tuple[Step, Future[tuple[Any, float]]]] = []
+        self._lock = threading.Lock()
         self._pool: ProcessPoolExecutor | None = None
         self._threads = contextlib.ExitStack()
         #: The other processes started (0 when every step is left to this one).
@@ -384,7 +391,7 @@ class Prefetch:
 
         from soie.parallel import one_blas_thread
 
-        spread = Measurer(store, lambda _label: None).spread()
+        self._args = (store.seed, store.quick, Measurer(store, lambda _label: None).spread())
         # One BLAS thread in every process while they share the cores, this one included
         # (until close); the processes are spawned in the first submits below.
         self._threads.enter_context(one_blas_thread())
@@ -392,22 +399,39 @@ class Prefetch:
         ctx = multiprocessing.get_context("spawn")
         self.workers = others
         self._pool = ProcessPoolExecutor(max_workers=others, mp_context=ctx)
-        args = (store.seed, store.quick, spread)
-        self._futures = [(s, self._pool.submit(_compute, *args, s)) for s in todo]
+        self._queue.extend(todo)
+        for _ in range(others):
+            self._hand_next()
+
+    def _hand_next(self, _done: object = None) -> None:
+        """Give the front step to the process that is free (called when one finishes)."""
+        with self._lock:
+            if self._pool is None or not self._queue:
+                return
+            step = self._queue.popleft()
+            future = self._pool.submit(_compute, *self._args, step)
+            self._handed.append((step, future))
+        future.add_done_callback(self._hand_next)
+
+    def _take_back(self) -> Step | None:
+        with self._lock:
+            return self._queue.pop() if self._queue else None
 
     @property
     def steps(self) -> list[Step]:
-        """The steps handed to other processes, in the order they were handed."""
-        return [s for s, _ in self._futures]
+        """The steps handed to other processes so far and those queued for them, in order."""
+        with self._lock:
+            return [s for s, _ in self._handed] + list(self._queue)
 
     def collect(self, measurer: Measurer) -> None:
-        """Compute the steps not yet started here, wait for the others, store every value.
+        """Compute the queued steps here, wait for the others, store every value.
 
         Parameters
         ----------
         measurer : Measurer
-            Of this process, on the prefetch's ``store``: it computes the steps taken back, and its
-            ``seconds`` receive each step's wall time (in the process that computed it).
+            Of this process, on the prefetch's ``store``: it computes the steps taken back,
+            and its ``seconds`` receive each step's wall time (in the process that computed
+            it).
 
         Raises
         ------
@@ -417,14 +441,11 @@ class Prefetch:
         if measurer.store is not self.store:
             raise ValueError("the measurer measures another store than the one prefetched")
         try:
-            queue = list(self._futures)
-            while queue:
-                step, future = queue[-1]
-                if not future.cancel():
-                    break
-                queue.pop()
+            while (step := self._take_back()) is not None:
                 measurer.values(step)
-            for step, future in queue:
+            with self._lock:
+                handed = list(self._handed)
+            for step, future in handed:
                 value, seconds = future.result()
                 if Measurer.key(step) not in self.store:
                     self.store.put(Measurer.key(step), value)
@@ -434,10 +455,12 @@ class Prefetch:
 
     def close(self) -> None:
         """Stop the other processes; steps not yet collected are dropped."""
-        self._futures = []
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        with self._lock:
+            pool, self._pool = self._pool, None
+            self._queue.clear()
+            self._handed = []
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         self._threads.close()
 
 
