@@ -7,9 +7,8 @@ scheduler (the optional extra ``soie[dask]``).
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from soie._errors import InputError
@@ -19,7 +18,6 @@ __all__ = [
     "available_cpus",
     "check_executor",
     "default_workers",
-    "one_blas_thread",
     "parallel_map",
 ]
 
@@ -47,41 +45,6 @@ def default_workers() -> int:
     """Local processes for a job of independent experiments: :func:`available_cpus`, at
     most :data:`MAX_DEFAULT_WORKERS`."""
     return min(available_cpus(), MAX_DEFAULT_WORKERS)
-
-
-#: The variables the BLAS and OpenMP runtimes read for their thread count when they load.
-_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextlib.contextmanager
-def one_blas_thread() -> Iterator[None]:
-    """BLAS on one thread, in this process and in the processes started meanwhile.
-
-    With several of soie's processes on the cores, each BLAS's own threads (one per core
-    by default) wait for cores that the other processes hold, and OpenBLAS's threads wait
-    by spinning (``soie reproduce`` on the two processes of a 2-core machine was a sixth
-    slower with them). soie's matrices are small, so one thread loses nothing when a single
-    process runs. The results are the same bits: each product is computed the same way by
-    one thread or several.
-
-    The limit holds for the BLAS libraries loaded now (threadpoolctl) and, through the
-    environment, for those a process started inside the block loads; on leaving, both are
-    restored.
-    """
-    import scipy.linalg  # noqa: F401  (loads scipy's own BLAS, so that the limit holds for it)
-    from threadpoolctl import threadpool_limits
-
-    saved = {k: os.environ.get(k) for k in _THREAD_VARIABLES}
-    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
-    try:
-        with threadpool_limits(limits=1):
-            yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def check_executor(workers: int, scheduler: str | None) -> None:

@@ -2,11 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -76,7 +71,8 @@ def test_labels_name_the_step() -> None:
     assert step_label(("human_robot", "plant", "white")) == "human_robot plant white"
 
 
-def test_steps_on_another_process_are_the_bits_of_one_process() -> None:
+@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+def test_steps_on_another_process_are_the_bits_of_one_process(start_method: str) -> None:
     # One other process holds one step at a time, from the front of the queue; this one
     # takes steps back from the end and computes them here. Every value is the bits of a
     # run on one process, whichever process computed it.
@@ -84,7 +80,7 @@ def test_steps_on_another_process_are_the_bits_of_one_process() -> None:
     alone = {s: one.values(s) for s in CHEAP}
 
     store = ResultStore(0, True)
-    prefetch = Prefetch(store, CHEAP, workers=2)
+    prefetch = Prefetch(store, CHEAP, workers=2, start_method=start_method)
     # The longest kinds first (by the times measured of each kind), the given order within
     # a kind: the other process has the map, the rest waits in that order.
     assert prefetch.workers == 1
@@ -92,9 +88,9 @@ def test_steps_on_another_process_are_the_bits_of_one_process() -> None:
     said: list[str] = []
     here = Measurer(store, said.append)
     prefetch.collect(here)
-    # This one took the robot-robot runs back, the last first; never the map, handed out
-    # at once (the other process still starting: it imports soie first).
-    assert said[:2] == [step_label(CHEAP[1]), step_label(CHEAP[0])]
+    # This one took back the last step first (the other process is busy with the map,
+    # handed out at once), then what was left; never the map; no step twice.
+    assert said[0] == step_label(CHEAP[1])
     assert step_label(CHEAP[3]) not in said and len(said) == len(set(said)) <= 3
     for s in CHEAP:
         assert Measurer.key(s) in store
@@ -130,29 +126,20 @@ def test_a_stored_value_is_never_replaced() -> None:
     assert store.get(("x",)) == 1
 
 
-_CHILD = """
-import numpy, scipy.linalg
-from threadpoolctl import threadpool_info
-print(sorted({p["num_threads"] for p in threadpool_info()}))
-"""
+def test_the_parts_leave_only_their_own_steps_to_this_process() -> None:
+    from soie.report.reproduce import _parts_steps
 
-
-def test_one_blas_thread_here_and_in_the_processes_started_meanwhile(tmp_path: Path) -> None:
-    from threadpoolctl import threadpool_info
-
-    from soie.parallel import one_blas_thread
-
-    before = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
-    env_before = os.environ.get("OPENBLAS_NUM_THREADS")
-    with one_blas_thread():
-        assert {p["num_threads"] for p in threadpool_info()} == {1}
-        out = subprocess.run(
-            [sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True
-        )
-        assert out.stdout.strip() == "[1]"
-    after = {p["filepath"]: p["num_threads"] for p in threadpool_info()}
-    assert {k: after[k] for k in before} == before
-    assert os.environ.get("OPENBLAS_NUM_THREADS") == env_before
+    names = ("map", "robot_robot", "human_human", "human_robot", "beyond", "claims")
+    assert _parts_steps(names, "paper") == {
+        ("robot_robot", "paper", True, 1.0),
+        ("human_human", "paper"),
+        ("dyad", "white"),
+        ("human_robot", "paper", "white"),
+    }
+    # The human-human part shows the paper reading's closed form under a reading that
+    # does not model it; parts after the claims part have not run when it measures.
+    assert ("human_human", "paper") in _parts_steps(names, "dyad")
+    assert _parts_steps(("claims", "robot_robot"), "paper") == set()
 
 
 @pytest.mark.parametrize("argv", [["reproduce"], ["claims", "--out", "x"]])

@@ -259,6 +259,7 @@ def measure(
     if prefetch is None:
         prefetch = Prefetch(store, [s for _, steps in cases_plan for s in steps], workers)
     elif prefetch.store is not store:
+        prefetch.close()
         raise InputError("the prefetch fills another store than the one measured")
     if prefetch.workers:
         others = f"{prefetch.workers} other process" + ("es" if prefetch.workers > 1 else "")

@@ -23,7 +23,6 @@ claims part begins. ``tests/report/test_claims_steps.py`` checks the bits agains
 from __future__ import annotations
 
 import collections
-import contextlib
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -335,6 +334,13 @@ class Measurer:
 
 # ------------------------------------------------------------------------ other processes
 
+
+def _default_start_method() -> str:
+    import multiprocessing
+
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 #: The order in which steps are handed to the processes: the longest kinds first, so that
 #: no process is left with a long step at the end (measured: a human-robot run 3-7 s, a
 #: dyad map 1-4 s, a robot-robot run 0.3-1.7 s on a 2-core machine).
@@ -353,7 +359,7 @@ def _compute(seed: int, quick: bool, spread: dict[str, float], step: Step) -> tu
 class Prefetch:
     """Steps computed on other local processes while this one goes on, then shared.
 
-    ``workers`` counts this process: ``workers - 1`` others are spawned. Each holds one step
+    ``workers`` counts this process: ``workers - 1`` others are started. Each holds one step
     at a time, taken from the front of the queue (the longest kinds first) as it finishes
     the last. When this process collects, it takes steps from the back of the queue, one at
     a time, until none is left, then waits for the others' last steps: no process idles
@@ -369,9 +375,23 @@ class Prefetch:
     workers : int
         Processes in all, this one included (>= 1; with 1 nothing is started and every
         step is left to the caller).
+    start_method : {"fork", "spawn"}, optional
+        How the other processes start. Default: ``"fork"`` where the system has it (Linux),
+        else ``"spawn"``. A forked process starts as a copy of this one, with soie imported
+        and its compiled kernels loaded, which saves each process the imports and first
+        calls (seconds of a ``--quick`` run); the processes are forked here, before the
+        caller starts a thread of its own (progress bars). A spawned process imports soie
+        afresh. The values are the same bits either way.
     """
 
-    def __init__(self, store: ResultStore, steps: Iterable[Step], workers: int) -> None:
+    def __init__(
+        self,
+        store: ResultStore,
+        steps: Iterable[Step],
+        workers: int,
+        *,
+        start_method: str | None = None,
+    ) -> None:
         self.store = store
         key = Measurer.key
         todo = list(dict.fromkeys(s for s in steps if key(s) not in store))
@@ -380,7 +400,7 @@ class Prefetch:
         self._handed: list[tuple[Step, Future[tuple[Any, float]]]] = []
         self._lock = threading.Lock()
         self._pool: ProcessPoolExecutor | None = None
-        self._threads = contextlib.ExitStack()
+        self._error: BaseException | None = None
         #: The other processes started (0 when every step is left to this one).
         self.workers = 0
         others = min(int(workers) - 1, len(todo))
@@ -389,27 +409,39 @@ class Prefetch:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        from soie.parallel import one_blas_thread
-
+        method = start_method or _default_start_method()
+        if method not in ("fork", "spawn"):
+            raise ValueError(f"start_method must be 'fork' or 'spawn', got {method!r}")
         self._args = (store.seed, store.quick, Measurer(store, lambda _label: None).spread())
-        # One BLAS thread in every process while they share the cores, this one included
-        # (until close); the processes are spawned in the first submits below.
-        self._threads.enter_context(one_blas_thread())
-        # Spawned, not forked: the caller may hold threads (progress bars, a console).
-        ctx = multiprocessing.get_context("spawn")
+        ctx = multiprocessing.get_context(method)
         self.workers = others
         self._pool = ProcessPoolExecutor(max_workers=others, mp_context=ctx)
         self._queue.extend(todo)
-        for _ in range(others):
-            self._hand_next()
+        try:
+            for _ in range(others):
+                self._hand_next()
+            if self._error is not None:
+                raise self._error
+        except BaseException:
+            self.close()
+            raise
 
-    def _hand_next(self, _done: object = None) -> None:
+    def _hand_next(self, done: Future[tuple[Any, float]] | None = None) -> None:
         """Give the front step to the process that is free (called when one finishes)."""
+        if done is not None and not done.cancelled() and done.exception() is not None:
+            with self._lock:
+                self._queue.clear()  # the run fails at collect: hand out nothing more
+            return
         with self._lock:
             if self._pool is None or not self._queue:
                 return
             step = self._queue.popleft()
-            future = self._pool.submit(_compute, *self._args, step)
+            try:
+                future = self._pool.submit(_compute, *self._args, step)
+            except BaseException as exc:  # a broken pool: the step stays, collect raises
+                self._queue.appendleft(step)
+                self._error = exc
+                return
             self._handed.append((step, future))
         future.add_done_callback(self._hand_next)
 
@@ -438,11 +470,13 @@ class Prefetch:
         Exception
             A step's error, re-raised here.
         """
-        if measurer.store is not self.store:
-            raise ValueError("the measurer measures another store than the one prefetched")
         try:
+            if measurer.store is not self.store:
+                raise ValueError("the measurer measures another store than the one prefetched")
             while (step := self._take_back()) is not None:
                 measurer.values(step)
+            if self._error is not None:
+                raise self._error
             with self._lock:
                 handed = list(self._handed)
             for step, future in handed:
@@ -461,7 +495,6 @@ class Prefetch:
             self._handed = []
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-        self._threads.close()
 
 
 def start(
@@ -472,7 +505,7 @@ def start(
     *,
     skip: Iterable[Step] = (),
 ) -> Prefetch:
-    """Hand every step of a claims run but ``skip`` to ``workers`` processes.
+    """Hand every step of a claims run but ``skip`` to ``workers - 1`` other processes.
 
     Parameters
     ----------
@@ -481,7 +514,7 @@ def start(
     reading_names, variants : sequence of str
         As :func:`soie.report.claims.measure` will be given them.
     workers : int
-        Processes.
+        Processes in all, this one included.
     skip : iterable of Step
         Steps left to this process (``soie reproduce``: those whose experiments its other
         parts run into ``store``).

@@ -329,14 +329,19 @@ def _claims_variants(quick: bool) -> tuple[str, ...]:
 
 
 def _parts_steps(names: tuple[str, ...], reading: str) -> set[Step]:
-    """The claims' steps whose experiments the other parts of ``names`` run under
-    ``reading`` (into the shared store): the claims part reads them from there."""
+    """The claims' steps whose experiments the parts of ``names`` run before the claims
+    part under ``reading``, into the shared store: the claims part reads them from there."""
+    from soie.report.claims_steps import UNMODELLED
+
+    before = names[: names.index("claims")] if "claims" in names else names
     out: set[Step] = set()
-    if "robot_robot" in names:
+    if "robot_robot" in before:
         out.add(("robot_robot", reading, True, 1.0))
-    if "human_human" in names:
-        out |= {("human_human", reading), ("dyad", "white")}
-    if "human_robot" in names:
+    if "human_human" in before:
+        # A reading that does not model the closed form shows the paper reading's.
+        hh = reading if (reading, "human_human") not in UNMODELLED else "paper"
+        out |= {("human_human", hh), ("dyad", "white")}
+    if "human_robot" in before:
         out.add(("human_robot", reading, "white"))
     return out
 
