@@ -482,3 +482,32 @@ def test_every_committed_verdict_is_what_todays_evaluator_gives_on_the_committed
     for r in rows:
         c = committed[(r["claim"], r["reading"])]
         assert (r["verdict"], str(r["robust"])) == (c["verdict"], str(c["robust"])), r["claim"]
+
+
+def test_the_stiffness_uncertainty_of_the_same_gains_is_computed_once() -> None:
+    # The white and markov runs of a reading choose the same robot gains: the second gets
+    # a copy of the first's values (equal bits), and changing it changes nothing stored.
+    import soie.report.claims_human_robot as chr_
+    from soie.experiments.human_robot import robot_gains
+    from soie.experiments.human_robot_sim import HumanRobotSettings
+
+    spread = {"sharp_bias_deg": 0.1, "noisy_bias_deg": 0.2, "effort_weight": 1e-3}
+    white = robot_gains(HumanRobotSettings(reading="plant"))
+    markov = robot_gains(HumanRobotSettings(reading="plant", haptic="markov"))
+    first = chr_.stiffness_uncertainty(white, "plant", spread)
+    calls: list[int] = []
+    real = chr_._stiffness_uncertainty
+    try:
+        chr_._stiffness_uncertainty = lambda *a: calls.append(1) or real(*a)  # type: ignore[assignment]
+        again = chr_.stiffness_uncertainty(markov, "plant", spread)
+        other = chr_.stiffness_uncertainty(white, "plant", {**spread, "effort_weight": 2e-3})
+    finally:
+        chr_._stiffness_uncertainty = real  # type: ignore[assignment]
+    assert calls == [1]  # the moved spread only
+    assert first.keys() == again.keys()
+    for k, v in first.items():
+        assert np.asarray(v).tobytes() == np.asarray(again[k]).tobytes(), k
+    key = next(k for k, v in again.items() if isinstance(v, np.ndarray))
+    again[key][:] = 99.0
+    assert not np.any(chr_.stiffness_uncertainty(white, "plant", spread)[key] == 99.0)
+    assert other.keys() == first.keys()

@@ -68,8 +68,19 @@ def human_robot_values(result: Any, reading: str, spread: Mapping[str, float]) -
     return out
 
 
+#: :func:`stiffness_uncertainty` by its inputs, the newest last (at most
+#: :data:`_KEPT` of them): the white and markov runs of a reading choose the same robot
+#: gains, so their stiffness uncertainty is computed once per process.
+_DONE: dict[str, dict[str, Any]] = {}
+_KEPT = 8
+
+
 def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
     """SE (fitted inputs moved), resolution and flags of the SOIE stiffness per condition.
+
+    A deterministic function of its inputs, kept for the last few (keyed by the exact
+    digits of the SOIE rows, the reading and the spread): a second run with the same robot
+    gains gets a copy of the first's values.
 
     Parameters
     ----------
@@ -87,6 +98,16 @@ def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float])
         one entry per input of ``FITTED``, 0 for the bias the condition does not read),
         ``:resolution``, ``:at_bound``, ``:degenerate``, and ``human_robot.partner_lambda.<c>``.
     """
+    soie = gains[gains["controller"] == "SOIE"]
+    key = repr((reading, sorted(spread.items()), soie.to_dict(orient="records")))
+    if key not in _DONE:
+        _DONE[key] = _stiffness_uncertainty(soie, reading, spread)
+        while len(_DONE) > _KEPT:
+            del _DONE[next(iter(_DONE))]
+    return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in _DONE[key].items()}
+
+
+def _stiffness_uncertainty(soie: Any, reading: str, spread: Mapping[str, float]) -> dict[str, Any]:
     from soie.experiments.human_partner import partner_fixed_point
     from soie.optimize import optimal_impedance
     from soie.params import HUMAN_ROBOT_CONDITIONS, paper_defaults
@@ -94,7 +115,6 @@ def stiffness_uncertainty(gains: Any, reading: str, spread: Mapping[str, float])
     params = paper_defaults()
     res = solver_resolution(params.cost)
     out: dict[str, Any] = {}
-    soie = gains[gains["controller"] == "SOIE"]
     for row in soie.to_dict(orient="records"):
         cond = str(row["condition"])
         own, mu = HUMAN_ROBOT_CONDITIONS[cond]
