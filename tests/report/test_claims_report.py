@@ -504,10 +504,20 @@ def test_the_stiffness_uncertainty_of_the_same_gains_is_computed_once() -> None:
     finally:
         chr_._stiffness_uncertainty = real  # type: ignore[assignment]
     assert calls == [1]  # the moved spread only
-    assert first.keys() == again.keys()
-    for k, v in first.items():
+    # The kept values are those a fresh computation of the markov gains gives.
+    fresh = real(markov[markov["controller"] == "SOIE"], "plant", spread)
+    assert first.keys() == again.keys() == fresh.keys()
+    for k, v in fresh.items():
         assert np.asarray(v).tobytes() == np.asarray(again[k]).tobytes(), k
     key = next(k for k, v in again.items() if isinstance(v, np.ndarray))
     again[key][:] = 99.0
     assert not np.any(chr_.stiffness_uncertainty(white, "plant", spread)[key] == 99.0)
     assert other.keys() == first.keys()
+    # Other gains are another key: one SOIE row moved.
+    moved = white.copy()
+    row = moved.index[moved["controller"] == "SOIE"][0]
+    moved.loc[row, "lambda"] = float(moved.loc[row, "lambda"]) * (1 + 1e-12)
+    key_of = lambda g: repr(  # noqa: E731
+        ("plant", sorted(spread.items()), g[g["controller"] == "SOIE"].to_dict(orient="records"))
+    )
+    assert key_of(moved) != key_of(white)

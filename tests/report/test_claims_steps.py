@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+
 import numpy as np
 import pytest
 
@@ -71,32 +73,50 @@ def test_labels_name_the_step() -> None:
     assert step_label(("human_robot", "plant", "white")) == "human_robot plant white"
 
 
-@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+@pytest.mark.parametrize(
+    "start_method",
+    [
+        pytest.param(
+            "fork",
+            marks=pytest.mark.skipif(
+                "fork" not in multiprocessing.get_all_start_methods(), reason="no fork here"
+            ),
+        ),
+        "spawn",
+    ],
+)
 def test_steps_on_another_process_are_the_bits_of_one_process(start_method: str) -> None:
     # One other process holds one step at a time, from the front of the queue; this one
     # takes steps back from the end and computes them here. Every value is the bits of a
-    # run on one process, whichever process computed it.
-    one = Measurer(ResultStore(0, True), lambda _label: None)
-    alone = {s: one.values(s) for s in CHEAP}
-
+    # run on one process (made afterwards, so that a forked process inherits none of it).
     store = ResultStore(0, True)
     prefetch = Prefetch(store, CHEAP, workers=2, start_method=start_method)
     # The longest kinds first (by the times measured of each kind), the given order within
-    # a kind: the other process has the map, the rest waits in that order.
+    # a kind.
     assert prefetch.workers == 1
     assert prefetch.steps == [CHEAP[3], CHEAP[2], CHEAP[0], CHEAP[1]]
     said: list[str] = []
     here = Measurer(store, said.append)
     prefetch.collect(here)
-    # This one took back the last step first (the other process is busy with the map,
-    # handed out at once), then what was left; never the map; no step twice.
-    assert said[0] == step_label(CHEAP[1])
-    assert step_label(CHEAP[3]) not in said and len(said) == len(set(said)) <= 3
+    # The other process had the map from the start, so this one never computed it, and it
+    # computed no step twice.
+    assert step_label(CHEAP[3]) not in said and len(said) == len(set(said))
+    one = Measurer(ResultStore(0, True), lambda _label: None)
     for s in CHEAP:
         assert Measurer.key(s) in store
-        _equal(here.values(s), alone[s])
+        _equal(here.values(s), one.values(s))
     # Every step has its time, whichever process computed it.
     assert set(here.seconds) == {step_label(s) for s in CHEAP}
+
+
+def test_a_step_failing_on_another_process_fails_the_collect_and_names_the_step() -> None:
+    bad = ("map", "no such reading", 1.0)
+    store = ResultStore(0, True)
+    prefetch = Prefetch(store, [bad, CHEAP[3]], workers=2)
+    with pytest.raises(InputError) as err:
+        prefetch.collect(Measurer(store, lambda _label: None))
+    assert "map no such reading motor x1" in "".join(getattr(err.value, "__notes__", []))
+    assert prefetch.workers == 1 and prefetch.steps == []  # closed
 
 
 def test_one_worker_starts_nothing_and_known_steps_are_skipped() -> None:

@@ -120,13 +120,14 @@ def _without_timings(tree: object) -> object:
 @pytest.mark.slow
 def test_quick_reproduce_is_the_same_with_and_without_the_shared_store(tmp_path: Path) -> None:
     # The byte comparison of the issue: every part, quick, seed 0, once sharing the store
-    # on one process, and once with --no-cache (each part, and the claims part, computing
-    # its own) with the claims' steps on two processes.
+    # with the claims' steps on two processes (run first, so that nothing is cached in this
+    # one yet), and once with --no-cache (each part, and the claims part, computing its own)
+    # on one process.
     from soie.report.reproduce import reproduce
 
-    shared = reproduce(tmp_path / "shared", quick=True, seed=0, progress=False, workers=1)
+    shared = reproduce(tmp_path / "shared", quick=True, seed=0, progress=False, workers=2)
     alone = reproduce(
-        tmp_path / "alone", quick=True, seed=0, progress=False, no_cache=True, workers=2
+        tmp_path / "alone", quick=True, seed=0, progress=False, no_cache=True, workers=1
     )
     assert json.dumps(_without_timings(shared.summary), sort_keys=True, default=str) == (
         json.dumps(_without_timings(alone.summary), sort_keys=True, default=str)

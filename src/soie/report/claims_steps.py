@@ -12,12 +12,13 @@ A case ``(reading, variant)`` of :func:`soie.report.claims.measure` is a short l
   the robot's reading).
 
 A step's measured values are a deterministic function of the step, the store's ``seed`` and
-``quick``, and the fit spread (:func:`~soie.report.claims_measures.fit_spread`): every random
-stream is seeded from ``seed`` and nothing reads global state. So a step computed in another
-process gives the same bits as in this one, and :class:`Prefetch` runs the steps of a run on
-local processes (``concurrent.futures``, spawned interpreters) while the caller does other
-work: ``soie reproduce`` starts the claims' steps before its parts and collects them when its
-claims part begins. ``tests/report/test_claims_steps.py`` checks the bits against one process.
+``quick``, and the fit spread (:func:`~soie.report.claims_measures.fit_spread`): every
+random stream is seeded from ``seed`` and nothing reads global state. So a step computed in
+another process gives the same bits as in this one, and :class:`Prefetch` runs the steps of
+a run on local processes (``concurrent.futures``; forked on Linux, else spawned) while the
+caller does other work: ``soie reproduce`` starts the claims' steps before its parts and
+collects them when its claims part begins. ``tests/report/test_claims_steps.py`` checks the
+bits against one process.
 """
 
 from __future__ import annotations
@@ -336,9 +337,13 @@ class Measurer:
 
 
 def _default_start_method() -> str:
-    import multiprocessing
+    """Fork on Linux while this process runs one thread (no lock another thread holds is
+    copied into the child); spawn otherwise (macOS's libraries are not fork-safe)."""
+    import sys
 
-    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 #: The order in which steps are handed to the processes: the longest kinds first, so that
@@ -376,12 +381,13 @@ class Prefetch:
         Processes in all, this one included (>= 1; with 1 nothing is started and every
         step is left to the caller).
     start_method : {"fork", "spawn"}, optional
-        How the other processes start. Default: ``"fork"`` where the system has it (Linux),
-        else ``"spawn"``. A forked process starts as a copy of this one, with soie imported
-        and its compiled kernels loaded, which saves each process the imports and first
-        calls (seconds of a ``--quick`` run); the processes are forked here, before the
-        caller starts a thread of its own (progress bars). A spawned process imports soie
-        afresh. The values are the same bits either way.
+        How the other processes start. Default: ``"fork"`` on Linux when this process
+        runs no other thread, else ``"spawn"``. A forked process starts as a copy of
+        this one, with soie imported and its compiled kernels loaded, which saves each
+        process the imports and first calls (seconds of a ``--quick`` run); the
+        processes are forked here, before the caller starts a thread of its own
+        (progress bars). A spawned process imports soie afresh. The values are the same
+        bits either way.
     """
 
     def __init__(
@@ -480,7 +486,11 @@ class Prefetch:
             with self._lock:
                 handed = list(self._handed)
             for step, future in handed:
-                value, seconds = future.result()
+                try:
+                    value, seconds = future.result()
+                except Exception as exc:
+                    exc.add_note(f"in the claims step {step_label(step)!r}, on another process")
+                    raise
                 if Measurer.key(step) not in self.store:
                     self.store.put(Measurer.key(step), value)
                     measurer.seconds[step_label(step)] = seconds

@@ -456,7 +456,7 @@ def reproduce(
     workers : int
         Local processes, this one included, for the claims part's experiments
         (:class:`~soie.report.claims_steps.Prefetch`): with more than 1, those the other
-        parts do not run are handed to ``workers - 1`` spawned processes at the start, and
+        parts do not run are handed to ``workers - 1`` other processes at the start, and
         this one joins them when its claims part begins. The results are the same bits for
         every ``workers``.
 
