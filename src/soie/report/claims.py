@@ -61,6 +61,7 @@ from soie.report.claims_steps import (
     Measurer,
     Prefetch,
     plan,
+    start,
 )
 from soie.report.part_measures import part_measures
 from soie.report.store import ResultStore
@@ -257,7 +258,7 @@ def measure(
     run = Measurer(store, say)
     cases_plan = plan(reading_names, variants, INDEPENDENT)
     if prefetch is None:
-        prefetch = Prefetch(store, [s for _, steps in cases_plan for s in steps], workers)
+        prefetch = start(store, reading_names, variants, workers)
     elif prefetch.store is not store:
         prefetch.close()
         raise InputError("the prefetch fills another store than the one measured")
