@@ -1,26 +1,32 @@
 """soie: stochastic-optimal-information-and-effort (SOIE) impedance control.
 
-The curated public API. Everything else may move between releases.
+The curated public API. Everything else may move between releases. The names are
+imported on first use (PEP 562).
 """
 
 from __future__ import annotations
 
-from soie._errors import InputError
-from soie.cost import exact_cost
-from soie.impedance_map import ImpedanceMap, impedance_map
-from soie.methods import Exact, MonteCarlo
-from soie.model import LinearAgent, NoiseModel, lambda_to_stiffness, stiffness_to_lambda
-from soie.moments import propagate, steady_state
-from soie.montecarlo import monte_carlo
-from soie.optimize import OptimalImpedance, optimal_impedance
-from soie.params import (
-    HUMAN_ROBOT_CONDITIONS,
-    AgentParams,
-    CostParams,
-    NoiseParams,
-    SOIEParams,
-    paper_defaults,
-)
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie._errors import InputError
+    from soie.cost import exact_cost
+    from soie.impedance_map import ImpedanceMap, impedance_map
+    from soie.methods import Exact, MonteCarlo
+    from soie.model import LinearAgent, NoiseModel, lambda_to_stiffness, stiffness_to_lambda
+    from soie.moments import propagate, steady_state
+    from soie.montecarlo import monte_carlo
+    from soie.optimize import OptimalImpedance, optimal_impedance
+    from soie.params import (
+        HUMAN_ROBOT_CONDITIONS,
+        AgentParams,
+        CostParams,
+        NoiseParams,
+        SOIEParams,
+        paper_defaults,
+    )
 
 __version__ = "0.1.0"
 
@@ -48,3 +54,25 @@ __all__ = [
     "steady_state",
     "stiffness_to_lambda",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie._errors": ("InputError",),
+        "soie.cost": ("exact_cost",),
+        "soie.impedance_map": ("ImpedanceMap", "impedance_map"),
+        "soie.methods": ("Exact", "MonteCarlo"),
+        "soie.model": ("LinearAgent", "NoiseModel", "lambda_to_stiffness", "stiffness_to_lambda"),
+        "soie.moments": ("propagate", "steady_state"),
+        "soie.montecarlo": ("monte_carlo",),
+        "soie.optimize": ("OptimalImpedance", "optimal_impedance"),
+        "soie.params": (
+            "HUMAN_ROBOT_CONDITIONS",
+            "AgentParams",
+            "CostParams",
+            "NoiseParams",
+            "SOIEParams",
+            "paper_defaults",
+        ),
+    },
+)

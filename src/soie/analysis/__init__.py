@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-from soie.analysis.art import art_align_rank, art_anova, factorial_anova
-from soie.analysis.stats import (
-    friedman,
-    last_trials_slope,
-    paired_ttest,
-    paired_wilcoxon,
-    shapiro_by,
-)
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.analysis.art import art_align_rank, art_anova, factorial_anova
+    from soie.analysis.stats import (
+        friedman,
+        last_trials_slope,
+        paired_ttest,
+        paired_wilcoxon,
+        shapiro_by,
+    )
 
 __all__ = [
     "art_align_rank",
@@ -21,3 +26,17 @@ __all__ = [
     "paired_wilcoxon",
     "shapiro_by",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.analysis.art": ("art_align_rank", "art_anova", "factorial_anova"),
+        "soie.analysis.stats": (
+            "friedman",
+            "last_trials_slope",
+            "paired_ttest",
+            "paired_wilcoxon",
+            "shapiro_by",
+        ),
+    },
+)

@@ -18,37 +18,42 @@ and its settings are re-exported here for convenience.
 
 from __future__ import annotations
 
-from soie.beyond.adapt import (
-    AdaptationResult,
-    adaptation_map,
-    settling_time,
-    simulate_adaptation,
-)
-from soie.beyond.multijoint import MultiJointOptimum, optimal_impedance_nd, wrist_agent
-from soie.beyond.schedule import (
-    Schedule,
-    discrete_step_derivative,
-    interpolation_matrix,
-    knot_grid,
-    optimal_schedule,
-    stage_costs,
-    time_varying_cost,
-)
-from soie.control.adaptive import (
-    AdaptationSettings,
-    AdaptiveController,
-    ImpedanceAdapter,
-    NoiseEstimate,
-    NoiseEstimator,
-)
-from soie.equilibrium import (
-    FixedPoint,
-    FixedPointMap,
-    best_response,
-    fixed_point,
-    fixed_point_map,
-)
-from soie.joint import Dyad, DyadMember, joint_system, two_agent_costs, two_agent_moments
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.beyond.adapt import (
+        AdaptationResult,
+        adaptation_map,
+        settling_time,
+        simulate_adaptation,
+    )
+    from soie.beyond.multijoint import MultiJointOptimum, optimal_impedance_nd, wrist_agent
+    from soie.beyond.schedule import (
+        Schedule,
+        discrete_step_derivative,
+        interpolation_matrix,
+        knot_grid,
+        optimal_schedule,
+        stage_costs,
+        time_varying_cost,
+    )
+    from soie.control.adaptive import (
+        AdaptationSettings,
+        AdaptiveController,
+        ImpedanceAdapter,
+        NoiseEstimate,
+        NoiseEstimator,
+    )
+    from soie.equilibrium import (
+        FixedPoint,
+        FixedPointMap,
+        best_response,
+        fixed_point,
+        fixed_point_map,
+    )
+    from soie.joint import Dyad, DyadMember, joint_system, two_agent_costs, two_agent_moments
 
 __all__ = [
     "AdaptationResult",
@@ -81,3 +86,46 @@ __all__ = [
     "two_agent_moments",
     "wrist_agent",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.beyond.adapt": (
+            "AdaptationResult",
+            "adaptation_map",
+            "settling_time",
+            "simulate_adaptation",
+        ),
+        "soie.beyond.multijoint": ("MultiJointOptimum", "optimal_impedance_nd", "wrist_agent"),
+        "soie.beyond.schedule": (
+            "Schedule",
+            "discrete_step_derivative",
+            "interpolation_matrix",
+            "knot_grid",
+            "optimal_schedule",
+            "stage_costs",
+            "time_varying_cost",
+        ),
+        "soie.control.adaptive": (
+            "AdaptationSettings",
+            "AdaptiveController",
+            "ImpedanceAdapter",
+            "NoiseEstimate",
+            "NoiseEstimator",
+        ),
+        "soie.equilibrium": (
+            "FixedPoint",
+            "FixedPointMap",
+            "best_response",
+            "fixed_point",
+            "fixed_point_map",
+        ),
+        "soie.joint": (
+            "Dyad",
+            "DyadMember",
+            "joint_system",
+            "two_agent_costs",
+            "two_agent_moments",
+        ),
+    },
+)

@@ -15,8 +15,10 @@ __all__ = ["claims_command", "register", "summary_line"]
 
 def register(sub: Any) -> None:
     """Add ``claims`` to an argparse subparsers object."""
-    from soie.report.claims import VARIANTS, readings
+    from soie.readings import READINGS
+    from soie.report.claims_choices import VARIANTS
 
+    readings = tuple(READINGS)
     p = sub.add_parser(
         "claims",
         help="judge every claim of the paper per model reading (claims.csv, claims_matrix.png)",
@@ -40,10 +42,10 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--reading",
         nargs="+",
-        choices=list(readings()),
+        choices=list(readings),
         default=None,
         metavar="NAME",
-        help=f"model readings (default: all of {', '.join(readings())})",
+        help=f"model readings (default: all of {', '.join(readings)})",
     )
     p.add_argument(
         "--variant",

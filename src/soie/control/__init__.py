@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
-from soie.control.adaptive import (
-    AdaptationSettings,
-    AdaptiveController,
-    ImpedanceAdapter,
-    NoiseEstimate,
-    NoiseEstimator,
-)
-from soie.control.controller import (
-    ImpedanceController,
-    PlantModel,
-    Sensors,
-    decoded_target,
-    impedance_torque,
-)
-from soie.control.safety import BatchWatchdog, SafetyLimits, Watchdog, saturate
-from soie.control.schedule import ControllerKind, Gains, GainSchedule
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.control.adaptive import (
+        AdaptationSettings,
+        AdaptiveController,
+        ImpedanceAdapter,
+        NoiseEstimate,
+        NoiseEstimator,
+    )
+    from soie.control.controller import (
+        ImpedanceController,
+        PlantModel,
+        Sensors,
+        decoded_target,
+        impedance_torque,
+    )
+    from soie.control.safety import BatchWatchdog, SafetyLimits, Watchdog, saturate
+    from soie.control.schedule import ControllerKind, Gains, GainSchedule
 
 __all__ = [
     "AdaptationSettings",
@@ -38,3 +43,25 @@ __all__ = [
     "impedance_torque",
     "saturate",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.control.adaptive": (
+            "AdaptationSettings",
+            "AdaptiveController",
+            "ImpedanceAdapter",
+            "NoiseEstimate",
+            "NoiseEstimator",
+        ),
+        "soie.control.controller": (
+            "ImpedanceController",
+            "PlantModel",
+            "Sensors",
+            "decoded_target",
+            "impedance_torque",
+        ),
+        "soie.control.safety": ("BatchWatchdog", "SafetyLimits", "Watchdog", "saturate"),
+        "soie.control.schedule": ("ControllerKind", "Gains", "GainSchedule"),
+    },
+)

@@ -15,7 +15,20 @@ only, never by importing it.
 
 from __future__ import annotations
 
-from soie.display.geometry import FrameTiming, ScreenGeometry
-from soie.display.scene import Scene, Shape, build_scene
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.display.geometry import FrameTiming, ScreenGeometry
+    from soie.display.scene import Scene, Shape, build_scene
 
 __all__ = ["FrameTiming", "Scene", "ScreenGeometry", "Shape", "build_scene"]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.display.geometry": ("FrameTiming", "ScreenGeometry"),
+        "soie.display.scene": ("Scene", "Shape", "build_scene"),
+    },
+)

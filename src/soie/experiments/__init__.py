@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-from soie.experiments.robot_robot import (
-    PAPER_VALUES,
-    RobotRobotResult,
-    run_robot_robot,
-    summarise,
-    trial_measures,
-)
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.experiments.robot_robot import (
+        PAPER_VALUES,
+        RobotRobotResult,
+        run_robot_robot,
+        summarise,
+        trial_measures,
+    )
 
 __all__ = [
     "PAPER_VALUES",
@@ -17,3 +22,16 @@ __all__ = [
     "summarise",
     "trial_measures",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.experiments.robot_robot": (
+            "PAPER_VALUES",
+            "RobotRobotResult",
+            "run_robot_robot",
+            "summarise",
+            "trial_measures",
+        ),
+    },
+)

@@ -2,6 +2,18 @@
 
 from __future__ import annotations
 
-from soie.fit.pso import SwarmResult, particle_swarm
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.fit.pso import SwarmResult, particle_swarm
 
 __all__ = ["SwarmResult", "particle_swarm"]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.fit.pso": ("SwarmResult", "particle_swarm"),
+    },
+)

@@ -2,6 +2,18 @@
 
 from __future__ import annotations
 
-from soie.report.html import Comparison, ReportSection, render_report
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.report.html import Comparison, ReportSection, render_report
 
 __all__ = ["Comparison", "ReportSection", "render_report"]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.report.html": ("Comparison", "ReportSection", "render_report"),
+    },
+)

@@ -16,9 +16,9 @@ and flags (:mod:`soie.report.claims_measures`), per **case** ``(reading, variant
   participants, the robot's impedance chosen under the reading.
 
 The default case of a reading (variant ``""``) has every part at the stated defaults. Each
-**variant** (:data:`~soie.report.claims_steps.VARIANTS`) changes one modelling choice the
+**variant** (:data:`~soie.report.claims_choices.VARIANTS`) changes one modelling choice the
 project states and re-runs only the parts it applies to
-(:data:`~soie.report.claims_steps.VARIANT_PARTS`): ``no_hand`` (robot-robot without the
+(:data:`~soie.report.claims_choices.VARIANT_PARTS`): ``no_hand`` (robot-robot without the
 relaxed hand), ``motor_half`` / ``motor_double`` (the motor noise of the robot-robot plant
 and of the map's model at half / double its default; 0 is the documented degenerate case,
 not a plausible alternative), ``markov`` (the sensing humans read tau/k as a Gauss-Markov
@@ -28,7 +28,7 @@ the part reads, seed and ``quick``: a :class:`~soie.report.store.ResultStore`, w
 ``soie reproduce`` shares with its other parts).
 
 A reading that does not model an experiment
-(:data:`~soie.report.claims_steps.UNMODELLED`: the human-human prediction is a one-agent
+(:data:`~soie.report.claims_choices.UNMODELLED`: the human-human prediction is a one-agent
 model, so it has no ``dyad`` reading) gives its claims a row ``not_modelled``. Every claim
 of :data:`soie.paper.CLAIMS` is then judged by :func:`soie.claims.evaluate_cases`;
 ``quick`` runs smaller designs through the same code paths. :func:`part_verdicts` judges the
@@ -134,7 +134,7 @@ def case_ids(
     -------
     list of (str, str)
         One per row: a claim of a part in
-        :data:`~soie.report.claims_steps.INDEPENDENT_PARTS` once, under
+        :data:`~soie.report.claims_choices.INDEPENDENT_PARTS` once, under
         :data:`soie.claims.INDEPENDENT`; every other claim once per reading.
     """
     chosen = list(paper.CLAIMS.values()) if claims is None else list(claims)
@@ -162,7 +162,7 @@ def part_verdicts(
     Parameters
     ----------
     part : str
-        One of :data:`~soie.report.claims_steps.PARTS`.
+        One of :data:`~soie.report.claims_choices.PARTS`.
     summary : mapping
         The experiment's summary (``summary.json``; :func:`map_summary` for ``"map"``).
     claims : iterable of Claim, optional
@@ -210,7 +210,7 @@ def measure(
     seed : int
         Root seed of every experiment.
     variants : sequence of str
-        Robustness variants, a subset of :data:`~soie.report.claims_steps.VARIANTS` (none:
+        Robustness variants, a subset of :data:`~soie.report.claims_choices.VARIANTS` (none:
         the defaults only).
     progress : callable, optional
         Called with a short label before each computed step.
@@ -391,7 +391,7 @@ def run_claims(
     seed : int
         Root seed.
     variants : sequence of str
-        Robustness variants (:data:`~soie.report.claims_steps.VARIANTS`; all by default,
+        Robustness variants (:data:`~soie.report.claims_choices.VARIANTS`; all by default,
         none for the defaults only).
     claims : iterable of Claim, optional
         Default: every claim of :data:`soie.paper.CLAIMS`.

@@ -41,7 +41,7 @@ def part_measures(
     Parameters
     ----------
     part : str
-        One of :data:`soie.report.claims_steps.PARTS`.
+        One of :data:`soie.report.claims_choices.PARTS`.
     reading : str
         The reading of the run.
     summary : mapping

@@ -36,18 +36,23 @@ The names listed are also importable from ``soie.session`` itself.
 
 from __future__ import annotations
 
-from soie.session.export import export_sessions, session_status
-from soie.session.plan import (
-    PROTOCOLS,
-    QUICK,
-    SessionPlan,
-    participant_number,
-    plan_session,
-    session_id,
-)
-from soie.session.record import DeviceParticipant, TrialOutcome, run_device_trial
-from soie.session.run import SessionRunResult, open_store, recalibrate_session, run_session
-from soie.session.soak import LoopbackRig, fault_report, fault_table
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.session.export import export_sessions, session_status
+    from soie.session.plan import (
+        PROTOCOLS,
+        QUICK,
+        SessionPlan,
+        participant_number,
+        plan_session,
+        session_id,
+    )
+    from soie.session.record import DeviceParticipant, TrialOutcome, run_device_trial
+    from soie.session.run import SessionRunResult, open_store, recalibrate_session, run_session
+    from soie.session.soak import LoopbackRig, fault_report, fault_table
 
 __all__ = [
     "PROTOCOLS",
@@ -69,3 +74,26 @@ __all__ = [
     "session_id",
     "session_status",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.session.export": ("export_sessions", "session_status"),
+        "soie.session.plan": (
+            "PROTOCOLS",
+            "QUICK",
+            "SessionPlan",
+            "participant_number",
+            "plan_session",
+            "session_id",
+        ),
+        "soie.session.record": ("DeviceParticipant", "TrialOutcome", "run_device_trial"),
+        "soie.session.run": (
+            "SessionRunResult",
+            "open_store",
+            "recalibrate_session",
+            "run_session",
+        ),
+        "soie.session.soak": ("LoopbackRig", "fault_report", "fault_table"),
+    },
+)

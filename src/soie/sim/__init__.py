@@ -2,29 +2,34 @@
 
 from __future__ import annotations
 
-from soie.sim.dyad import (
-    DyadParams,
-    DyadPlant,
-    DyadResult,
-    draw_motor_noise,
-    draw_sensing_noise,
-    simulate_dyad,
-)
-from soie.sim.hi5 import (
-    SPRING_NM_PER_RAD,
-    Hi5Params,
-    RelaxedHand,
-    SimDevice,
-    sense_torque,
-    zoh_discretise,
-)
-from soie.sim.target import (
-    HUMAN_ROBOT_TARGET,
-    ROBOT_ROBOT_TARGET,
-    MultisineTarget,
-    TargetSpec,
-    target_zeros,
-)
+from typing import TYPE_CHECKING
+
+from soie._lazy import attach
+
+if TYPE_CHECKING:
+    from soie.sim.dyad import (
+        DyadParams,
+        DyadPlant,
+        DyadResult,
+        draw_motor_noise,
+        draw_sensing_noise,
+        simulate_dyad,
+    )
+    from soie.sim.hi5 import (
+        SPRING_NM_PER_RAD,
+        Hi5Params,
+        RelaxedHand,
+        SimDevice,
+        sense_torque,
+        zoh_discretise,
+    )
+    from soie.sim.target import (
+        HUMAN_ROBOT_TARGET,
+        ROBOT_ROBOT_TARGET,
+        MultisineTarget,
+        TargetSpec,
+        target_zeros,
+    )
 
 __all__ = [
     "HUMAN_ROBOT_TARGET",
@@ -45,3 +50,32 @@ __all__ = [
     "target_zeros",
     "zoh_discretise",
 ]
+
+__getattr__, __dir__ = attach(
+    __name__,
+    {
+        "soie.sim.dyad": (
+            "DyadParams",
+            "DyadPlant",
+            "DyadResult",
+            "draw_motor_noise",
+            "draw_sensing_noise",
+            "simulate_dyad",
+        ),
+        "soie.sim.hi5": (
+            "SPRING_NM_PER_RAD",
+            "Hi5Params",
+            "RelaxedHand",
+            "SimDevice",
+            "sense_torque",
+            "zoh_discretise",
+        ),
+        "soie.sim.target": (
+            "HUMAN_ROBOT_TARGET",
+            "ROBOT_ROBOT_TARGET",
+            "MultisineTarget",
+            "TargetSpec",
+            "target_zeros",
+        ),
+    },
+)
