@@ -7,11 +7,14 @@ an experiment. Each check runs in a fresh interpreter, so nothing this process i
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
+import os
 import subprocess
 import sys
 import types
+from pathlib import Path
 
 import pytest
 
@@ -65,8 +68,74 @@ def test_every_public_name_resolves_to_its_modules_object(package: str) -> None:
 
 @pytest.mark.parametrize("package", LAZY)
 def test_a_lazy_package_imports_none_of_its_modules(package: str) -> None:
-    loaded = _modules(f"import {package}")
-    assert not loaded & {"numpy", *HEAVY}, sorted(loaded & {"numpy", *HEAVY})
+    probe = f"import {package}\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=True
+    ).stdout
+    loaded = {m for m in json.loads(out.splitlines()[-1]) if m.split(".")[0] in ("soie", "numpy")}
+    parents = {".".join(package.split(".")[:i]) for i in range(1, package.count(".") + 2)}
+    assert loaded == parents | {"soie._lazy"}, sorted(loaded - parents)
+
+
+@pytest.mark.parametrize("package", LAZY)
+def test_the_type_checking_imports_are_the_lazy_names(package: str) -> None:
+    # mypy and tests/test_layout.py read the TYPE_CHECKING imports; the runtime reads _LAZY.
+    pkg = importlib.import_module(package)
+    tree = ast.parse(Path(pkg.__file__).read_text(encoding="utf-8"))
+    typed = {
+        alias.asname or alias.name: node.module
+        for block in tree.body
+        if isinstance(block, ast.If) and ast.unparse(block.test) == "TYPE_CHECKING"
+        for node in block.body
+        if isinstance(node, ast.ImportFrom)
+        for alias in node.names
+    }
+    assert typed == pkg._LAZY
+
+
+def test_help_and_a_refused_flag_load_no_heavy_library() -> None:
+    code = (
+        "import contextlib, io\n"
+        "from soie.cli import main\n"
+        "def code(argv):\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), "
+        "contextlib.redirect_stderr(io.StringIO()):\n"
+        "        try:\n"
+        "            return main(argv)\n"
+        "        except SystemExit as exc:\n"
+        "            return exc.code\n"
+        "assert code(['--help']) == 0\n"
+        "assert code(['claims', '--reading', 'nope']) == 2\n"
+        "assert code(['reproduce', '--workers', '0']) == 2\n"
+    )
+    loaded = _modules(code)
+    assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
+
+
+def test_a_submodule_not_yet_imported_is_an_attribute_of_its_package() -> None:
+    code = "import soie\nprint(soie.params.paper_defaults().cost.dt_s, soie.sim.dyad.__name__)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.split() == ["0.01", "soie.sim.dyad"]
+
+
+def test_a_broken_defining_module_shows_its_own_error(tmp_path: Path) -> None:
+    # hasattr() inside ``from pk import f`` would turn the module's AttributeError into a
+    # bare "cannot import name"; the lazy package re-raises it as an ImportError that says it.
+    pk = tmp_path / "pk"
+    pk.mkdir()
+    (pk / "__init__.py").write_text(
+        "from soie._lazy import attach\n"
+        "__getattr__, __dir__ = attach(__name__, {'pk.mod': ('f',)})\n"
+    )
+    (pk / "mod.py").write_text("import os\nX = os.no_such_attr\ndef f(): pass\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    p = subprocess.run(
+        [sys.executable, "-c", "from pk import f"], capture_output=True, text=True, env=env
+    )
+    assert p.returncode == 1
+    assert "no_such_attr" in p.stderr and "importing pk.mod for pk.f failed" in p.stderr
 
 
 def test_an_unknown_name_is_an_attribute_error() -> None:

@@ -55,24 +55,32 @@ __all__ = [
     "stiffness_to_lambda",
 ]
 
-__getattr__, __dir__ = attach(
-    __name__,
-    {
-        "soie._errors": ("InputError",),
-        "soie.cost": ("exact_cost",),
-        "soie.impedance_map": ("ImpedanceMap", "impedance_map"),
-        "soie.methods": ("Exact", "MonteCarlo"),
-        "soie.model": ("LinearAgent", "NoiseModel", "lambda_to_stiffness", "stiffness_to_lambda"),
-        "soie.moments": ("propagate", "steady_state"),
-        "soie.montecarlo": ("monte_carlo",),
-        "soie.optimize": ("OptimalImpedance", "optimal_impedance"),
-        "soie.params": (
-            "HUMAN_ROBOT_CONDITIONS",
-            "AgentParams",
-            "CostParams",
-            "NoiseParams",
-            "SOIEParams",
-            "paper_defaults",
-        ),
-    },
-)
+if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
+    __getattr__, __dir__ = attach(
+        __name__,
+        {
+            "soie._errors": ("InputError",),
+            "soie.cost": ("exact_cost",),
+            "soie.impedance_map": ("ImpedanceMap", "impedance_map"),
+            "soie.methods": ("Exact", "MonteCarlo"),
+            "soie.model": (
+                "LinearAgent",
+                "NoiseModel",
+                "lambda_to_stiffness",
+                "stiffness_to_lambda",
+            ),
+            "soie.moments": ("propagate", "steady_state"),
+            "soie.montecarlo": ("monte_carlo",),
+            "soie.optimize": ("OptimalImpedance", "optimal_impedance"),
+            "soie.params": (
+                "HUMAN_ROBOT_CONDITIONS",
+                "AgentParams",
+                "CostParams",
+                "NoiseParams",
+                "SOIEParams",
+                "paper_defaults",
+            ),
+        },
+    )
+
+del attach, TYPE_CHECKING

@@ -8,6 +8,7 @@ does not pay for scipy, pandas and numba (about 1.5 s) before it needs them.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 import types
 from collections.abc import Callable, Mapping, Sequence
@@ -46,7 +47,9 @@ def attach(
     -------
     getattr : callable
         ``__getattr__(name)``: the name's object, imported from its module and then kept in
-        the package; :class:`AttributeError` for a name not listed.
+        the package; a submodule of that name otherwise; :class:`AttributeError` for
+        neither. An :class:`AttributeError` raised while the defining module is imported
+        comes out as :class:`ImportError` (``from package import name`` would hide it).
     dir : callable
         ``__dir__()``: the package's own names and the listed ones.
     """
@@ -57,8 +60,18 @@ def attach(
     def __getattr__(name: str) -> Any:
         origin = names.get(name)
         if origin is None:
-            raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        value = getattr(importlib.import_module(origin), name)
+            # A submodule not imported yet (``import soie; soie.params``), as an eager
+            # ``__init__`` that imported it made available.
+            if importlib.util.find_spec(f"{package}.{name}") is None:
+                raise AttributeError(f"module {package!r} has no attribute {name!r}")
+            return importlib.import_module(f"{package}.{name}")
+        try:
+            defining = importlib.import_module(origin)
+        except AttributeError as exc:
+            # hasattr() (which ``from package import name`` uses) would swallow it and
+            # leave only "cannot import name"; the defining module's own error is shown.
+            raise ImportError(f"importing {origin} for {package}.{name} failed: {exc}") from exc
+        value = getattr(defining, name)
         module.__dict__[name] = value
         return value
 

@@ -27,16 +27,19 @@ __all__ = [
     "shapiro_by",
 ]
 
-__getattr__, __dir__ = attach(
-    __name__,
-    {
-        "soie.analysis.art": ("art_align_rank", "art_anova", "factorial_anova"),
-        "soie.analysis.stats": (
-            "friedman",
-            "last_trials_slope",
-            "paired_ttest",
-            "paired_wilcoxon",
-            "shapiro_by",
-        ),
-    },
-)
+if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
+    __getattr__, __dir__ = attach(
+        __name__,
+        {
+            "soie.analysis.art": ("art_align_rank", "art_anova", "factorial_anova"),
+            "soie.analysis.stats": (
+                "friedman",
+                "last_trials_slope",
+                "paired_ttest",
+                "paired_wilcoxon",
+                "shapiro_by",
+            ),
+        },
+    )
+
+del attach, TYPE_CHECKING

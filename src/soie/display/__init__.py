@@ -25,10 +25,13 @@ if TYPE_CHECKING:
 
 __all__ = ["FrameTiming", "Scene", "ScreenGeometry", "Shape", "build_scene"]
 
-__getattr__, __dir__ = attach(
-    __name__,
-    {
-        "soie.display.geometry": ("FrameTiming", "ScreenGeometry"),
-        "soie.display.scene": ("Scene", "Shape", "build_scene"),
-    },
-)
+if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
+    __getattr__, __dir__ = attach(
+        __name__,
+        {
+            "soie.display.geometry": ("FrameTiming", "ScreenGeometry"),
+            "soie.display.scene": ("Scene", "Shape", "build_scene"),
+        },
+    )
+
+del attach, TYPE_CHECKING

@@ -23,15 +23,18 @@ __all__ = [
     "trial_measures",
 ]
 
-__getattr__, __dir__ = attach(
-    __name__,
-    {
-        "soie.experiments.robot_robot": (
-            "PAPER_VALUES",
-            "RobotRobotResult",
-            "run_robot_robot",
-            "summarise",
-            "trial_measures",
-        ),
-    },
-)
+if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
+    __getattr__, __dir__ = attach(
+        __name__,
+        {
+            "soie.experiments.robot_robot": (
+                "PAPER_VALUES",
+                "RobotRobotResult",
+                "run_robot_robot",
+                "summarise",
+                "trial_measures",
+            ),
+        },
+    )
+
+del attach, TYPE_CHECKING

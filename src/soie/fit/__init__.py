@@ -11,9 +11,12 @@ if TYPE_CHECKING:
 
 __all__ = ["SwarmResult", "particle_swarm"]
 
-__getattr__, __dir__ = attach(
-    __name__,
-    {
-        "soie.fit.pso": ("SwarmResult", "particle_swarm"),
-    },
-)
+if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
+    __getattr__, __dir__ = attach(
+        __name__,
+        {
+            "soie.fit.pso": ("SwarmResult", "particle_swarm"),
+        },
+    )
+
+del attach, TYPE_CHECKING

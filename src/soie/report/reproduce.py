@@ -331,7 +331,7 @@ def _claims_variants(quick: bool) -> tuple[str, ...]:
 def _parts_steps(names: tuple[str, ...], reading: str) -> set[Step]:
     """The claims' steps whose experiments the parts of ``names`` run before the claims
     part under ``reading``, into the shared store: the claims part reads them from there."""
-    from soie.report.claims_steps import UNMODELLED
+    from soie.report.claims_choices import UNMODELLED
 
     before = names[: names.index("claims")] if "claims" in names else names
     out: set[Step] = set()
