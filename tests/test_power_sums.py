@@ -269,6 +269,26 @@ def test_compiled_one_joint_sums_equal_the_array_version(monkeypatch: pytest.Mon
     )
 
 
+@pytest.mark.skipif(not cost_kernel.AVAILABLE, reason="numba is not installed")
+def test_read_only_inputs_reuse_the_one_compiled_specialisation() -> None:
+    # A broadcast view is read-only; numba would compile (about 5 s) a new specialisation
+    # per read-only flag. The wrapper passes writable copies: one signature, the same bits.
+    rng = np.random.default_rng(0)
+    b = 5
+    lam = rng.uniform(0.05, 1.0, b)
+    A = np.broadcast_to(AGENT.A, (b, 2, 2))  # read-only
+    mean, var = np.full(b, 0.01), np.full(b, 0.02)
+    consts = np.array([*AGENT.B[:, 0], *AGENT.H[:, 0], 0.01, 0.01, 1, 0.01, 3, 0.2, 0, 0, 0, 0, 0])
+    consts = np.append(consts, 1e4)
+    writable = cost_kernel.one_joint_sums(lam, np.array(A), mean, var, consts, 200)
+    before = len(cost_kernel._compile().signatures)
+    lam_ro, mean_ro = np.broadcast_to(lam, (b,)), np.broadcast_to(mean, (b,))
+    read_only = cost_kernel.one_joint_sums(lam_ro, A, mean_ro, var, consts, 200)
+    assert len(cost_kernel._compile().signatures) == before == 1
+    np.testing.assert_array_equal(read_only[0], writable[0])
+    np.testing.assert_array_equal(read_only[1], writable[1])
+
+
 def test_the_map_in_one_chunk_is_the_map_in_chunks_of_eight() -> None:
     # The closed form is computed item by item, so the whole map in one batch gives the
     # bits of the chunks of 8 conditions (the chunking a pool of workers uses).

@@ -321,5 +321,8 @@ def one_joint_sums(
     b = lam.shape[0]
     value = np.empty(b)
     ok = np.empty(b, dtype=bool)
-    _compile()(lam, A, s_mean, s_var, consts, int(N), value, ok)
+    # Writable C-contiguous copies: numba compiles one specialisation per array layout and
+    # read-only flag (a broadcast view is read-only), each about 5 s on a fresh cache.
+    args = [np.require(x, np.float64, ["C", "W"]) for x in (lam, A, s_mean, s_var, consts)]
+    _compile()(*args, int(N), value, ok)
     return value, ok
