@@ -7,7 +7,6 @@ an experiment. Each check runs in a fresh interpreter, so nothing this process i
 
 from __future__ import annotations
 
-import ast
 import importlib
 import json
 import os
@@ -77,20 +76,28 @@ def test_a_lazy_package_imports_none_of_its_modules(package: str) -> None:
     assert loaded == parents | {"soie._lazy"}, sorted(loaded - parents)
 
 
-@pytest.mark.parametrize("package", LAZY)
-def test_the_type_checking_imports_are_the_lazy_names(package: str) -> None:
-    # mypy and tests/test_layout.py read the TYPE_CHECKING imports; the runtime reads _LAZY.
-    pkg = importlib.import_module(package)
-    tree = ast.parse(Path(pkg.__file__).read_text(encoding="utf-8"))
-    typed = {
-        alias.asname or alias.name: node.module
-        for block in tree.body
-        if isinstance(block, ast.If) and ast.unparse(block.test) == "TYPE_CHECKING"
-        for node in block.body
-        if isinstance(node, ast.ImportFrom)
-        for alias in node.names
+def test_typed_imports_reads_only_the_type_checking_block(tmp_path: Path) -> None:
+    from soie._lazy import typed_imports
+
+    src = tmp_path / "m.py"
+    src.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "import numpy\n"
+        "from soie.cost import exact_cost\n"
+        "if TYPE_CHECKING:\n"
+        "    from soie.sim.dyad import DyadParams, simulate_dyad as sim\n"
+        "    from soie.params import (\n"
+        "        SOIEParams,\n"
+        "    )\n"
+        "    import soie.model\n"
+        "if not TYPE_CHECKING:\n"
+        "    from soie.moments import propagate\n"
+    )
+    assert typed_imports(src) == {
+        "DyadParams": "soie.sim.dyad",
+        "sim": "soie.sim.dyad",
+        "SOIEParams": "soie.params",
     }
-    assert typed == pkg._LAZY
 
 
 def test_help_and_a_refused_flag_load_no_heavy_library() -> None:
@@ -126,8 +133,11 @@ def test_a_broken_defining_module_shows_its_own_error(tmp_path: Path) -> None:
     pk = tmp_path / "pk"
     pk.mkdir()
     (pk / "__init__.py").write_text(
+        "from typing import TYPE_CHECKING\n"
         "from soie._lazy import attach\n"
-        "__getattr__, __dir__ = attach(__name__, {'pk.mod': ('f',)})\n"
+        "if TYPE_CHECKING:\n"
+        "    from pk.mod import f\n"
+        "__getattr__, __dir__ = attach(__name__)\n"
     )
     (pk / "mod.py").write_text("import os\nX = os.no_such_attr\ndef f(): pass\n")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}

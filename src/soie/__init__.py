@@ -55,32 +55,7 @@ __all__ = [
     "stiffness_to_lambda",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie._errors": ("InputError",),
-            "soie.cost": ("exact_cost",),
-            "soie.impedance_map": ("ImpedanceMap", "impedance_map"),
-            "soie.methods": ("Exact", "MonteCarlo"),
-            "soie.model": (
-                "LinearAgent",
-                "NoiseModel",
-                "lambda_to_stiffness",
-                "stiffness_to_lambda",
-            ),
-            "soie.moments": ("propagate", "steady_state"),
-            "soie.montecarlo": ("monte_carlo",),
-            "soie.optimize": ("OptimalImpedance", "optimal_impedance"),
-            "soie.params": (
-                "HUMAN_ROBOT_CONDITIONS",
-                "AgentParams",
-                "CostParams",
-                "NoiseParams",
-                "SOIEParams",
-                "paper_defaults",
-            ),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

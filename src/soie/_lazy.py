@@ -1,20 +1,24 @@
 """Packages whose public names are imported on first use (PEP 562).
 
-A package's ``__init__`` lists its names and their modules, and imports nothing else: so
-``import soie.session`` or a ``soie`` command that only prints its help or refuses its input
-does not pay for scipy, pandas and numba (about 1.5 s) before it needs them.
+A package's ``__init__`` imports its public names under ``if TYPE_CHECKING:`` (what mypy
+and a reader see) and calls :func:`attach`, which reads those imports from the package's
+source and performs each on first use: so ``import soie.session``, or a ``soie`` command
+that only prints its help or refuses its input, does not pay for scipy, pandas and numba
+(about 1.5 s) before it needs them.
 """
 
 from __future__ import annotations
 
+import ast
 import importlib
 import importlib.util
 import sys
 import types
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-__all__ = ["LazyPackage", "attach"]
+__all__ = ["LazyPackage", "attach", "typed_imports"]
 
 
 class LazyPackage(types.ModuleType):
@@ -31,17 +35,38 @@ class LazyPackage(types.ModuleType):
         super().__setattr__(name, value)
 
 
-def attach(
-    package: str, where: Mapping[str, Sequence[str]]
-) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+def typed_imports(path: str | Path) -> dict[str, str]:
+    """The names a module imports under ``if TYPE_CHECKING:``, each with its module.
+
+    Parameters
+    ----------
+    path : str or Path
+        The module's source file.
+
+    Returns
+    -------
+    dict of str to str
+        Name (as bound, after ``as``) -> the full dotted name of the module it comes from.
+    """
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    return {
+        alias.asname or alias.name: str(node.module)
+        for block in tree.body
+        if isinstance(block, ast.If) and ast.unparse(block.test) == "TYPE_CHECKING"
+        for node in block.body
+        if isinstance(node, ast.ImportFrom) and node.level == 0
+        for alias in node.names
+    }
+
+
+def attach(package: str) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
     """The ``__getattr__`` and ``__dir__`` of a package whose names load on first use.
 
     Parameters
     ----------
     package : str
-        The package's ``__name__``.
-    where : mapping of str to sequence of str
-        Each defining module (a full dotted name) and the public names taken from it.
+        The package's ``__name__``; its ``__init__`` imports the public names under
+        ``if TYPE_CHECKING:`` (absolute imports), read by :func:`typed_imports`.
 
     Returns
     -------
@@ -54,7 +79,8 @@ def attach(
         ``__dir__()``: the package's own names and the listed ones.
     """
     module = sys.modules[package]
-    names = {name: origin for origin, listed in where.items() for name in listed}
+    assert module.__file__ is not None
+    names = typed_imports(module.__file__)
     module.__dict__["_LAZY"] = names
 
     def __getattr__(name: str) -> Any:

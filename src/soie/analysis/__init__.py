@@ -27,19 +27,7 @@ __all__ = [
     "shapiro_by",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.analysis.art": ("art_align_rank", "art_anova", "factorial_anova"),
-            "soie.analysis.stats": (
-                "friedman",
-                "last_trials_slope",
-                "paired_ttest",
-                "paired_wilcoxon",
-                "shapiro_by",
-            ),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

@@ -87,48 +87,7 @@ __all__ = [
     "wrist_agent",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.beyond.adapt": (
-                "AdaptationResult",
-                "adaptation_map",
-                "settling_time",
-                "simulate_adaptation",
-            ),
-            "soie.beyond.multijoint": ("MultiJointOptimum", "optimal_impedance_nd", "wrist_agent"),
-            "soie.beyond.schedule": (
-                "Schedule",
-                "discrete_step_derivative",
-                "interpolation_matrix",
-                "knot_grid",
-                "optimal_schedule",
-                "stage_costs",
-                "time_varying_cost",
-            ),
-            "soie.control.adaptive": (
-                "AdaptationSettings",
-                "AdaptiveController",
-                "ImpedanceAdapter",
-                "NoiseEstimate",
-                "NoiseEstimator",
-            ),
-            "soie.equilibrium": (
-                "FixedPoint",
-                "FixedPointMap",
-                "best_response",
-                "fixed_point",
-                "fixed_point_map",
-            ),
-            "soie.joint": (
-                "Dyad",
-                "DyadMember",
-                "joint_system",
-                "two_agent_costs",
-                "two_agent_moments",
-            ),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

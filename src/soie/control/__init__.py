@@ -44,27 +44,7 @@ __all__ = [
     "saturate",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.control.adaptive": (
-                "AdaptationSettings",
-                "AdaptiveController",
-                "ImpedanceAdapter",
-                "NoiseEstimate",
-                "NoiseEstimator",
-            ),
-            "soie.control.controller": (
-                "ImpedanceController",
-                "PlantModel",
-                "Sensors",
-                "decoded_target",
-                "impedance_torque",
-            ),
-            "soie.control.safety": ("BatchWatchdog", "SafetyLimits", "Watchdog", "saturate"),
-            "soie.control.schedule": ("ControllerKind", "Gains", "GainSchedule"),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

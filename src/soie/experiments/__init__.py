@@ -23,18 +23,7 @@ __all__ = [
     "trial_measures",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.experiments.robot_robot": (
-                "PAPER_VALUES",
-                "RobotRobotResult",
-                "run_robot_robot",
-                "summarise",
-                "trial_measures",
-            ),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

@@ -11,12 +11,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Comparison", "ReportSection", "render_report"]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.report.html": ("Comparison", "ReportSection", "render_report"),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

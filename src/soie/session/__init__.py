@@ -75,28 +75,7 @@ __all__ = [
     "session_status",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.session.export": ("export_sessions", "session_status"),
-            "soie.session.plan": (
-                "PROTOCOLS",
-                "QUICK",
-                "SessionPlan",
-                "participant_number",
-                "plan_session",
-                "session_id",
-            ),
-            "soie.session.record": ("DeviceParticipant", "TrialOutcome", "run_device_trial"),
-            "soie.session.run": (
-                "SessionRunResult",
-                "open_store",
-                "recalibrate_session",
-                "run_session",
-            ),
-            "soie.session.soak": ("LoopbackRig", "fault_report", "fault_table"),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING

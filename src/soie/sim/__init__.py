@@ -51,34 +51,7 @@ __all__ = [
     "zoh_discretise",
 ]
 
-if not TYPE_CHECKING:  # mypy reads the imports above, not a module __getattr__
-    __getattr__, __dir__ = attach(
-        __name__,
-        {
-            "soie.sim.dyad": (
-                "DyadParams",
-                "DyadPlant",
-                "DyadResult",
-                "draw_motor_noise",
-                "draw_sensing_noise",
-                "simulate_dyad",
-            ),
-            "soie.sim.hi5": (
-                "SPRING_NM_PER_RAD",
-                "Hi5Params",
-                "RelaxedHand",
-                "SimDevice",
-                "sense_torque",
-                "zoh_discretise",
-            ),
-            "soie.sim.target": (
-                "HUMAN_ROBOT_TARGET",
-                "ROBOT_ROBOT_TARGET",
-                "MultisineTarget",
-                "TargetSpec",
-                "target_zeros",
-            ),
-        },
-    )
+if not TYPE_CHECKING:  # at run time, the imports above are made on first use
+    __getattr__, __dir__ = attach(__name__)
 
 del attach, TYPE_CHECKING
