@@ -76,11 +76,10 @@ def test_a_lazy_package_imports_none_of_its_modules(package: str) -> None:
     assert loaded == parents | {"soie._lazy"}, sorted(loaded - parents)
 
 
-def test_typed_imports_reads_only_the_type_checking_block(tmp_path: Path) -> None:
+def test_typed_imports_reads_only_the_type_checking_block() -> None:
     from soie._lazy import typed_imports
 
-    src = tmp_path / "m.py"
-    src.write_text(
+    src = (
         "from typing import TYPE_CHECKING\n"
         "import numpy\n"
         "from soie.cost import exact_cost\n"
@@ -175,3 +174,37 @@ def test_the_function_impedance_map_keeps_its_name_over_its_module() -> None:
     import soie.impedance_map
 
     assert not isinstance(soie.impedance_map, types.ModuleType)
+
+
+def test_probing_for_a_name_never_runs_a_program_nor_raises() -> None:
+    # ``soie.__main__`` is the command line: a hasattr() probe must not run it.
+    code = (
+        "import soie, soie.display\n"
+        "print(hasattr(soie, '__main__'), hasattr(soie.display, '__main__'),"
+        " hasattr(soie, 'a.b'), hasattr(soie, 'no_such_module'))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.split() == ["False"] * 4
+
+
+def test_soie_imports_from_a_zip_archive(tmp_path: Path) -> None:
+    # zipimport gives the packages' source through its loader (a zipapp, a frozen bundle).
+    import zipfile
+
+    src = Path(soie.__file__).parent
+    archive = tmp_path / "soie.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for f in src.rglob("*.py"):
+            z.write(f, Path("soie") / f.relative_to(src))
+    code = "import soie, soie.sim\nprint(soie.__file__, soie.paper_defaults().cost.dt_s)"
+    out = subprocess.run(
+        [sys.executable, "-I", "-c", f"import sys; sys.path.insert(0, {str(archive)!r})\n{code}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr[-800:]
+    path, dt = out.stdout.split()
+    assert "soie.zip" in path and dt == "0.01"

@@ -15,7 +15,6 @@ import importlib.util
 import sys
 import types
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 __all__ = ["LazyPackage", "attach", "typed_imports"]
@@ -35,20 +34,20 @@ class LazyPackage(types.ModuleType):
         super().__setattr__(name, value)
 
 
-def typed_imports(path: str | Path) -> dict[str, str]:
+def typed_imports(source: str) -> dict[str, str]:
     """The names a module imports under ``if TYPE_CHECKING:``, each with its module.
 
     Parameters
     ----------
-    path : str or Path
-        The module's source file.
+    source : str
+        The module's source code.
 
     Returns
     -------
     dict of str to str
         Name (as bound, after ``as``) -> the full dotted name of the module it comes from.
     """
-    tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    tree = ast.parse(source)
     return {
         alias.asname or alias.name: str(node.module)
         for block in tree.body
@@ -79,18 +78,35 @@ def attach(package: str) -> tuple[Callable[[str], Any], Callable[[], list[str]]]
         ``__dir__()``: the package's own names and the listed ones.
     """
     module = sys.modules[package]
-    assert module.__file__ is not None
-    names = typed_imports(module.__file__)
+    spec = module.__spec__
+    loader: Any = getattr(spec, "loader", None)
+    # The loader's source: a plain file, or a file inside a zip archive (zipimport).
+    get_source = getattr(loader, "get_source", None)
+    source = get_source(package) if get_source is not None else None
+    if source is None:
+        raise ImportError(
+            f"{package} needs its Python source to list its names: install soie from a "
+            "wheel or a source tree, not as compiled files alone"
+        )
+    names = typed_imports(source)
     module.__dict__["_LAZY"] = names
 
     def __getattr__(name: str) -> Any:
         origin = names.get(name)
         if origin is None:
             # A submodule not imported yet (``import soie; soie.params``), as an eager
-            # ``__init__`` that imported it made available.
-            if importlib.util.find_spec(f"{package}.{name}") is None:
-                raise AttributeError(f"module {package!r} has no attribute {name!r}")
-            return importlib.import_module(f"{package}.{name}")
+            # ``__init__`` that imported it made available; never ``__main__`` (it runs a
+            # program) nor a dotted name, and a failed import reads as a missing attribute
+            # (hasattr() probes must not raise).
+            missing = AttributeError(f"module {package!r} has no attribute {name!r}")
+            if name.startswith("__") or "." in name:
+                raise missing
+            try:
+                if importlib.util.find_spec(f"{package}.{name}") is None:
+                    raise missing
+                return importlib.import_module(f"{package}.{name}")
+            except ImportError as exc:
+                raise missing from exc
         try:
             defining = importlib.import_module(origin)
         except AttributeError as exc:
