@@ -245,9 +245,17 @@ def why_stopped(machine: SessionMachine) -> str:
 
 
 def publish_trial_start(
-    feed: SessionFeed, plan: SessionPlan, spec: TrialSpec, participant: Any
+    feed: SessionFeed,
+    plan: SessionPlan,
+    spec: TrialSpec,
+    participant: Any,
+    *,
+    new_condition: bool = False,
 ) -> dict[str, Any]:
-    """Publish a trial's dots (its seed stream) before its rest.
+    """Publish a trial's dots (its seed stream) and the start of its rest.
+
+    The trial's index comes with its rest's phase in one record, so that no flip shows the
+    previous trial's score screen as this trial's.
 
     Parameters
     ----------
@@ -256,6 +264,8 @@ def publish_trial_start(
     spec : TrialSpec
     participant : object
         The session's participant side (on ``sim``, its ``human``).
+    new_condition : bool
+        The trial begins a new condition (its rest is the condition-change message).
 
     Returns
     -------
@@ -275,7 +285,12 @@ def publish_trial_start(
             dots.duration_s,
         )
     feed.publish(
-        trial=spec.index, dot_seed=key[0], dot_key0=key[1], dot_key1=key[2], dot_key2=key[3]
+        trial=spec.index,
+        phase="condition_change" if new_condition else "rest",
+        dot_seed=key[0],
+        dot_key0=key[1],
+        dot_key1=key[2],
+        dot_key2=key[3],
     )
     return {}
 

@@ -321,8 +321,8 @@ def run_session(
                         stopped = why_stopped(machine)
                         break
                     row = rows[spec.index]
-                    gate = publish_trial_start(feed, plan, spec, participant)
                     new = last_condition is not None and spec.condition != last_condition
+                    gate = publish_trial_start(feed, plan, spec, participant, new_condition=new)
                     if live:
                         gate = before_trial(
                             feed,
