@@ -138,3 +138,26 @@ def test_the_session_always_publishes_its_state(tmp_path) -> None:
         r.close()
         feed.close()
     assert seen == [("score", 0), ("score", 1)]
+
+
+@pytest.mark.parametrize("new_condition", [False, True])
+def test_a_trials_index_comes_with_its_rests_phase(new_condition: bool) -> None:
+    # Published apart, a flip between the two records would show the previous trial's
+    # score screen as this trial's (shown_trial of the next trial, phase "score").
+    from soie.session.phases import publish_trial_start
+
+    plan = plan_session("P01", quick=True, trials=3)
+    spec = planned_spec(plan.planned[2])
+    feed = SessionFeed(speed=0)
+    r = LiveReader(feed.writer.name)
+    try:
+        feed.publish(trial=1, phase="score", score_deg=2.0)
+        before = r.state_sample()["cycle"]
+        publish_trial_start(feed, plan, spec, None, new_condition=new_condition)
+        s = r.state_sample()
+    finally:
+        r.close()
+        feed.close()
+    assert s["cycle"] == before + 1  # one record
+    assert s["trial"] == spec.index
+    assert phase_name(s["phase"]) == ("condition_change" if new_condition else "rest")
