@@ -9,8 +9,8 @@ import pytest
 
 from soie._errors import InputError
 from soie.report.claims import measure
+from soie.report.claims_choices import VARIANTS
 from soie.report.claims_steps import (
-    VARIANTS,
     Measurer,
     Prefetch,
     case_steps,

@@ -51,18 +51,15 @@ from soie._errors import InputError
 from soie._io import atomic_write_json, jsonable, write_figure, write_frame
 from soie.claims import INDEPENDENT, Claim, Verdict, evaluate, evaluate_cases, summarise
 from soie.parallel import check_executor
-from soie.report.claims_measures import dyad_part, flatten, map_summary
-from soie.report.claims_steps import (
+from soie.report.claims_choices import (
     INDEPENDENT_PARTS,
     PARTS,
     UNMODELLED,
     VARIANT_PARTS,
     VARIANTS,
-    Measurer,
-    Prefetch,
-    plan,
-    start,
 )
+from soie.report.claims_measures import dyad_part, flatten, map_summary
+from soie.report.claims_steps import Measurer, Prefetch, plan, start
 from soie.report.part_measures import part_measures
 from soie.report.store import ResultStore
 

@@ -1,8 +1,7 @@
 """The claims run's vocabulary: its experiments, robustness variants and modelling choices.
 
 Plain constants, with no numerical import, so that the command line can list them in its
-help without loading the experiments (:mod:`soie.report.claims_steps` and
-:mod:`soie.report.claims` re-export them).
+help without loading the experiments (:mod:`soie.report.claims` re-exports them).
 """
 
 from __future__ import annotations

@@ -35,8 +35,6 @@ from soie.report.claims_choices import (
     PARTS,
     UNMODELLED,
     VARIANT_PARTS,
-    VARIANTS,
-    Choice,
 )
 from soie.report.claims_human_robot import human_robot_values
 from soie.report.claims_measures import (
@@ -53,13 +51,6 @@ if TYPE_CHECKING:
     from concurrent.futures import Future, ProcessPoolExecutor
 
 __all__ = [
-    "CHOICES",
-    "INDEPENDENT_PARTS",
-    "PARTS",
-    "UNMODELLED",
-    "VARIANTS",
-    "VARIANT_PARTS",
-    "Choice",
     "Measurer",
     "Prefetch",
     "case_steps",
