@@ -49,6 +49,7 @@ __all__ = [
     "publish_trial_start",
     "recorded_stop_s",
     "replay_trial",
+    "rest_phase",
     "show_calibration",
     "show_score",
     "sim_handle_path",
@@ -161,7 +162,7 @@ def before_trial(
         "target_deg": math.nan,
     }
     score_s = min(SCORE_S, rest_s / 2) if score_deg is not None else 0.0
-    rest = "condition_change" if new_condition else "rest"
+    rest = rest_phase(new_condition)
     feed.wait(rest_s - score_s, lambda t: base | {"phase": rest, "human_deg": _OFF_DEG})
     gate = LiveGate(countdown_s)
     handle = sim_handle_path(row, rest_s, countdown_s)
@@ -244,6 +245,22 @@ def why_stopped(machine: SessionMachine) -> str:
     return f"paused: {machine.pause_reason or 'experimenter'}"
 
 
+def rest_phase(new_condition: bool) -> str:
+    """The live phase of a rest: the condition-change message when a new condition begins.
+
+    Parameters
+    ----------
+    new_condition : bool
+        The next trial begins a new condition.
+
+    Returns
+    -------
+    str
+        ``"condition_change"`` or ``"rest"``.
+    """
+    return "condition_change" if new_condition else "rest"
+
+
 def publish_trial_start(
     feed: SessionFeed,
     plan: SessionPlan,
@@ -286,7 +303,7 @@ def publish_trial_start(
         )
     feed.publish(
         trial=spec.index,
-        phase="condition_change" if new_condition else "rest",
+        phase=rest_phase(new_condition),
         dot_seed=key[0],
         dot_key0=key[1],
         dot_key1=key[2],
@@ -397,7 +414,7 @@ def device_between_trials(
         if t < score_s:
             fields = {"phase": "score", "score_deg": score_deg}
         elif t < rest_s:
-            fields = {"phase": "condition_change" if new_condition else "rest"}
+            fields = {"phase": rest_phase(new_condition)}
         else:
             phase, left = gate.update(t - rest_s, human)
             if phase == "go":
