@@ -25,6 +25,7 @@ from soie._errors import InputError
 from soie.cost import effort_term, weight_matrices
 from soie.model import LinearAgent, NoiseModel
 from soie.moments import Moments, discrete_step
+from soie.montecarlo_kernel import exact_paths
 from soie.params import CostParams
 
 __all__ = ["SCHEMES", "MonteCarloResult", "monte_carlo"]
@@ -91,7 +92,9 @@ def _simulate_block(
     scheme: str,
     substeps: int,
     return_moments: bool,
+    compiled: bool = True,
 ) -> _Block:
+    """One block's paths: the compiled loop for the exact map, else the array version."""
     rng = np.random.default_rng(seed)
     M = n_paths
     n = agent.n
@@ -114,6 +117,18 @@ def _simulate_block(
     Q, QT = weight_matrices(cost, n)
     qdiag = np.diag(Q)
     qtdiag = np.diag(QT)
+    if scheme == "exact" and compiled:
+        sd = (
+            noise.own_bias_deg,
+            noise.own_std_deg,
+            noise.partner_bias_deg,
+            noise.partner_std_deg,
+            noise.motor_std_Nm,
+        )
+        with np.errstate(over="ignore", invalid="ignore"):
+            zN, per, s1, s2 = exact_paths(rng, Phi, G, Lp, Hp, sd, qdiag, M, N, return_moments)
+            per += (zN * zN) @ qtdiag
+        return _Block(per_path=per, sum_z=s1, sum_zz=s2)
     z = np.zeros((*batch, M, d))
     per_path = np.zeros((*batch, M))
     sum_z = np.zeros((*batch, N + 1, d)) if return_moments else None
