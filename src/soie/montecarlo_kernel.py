@@ -1,9 +1,12 @@
 """The exact-scheme sample paths of :mod:`soie.montecarlo`, compiled (numba), path by path.
 
 The array version steps all paths of every lambda together, one array operation at a
-time: at the paper's 500 paths, 2000 steps and a 101-point lambda grid each step makes a
-dozen temporaries of 25,000 states, and the time goes to memory, not arithmetic. This loop
-keeps one path's state in registers for a chunk of steps. The draws are the array
+time: each step makes a dozen temporaries of (lambda, path, state) arrays. Here one call
+advances a block by a chunk of steps. For one joint without the moments (the optimiser's
+case) the block's paths sit side by side, innermost, so that the compiler runs them in SIMD
+lanes: the paper's 500-path optimum of one condition, 3.5 s in the array version, takes
+0.85 s. Otherwise a general loop steps one path at a time with its state in registers
+(about 0.7 times the array version's time). The draws are the array
 version's: one ``standard_normal((chunk, M, 3n))`` call gives the same numbers, in the same
 order, as ``chunk`` calls of ``standard_normal((M, 3n))`` (a Generator's normals are drawn
 one after the other, with nothing carried between calls). The arithmetic is the same
