@@ -94,7 +94,33 @@ def _simulate_block(
     return_moments: bool,
     compiled: bool = True,
 ) -> _Block:
-    """One block's paths: the compiled loop for the exact map, else the array version."""
+    """One block of paths: the compiled loop for the exact map, else the array version.
+
+    Parameters
+    ----------
+    agent, noise, cost : LinearAgent, NoiseModel, CostParams
+        As :func:`monte_carlo`.
+    a : ndarray, shape (*batch, n)
+        lambda.
+    n_paths : int
+        Paths in the block.
+    seed : SeedSequence
+        The block's stream.
+    scheme : str
+        "exact" or "euler".
+    substeps : int
+        Euler sub-steps per dt.
+    return_moments : bool
+        Also sum z and z z' over the paths at every step.
+    compiled : bool
+        The exact map in :mod:`soie.montecarlo_kernel` (default); False: the array version,
+        the reference the compiled loop is tested against.
+
+    Returns
+    -------
+    _Block
+        Each path's cost (running and terminal) and the sums when asked.
+    """
     rng = np.random.default_rng(seed)
     M = n_paths
     n = agent.n
@@ -103,9 +129,14 @@ def _simulate_block(
     dt = cost.dt_s
     Lp = agent.gain(a)[..., :, :n]  # (*b, n, n) position block of L'
     Hp = agent.H[:, :n]
-    batch = np.broadcast_shapes(
-        a.shape[:-1], noise.own_bias_deg.shape[:-1], noise.partner_bias_deg.shape[:-1]
+    noise_terms = (
+        noise.own_bias_deg,
+        noise.own_std_deg,
+        noise.partner_bias_deg,
+        noise.partner_std_deg,
+        noise.motor_std_Nm,
     )
+    batch = np.broadcast_shapes(a.shape[:-1], *(x.shape[:-1] for x in noise_terms))
     if scheme == "exact":
         Phi, G = discrete_step(agent, a, dt)
         PhiT = np.swapaxes(np.broadcast_to(Phi, (*batch, d, d)), -1, -2)
@@ -118,15 +149,10 @@ def _simulate_block(
     qdiag = np.diag(Q)
     qtdiag = np.diag(QT)
     if scheme == "exact" and compiled:
-        sd = (
-            noise.own_bias_deg,
-            noise.own_std_deg,
-            noise.partner_bias_deg,
-            noise.partner_std_deg,
-            noise.motor_std_Nm,
-        )
         with np.errstate(over="ignore", invalid="ignore"):
-            zN, per, s1, s2 = exact_paths(rng, Phi, G, Lp, Hp, sd, qdiag, M, N, return_moments)
+            zN, per, s1, s2 = exact_paths(
+                rng, Phi, G, Lp, Hp, noise_terms, qdiag, M, N, return_moments
+            )
             per += (zN * zN) @ qtdiag
         return _Block(per_path=per, sum_z=s1, sum_zz=s2)
     z = np.zeros((*batch, M, d))

@@ -6,7 +6,7 @@ advances a block by a chunk of steps. For one joint without the moments (the opt
 case) the block's paths sit side by side, innermost, so that the compiler runs them in SIMD
 lanes: the paper's 500-path optimum of one condition, 3.5 s in the array version, takes
 0.85 s. Otherwise a general loop steps one path at a time with its state in registers
-(about 0.7 times the array version's time). The draws are the array
+(faster than the array version, by less). The draws are the array
 version's: one ``standard_normal((chunk, M, 3n))`` call gives the same numbers, in the same
 order, as ``chunk`` calls of ``standard_normal((M, 3n))`` (a Generator's normals are drawn
 one after the other, with nothing carried between calls). The arithmetic is the same
