@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -179,41 +180,41 @@ def test_dots_shown_frame_by_frame_are_the_simulated_humans(xvfb: str, tmp_path:
         np.testing.assert_allclose(np.asarray(angles) - target, want, atol=1e-9)
 
 
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "hung"])
 def test_killed_display_gives_an_invalid_trial_and_a_paused_session(
-    xvfb: str, tmp_path: Path
+    xvfb: str, tmp_path: Path, sig: int
 ) -> None:
-    # Killed in trial 2. The session sees the loss once the OS has reaped the process, which
-    # took up to 4.3 s beside 6 busy processes on 2 cores: then the loss lands in trial 3, and
-    # trial 4 keeps the session from ending before it is seen (trial 2 is then stored valid:
-    # until the OS reports the exit, a dying screen looks like a slow one).
-    _first_trial_without_screen(tmp_path, 5)
+    # The screen stops flipping 0.1 s into trial 2's 1 s: killed (the OS may report the exit
+    # seconds later on a loaded machine, 4.3 s once beside 6 busy processes on 2 cores) or
+    # hung (it never exits). Either way it has not flipped for DISPLAY_STALL_S (0.5 s) before
+    # the trial ends: the trial is invalid and the session pauses after it.
+    _first_trial_without_screen(tmp_path, 4)
     feed = SessionFeed(speed=1, display={"windowed": True})
 
     def killer() -> None:
         if _wait_phase(feed.writer.name, 2, "trial"):
-            time.sleep(0.2)
-            feed.kill_display()
+            time.sleep(0.1)
+            feed.kill_display(int(sig))
 
     th = threading.Thread(target=killer, daemon=True)
     th.start()
     try:
-        res = run_session(tmp_path, "P01", speed=1, quick=True, trials=5, feed=feed)
+        res = run_session(tmp_path, "P01", speed=1, quick=True, trials=4, feed=feed)
     finally:
         feed.close()
     th.join(5.0)
-    assert res.stopped == f"paused: {DISPLAY_LOST}" and res.recorded in ([1, 2], [1, 2, 3])
-    lost = res.recorded[-1]
+    assert res.stopped == f"paused: {DISPLAY_LOST}" and res.recorded == [1, 2]
     st = SessionStore(tmp_path)
     table = st.trial_table(SID).set_index("trial_index")
-    assert (table.loc[1 : lost - 1, "flag_valid"] == True).all()  # noqa: E712
-    assert table.loc[lost, "flag_valid"] == False  # noqa: E712
-    assert table.loc[lost, "flag_invalid_reason"] == DISPLAY_LOST
-    assert len(st.read_trial(SID, lost)) == 100  # the trial's samples are all kept
+    assert table.loc[1, "flag_valid"] == True  # noqa: E712
+    assert table.loc[2, "flag_valid"] == False  # noqa: E712
+    assert table.loc[2, "flag_invalid_reason"] == DISPLAY_LOST
+    assert len(st.read_trial(SID, 2)) == 100  # the trial's samples are all kept
     assert (st.read_trial_frames(SID, 2)["phase"] == "trial").any()  # flips until the kill
     # resuming reopens the screen and runs the rest: nothing lost
-    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=5, display={"windowed": True})
-    assert res.recorded == list(range(lost + 1, 5)) and res.stopped is None
-    assert st.completed(SID) == {0, 1, 2, 3, 4}
+    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=4, display={"windowed": True})
+    assert res.recorded == [3] and res.stopped is None
+    assert st.completed(SID) == {0, 1, 2, 3}
 
 
 def test_escape_asks_to_confirm_a_pause(xvfb: str, tmp_path: Path, press_escape) -> None:

@@ -44,6 +44,7 @@ from soie.sim.visual import CloudTrials, DotCloud
 __all__ = [
     "CENTRE_TOLERANCE_DEG",
     "DISPLAY_LOST",
+    "DISPLAY_STALL_S",
     "DOT_STREAM",
     "LiveGate",
     "SessionFeed",
@@ -52,6 +53,10 @@ __all__ = [
 
 #: Why a trial is invalid when the participant's screen went away during it.
 DISPLAY_LOST = "display lost"
+#: A screen that has not flipped for this long, s, is lost: frozen for 30 frames at 60 Hz,
+#: it shows the participant nothing of the trial. A killed one stops flipping at once, seconds
+#: before the OS may report its exit on a loaded machine; a hung one never exits.
+DISPLAY_STALL_S = 0.5
 #: Spawn-key stream of a trial's dots on a device.
 DOT_STREAM = 11
 #: Half-width of the start position, deg of wrist angle (our choice: the paper gives none).
@@ -190,6 +195,8 @@ class SessionFeed:
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self.refresh_hz = math.nan
         self.lost = False
+        self._flips = 0  # the screen's flip count when it last changed, and when (monotonic)
+        self._flipped_at = math.inf
         self.publish(phase="idle", session_state=self.machine.code)
         if display is not None:
             self.open_display()
@@ -245,7 +252,11 @@ class SessionFeed:
             time.sleep(min(_POLL_S, end - now))
 
     def poll(self) -> None:
-        """Look at the display: a new Esc is a pause request; a dead one is lost."""
+        """Look at the display: a new Esc is a pause request; a dead or frozen one is lost.
+
+        Frozen: no flip for :data:`DISPLAY_STALL_S` once it has flipped; its process is
+        then killed, so that a resumed session opens a new screen.
+        """
         if self._proc is None:
             return
         back = self.writer.back_sample()
@@ -255,8 +266,15 @@ class SessionFeed:
             self.machine.request("participant asked for a pause")
             if self._on_request is not None:
                 self._on_request(self.machine)
-        if not self.lost and (self._proc.poll() is not None or back["closed"]):
+        now = time.monotonic()
+        flips = int(back["frames"])
+        if flips != self._flips:
+            self._flips, self._flipped_at = flips, now
+        frozen = now - self._flipped_at > DISPLAY_STALL_S
+        if not self.lost and (self._proc.poll() is not None or back["closed"] or frozen):
             self.lost = True
+            if frozen and self._proc.poll() is None:
+                self._proc.kill()
             if self.machine.state == "running":
                 self.machine.pause(DISPLAY_LOST)
 
@@ -283,8 +301,10 @@ class SessionFeed:
             cmd.append("--photodiode")
         for k, v in dict(opts.get("geometry") or {}).items():
             cmd += ["--" + k.replace("_", "-"), repr(float(v))]
-        self.writer.back.write({"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0})
+        reset = {"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0, "frames": 0}
+        self.writer.back.write(reset)
         self._requests = 0
+        self._flips, self._flipped_at = 0, math.inf  # armed by the first flip of its loop
         self.writer.publish(display_stop=0)
         self._proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + float(opts.get("timeout_s", 60.0))
@@ -321,11 +341,18 @@ class SessionFeed:
         self.poll()
         return self._proc is not None and not self.lost
 
-    def kill_display(self) -> None:
-        """Kill the display process (the fault tests)."""
+    def kill_display(self, sig: int = 9) -> None:
+        """Send the display process a signal (the fault tests): SIGKILL, or SIGSTOP to hang it.
+
+        Parameters
+        ----------
+        sig : int
+            The signal. After SIGKILL this waits (5 s at most) for the process to end.
+        """
         if self._proc is not None and self._proc.poll() is None:
-            os.kill(self._proc.pid, 9)
-            self._proc.wait(5.0)
+            os.kill(self._proc.pid, sig)
+            if sig == 9:
+                self._proc.wait(5.0)
 
     def frames_since(self, trial: int) -> pd.DataFrame | None:
         """Every flip recorded since the last call, stored with ``trial`` (None: no screen).
