@@ -32,16 +32,19 @@ def test_display_check_reports_the_screens_timing(xvfb: str) -> None:
     for k in ("refresh_hz", "frame_interval_median_ms", "frame_interval_p99_ms"):
         assert d[k] > 0
     assert d["frames"] > 30 and 0 <= d["dropped_frames"] < d["frames"]
-    # Xvfb has no vertical blank: the window paced itself to the rig's 60 Hz. Unpaced, a flip
-    # under Xvfb takes about 1 ms, so a median under the period less 5 % (the tolerance of a
-    # refresh reported off) means no pacing. A frame that misses its deadline waits for the
-    # next one (two periods), which pulls the median up on a loaded machine: 18.1 ms with 11
-    # of 51 intervals dropped beside 8 busy processes on 2 cores, 18.9 ms once in CI. Only a
-    # majority of dropped frames takes the median past 1.5 periods.
+    # Xvfb has no vertical blank: the window paced itself to the rig's 60 Hz, and that is the
+    # refresh it reports (the grid itself is checked on a simulated clock, test_pacing.py).
+    # Paced, it cannot flip more often than the grid's deadlines in the second of flips.
     period_ms = 1000.0 / 60.0
-    assert d["vsync"] is False
-    for measured_ms in (1000.0 / d["refresh_hz"], d["frame_interval_median_ms"]):
-        assert 0.95 * period_ms <= measured_ms < 1.5 * period_ms, d
+    assert d["vsync"] is False and d["refresh_hz"] == pytest.approx(60.0, rel=1e-12)
+    assert d["frames"] <= 60 * 1 + 2
+    # Unpaced, a flip under Xvfb takes about 1 ms: a median under the period less 5 % (the
+    # tolerance of a refresh reported off) means no pacing. On a loaded machine flips come
+    # late by varying amounts and some miss their deadline (two periods); with a fifth of the
+    # intervals dropped, the median is a higher quantile of the jittered one-period ones:
+    # 18.1 ms with 11 of 51 dropped beside 8 busy processes on 2 cores, 18.9 ms once in CI.
+    # Only most frames dropped would take it past 1.5 periods.
+    assert 0.95 * period_ms <= d["frame_interval_median_ms"] < 1.5 * period_ms, d
 
 
 def test_bad_display_input_is_one_line_and_exit_2(tmp_path: Path) -> None:

@@ -13,8 +13,9 @@ Frames and pacing
     (:mod:`soie.display.geometry`). A display without a vertical blank to wait for (Xvfb,
     software GL, vsync off) flips as fast as it can: when the 60 flips' median is under half
     the rig's expected period, the window paces its flips itself to the expected refresh
-    (sleeping to each deadline) and reports ``vsync`` False; its timing is then the
-    process's, not a monitor's.
+    (sleeping to each deadline; a flip that misses one waits for the next, a dropped frame)
+    and reports ``vsync`` False and the expected refresh as its refresh; its timing is then
+    the process's, not a monitor's.
 Late reading
     Before each frame the window sleeps until shortly before the flip is due (the last
     flip plus one period, less 4 ms or 1.5 times its recent slowest draw plus 1 ms), then reads the
@@ -259,7 +260,9 @@ class ParticipantWindow:
         """The refresh, as the median interval of ``n`` flips (after 10 to settle).
 
         Without a vertical blank (median under half the expected period) the window paces
-        itself to the expected refresh and measures again (module docstring).
+        itself to the expected refresh, and that is its refresh: its flips keep to that
+        grid, a late one waiting for the next deadline (module docstring). Measured on a
+        loaded machine, the median would count the load, not the grid.
 
         Parameters
         ----------
@@ -286,7 +289,7 @@ class ParticipantWindow:
         if med < 0.5 * self._period:
             self.vsync = False
             self._deadline = time.perf_counter()
-            med = median_interval()
+            return FrameTiming(1.0 / self._period)
         return FrameTiming(1.0 / med)
 
     def close(self) -> None:
