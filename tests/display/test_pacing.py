@@ -13,6 +13,7 @@ import math
 import pytest
 
 from soie.display import window as window_mod
+from soie.display.geometry import ScreenGeometry
 from soie.display.window import ParticipantWindow
 
 PERIOD = 1.0 / 60.0
@@ -47,6 +48,7 @@ def paced(monkeypatch: pytest.MonkeyPatch) -> tuple[ParticipantWindow, _Clock]:
     monkeypatch.setattr(window_mod, "clock_s", lambda: clock.t)
     w = object.__new__(ParticipantWindow)  # the pacing only: no pyglet window
     w.win = _Win(clock)
+    w.geometry = ScreenGeometry()  # 60 Hz expected
     w.vsync = False
     w._period = PERIOD
     w._deadline = clock.t

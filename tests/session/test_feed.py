@@ -161,3 +161,52 @@ def test_a_trials_index_comes_with_its_rests_phase(new_condition: bool) -> None:
     assert s["cycle"] == before + 1  # one record
     assert s["trial"] == spec.index
     assert phase_name(s["phase"]) == ("condition_change" if new_condition else "rest")
+
+
+@pytest.fixture
+def screen_process():
+    """A feed whose 'screen' is a real process that never flips (nothing is drawn)."""
+    import subprocess
+    import sys
+
+    feed = SessionFeed(speed=0)
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    feed._proc, feed._display_opts = proc, {}
+    feed.writer.back.write({"pid": proc.pid, "refresh_hz": 60.0, "frames": 0, "closed": 0})
+    yield feed, proc
+    proc.kill()
+    proc.wait(10.0)
+    feed.writer.close()
+
+
+def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
+    from soie.data.live import clock_s
+    from soie.session.feed import DISPLAY_LOST, DISPLAY_STALL_S
+
+    feed, proc = screen_process
+    # Not flipped yet (still measuring its refresh): never frozen, however long.
+    feed.writer.back.write({"frames": 0, "flip_stamp_s": clock_s() - 100.0})
+    feed.poll()
+    assert not feed.lost and proc.poll() is None
+    # Flipping: its last flip a little under the limit ago.
+    feed.writer.back.write({"frames": 5, "flip_stamp_s": clock_s() - 0.8 * DISPLAY_STALL_S})
+    feed.poll()
+    assert not feed.lost and feed.machine.state == "running"
+    # The last flip over the limit ago (the process alive, as a hung or dying one is), and
+    # killed in the middle of a write: lost, its process ended, the channel says closed.
+    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s() - 1.2 * DISPLAY_STALL_S})
+    feed.writer.back_sample()  # read whole once; then a write begun and never finished
+    feed.writer.back.seq[0] += 1
+    feed.poll()
+    assert feed.lost and proc.wait(10.0) != 0
+    reader = LiveReader(feed.writer.name)
+    try:
+        back = reader.back_sample()
+        assert back["closed"] == 1 and back["frames"] == 6
+    finally:
+        reader.close()
+    assert feed.machine.state == "pausing" and feed.machine.pause_reason == DISPLAY_LOST
+    # Resumed with the screen still lost: paused again at the next look.
+    feed.machine.resume()
+    feed.poll()
+    assert feed.machine.state == "pausing"

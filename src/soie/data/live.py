@@ -229,6 +229,16 @@ class _Slot:
             rec[k] = v
         self.seq[0] += 1
 
+    def write_orphaned(self, values: Mapping[str, Any]) -> None:
+        """Write after the slot's writer died, perhaps in the middle of a write.
+
+        A counter left odd by the dead writer is made even first, so that readers take
+        this write as whole.
+        """
+        if int(self.seq[0]) & 1:
+            self.seq[0] += 1
+        self.write(values)
+
     def write_array(self, arr: np.ndarray) -> None:
         self.seq[0] += 1
         self.rec[0] = arr

@@ -9,7 +9,8 @@ Mapping (our choice; the paper gives none)
     the line, not its angle). Screen millimetres map to pixels through the pixel size, the
     origin at the window's centre pixel, +y up (pyglet's window coordinates).
 Frames
-    The display measures its refresh at start (the median of 60 flips) and counts every
+    The display measures its refresh at start (the median of 60 flips; without a vertical
+    blank, the rate it paces itself to) and counts every
     duration in frames: a duration ``T`` lasts ``max(1, round(T * refresh))`` frames
     (:meth:`FrameTiming.frames`). The cloud's 100 ms replacement is 6 frames at 60 Hz,
     12 at 120 Hz and 24 at 240 Hz (exactly 100 ms); at 75 Hz it is 8 frames (106.7 ms),

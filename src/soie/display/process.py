@@ -34,6 +34,8 @@ REFRESH_TOLERANCE = 0.05
 def refresh_warning(timing: FrameTiming, expected_hz: float) -> str | None:
     """The one stderr line of a refresh more than 5 % off the rig's, else None.
 
+    A self-paced window (no vertical blank) reports the rig's refresh, so never warns.
+
     Parameters
     ----------
     timing : FrameTiming

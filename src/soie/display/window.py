@@ -289,7 +289,7 @@ class ParticipantWindow:
         if med < 0.5 * self._period:
             self.vsync = False
             self._deadline = time.perf_counter()
-            return FrameTiming(1.0 / self._period)
+            return FrameTiming(self.geometry.expected_refresh_hz)
         return FrameTiming(1.0 / med)
 
     def close(self) -> None:

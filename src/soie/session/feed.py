@@ -55,7 +55,8 @@ __all__ = [
 DISPLAY_LOST = "display lost"
 #: A screen that has not flipped for this long, s, is lost: frozen for 30 frames at 60 Hz,
 #: it shows the participant nothing of the trial. A killed one stops flipping at once, seconds
-#: before the OS may report its exit on a loaded machine; a hung one never exits.
+#: before the OS may report its exit on a loaded machine; a hung one never exits. (A window
+#: being dragged may stop flipping on some systems, and is lost too.)
 DISPLAY_STALL_S = 0.5
 #: Spawn-key stream of a trial's dots on a device.
 DOT_STREAM = 11
@@ -168,7 +169,8 @@ class SessionFeed:
         Open the participant's screen: keywords ``windowed`` (bool), ``screen`` (int),
         ``photodiode`` (bool: draw the photodiode patch), ``geometry`` (dict of
         :class:`soie.display.geometry.ScreenGeometry`), ``timeout_s`` (its start-up,
-        default 60).
+        default 60), ``stall_s`` (no flip for this long, s, and the screen is lost; default
+        :data:`DISPLAY_STALL_S`).
     on_pause_request : callable, optional
         ``on_pause_request(machine)`` when the participant asks for a pause (Esc): the
         experimenter's side confirms (``machine.confirm_request()``) or dismisses it.
@@ -195,8 +197,7 @@ class SessionFeed:
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self.refresh_hz = math.nan
         self.lost = False
-        self._flips = 0  # the screen's flip count when it last changed, and when (monotonic)
-        self._flipped_at = math.inf
+        self._stall_s = DISPLAY_STALL_S
         self.publish(phase="idle", session_state=self.machine.code)
         if display is not None:
             self.open_display()
@@ -254,8 +255,10 @@ class SessionFeed:
     def poll(self) -> None:
         """Look at the display: a new Esc is a pause request; a dead or frozen one is lost.
 
-        Frozen: no flip for :data:`DISPLAY_STALL_S` once it has flipped; its process is
-        then killed, so that a resumed session opens a new screen.
+        Frozen: its last flip, stamped by the display on the LSL clock, is more than
+        ``stall_s`` (:data:`DISPLAY_STALL_S`) old, once it has flipped at all. A lost screen's
+        process is ended and the back channel marked closed (what the console shows); while
+        it stays lost, a running session is paused again.
         """
         if self._proc is None:
             return
@@ -266,17 +269,17 @@ class SessionFeed:
             self.machine.request("participant asked for a pause")
             if self._on_request is not None:
                 self._on_request(self.machine)
-        now = time.monotonic()
-        flips = int(back["frames"])
-        if flips != self._flips:
-            self._flips, self._flipped_at = flips, now
-        frozen = now - self._flipped_at > DISPLAY_STALL_S
-        if not self.lost and (self._proc.poll() is not None or back["closed"] or frozen):
-            self.lost = True
-            if frozen and self._proc.poll() is None:
-                self._proc.kill()
-            if self.machine.state == "running":
-                self.machine.pause(DISPLAY_LOST)
+        if not self.lost:
+            stale = clock_s() - float(back["flip_stamp_s"])
+            frozen = int(back["frames"]) > 0 and stale > self._stall_s
+            if frozen or back["closed"] or self._proc.poll() is not None:
+                self.lost = True
+                if self._proc.poll() is None:
+                    self._proc.kill()
+                if not back["closed"]:
+                    self.writer.back.write_orphaned({"closed": 1})
+        if self.lost and self.machine.state == "running":
+            self.machine.pause(DISPLAY_LOST)
 
     # --------------------------------------------------------------- the display
     def open_display(self) -> None:
@@ -304,7 +307,7 @@ class SessionFeed:
         reset = {"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0, "frames": 0}
         self.writer.back.write(reset)
         self._requests = 0
-        self._flips, self._flipped_at = 0, math.inf  # armed by the first flip of its loop
+        self._stall_s = float(opts.get("stall_s", DISPLAY_STALL_S))
         self.writer.publish(display_stop=0)
         self._proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + float(opts.get("timeout_s", 60.0))

@@ -330,6 +330,7 @@ def display_flags(feed: SessionFeed, outcome: TrialOutcome, frames: Any) -> Tria
     """
     if not feed.has_display:
         return outcome
+    feed.poll()  # a device trial runs without looking at the screen: look now
     flags = dict(outcome.flags)
     flags["display_frames"] = 0 if frames is None else len(frames)
     flags["display_dropped"] = 0 if frames is None else int(frames["dropped"].sum())
