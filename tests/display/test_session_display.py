@@ -246,3 +246,33 @@ def test_escape_asks_to_confirm_a_pause(xvfb: str, tmp_path: Path, press_escape)
     # the window stayed open through the Esc: the screen was never lost
     table = SessionStore(tmp_path).trial_table(SID).set_index("trial_index")
     assert table.loc[1, "flag_valid"] == True  # noqa: E712
+
+
+def test_a_screen_hung_in_a_device_trial_makes_it_invalid(xvfb: str, tmp_path: Path) -> None:
+    # A device trial runs its 1 kHz loop without looking at the screen: the loss is seen
+    # when the trial is stored (its last flip then 0.9 s old, over DISPLAY_STALL_S).
+    from soie.device.sim_server import SimHi5Server
+    from soie.sim.target import HUMAN_ROBOT_TARGET
+
+    target = HUMAN_ROBOT_TARGET.__class__(**{**HUMAN_ROBOT_TARGET.__dict__, "duration_s": 1.0})
+    with SimHi5Server(host="127.0.0.1", seed=0, target=target) as srv:
+        feed = SessionFeed(speed=1, display={"windowed": True})
+
+        def hang() -> None:
+            if _wait_phase(feed.writer.name, 0, "trial"):
+                time.sleep(0.1)
+                feed.kill_display(int(signal.SIGSTOP))
+
+        th = threading.Thread(target=hang, daemon=True)
+        th.start()
+        try:
+            res = run_session(
+                tmp_path, "P01", device=srv.url, speed=1, quick=True, trials=2, feed=feed
+            )
+        finally:
+            feed.close()
+        th.join(5.0)
+    assert res.stopped == f"paused: {DISPLAY_LOST}" and res.recorded == [0]
+    table = SessionStore(tmp_path).trial_table(SID).set_index("trial_index")
+    assert table.loc[0, "flag_valid"] == False  # noqa: E712
+    assert table.loc[0, "flag_invalid_reason"] == DISPLAY_LOST

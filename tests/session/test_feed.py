@@ -168,15 +168,27 @@ def screen_process():
     """A feed whose 'screen' is a real process that never flips (nothing is drawn)."""
     import subprocess
     import sys
+    import time
 
     feed = SessionFeed(speed=0)
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     feed._proc, feed._display_opts = proc, {}
     feed.writer.back.write({"pid": proc.pid, "refresh_hz": 60.0, "frames": 0, "closed": 0})
+    feed._opened_at = time.monotonic()  # as open_display does when the refresh comes
     yield feed, proc
     proc.kill()
     proc.wait(10.0)
     feed.writer.close()
+
+
+def _closed(feed: SessionFeed) -> int:
+    reader = LiveReader(feed.writer.name)
+    try:
+        rec, fresh = reader.back.read()
+        assert fresh  # a whole record: the counter is even
+        return int(rec["closed"][0])
+    finally:
+        reader.close()
 
 
 def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
@@ -184,29 +196,54 @@ def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
     from soie.session.feed import DISPLAY_LOST, DISPLAY_STALL_S
 
     feed, proc = screen_process
-    # Not flipped yet (still measuring its refresh): never frozen, however long.
-    feed.writer.back.write({"frames": 0, "flip_stamp_s": clock_s() - 100.0})
+    # Not flipped yet since its refresh came (just now): not frozen.
     feed.poll()
     assert not feed.lost and proc.poll() is None
-    # Flipping: its last flip a little under the limit ago.
-    feed.writer.back.write({"frames": 5, "flip_stamp_s": clock_s() - 0.8 * DISPLAY_STALL_S})
+    # Flipping: its last flip well under the limit ago.
+    feed.writer.back.write({"frames": 5, "flip_stamp_s": clock_s() - 0.2 * DISPLAY_STALL_S})
     feed.poll()
     assert not feed.lost and feed.machine.state == "running"
-    # The last flip over the limit ago (the process alive, as a hung or dying one is), and
-    # killed in the middle of a write: lost, its process ended, the channel says closed.
+    # Its last flip over the limit ago, the process alive (as a hung or dying one is):
+    # lost, its process ended, the channel says closed, the session pauses.
     feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s() - 1.2 * DISPLAY_STALL_S})
-    feed.writer.back_sample()  # read whole once; then a write begun and never finished
-    feed.writer.back.seq[0] += 1
     feed.poll()
-    assert feed.lost and proc.wait(10.0) != 0
-    reader = LiveReader(feed.writer.name)
-    try:
-        back = reader.back_sample()
-        assert back["closed"] == 1 and back["frames"] == 6
-    finally:
-        reader.close()
+    assert feed.lost and proc.wait(10.0) != 0 and _closed(feed) == 1
     assert feed.machine.state == "pausing" and feed.machine.pause_reason == DISPLAY_LOST
     # Resumed with the screen still lost: paused again at the next look.
     feed.machine.resume()
     feed.poll()
     assert feed.machine.state == "pausing"
+
+
+def test_a_screen_stuck_in_the_middle_of_a_write_is_lost_after_the_limit(
+    screen_process,
+) -> None:
+    import time
+
+    from soie.data.live import clock_s
+    from soie.session.feed import DISPLAY_STALL_S
+
+    feed, proc = screen_process
+    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s()})
+    feed.writer.back.seq[0] += 1  # a write begun and never finished
+    feed.poll()
+    # Half-written now: a live display finishes in microseconds, so wait and see.
+    assert not feed.lost and proc.poll() is None
+    time.sleep(1.2 * DISPLAY_STALL_S)
+    feed.poll()
+    assert feed.lost and proc.wait(10.0) != 0
+    assert _closed(feed) == 1  # written whole over the dead writer's half write
+
+
+def test_a_screen_that_never_flips_after_its_refresh_is_lost(screen_process) -> None:
+    import time
+
+    from soie.session.feed import DISPLAY_STALL_S, FIRST_FLIP_STALLS
+
+    feed, proc = screen_process
+    feed._opened_at = time.monotonic() - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed.poll()
+    assert not feed.lost
+    feed._opened_at = time.monotonic() - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed.poll()
+    assert feed.lost and proc.wait(10.0) != 0

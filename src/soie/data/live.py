@@ -19,7 +19,9 @@ Layout (version :data:`LIVE_VERSION`)
       participant sees are :class:`soie.sim.visual.CloudTrials` built from them);
     - the **back channel**, written by the display (:data:`BACK_DTYPE`): its process id,
       frames and dropped frames so far, its measured refresh, the stamp of its last flip and
-      of the state sample that flip showed, and a *pause request* counter that Esc raises.
+      of the state sample that flip showed, and a *pause request* counter that Esc raises
+      (the session writes it only to reset it before a display starts, and to mark a lost
+      one closed once its process is ended).
 
     A writer makes the counter odd, writes the record, makes it even. A reader copies the
     record between two reads of the counter and keeps the copy only if both reads agree and
@@ -317,7 +319,8 @@ class LiveWriter(_Channel):
     Notes
     -----
     The writer owns the segment: :meth:`close` unlinks it. Only one process writes the
-    state and the dots (the session), only one the back channel (the display).
+    state and the dots (the session), only one at a time the back channel (the display;
+    the session before it starts and after it is ended).
     """
 
     def __init__(self, name: str | None = None) -> None:

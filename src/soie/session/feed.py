@@ -36,7 +36,7 @@ import pandas as pd
 
 from soie._errors import InputError
 from soie.data.frames import FRAME_DTYPE, frames_frame, read_frames
-from soie.data.live import LiveWriter, clock_s
+from soie.data.live import BACK_DTYPE, LiveWriter, clock_s
 from soie.experiments.protocol import TrialSpec
 from soie.session.state import SessionMachine, Transition
 from soie.sim.visual import CloudTrials, DotCloud
@@ -46,6 +46,7 @@ __all__ = [
     "DISPLAY_LOST",
     "DISPLAY_STALL_S",
     "DOT_STREAM",
+    "FIRST_FLIP_STALLS",
     "LiveGate",
     "SessionFeed",
     "trial_dots",
@@ -58,6 +59,9 @@ DISPLAY_LOST = "display lost"
 #: before the OS may report its exit on a loaded machine; a hung one never exits. (A window
 #: being dragged may stop flipping on some systems, and is lost too.)
 DISPLAY_STALL_S = 0.5
+#: The first flip after the refresh is measured may take this many stall limits (the
+#: window's first scene, the spool and the LSL outlet opening).
+FIRST_FLIP_STALLS = 5
 #: Spawn-key stream of a trial's dots on a device.
 DOT_STREAM = 11
 #: Half-width of the start position, deg of wrist angle (our choice: the paper gives none).
@@ -198,6 +202,8 @@ class SessionFeed:
         self.refresh_hz = math.nan
         self.lost = False
         self._stall_s = DISPLAY_STALL_S
+        self._stuck_since = math.nan  # when reads of the back channel stopped being whole
+        self._opened_at = math.inf  # when the screen reported its refresh (monotonic)
         self.publish(phase="idle", session_state=self.machine.code)
         if display is not None:
             self.open_display()
@@ -252,17 +258,44 @@ class SessionFeed:
                 return
             time.sleep(min(_POLL_S, end - now))
 
+    def _read_back(self) -> tuple[dict[str, Any], bool]:
+        """The back channel's record, and whether it is this moment's.
+
+        A read that meets the display mid-write gives the last whole copy, which may be
+        from before a trial that ran without looking: a few retries, 4 ms at most.
+        """
+        for _ in range(20):
+            rec, fresh = self.writer.back.read()
+            if fresh:
+                break
+            time.sleep(0.0002)
+        return {k: rec[k][0].item() for k in BACK_DTYPE.names or ()}, fresh
+
+    def _frozen(self, back: dict[str, Any], fresh: bool) -> bool:
+        """Whether the screen has shown nothing new for ``stall_s`` (see :meth:`poll`)."""
+        now = time.monotonic()
+        if not fresh:  # the writer stuck mid-write: frozen once that has lasted stall_s
+            if math.isnan(self._stuck_since):
+                self._stuck_since = now
+            return now - self._stuck_since > self._stall_s
+        self._stuck_since = math.nan
+        if int(back["frames"]) == 0:  # not flipped since it measured its refresh
+            return now - self._opened_at > FIRST_FLIP_STALLS * self._stall_s
+        return clock_s() - float(back["flip_stamp_s"]) > self._stall_s
+
     def poll(self) -> None:
         """Look at the display: a new Esc is a pause request; a dead or frozen one is lost.
 
         Frozen: its last flip, stamped by the display on the LSL clock, is more than
-        ``stall_s`` (:data:`DISPLAY_STALL_S`) old, once it has flipped at all. A lost screen's
-        process is ended and the back channel marked closed (what the console shows); while
-        it stays lost, a running session is paused again.
+        ``stall_s`` (:data:`DISPLAY_STALL_S`) old; or its first flip has not come
+        :data:`FIRST_FLIP_STALLS` times that after it measured its refresh; or its record
+        has stayed half-written that long. A frozen screen's process is ended, a lost
+        screen's channel marked closed (what the console shows), and while it stays lost a
+        running session is paused again.
         """
         if self._proc is None:
             return
-        back = self.writer.back_sample()
+        back, fresh = self._read_back()
         n = int(back["pause_requests"])
         if n > self._requests:
             self._requests = n
@@ -270,16 +303,22 @@ class SessionFeed:
             if self._on_request is not None:
                 self._on_request(self.machine)
         if not self.lost:
-            stale = clock_s() - float(back["flip_stamp_s"])
-            frozen = int(back["frames"]) > 0 and stale > self._stall_s
+            frozen = self._frozen(back, fresh)
             if frozen or back["closed"] or self._proc.poll() is not None:
                 self.lost = True
-                if self._proc.poll() is None:
+                if frozen and self._proc.poll() is None:
                     self._proc.kill()
+                    try:  # dead before its channel is written: one writer at a time
+                        self._proc.wait(0.2)
+                    except subprocess.TimeoutExpired:
+                        pass  # killed, not yet reaped: it runs no more code
                 if not back["closed"]:
                     self.writer.back.write_orphaned({"closed": 1})
         if self.lost and self.machine.state == "running":
-            self.machine.pause(DISPLAY_LOST)
+            try:
+                self.machine.pause(DISPLAY_LOST)
+            except InputError:  # aborted meanwhile from the controls' thread
+                pass
 
     # --------------------------------------------------------------- the display
     def open_display(self) -> None:
@@ -308,6 +347,9 @@ class SessionFeed:
         self.writer.back.write(reset)
         self._requests = 0
         self._stall_s = float(opts.get("stall_s", DISPLAY_STALL_S))
+        if not (math.isfinite(self._stall_s) and self._stall_s > 0):
+            raise InputError(f"the display's stall_s must be > 0 s, got {self._stall_s!r}")
+        self._stuck_since = math.nan
         self.writer.publish(display_stop=0)
         self._proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + float(opts.get("timeout_s", 60.0))
@@ -316,6 +358,7 @@ class SessionFeed:
             if back["pid"] == self._proc.pid and back["refresh_hz"] > 0:
                 self.refresh_hz = float(back["refresh_hz"])
                 self.lost = False
+                self._opened_at = time.monotonic()
                 self._pass_stderr()
                 return
             if self._proc.poll() is not None:
