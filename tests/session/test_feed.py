@@ -174,7 +174,10 @@ def screen_process():
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     feed._proc, feed._display_opts = proc, {}
     feed.writer.back.write({"pid": proc.pid, "refresh_hz": 60.0, "frames": 0, "closed": 0})
-    feed._opened_at = time.monotonic()  # as open_display does when the refresh comes
+    from soie.data.live import clock_s
+
+    # as open_display does when the refresh comes: here 1 s ago, within the first flip's limit
+    feed._opened_at, feed._opened_stamp = time.monotonic() - 1.0, clock_s() - 1.0
     yield feed, proc
     proc.kill()
     proc.wait(10.0)
@@ -196,7 +199,7 @@ def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
     from soie.session.feed import DISPLAY_LOST, DISPLAY_STALL_S
 
     feed, proc = screen_process
-    # Not flipped yet since its refresh came (just now): not frozen.
+    # Not flipped yet since its refresh came (1 s ago, under 2.5 s): not frozen.
     feed.poll()
     assert not feed.lost and proc.poll() is None
     # Flipping: its last flip well under the limit ago.
@@ -215,20 +218,22 @@ def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
     assert feed.machine.state == "pausing"
 
 
-def test_a_screen_stuck_in_the_middle_of_a_write_is_lost_after_the_limit(
-    screen_process,
-) -> None:
+def test_a_write_in_flight_is_judged_on_its_newest_stamp(screen_process) -> None:
     import time
 
     from soie.data.live import clock_s
     from soie.session.feed import DISPLAY_STALL_S
 
     feed, proc = screen_process
-    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s()})
-    feed.writer.back.seq[0] += 1  # a write begun and never finished
+    # The feed's last whole copy of the record is old (from before a trial run without
+    # looking), and the display is writing its newest flip right now.
+    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s() - 10.0})
+    feed.writer.back_sample()
+    feed.writer.back.write({"frames": 7, "flip_stamp_s": clock_s()})
+    feed.writer.back.seq[0] += 1  # a write in flight
     feed.poll()
-    # Half-written now: a live display finishes in microseconds, so wait and see.
     assert not feed.lost and proc.poll() is None
+    # The display stopped there, mid-write: its stamp ages past the limit.
     time.sleep(1.2 * DISPLAY_STALL_S)
     feed.poll()
     assert feed.lost and proc.wait(10.0) != 0
@@ -242,6 +247,8 @@ def test_a_screen_that_never_flips_after_its_refresh_is_lost(screen_process) -> 
 
     feed, proc = screen_process
     feed._opened_at = time.monotonic() - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    # its first flip being written: the count new, the stamp still the reset's 0
+    feed.writer.back.write({"frames": 1, "flip_stamp_s": 0.0})
     feed.poll()
     assert not feed.lost
     feed._opened_at = time.monotonic() - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S

@@ -26,8 +26,9 @@ Layout (version :data:`LIVE_VERSION`)
     A writer makes the counter odd, writes the record, makes it even. A reader copies the
     record between two reads of the counter and keeps the copy only if both reads agree and
     are even, so a torn sample is never returned; it never waits on the writer (no lock): if
-    a write is in flight at every one of a few tries, it returns its previous sample. A
-    record is tens of bytes, so a write takes well under a microsecond and a retry is rare.
+    a write is in flight at every one of a few tries, it returns the last whole copy this
+    reader took, however old. A record is tens of bytes and a write takes microseconds, so
+    a retry is rare.
     Counters are 64-bit, read and written with aligned stores (x86 and ARM64 keep them
     whole); CPython executes the writes in program order.
 

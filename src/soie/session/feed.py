@@ -36,7 +36,7 @@ import pandas as pd
 
 from soie._errors import InputError
 from soie.data.frames import FRAME_DTYPE, frames_frame, read_frames
-from soie.data.live import BACK_DTYPE, LiveWriter, clock_s
+from soie.data.live import LiveWriter, clock_s
 from soie.experiments.protocol import TrialSpec
 from soie.session.state import SessionMachine, Transition
 from soie.sim.visual import CloudTrials, DotCloud
@@ -60,7 +60,7 @@ DISPLAY_LOST = "display lost"
 #: being dragged may stop flipping on some systems, and is lost too.)
 DISPLAY_STALL_S = 0.5
 #: The first flip after the refresh is measured may take this many stall limits (the
-#: window's first scene, the spool and the LSL outlet opening).
+#: window's first scene and the spool opening).
 FIRST_FLIP_STALLS = 5
 #: Spawn-key stream of a trial's dots on a device.
 DOT_STREAM = 11
@@ -202,8 +202,8 @@ class SessionFeed:
         self.refresh_hz = math.nan
         self.lost = False
         self._stall_s = DISPLAY_STALL_S
-        self._stuck_since = math.nan  # when reads of the back channel stopped being whole
         self._opened_at = math.inf  # when the screen reported its refresh (monotonic)
+        self._opened_stamp = math.inf  # the same moment on the LSL clock
         self.publish(phase="idle", session_state=self.machine.code)
         if display is not None:
             self.open_display()
@@ -258,44 +258,34 @@ class SessionFeed:
                 return
             time.sleep(min(_POLL_S, end - now))
 
-    def _read_back(self) -> tuple[dict[str, Any], bool]:
-        """The back channel's record, and whether it is this moment's.
+    def _frozen(self) -> bool:
+        """Whether the screen has shown nothing new for ``stall_s`` (see :meth:`poll`).
 
-        A read that meets the display mid-write gives the last whole copy, which may be
-        from before a trial that ran without looking: a few retries, 4 ms at most.
+        The flip count and stamp are read from the record itself, each an aligned 8-byte
+        field, not from a whole copy: a copy taken while the display writes is this
+        reader's previous one, which after a trial run without looking is from before it
+        and would make a healthy screen look frozen. Mid-write each field is its old or its
+        new value, both a flip's; a display stopped mid-write leaves its stamp to age.
         """
-        for _ in range(20):
-            rec, fresh = self.writer.back.read()
-            if fresh:
-                break
-            time.sleep(0.0002)
-        return {k: rec[k][0].item() for k in BACK_DTYPE.names or ()}, fresh
-
-    def _frozen(self, back: dict[str, Any], fresh: bool) -> bool:
-        """Whether the screen has shown nothing new for ``stall_s`` (see :meth:`poll`)."""
-        now = time.monotonic()
-        if not fresh:  # the writer stuck mid-write: frozen once that has lasted stall_s
-            if math.isnan(self._stuck_since):
-                self._stuck_since = now
-            return now - self._stuck_since > self._stall_s
-        self._stuck_since = math.nan
-        if int(back["frames"]) == 0:  # not flipped since it measured its refresh
-            return now - self._opened_at > FIRST_FLIP_STALLS * self._stall_s
-        return clock_s() - float(back["flip_stamp_s"]) > self._stall_s
+        rec = self.writer.back.rec
+        frames, stamp = int(rec["frames"][0]), float(rec["flip_stamp_s"][0])
+        if frames == 0 or stamp < self._opened_stamp:  # its loop's first flip still to come
+            # (or being written: the count may be new while the stamp is still the reset's)
+            return time.monotonic() - self._opened_at > FIRST_FLIP_STALLS * self._stall_s
+        return clock_s() - stamp > self._stall_s
 
     def poll(self) -> None:
         """Look at the display: a new Esc is a pause request; a dead or frozen one is lost.
 
         Frozen: its last flip, stamped by the display on the LSL clock, is more than
-        ``stall_s`` (:data:`DISPLAY_STALL_S`) old; or its first flip has not come
-        :data:`FIRST_FLIP_STALLS` times that after it measured its refresh; or its record
-        has stayed half-written that long. A frozen screen's process is ended, a lost
-        screen's channel marked closed (what the console shows), and while it stays lost a
-        running session is paused again.
+        ``stall_s`` (:data:`DISPLAY_STALL_S`) old, or its first flip has not come
+        :data:`FIRST_FLIP_STALLS` times that after it measured its refresh. A frozen
+        screen's process is ended, a lost screen's channel marked closed (what the console
+        shows), and while it stays lost a running session is paused again.
         """
         if self._proc is None:
             return
-        back, fresh = self._read_back()
+        back = self.writer.back_sample()
         n = int(back["pause_requests"])
         if n > self._requests:
             self._requests = n
@@ -303,7 +293,7 @@ class SessionFeed:
             if self._on_request is not None:
                 self._on_request(self.machine)
         if not self.lost:
-            frozen = self._frozen(back, fresh)
+            frozen = self._frozen()
             if frozen or back["closed"] or self._proc.poll() is not None:
                 self.lost = True
                 if frozen and self._proc.poll() is None:
@@ -343,13 +333,14 @@ class SessionFeed:
             cmd.append("--photodiode")
         for k, v in dict(opts.get("geometry") or {}).items():
             cmd += ["--" + k.replace("_", "-"), repr(float(v))]
-        reset = {"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0, "frames": 0}
+        reset = {"pid": 0, "refresh_hz": 0.0, "closed": 0, "pause_requests": 0}
+        reset |= {"frames": 0, "flip_stamp_s": 0.0}
         self.writer.back.write(reset)
         self._requests = 0
-        self._stall_s = float(opts.get("stall_s", DISPLAY_STALL_S))
-        if not (math.isfinite(self._stall_s) and self._stall_s > 0):
-            raise InputError(f"the display's stall_s must be > 0 s, got {self._stall_s!r}")
-        self._stuck_since = math.nan
+        stall = opts.get("stall_s", DISPLAY_STALL_S)
+        if not (isinstance(stall, int | float) and math.isfinite(stall) and stall > 0):
+            raise InputError(f"the display's stall_s must be a number > 0 s, got {stall!r}")
+        self._stall_s = float(stall)
         self.writer.publish(display_stop=0)
         self._proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         deadline = time.monotonic() + float(opts.get("timeout_s", 60.0))
@@ -358,7 +349,7 @@ class SessionFeed:
             if back["pid"] == self._proc.pid and back["refresh_hz"] > 0:
                 self.refresh_hz = float(back["refresh_hz"])
                 self.lost = False
-                self._opened_at = time.monotonic()
+                self._opened_at, self._opened_stamp = time.monotonic(), clock_s()
                 self._pass_stderr()
                 return
             if self._proc.poll() is not None:
