@@ -160,9 +160,11 @@ def _compile() -> Any:
     return _compiled
 
 
-def _flat(x: FloatArray, shape: tuple[int, ...]) -> FloatArray:
-    """``x`` broadcast to ``shape`` as a writable C-contiguous float64 copy (one numba type)."""
-    return np.require(np.broadcast_to(x, shape).reshape(-1, *shape[-1:]), np.float64, ["C", "W"])
+def _flat(x: FloatArray, batch: tuple[int, ...], tail: tuple[int, ...]) -> FloatArray:
+    """``x`` broadcast to ``(*batch, *tail)``, as a writable C-contiguous float64 array of
+    shape ``(prod(batch), *tail)`` (one numba type for every input)."""
+    full = np.broadcast_to(x, (*batch, *tail)).reshape(-1, *tail)
+    return np.require(full, np.float64, ["C", "W"])
 
 
 def exact_paths(
@@ -208,15 +210,13 @@ def exact_paths(
         The sums over paths at every step (row 0 zero), when asked.
     """
     d, n = G.shape[-2:]
-    batch = np.broadcast_shapes(Phi.shape[:-2], G.shape[:-2], Lp.shape[:-2])
-    for x in noise:
-        batch = np.broadcast_shapes(batch, x.shape[:-1])
+    batch = np.broadcast_shapes(
+        Phi.shape[:-2], G.shape[:-2], Lp.shape[:-2], *(x.shape[:-1] for x in noise)
+    )
     B = int(np.prod(batch, dtype=np.int64))
     M = int(n_paths)
-    f_Phi = _flat(Phi, (*batch, d, d)).reshape(B, d, d)
-    f_G = _flat(G, (*batch, d, n)).reshape(B, d, n)
-    f_L = _flat(Lp, (*batch, n, n)).reshape(B, n, n)
-    f_noise = [_flat(x, (*batch, n)).reshape(B, n) for x in noise]
+    f_Phi, f_G, f_L = _flat(Phi, batch, (d, d)), _flat(G, batch, (d, n)), _flat(Lp, batch, (n, n))
+    f_noise = [_flat(x, batch, (n,)) for x in noise]
     z = np.zeros((B, M, d))
     per_path = np.zeros((B, M))
     rows = n_steps + 1 if return_moments else 0

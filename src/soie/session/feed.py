@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -261,16 +262,15 @@ class SessionFeed:
     def _frozen(self) -> bool:
         """Whether the screen has shown nothing new for ``stall_s`` (see :meth:`poll`).
 
-        The flip count and stamp are read from the record itself, each an aligned 8-byte
-        field, not from a whole copy: a copy taken while the display writes is this
-        reader's previous one, which after a trial run without looking is from before it
-        and would make a healthy screen look frozen. Mid-write each field is its old or its
-        new value, both a flip's; a display stopped mid-write leaves its stamp to age.
+        The flip stamp is read from the record itself, an aligned 8-byte field, not from a
+        whole copy: a copy taken while the display writes is this reader's previous one,
+        which after a trial run without looking is from before it and would make a healthy
+        screen look frozen. Mid-write the stamp is its old or its new value, both a flip's;
+        a display stopped mid-write leaves it to age. Before the screen reported its
+        refresh, ``_opened_stamp`` is infinite: never frozen.
         """
-        rec = self.writer.back.rec
-        frames, stamp = int(rec["frames"][0]), float(rec["flip_stamp_s"][0])
-        if frames == 0 or stamp < self._opened_stamp:  # its loop's first flip still to come
-            # (or being written: the count may be new while the stamp is still the reset's)
+        stamp = float(self.writer.back.rec["flip_stamp_s"][0])
+        if stamp < self._opened_stamp:  # its loop's first flip still to come (the reset's 0)
             return time.monotonic() - self._opened_at > FIRST_FLIP_STALLS * self._stall_s
         return clock_s() - stamp > self._stall_s
 
@@ -378,7 +378,7 @@ class SessionFeed:
         self.poll()
         return self._proc is not None and not self.lost
 
-    def kill_display(self, sig: int = 9) -> None:
+    def kill_display(self, sig: int = signal.SIGKILL) -> None:
         """Send the display process a signal (the fault tests): SIGKILL, or SIGSTOP to hang it.
 
         Parameters
@@ -388,7 +388,7 @@ class SessionFeed:
         """
         if self._proc is not None and self._proc.poll() is None:
             os.kill(self._proc.pid, sig)
-            if sig == 9:
+            if sig == signal.SIGKILL:
                 self._proc.wait(5.0)
 
     def frames_since(self, trial: int) -> pd.DataFrame | None:
