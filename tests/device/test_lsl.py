@@ -198,6 +198,53 @@ def test_a_marker_inlet_receives_every_marker_in_order() -> None:
 
 
 @needs_lsl
+def test_a_marker_pushed_just_before_close_still_reaches_the_inlet() -> None:
+    # liblsl drops what its sending thread has not sent when the outlet is destroyed: the
+    # outlet lingers (linger_s after the last push) while an inlet is connected. The inlet
+    # pulls from its own thread all along, as a recorder does.
+    import threading
+
+    import pylsl
+
+    from soie.device.lsl_outlets import MarkerOutlet
+
+    name = _name("markers")
+    outlet = MarkerOutlet(name)
+    found = pylsl.resolve_byprop("name", name, 1, TIMEOUT_S)
+    inlet = pylsl.StreamInlet(found[0])
+    inlet.open_stream(TIMEOUT_S)
+    assert outlet.wait_for_consumers(TIMEOUT_S)
+    got: list[str] = []
+
+    def record(inlet: pylsl.StreamInlet) -> None:
+        deadline = time.monotonic() + TIMEOUT_S
+        while len(got) < 3 and time.monotonic() < deadline:
+            sample, _ = inlet.pull_sample(timeout=0.2)
+            if sample is not None:
+                got.append(sample[0])
+
+    recorder = threading.Thread(target=record, args=(inlet,))
+    recorder.start()
+    sent = [outlet.push("trial_end", trial=k, valid=True, reason="") for k in range(3)]
+    t0 = time.monotonic()
+    outlet.close()
+    waited = time.monotonic() - t0
+    recorder.join()
+    del inlet
+    assert got == sent
+    # It waited for the linger (less the few microseconds since the push), not longer.
+    assert MarkerOutlet.linger_s - 0.05 <= waited < MarkerOutlet.linger_s + 0.5
+    # Without an inlet, or long after the last push, closing does not wait.
+    for pushed in (False, True):
+        quiet = MarkerOutlet(_name("markers"))
+        if pushed:
+            quiet.push("session_end", session="S1")
+        t0 = time.monotonic()
+        quiet.close()
+        assert time.monotonic() - t0 < 0.1
+
+
+@needs_lsl
 def test_state_outlet_publishes_the_control_cycles() -> None:
     import pylsl
 

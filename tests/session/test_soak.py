@@ -20,20 +20,27 @@ from soie.session.soak import LoopbackRig, fault_report, fault_table
 def test_watchdog_trips_on_loss_and_recovers() -> None:
     # The controller gets the nominal period, so only the link can trip it here; the
     # server and the proxy run in their own process (LoopbackRig), off this one's lock.
-    blackout_s = 0.06
+    # The loop runs until the controller commands torque again 0.15 s after the blackout,
+    # or for 10 s: on a loaded machine late samples (older than 2 ms) restart the recovery
+    # count, so a fixed number of cycles may end before 100 good ones in a row.
+    blackout_s, longest_s = 0.06, 10.0
     with LoopbackRig(rates=FaultRates(), seed=1) as rig, UdpDevice(*rig.address) as dev:
         dev.start_trial()
         c = ImpedanceController(Gains(0.2))
         t_black = math.nan
         rows = []  # (time since the blackout order, tripped, torque)
-        for k in range(700):
+        k = 0
+        while k <= 200 or rows[-1][0] < longest_s:
             if k == 200:
                 rig.blackout(blackout_s)
                 t_black = time.perf_counter()
             u = c.update(k * 0.001, 0.0 if k == 0 else 0.001, dev.read())
             dev.write(u)
             rows.append((time.perf_counter() - t_black, c.tripped, u))
+            if rows[-1][0] >= blackout_s + 0.15 and not c.tripped:
+                break
             time.sleep(0.001)
+            k += 1
         stale = dev.stats().stale_reads
     assert c.watchdog.trips >= 1 and stale >= 1
     # Inside the blackout, once the last sample is older than 2 ms (plus the order's
@@ -41,8 +48,9 @@ def test_watchdog_trips_on_loss_and_recovers() -> None:
     inside = [(tr, u) for t, tr, u in rows if 0.012 <= t <= blackout_s - 0.005]
     assert inside and all(tr and u == 0.0 for tr, u in inside)
     # After it: 100 good cycles (>= 0.1 s) and the controller commands torque again.
-    after = [tr for t, tr, _ in rows if t >= blackout_s + 0.15]
-    assert after and not all(after)
+    t_end, tripped, u_end = rows[-1]
+    assert blackout_s + 0.15 <= t_end < longest_s and not tripped, (k, stale, t_end)
+    assert u_end != 0.0
 
 
 def test_server_controller_loop_on_loopback_for_one_second() -> None:

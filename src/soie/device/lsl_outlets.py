@@ -6,7 +6,10 @@
 (:func:`synthetic_wrist_emg`, from :func:`soie.analysis.emg.synthetic_emg`) at 1 kHz, for
 tests and demos. Every outlet is built through :func:`soie.device.lsl.require_pylsl`, so
 liblsl is configured (quiet) first; ``close()`` destroys an outlet, and its inlets then see
-the stream lost.
+the stream lost. liblsl sends from its own threads and drops what it has not sent when the
+outlet is destroyed, so a marker outlet with an inlet lingers up to ``linger_s`` after its
+last marker before it is destroyed: a recorder would otherwise miss the session's last event
+(``calibration_end``, ``session_end``).
 """
 
 from __future__ import annotations
@@ -48,6 +51,9 @@ class _Outlet:
 
     _outlet: Any = None
     name: str = ""
+    #: How long after the last push ``close()`` waits while an inlet is connected, s.
+    linger_s: float = 0.0
+    _last_push: float = -math.inf
 
     def have_consumers(self) -> bool:
         """Whether some inlet (a recorder, a viewer) is connected."""
@@ -69,7 +75,14 @@ class _Outlet:
         return bool(self._outlet is not None and self._outlet.wait_for_consumers(timeout_s))
 
     def close(self) -> None:
-        """Destroy the outlet: its inlets see the stream lost. Idempotent."""
+        """Destroy the outlet: its inlets see the stream lost. Idempotent.
+
+        While an inlet is connected, first waits until ``linger_s`` has passed since the
+        last push, so that liblsl's sending thread gets to send it.
+        """
+        wait = self._last_push + self.linger_s - time.monotonic()
+        if wait > 0.0 and self.have_consumers():
+            time.sleep(wait)
         outlet, self._outlet = self._outlet, None
         del outlet
 
@@ -104,6 +117,10 @@ class MarkerOutlet(_Outlet):
         info = lsl.StreamInfo(name, MARKER_STREAM_TYPE, 1, rate, fmt, str(source_id))
         self._outlet = lsl.StreamOutlet(info)
 
+    #: A recorder must get the last marker (a session's end): 0.5 s covers the sending
+    #: thread's scheduling delay on a loaded machine (tens of ms) many times over.
+    linger_s = 0.5
+
     def push(self, event: str, *, timestamp_s: float | None = None, **fields: Any) -> str:
         """Publish one event (:func:`soie.data.streams.encode_marker`).
 
@@ -123,6 +140,7 @@ class MarkerOutlet(_Outlet):
         """
         text = encode_marker(event, **fields)
         self._live().push_sample([text], 0.0 if timestamp_s is None else float(timestamp_s))
+        self._last_push = time.monotonic()
         return text
 
 
