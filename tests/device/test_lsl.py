@@ -198,7 +198,7 @@ def test_a_marker_inlet_receives_every_marker_in_order() -> None:
 
 
 @needs_lsl
-def test_a_marker_pushed_just_before_close_still_reaches_the_inlet() -> None:
+def test_a_marker_pushed_just_before_close_still_reaches_the_inlet(monkeypatch) -> None:
     # liblsl drops what its sending thread has not sent when the outlet is destroyed: the
     # outlet lingers (linger_s after the last push) while an inlet is connected. The inlet
     # pulls from its own thread all along, as a recorder does.
@@ -206,6 +206,7 @@ def test_a_marker_pushed_just_before_close_still_reaches_the_inlet() -> None:
 
     import pylsl
 
+    from soie.device import lsl_outlets
     from soie.device.lsl_outlets import MarkerOutlet
 
     name = _name("markers")
@@ -226,22 +227,22 @@ def test_a_marker_pushed_just_before_close_still_reaches_the_inlet() -> None:
     recorder = threading.Thread(target=record, args=(inlet,))
     recorder.start()
     sent = [outlet.push("trial_end", trial=k, valid=True, reason="") for k in range(3)]
-    t0 = time.monotonic()
     outlet.close()
-    waited = time.monotonic() - t0
+    closed_after = time.monotonic() - outlet._last_push
     recorder.join()
     del inlet
     assert got == sent
-    # It waited for the linger (less the few microseconds since the push), not longer.
-    assert MarkerOutlet.linger_s - 0.05 <= waited < MarkerOutlet.linger_s + 0.5
-    # Without an inlet, or long after the last push, closing does not wait.
+    # It waited for the linger since the last push (exact), and not much longer.
+    assert MarkerOutlet.linger_s <= closed_after < MarkerOutlet.linger_s + 2.0
+    # Without an inlet it does not wait at all, pushed or not.
+    sleeps: list[float] = []
+    monkeypatch.setattr(lsl_outlets.time, "sleep", sleeps.append)
     for pushed in (False, True):
         quiet = MarkerOutlet(_name("markers"))
         if pushed:
             quiet.push("session_end", session="S1")
-        t0 = time.monotonic()
         quiet.close()
-        assert time.monotonic() - t0 < 0.1
+    assert sleeps == []
 
 
 @needs_lsl

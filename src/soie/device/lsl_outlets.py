@@ -7,9 +7,10 @@
 tests and demos. Every outlet is built through :func:`soie.device.lsl.require_pylsl`, so
 liblsl is configured (quiet) first; ``close()`` destroys an outlet, and its inlets then see
 the stream lost. liblsl sends from its own threads and drops what it has not sent when the
-outlet is destroyed, so a marker outlet with an inlet lingers up to ``linger_s`` after its
-last marker before it is destroyed: a recorder would otherwise miss the session's last event
-(``calibration_end``, ``session_end``).
+outlet is destroyed, so an outlet with an inlet lingers up to ``linger_s`` after its last
+push before it is destroyed: a recorder would otherwise miss the session's last event
+(``calibration_end``, ``session_end``) and the last cycles of the controller state. The
+simulated amplifier does not linger (it streams until closed; its inlets test loss).
 """
 
 from __future__ import annotations
@@ -51,8 +52,10 @@ class _Outlet:
 
     _outlet: Any = None
     name: str = ""
-    #: How long after the last push ``close()`` waits while an inlet is connected, s.
-    linger_s: float = 0.0
+    #: How long after the last push ``close()`` waits while an inlet is connected, s: 0.5 s
+    #: covers the sending thread's scheduling delay on a loaded machine (tens of ms) many
+    #: times over.
+    linger_s: float = 0.5
     _last_push: float = -math.inf
 
     def have_consumers(self) -> bool:
@@ -93,8 +96,10 @@ class _Outlet:
         self.close()
 
     def _live(self) -> Any:
+        # Called by every push, just before it: the push's time for the linger.
         if self._outlet is None:
             raise InputError(f"LSL outlet {self.name!r} is closed")
+        self._last_push = time.monotonic()
         return self._outlet
 
 
@@ -117,10 +122,6 @@ class MarkerOutlet(_Outlet):
         info = lsl.StreamInfo(name, MARKER_STREAM_TYPE, 1, rate, fmt, str(source_id))
         self._outlet = lsl.StreamOutlet(info)
 
-    #: A recorder must get the last marker (a session's end): 0.5 s covers the sending
-    #: thread's scheduling delay on a loaded machine (tens of ms) many times over.
-    linger_s = 0.5
-
     def push(self, event: str, *, timestamp_s: float | None = None, **fields: Any) -> str:
         """Publish one event (:func:`soie.data.streams.encode_marker`).
 
@@ -140,7 +141,6 @@ class MarkerOutlet(_Outlet):
         """
         text = encode_marker(event, **fields)
         self._live().push_sample([text], 0.0 if timestamp_s is None else float(timestamp_s))
-        self._last_push = time.monotonic()
         return text
 
 
@@ -315,6 +315,9 @@ class SimulatedEmgOutlet(_Outlet):
     sent : int
         Samples sent so far.
     """
+
+    #: Closing it stands for an amplifier lost mid-stream: at once.
+    linger_s = 0.0
 
     def __init__(
         self,
