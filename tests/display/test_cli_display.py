@@ -104,7 +104,8 @@ def test_every_flip_is_published_on_the_soie_display_stream(xvfb: str, tmp_path:
         assert found[0].channel_count() == len(DISPLAY_CHANNELS)
         inlet = pylsl.StreamInlet(found[0])
         x, ts = [], []
-        while len(ts) < 30:
+        end = time.monotonic() + 30.0
+        while len(ts) < 30 and time.monotonic() < end:  # capped: a dead screen fails, not hangs
             chunk, stamps = inlet.pull_chunk(timeout=1.0)
             x += chunk
             ts += stamps
@@ -112,6 +113,7 @@ def test_every_flip_is_published_on_the_soie_display_stream(xvfb: str, tmp_path:
         w.publish(display_stop=1)
         proc.wait(20.0)
         w.close()
+    assert len(ts) >= 30, "the screen stopped flipping"
     x_ = np.asarray(x)
     frames = x_[:, DISPLAY_CHANNELS.index("frame")]
     assert np.all(np.diff(frames) == 1)  # one sample per flip, none missing

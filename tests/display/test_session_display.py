@@ -24,6 +24,10 @@ from soie.session.plan import planned_spec
 
 ORDER = ["rest", "condition_change", "gate", "countdown", "trial", "score"]
 SID = "human-robot-P01"
+#: The screen of a test where its loss is not the subject: 3 s without a flip before it
+#: counts as lost (0.5 s by default), so a display process descheduled on a loaded machine
+#: does not end a trial that must stay valid.
+HEALTHY = {"windowed": True, "stall_s": 3.0}
 
 
 def _phases_in_order(phases: pd.Series) -> list[str]:
@@ -156,7 +160,7 @@ def test_dots_shown_frame_by_frame_are_the_simulated_humans(xvfb: str, tmp_path:
     )
     feed.close()
     assert res.stopped == "paused: experimenter" and res.recorded == list(range(10))
-    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=11, display={"windowed": True})
+    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=11, display=HEALTHY)
     assert res.recorded == [10] and res.stopped is None
     st = SessionStore(tmp_path)
     fr = st.read_trial_frames(SID, 10)
@@ -212,7 +216,7 @@ def test_killed_display_gives_an_invalid_trial_and_a_paused_session(
     assert len(st.read_trial(SID, 2)) == 100  # the trial's samples are all kept
     assert (st.read_trial_frames(SID, 2)["phase"] == "trial").any()  # flips until the kill
     # resuming reopens the screen and runs the rest: nothing lost
-    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=4, display={"windowed": True})
+    res = run_session(tmp_path, "P01", speed=1, quick=True, trials=4, display=HEALTHY)
     assert res.recorded == [3] and res.stopped is None
     assert st.completed(SID) == {0, 1, 2, 3}
 
@@ -226,7 +230,7 @@ def test_escape_asks_to_confirm_a_pause(xvfb: str, tmp_path: Path, press_escape)
         machine.confirm_request()
 
     _first_trial_without_screen(tmp_path, 3)
-    feed = SessionFeed(speed=1, display={"windowed": True}, on_pause_request=confirm)
+    feed = SessionFeed(speed=1, display=HEALTHY, on_pause_request=confirm)
 
     def escape() -> None:
         if _wait_phase(feed.writer.name, 1, "trial"):

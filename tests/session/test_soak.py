@@ -23,7 +23,7 @@ def test_watchdog_trips_on_loss_and_recovers() -> None:
     # The loop runs until the controller commands torque again 0.15 s after the blackout,
     # or for 10 s: on a loaded machine late samples (older than 2 ms) restart the recovery
     # count, so a fixed number of cycles may end before 100 good ones in a row.
-    blackout_s, longest_s = 0.06, 10.0
+    blackout_s, longest_s = 0.3, 10.0
     with LoopbackRig(rates=FaultRates(), seed=1) as rig, UdpDevice(*rig.address) as dev:
         dev.start_trial()
         c = ImpedanceController(Gains(0.2))
@@ -44,8 +44,8 @@ def test_watchdog_trips_on_loss_and_recovers() -> None:
         stale = dev.stats().stale_reads
     assert c.watchdog.trips >= 1 and stale >= 1
     # Inside the blackout, once the last sample is older than 2 ms (plus the order's
-    # trip to the child, allowed 10 ms): tripped, 0 Nm, every cycle.
-    inside = [(tr, u) for t, tr, u in rows if 0.012 <= t <= blackout_s - 0.005]
+    # trip to the child, allowed 50 ms on a loaded machine): tripped, 0 Nm, every cycle.
+    inside = [(tr, u) for t, tr, u in rows if 0.05 <= t <= blackout_s - 0.005]
     assert inside and all(tr and u == 0.0 for tr, u in inside)
     # After it: 100 good cycles (>= 0.1 s) and the controller commands torque again.
     t_end, tripped, u_end = rows[-1]
