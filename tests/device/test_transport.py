@@ -121,7 +121,9 @@ def test_the_serving_thread_starts_stops_and_reports_its_error() -> None:
         assert any(th.name == "soie-test-ticker" for th in threading.enumerate())
         with pytest.raises(InputError, match="the ticker is already running"):
             t.start()
-        time.sleep(0.02)
+        end = time.monotonic() + 5.0
+        while t.ticks == 0 and time.monotonic() < end:  # the thread may start late
+            time.sleep(0.001)
     assert t.ticks > 0 and t.closed == 1
     t.serve(0.01)  # in the calling thread
     bad = _Ticker(fail=True).start()

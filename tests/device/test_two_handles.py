@@ -87,11 +87,16 @@ def _nothing_garbage(out: dict[str, Any]) -> int:
 def test_both_links_under_faults_record_nothing_garbage(
     name: str, rates: FaultRates, counter: str
 ) -> None:
-    out = _run(rates)
     # The loop runs in real time, so a loaded machine runs fewer than the 600 cycles of
-    # 0.6 s: the checks scale with the cycles that ran. At least half of the 2 x cycles
-    # handle readings must be a packet that was used (the faults spoil 5-10 % of them).
-    cycles = len(out["seen"])
+    # 0.6 s: the checks scale with the cycles that ran. The fault counts below need 150
+    # cycles to be all but sure to be > 0: a trial that a loaded machine cut shorter is run
+    # again (3 tries). At least half of the 2 x cycles handle readings must be a packet
+    # that was used (the faults spoil 5-10 % of them).
+    for _ in range(3):
+        out = _run(rates)
+        cycles = len(out["seen"])
+        if cycles >= 150:
+            break
     assert cycles >= 150, cycles
     assert _nothing_garbage(out) >= cycles
     # Each link counts its own faults: with 5-10 % of >= 150 STATEs faulted on each link,
