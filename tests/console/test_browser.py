@@ -144,11 +144,17 @@ def _follow_pause_and_resume(tmp_path: Path, speed: int, trials: int) -> None:
         _wait(lambda: int(page.eval("document.body.dataset.trial")) > first, 30, "the next")
         assert page.eval("document.getElementById('trial').textContent").endswith(f"/ {trials}")
         # the traces change (distinct robot angles arrived), and samples come >= 20 a second
-        t0, n0 = time.monotonic(), page.eval("window.soieConsole.stats.samples")
-        time.sleep(1.0)
-        rate = (page.eval("window.soieConsole.stats.samples") - n0) / (time.monotonic() - t0)
+        # of the session's own time: the rate over the stamps of the next 50 samples to
+        # arrive (a page or a server slow to pass them on delays them but keeps their
+        # stamps); the console samples the session at up to 100 Hz (60 Hz seen, 36 Hz
+        # beside a CPU hog), and 50 must come within 10 s
+        n0 = page.eval("window.soieConsole.stats.samples")
+        new = "window.soieConsole.stats.samples - " + str(n0)
+        _wait(lambda: page.eval(new) >= 50, 10, "50 samples")
+        stamps = page.eval(f"window.soieConsole.traces.t.slice(-({new}))")
+        rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
         robot = page.eval("window.soieConsole.traces.robot_deg.filter(v => v !== null)")
-        assert len(set(robot)) > 5 and rate >= 20, (len(set(robot)), rate)
+        assert len(set(robot)) > 5 and rate >= 20, (len(set(robot)), rate, len(stamps))
         assert page.eval("document.getElementById('pause').disabled") is False
         assert page.eval("document.getElementById('resume').disabled") is True
         page.eval("document.getElementById('pause').click()")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 import uuid
@@ -12,13 +13,13 @@ import pytest
 from starlette.testclient import TestClient
 
 from soie.console.app import make_app
-from soie.console.streams import LOST_S
+from soie.console.streams import LOST_S, RATE_WINDOW_S, LslWatch
 from soie.console.watch import SessionWatch
 from soie.data.store import SessionStore
 from soie.device.lsl import configure_lsl, liblsl_problem
 
 PROBLEM = liblsl_problem()
-pytestmark = pytest.mark.skipif(PROBLEM is not None, reason=f"liblsl cannot load: {PROBLEM}")
+needs_liblsl = pytest.mark.skipif(PROBLEM is not None, reason=f"liblsl cannot load: {PROBLEM}")
 FS = 500.0
 TOKEN = "tok"
 
@@ -28,6 +29,50 @@ def _emg_row(client: TestClient) -> dict[str, Any]:
     return next(r for r in rows if r["stream"] == "emg")
 
 
+def _check_rule(row: dict[str, Any]) -> None:
+    # lost is the age of the newest sample, nothing else: LOST_S or more is lost, less present
+    assert row["status"] == ("lost" if row["age_s"] >= LOST_S else "present"), row
+
+
+def test_the_rate_and_the_missing_count_go_by_the_samples_own_stamps() -> None:
+    # Without a stream: the watch is fed chunks as its inlet would give them, on a clock set
+    # by hand. Sample k is stamped t0 + k / FS; the window holds RATE_WINDOW_S * FS of them.
+    watch = LslWatch(f"soie-test-no-such-stream-{uuid.uuid4().hex[:10]}")
+    watch.close()  # its thread gone, nothing else feeds it
+    watch.available, watch.found, watch.nominal_hz = True, True, FS
+    now = [0.0]
+    watch._clock = lambda: now[0]
+    t0 = 100.0
+    per_window = round(RATE_WINDOW_S * FS)
+
+    def feed(k0: int, k1: int) -> None:  # samples k0 .. k1 - 1 in one chunk
+        watch._take([[1.0, 1.0]] * (k1 - k0), [t0 + k / FS for k in range(k0, k1)])
+
+    # Chunks of 10 ms for 3 s, then one of 310 ms (a reader that stalled), then 10 ms ones
+    # for 2.7 s more: the rate stays the samples stamped within the window (the stalled
+    # chunk's early samples leave it one by one), however the chunks came.
+    edges = list(range(0, 1500, 5)) + list(range(1650, 3001, 5))
+    for k0, k1 in itertools.pairwise(edges):
+        feed(k0, k1)
+        now[0] = t0 + (k1 - 1) / FS + 0.3  # read 0.3 s late: present, nothing missing
+        h = watch.health()
+        assert h["status"] == "present" and h["age_s"] == pytest.approx(0.3)
+        assert h["missing"] == 0 and h["received"] == k1
+        assert abs(h["rate_hz"] * RATE_WINDOW_S - min(k1, per_window)) <= 1, (k1, h)
+    # samples that never come are missing: a gap of 50 ...
+    feed(3050, 3100)
+    now[0] = t0 + 3099 / FS
+    h = watch.health()
+    assert h["status"] == "present" and h["missing"] == 50 and h["received"] == 3050
+    assert abs(h["rate_hz"] * RATE_WINDOW_S - (per_window - 50)) <= 1
+    # ... and, once the stream is lost, those due since the newest one, by its age
+    now[0] = t0 + 3099 / FS + 0.8
+    h = watch.health()
+    assert h["status"] == "lost" and h["age_s"] == pytest.approx(0.8) and h["rate_hz"] == 0
+    assert h["missing"] == 50 + round(0.8 * FS)
+
+
+@needs_liblsl
 def test_a_lost_emg_stream_shows_within_a_second(tmp_path: Path) -> None:
     from soie.device.lsl_outlets import SimulatedEmgOutlet
 
@@ -50,26 +95,43 @@ def test_a_lost_emg_stream_shows_within_a_second(tmp_path: Path) -> None:
     watch = SessionWatch(st)
     try:
         with TestClient(make_app(watch, TOKEN)) as client:
+            # A full rate window and more received (the outlet sends every sample, so the
+            # count is the time the stream has run), and a row read while it is present.
             end = time.monotonic() + 30
-            while _emg_row(client)["status"] != "present" or _emg_row(client)["rate_hz"] < 1:
-                assert time.monotonic() < end, _emg_row(client)
+            while True:
+                row = _emg_row(client)
+                if row["status"] == "present" and row["received"] > (RATE_WINDOW_S + 0.5) * FS:
+                    break
+                assert time.monotonic() < end, row
                 time.sleep(0.05)
-            time.sleep(2.5)  # a full rate window
-            row = _emg_row(client)
+            _check_rule(row)
             assert row["name"] == name and row["nominal_hz"] == FS
-            # the rate over the last 2 s against the nominal 500 Hz: chunks of 10 ms come
-            # in, so within a chunk or two of it (10 %)
-            assert row["rate_hz"] == pytest.approx(FS, rel=0.1)
-            assert row["age_s"] < LOST_S and row["missing"] <= 0.1 * row["received"]
+            # the rate counts the samples stamped within the last 2 s, whenever the reader
+            # got them: all of them come, so it is the nominal 500 Hz (a sample either way at
+            # the window's edges), and nothing is missing
+            assert abs(row["rate_hz"] * RATE_WINDOW_S - RATE_WINDOW_S * FS) <= 2, row
+            assert row["missing"] == 0, row
             outlet.close()
-            lost_at = time.monotonic()
-            while _emg_row(client)["status"] != "lost":
-                assert time.monotonic() - lost_at < 1.0, "a lost EMG stream shows within 1 s"
+            # The stream shows lost by the age of its newest sample: LOST_S (under a second)
+            # without one. Every row read meanwhile keeps to that rule; the wall time of the
+            # test's own reads is no measure of it, so 5 s is only the cap.
+            assert LOST_S < 1.0
+            end = time.monotonic() + 5.0
+            while (row := _emg_row(client))["status"] != "lost":
+                _check_rule(row)
+                assert time.monotonic() < end, row
                 time.sleep(0.02)
-            assert time.monotonic() - lost_at < 1.0
-            time.sleep(0.4)
-            log = client.get("/api/state", params={"token": TOKEN}).json()["log"]
-            assert any("EMG" in entry["text"] and "lost" in entry["text"] for entry in log)
+            _check_rule(row)
+            # a lost stream's missing samples are those due since its newest one
+            assert abs(row["missing"] - row["age_s"] * FS) <= 2, row
+            assert row["rate_hz"] == 0
+            end = time.monotonic() + 5.0
+            while True:
+                log = client.get("/api/state", params={"token": TOKEN}).json()["log"]
+                if any("EMG" in e["text"] and "lost" in e["text"] for e in log):
+                    break
+                assert time.monotonic() < end, log
+                time.sleep(0.05)
             # envelopes came with the samples while it streamed
             msg = watch.samples_since(float("-inf"))
             assert len(msg["emg"]["t"]) > 10 and max(msg["emg"]["flexor"]) > 0

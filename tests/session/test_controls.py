@@ -53,6 +53,21 @@ def _wait(cond: Any, timeout_s: float = 20.0) -> None:
         time.sleep(0.02)
 
 
+def _hold_at(index: int, given: threading.Event) -> Any:
+    """An ``on_trial`` hook: after trial ``index`` is recorded, the runner waits for `given`.
+
+    The test sets `given` once its control has been answered, so a loaded machine cannot let
+    the session run to its end first; the control thread answers meanwhile. A session the
+    control reached in time never waits here.
+    """
+
+    def hook(spec: Any, outcome: Any) -> None:
+        if spec.index == index:
+            given.wait(60.0)
+
+    return hook
+
+
 def test_the_message_format_is_checked() -> None:
     assert parse_control({"action": "pause"}).note == ""
     for bad in ([], {"action": "stop"}, {"action": "pause", "note": 3}, {"action": "x", "y": 1}):
@@ -67,7 +82,8 @@ def test_the_message_format_is_checked() -> None:
 
 def test_pause_waits_between_trials_and_resume_completes(tmp_path: Path) -> None:
     res: dict[str, Any] = {}
-    t = _run(tmp_path, res)
+    paused = threading.Event()
+    t = _run(tmp_path, res, on_trial=_hold_at(4, paused))  # the last trial waits for the pause
     st = SessionStore(tmp_path)
     _wait(lambda: (live := st.liveness(SID)) is not None and live["alive"])
     assert st.liveness(SID)["pid"] > 0 and st.liveness(SID)["channel"].startswith("soie-live")
@@ -76,6 +92,7 @@ def test_pause_waits_between_trials_and_resume_completes(tmp_path: Path) -> None
     assert r["ok"] is False and "running" in r["message"]
     _wait(lambda: len(st.completed(SID)) >= 1)
     r = _send(tmp_path, "pause", "check the electrodes")
+    paused.set()
     assert r["ok"] is True and r["state"] in ("pausing", "paused")
     _wait(lambda: st.control_view(SID)["paused"])
     n = len(st.completed(SID))
@@ -103,7 +120,8 @@ def test_pause_waits_between_trials_and_resume_completes(tmp_path: Path) -> None
 
 def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(tmp_path: Path, capsys: Any) -> None:
     res: dict[str, Any] = {}
-    t = _run(tmp_path, res, trials=12)
+    aborted = threading.Event()
+    t = _run(tmp_path, res, trials=12, on_trial=_hold_at(10, aborted))  # the last waits
     st = SessionStore(tmp_path)
     _wait(lambda: len(st.completed(SID)) >= 2)
     r = _send(tmp_path, "invalidate", "participant sneezed")
@@ -111,7 +129,9 @@ def test_abort_cuts_the_trial_and_invalidate_is_an_annotation(tmp_path: Path, ca
     marked = st.controls(SID)[-1]["trial"]
     _wait(lambda: marked in st.completed(SID))
     _wait(lambda: any(a["trial_index"] == marked for a in st.annotations(SID)))
-    assert _send(tmp_path, "abort", "fire alarm")["ok"] is True
+    r = _send(tmp_path, "abort", "fire alarm")
+    aborted.set()
+    assert r["ok"] is True
     t.join(30)
     run = res["run"]
     assert run.stopped == "aborted" and run.status.completed_trials < 12
@@ -143,18 +163,33 @@ def test_the_stop_flag_ends_the_1khz_loop_and_marks_the_trial() -> None:
     from soie.device.loop import open_device, run_loop
 
     stop = threading.Event()
+    calls = [0]
+    start_ns: list[int] = []
+    at: list[tuple[int, int]] = []  # (calls so far, the loop's clock) when the flag was set
 
     def cycle(t_s: float, sensors: Any, torque: float) -> None:
-        if t_s >= 0.05:  # 50 ms into a 2 s run, an abort comes
+        calls[0] += 1
+        if t_s >= 0.05 and not at:  # 50 ms into a 2 s run, an abort comes
             stop.set()
+            at.append((calls[0], time.perf_counter_ns()))
 
     r = run_loop(
-        ImpedanceController(Gains(0.2)), open_device("sim"), seconds=2.0, on_cycle=cycle, stop=stop
+        ImpedanceController(Gains(0.2)),
+        open_device("sim"),
+        seconds=2.0,
+        on_cycle=cycle,
+        on_start=start_ns.append,
+        stop=stop,
     )
-    # The loop ends after the cycle in which the flag was set: the deadline of index 50 at
-    # the latest (its start is >= 50 ms), plus the deadlines a late cycle skipped; without
-    # the flag it would run 2000.
-    assert 1 <= r.cycles and r.cycles + r.missed_deadlines <= 60
+    # The loop ends after the cycle in which the flag was set: no cycle runs after it.
+    assert len(at) == 1, "the run ended before its 50 ms"
+    n_set, set_ns = at[0]
+    assert r.cycles == n_set == calls[0] >= 1
+    # Each deadline is run or skipped (a late cycle skips those already past): the loop
+    # got no further than the deadlines due by the moment the flag was set, one more for the
+    # cycle it was set in; without the flag it would go through all 2000.
+    due = (set_ns - start_ns[0]) // 1_000_000 + 1
+    assert r.cycles + r.missed_deadlines <= due < 2000, (r, due)
     c = SessionControls.__new__(SessionControls)
     c.stop = stop
     assert c.trial_flags({"valid": True}) == {"valid": False, "invalid_reason": ABORTED}

@@ -20,6 +20,8 @@ from soie.sim.target import HUMAN_ROBOT_TARGET
 # reset and holds the centre between trials (soie.device.sim_server).
 TARGET = HUMAN_ROBOT_TARGET.__class__(**{**HUMAN_ROBOT_TARGET.__dict__, "duration_s": 1.0})
 SID = "human-robot-P01"
+#: A device trial records every 10th cycle (soie.session.record.run_device_trial).
+EVERY = 10
 
 
 def _watch(name: str, stop: threading.Event, seen: list[dict]) -> None:
@@ -67,10 +69,28 @@ def test_between_trials_the_link_runs_and_the_gate_is_live_and_recorded(tmp_path
         assert phases.index("rest") < phases.index("countdown") < phases.index("trial")
         cd = [s for s, p in zip(seen, phases, strict=True) if p == "countdown"]
         assert all(abs(s["human_deg"]) <= 1.0 for s in cd)  # the measured handle is centred
-        tr = [s for s, p in zip(seen, phases, strict=True) if p == "trial"]
-        # every cycle is published; one without a fresh packet (a stale read) carries NaN
-        good = [math.isfinite(s["target_deg"]) and math.isfinite(s["robot_deg"]) for s in tr]
-        assert len(tr) > 100 and np.mean(good) > 0.9, (len(tr), np.mean(good))
+        # The trial's samples as published, each cycle once (the reader may see one twice).
+        tr = {int(s["cycle"]): s for s, p in zip(seen, phases, strict=True) if p == "trial"}
+        good = {
+            c: math.isfinite(s["target_deg"]) and math.isfinite(s["robot_deg"])
+            for c, s in tr.items()
+        }
+        st = SessionStore(tmp_path)
+        flags = st.trial_table(SID).set_index("trial_index").loc[0]
+        cycles, invalid = int(flags["flag_cycles"]), int(flags["flag_invalid_cycles"])
+        rec = st.read_trial(SID, 0)
+        assert len(rec) == -(-cycles // EVERY)  # its recorded rows: cycle EVERY * row
+        # Every cycle is published, one sample each: a recorded cycle seen live (by its time
+        # from the trial's start) is as many published samples after another as the control
+        # cycles between them.
+        row_of = {float(x): i for i, x in enumerate(rec["time_s"]) if math.isfinite(x)}
+        both = [(c, row_of[x]) for c, s in tr.items() if (x := float(s["trial_time_s"])) in row_of]
+        assert len(both) >= 2 and len({c - EVERY * i for c, i in both}) == 1, both
+        # One without a fresh packet (a stale read) carries NaN: where the recorded row says
+        # invalid, and only as often as the trial counted stale reads.
+        assert all(good[c] == bool(rec["valid"].iloc[i]) for c, i in both)
+        n_good = sum(good.values())
+        assert len(tr) - n_good <= invalid and n_good <= cycles - invalid, (len(tr), n_good)
         # resume: the next trial's timeline goes on from the recorded one
         res = run_session(tmp_path, "P01", device=srv.url, speed=1, quick=True, trials=3)
     assert res.recorded == [1, 2] and res.stopped is None
@@ -79,17 +99,20 @@ def test_between_trials_the_link_runs_and_the_gate_is_live_and_recorded(tmp_path
         assert t.loc[i, "rest_start_s"] == t.loc[i - 1, "stop_s"]
         assert np.isclose(t.loc[i, "stop_s"] - t.loc[i, "start_s"], 1.0, rtol=0, atol=1e-12)
         # The gate opened at once: the server holds the partner at the centre between
-        # trials, so the gate's wait for the centre is 0, or the few stale (NaN) first reads
-        # of a loaded machine (0.12 s once, beside the rest of the lab tests), where waiting
-        # for a handle to come back would take seconds. The countdown (0.15 s quick) then
-        # follows the 0.25 s rest; the phases keep to absolute deadlines, so the rest of the
-        # wall time over 0.4 s is a late wake-up (0.55 s in all once, with the whole test
-        # suite and more beside it).
+        # trials, so the handle, once there, stays there through the countdown (no restart),
+        # and the gate's wait for the centre is 0, or the stale (NaN) first reads of a
+        # loaded machine (0.12 s once, beside the rest of the lab tests), where waiting for a
+        # handle to come back would take seconds. The wait is the 0.25 s rest, the gate's
+        # wait and the countdown (0.15 s quick), as recorded; the phases keep to absolute
+        # deadlines, so the rest of it is late wake-ups (0.55 s in all once, with the whole
+        # test suite beside it). A new link's gate (trial 1) waits for its stream too, and,
+        # starved of CPU, for a simulated partner that strayed off the centre meanwhile.
         wait = t.loc[i, "start_s"] - t.loc[i, "rest_start_s"]
         assert t.loc[i, "countdown_restarts"] == 0 and t.loc[i, "gate_opened"]
+        centre = t.loc[i, "centre_wait_s"]
+        assert 0.0 <= centre and 0.25 + centre + 0.15 <= wait + 1e-6, (centre, wait)
         if i == 2:  # (trial 1 opens a new link: its first reads wait for the stream)
-            assert 0.0 <= t.loc[i, "centre_wait_s"] < 0.5
-            assert 0.25 + 0.15 <= wait < 1.0, wait
+            assert 0.25 + 0.15 <= wait < 3.0, wait
         assert 0.4 <= wait < 5.0, wait
 
 

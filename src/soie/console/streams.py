@@ -5,10 +5,13 @@ Each :class:`LslWatch` runs one thread that resolves a stream by name (again eve
 console shows:
 
 - its health: present or lost (no sample for :data:`LOST_S`, so a lost stream shows within
-  a second), the measured rate over the last :data:`RATE_WINDOW_S` against the nominal one,
-  the age of the newest sample (LSL clock, with the inlet's time correction), and the
-  samples missing (the nominal rate times the time since the first sample, minus the
-  samples received; never below 0);
+  a second), the measured rate against the nominal one (the samples whose own stamps lie
+  within :data:`RATE_WINDOW_S` of the newest one, per second: a late or bunched read of
+  the inlet does not change it), the age of the newest sample (LSL clock, with the inlet's
+  time correction), and the samples missing (the samples due at the nominal rate from the
+  first sample to the newest, minus the samples received: samples still on their way to a
+  reader that lags are not missing; once the stream is lost, those due up to now, so a
+  stream that stopped shows its missing samples grow with its age; never below 0);
 - for an EMG stream, the envelopes of its first two channels: the mean absolute value over
   each :data:`ENVELOPE_S` block, as ``(stamp_s, flexor, extensor)`` rows;
 - for a marker stream, its markers as ``(stamp_s, text)``.
@@ -18,6 +21,7 @@ Without pylsl (the ``lsl`` extra) a watch reports the stream ``unavailable``.
 
 from __future__ import annotations
 
+import bisect
 import collections
 import math
 import threading
@@ -58,7 +62,7 @@ class LslWatch:
         self.received = 0
         self._first: float | None = None
         self._newest = math.nan
-        self._stamps: collections.deque[tuple[float, int]] = collections.deque()
+        self._chunks: collections.deque[list[float]] = collections.deque()  # their stamps
         self.envelope: collections.deque[tuple[float, float, float]] = collections.deque(
             maxlen=max(1, int(keep_s / ENVELOPE_S) + 1)
         )
@@ -110,9 +114,9 @@ class LslWatch:
                 self._first = stamps[0]
             self.received += len(stamps)
             self._newest = stamps[-1]
-            self._stamps.append((stamps[-1], len(stamps)))
-            while self._stamps and self._stamps[0][0] < stamps[-1] - RATE_WINDOW_S:
-                self._stamps.popleft()
+            self._chunks.append(stamps)
+            while self._chunks and self._chunks[0][-1] <= stamps[-1] - RATE_WINDOW_S:
+                self._chunks.popleft()  # none of its samples is in the window any more
             if self.kind == "markers":
                 for s, row in zip(stamps, data, strict=False):
                     self.markers.append((s, str(row[0])))
@@ -137,20 +141,22 @@ class LslWatch:
         with self._lock:
             now = float(self._clock())
             age = now - self._newest if math.isfinite(self._newest) else math.nan
-            n_win = sum(n for _, n in self._stamps)
-            rate = n_win / RATE_WINDOW_S if self._stamps else 0.0
-            expected = (
-                (now - self._first) * self.nominal_hz
-                if self._first is not None and self.nominal_hz > 0
-                else 0.0
-            )
-            missing = max(0, round(expected) - self.received) if expected else 0
+            present = age < LOST_S
+            # the samples stamped in (newest - window, newest]; a chunk's stamps ascend
+            cut = self._newest - RATE_WINDOW_S
+            n_win = sum(len(c) - bisect.bisect_right(c, cut) for c in self._chunks)
+            rate = n_win / RATE_WINDOW_S
+            missing = 0
+            if self._first is not None and self.nominal_hz > 0:
+                end = self._newest if present else now
+                expected = round((end - self._first) * self.nominal_hz) + 1  # the first too
+                missing = max(0, expected - self.received)
         if not self.available:
             status = "unavailable"
         elif not self.found:
             status = "absent"
         else:
-            status = "present" if age < LOST_S else "lost"
+            status = "present" if present else "lost"
         return {
             "name": self.name,
             "status": status,
