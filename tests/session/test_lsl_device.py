@@ -36,6 +36,7 @@ def test_a_device_session_streams_each_cycle_stamped_from_the_loops_start(
 ) -> None:
     import pylsl
 
+    import soie.session.lsl_link as lsl_link
     import soie.session.record as record
     from soie.device.lsl_outlets import SimulatedEmgOutlet
     from soie.model import DEG_PER_RAD
@@ -52,11 +53,28 @@ def test_a_device_session_streams_each_cycle_stamped_from_the_loops_start(
 
     real_loop = record.run_loop
     before: list[float] = []  # LSL time just before each trial's loop is called, s
+    loop_s: list[float] = []  # each loop's run, from its time 0 to its return, s
+    t0: list[float] = []  # each trial's time 0 on the LSL clock, as the session stamped it
 
     def slow_loop(*args: Any, **kw: Any) -> Any:
         time.sleep(SETUP_S)  # a slower device reset: the loop starts later still
         before.append(pylsl.local_clock())
-        return real_loop(*args, **kw)
+        start: list[int] = []
+        on_start = kw["on_start"]
+
+        def started(start_ns: int) -> None:
+            start.append(start_ns)  # the loop's time 0 on its own clock
+            on_start(start_ns)
+
+        res = real_loop(*args, **(kw | {"on_start": started}))
+        loop_s.append((time.perf_counter_ns() - start[0]) * 1e-9)
+        return res
+
+    real_start = lsl_link.TrialState.start
+
+    def trial_start(self: Any) -> None:
+        real_start(self)
+        t0.append(self.t0_s)
 
     name, state = _name("emg"), _name("state")
     out: dict[str, Any] = {}
@@ -70,6 +88,7 @@ def test_a_device_session_streams_each_cycle_stamped_from_the_loops_start(
     with LoopbackRig(seed=2) as rig, SimulatedEmgOutlet(name, duration_s=60.0, fs_hz=FS) as emg:
         emg.start()
         monkeypatch.setattr(record, "run_loop", slow_loop)
+        monkeypatch.setattr(lsl_link.TrialState, "start", trial_start)
         opts = {"state_name": state, "state_wait_s": 30.0}  # no cycle before the inlet is in
 
         def session() -> None:
@@ -102,33 +121,49 @@ def test_a_device_session_streams_each_cycle_stamped_from_the_loops_start(
         del inlet
     res = out["res"]
     assert res.stopped is None and res.recorded == [1]
-    assert len(before) == 1
+    assert len(before) == len(loop_s) == len(t0) == 1
     row = SessionStore(store).trial_table(SID).set_index("index").loc[1]
     cycles, missed = int(row["flag_cycles"]), int(row["flag_missed_deadlines"])
-    # A 1 s trial at 1 kHz: 1000 deadlines, each a cycle unless a loaded machine skipped it.
-    assert cycles + missed == 1000 and cycles >= 800
+    late = int(row["flag_late_cycles"])
+    # A 1 s trial at 1 kHz: 1000 deadlines, each a cycle unless a loaded machine skipped it
+    # (a loop beside another test worker on 2 cores has run 577); at least 300, as in the
+    # soak test.
+    assert cycles + missed == 1000 and cycles >= 300
     x, ts = np.concatenate(rows), np.concatenate(stamps)
-    # One sample per cycle; at most 2 % lost when the session closes its outlet.
-    assert 0.98 * cycles <= len(ts) <= cycles
+    # One sample per cycle, every one of them: the outlet lingers after its last push while
+    # this inlet is connected, so the session's end loses none.
+    assert len(ts) == cycles
     assert np.all(np.diff(ts) > 0)
-    assert 0.9 < ts[-1] - ts[0] < 1.05  # the trial's second, in the cycles' own times
-    # Never early: the first cycle starts after the loop was called (3 ms for the clocks),
-    # not SETUP_S or more before, as a stamp from before the device's reset would be.
-    assert ts[0] >= before[0] - 0.003
-    # ... and not long after: under a second, the trial's own length (gc.collect and the
-    # device's reset on a loaded machine have taken 0.54 s; a stamp from another trial or
-    # from the end of this one would be a second or more late).
-    assert ts[0] < before[0] + 1.0
-    tau = x[:, 1]
+    # The stamps are the cycles' own times: t0 (the loop's time 0 on the LSL clock) plus the
+    # cycle's start from it. Cycle j runs at or after its deadline, j periods or more
+    # (skipped deadlines only push it later), and within the loop's run.
+    t_loop = ts - t0[0]
+    assert np.all(t_loop >= 1e-3 * np.arange(cycles) - 1e-6)  # 1e-6: the clock's rounding
+    assert t_loop[-1] <= loop_s[0] + 1e-6
+    # Every gap between consecutive stamps is deadlines the loop skipped (missed) or a cycle
+    # it counted late (started over 0.5 ms after its deadline). A cycle that is not late
+    # starts within half a period of its deadline, so after a gap d its deadline is at most
+    # ceil(d / P - 0.5) periods after the one before: ceil(d / P - 0.5) - 1 skipped. Left
+    # out the `late` widest gaps (the late cycles' ones, at most), the rest are all missed
+    # deadlines.
+    spans = np.ceil(np.diff(t_loop) / 1e-3 - 0.5 - 1e-3).astype(int)
+    skipped = np.sort(np.maximum(spans - 1, 0))
+    assert skipped[: max(skipped.size - late, 0)].sum() <= missed
+    # Never early: the first cycle starts after the loop was called, not SETUP_S or more
+    # before, as a stamp from before the device's reset would be; and the last one within the
+    # loop's run (above), not a second or more later, as one from another trial would be.
+    assert before[0] <= t0[0] <= ts[0]
+    q, tau = x[:, 0], x[:, 1]
     # tau is the measured interaction torque: NaN only in a cycle without a fresh sample.
     assert np.sum(~np.isfinite(tau)) <= int(row["flag_invalid_cycles"])
     assert np.isfinite(tau).mean() > 0.5
-    # The 100 Hz record is on the same clock: each recorded sample is a published cycle.
+    # The 100 Hz record is on the same clock: its samples are cycles 0, 10, 20, ... of the
+    # loop, so exactly every tenth published cycle, at the same time.
     rec = SessionStore(store).read_trial(SID, 1)
+    assert len(rec) == -(-cycles // 10) == int(row["n_samples"])
     lsl_t = rec["lsl_time_s"].to_numpy()
-    k = np.clip(np.searchsorted(ts, lsl_t - 1e-7), 0, len(ts) - 1)
-    same = np.abs(ts[k] - lsl_t) < 1e-6
-    assert same.mean() > 0.95
-    ok = same & rec["valid"].to_numpy()
-    np.testing.assert_allclose(x[k[ok], 0], rec["robot_deg"].to_numpy()[ok] / DEG_PER_RAD)
+    np.testing.assert_array_equal(ts[::10], lsl_t)
+    np.testing.assert_allclose(lsl_t - rec["time_s"].to_numpy(), t0[0], rtol=0, atol=1e-6)
+    ok = rec["valid"].to_numpy()
+    np.testing.assert_allclose(q[::10][ok], rec["robot_deg"].to_numpy()[ok] / DEG_PER_RAD)
     assert rec["time_s"].iloc[0] < 0.002  # the first recorded cycle is the loop's first

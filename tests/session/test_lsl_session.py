@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -45,14 +46,29 @@ def _run(store: Path, emg: str, **kw: Any) -> Any:
     )
 
 
-def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path) -> None:
+def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(
+    tmp_path: Path, monkeypatch: Any
+) -> None:
     import pylsl
 
+    import soie.session.lsl_link as lsl_link
     from soie.device.lsl_outlets import SimulatedEmgOutlet
 
     name, markers = _name("emg"), _name("markers")
     got: list[str] = []
     out: dict[str, Any] = {}
+    # Each window waits until a sample stamped at or after its end has arrived (the sample
+    # before it then has too): up to 5 s here rather than the session's 0.1 s, so that a
+    # loaded machine's late EMG is waited for and every window is whole.
+    monkeypatch.setattr(lsl_link, "_SETTLE_S", 5.0)
+    windows: list[tuple[float, float]] = []  # (start, stop) of each EMG window, LSL clock
+    real_window = lsl_link.LslSession.emg_window
+
+    def emg_window(self: Any, start_s: float, stop_s: float) -> Any:
+        windows.append((start_s, stop_s))
+        return real_window(self, start_s, stop_s)
+
+    monkeypatch.setattr(lsl_link.LslSession, "emg_window", emg_window)
     with SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS) as outlet:
         outlet.start()
 
@@ -110,49 +126,78 @@ def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(tmp_path: Path
     k = np.rint((data["lsl_time_s"].to_numpy() - t0) * FS).astype(int)
     assert len(data) > 4.5 * FS and np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))
     np.testing.assert_array_equal(data[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
+    assert len(windows) == 3  # the calibration's, then one per trial
     for i in range(2):
+        start, stop = windows[1 + i]
         emg = st.read_trial_emg(SID, i)
-        assert emg is not None and len(emg) > 0.8 * FS  # a 1 s trial at 1 kHz
+        assert emg is not None
         ts = emg["lsl_time_s"].to_numpy()
         assert np.all(np.diff(ts) > 0)
         k = np.rint((ts - t0) * FS).astype(int)
         assert np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))  # none skipped
         np.testing.assert_array_equal(emg[["emg_flexor_mV", "emg_extensor_mV"]], sent[k])
+        # Exactly the trial's samples: those stamped in its window, a 1 s trial at 1 kHz
+        # (one more or less where the clock offset's estimate moved across its ends).
+        duration = float(st.planned(SID)[i]["duration_s"])
+        assert stop - start == pytest.approx(duration, abs=1e-6)
+        assert start <= ts[0] and ts[-1] < stop
+        assert abs(len(emg) - round(duration * FS)) <= 1
         samples = st.read_trial(SID, i)
         lsl_t = samples["lsl_time_s"].to_numpy()
-        assert np.all(np.diff(lsl_t) > 0) and abs(lsl_t[0] - ts[0]) < 0.2
+        assert np.all(np.diff(lsl_t) > 0)
+        # The trial's samples count from its window's start, the trial's time 0.
+        t_s = samples["time_s"].to_numpy()
+        np.testing.assert_allclose(lsl_t - t_s, start, rtol=0, atol=1e-6)
     table = st.trial_table(SID)
     assert table["flag_valid"].all()
 
 
-def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(tmp_path: Path) -> None:
+def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(
+    tmp_path: Path, monkeypatch: Any
+) -> None:
+    import soie.session.lsl_link as lsl_link
     from soie.device.lsl_outlets import SimulatedEmgOutlet
 
     name = _name("emg")
     outlet = SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS)
     outlet.start()
+    killed: list[float] = []  # the time 0 of the trial in which the outlet was closed, LSL clock
+    real_flush = lsl_link.TrialState.flush
 
-    def kill() -> None:  # half way through the first 1 s trial (after the calibration)
-        outlet.wait_for_consumers(20.0)
-        time.sleep(SHORT.duration_s + 0.5)
-        outlet.close()
+    def flush(self: Any, until_s: float = math.inf) -> int:
+        # A trial pushes its state as the cycles' times come (every 10 ms or so): the first
+        # push 0.2 s or more into the first trial kills the EMG outlet, mid-trial by the
+        # session's own clock, leaving the trial's last 0.3 s or more to see the loss.
+        if not killed and self.t0_s + 0.2 <= until_s < self.t0_s + 0.7:
+            outlet.close()
+            killed.append(self.t0_s)
+        return real_flush(self, until_s)
 
-    timer = threading.Thread(target=kill)
-    timer.start()
+    monkeypatch.setattr(lsl_link.TrialState, "flush", flush)
     try:
         res = _run(tmp_path / "s", name)
     finally:
-        timer.join()
         outlet.close()
+    assert len(killed) == 1, "the first trial pushed no state from 0.2 s to 0.7 s into it"
     assert res.stopped is not None and "lost" in res.stopped
     assert res.recorded == [0]
     st = SessionStore(tmp_path / "s")
     row = st.trial_table(SID).iloc[0]
     assert not row["flag_valid"] and row["flag_invalid_reason"] == res.stopped
     emg = st.read_trial_emg(SID, 0)
-    assert emg is not None
+    assert emg is not None  # the EMG it did receive, and only that:
+    ts = emg["lsl_time_s"].to_numpy()
+    assert np.all(ts >= killed[0])  # the trial's ...
     x = emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()
-    assert len(emg) < 0.9 * FS and not np.any(np.all(x == 0, axis=1))  # never zeros
+    assert not np.any(np.all(x == 0, axis=1))  # never zeros
+    # ... samples the outlet sent before it was closed, none skipped, none made up; the
+    # trial's EMG ends with the outlet, 0.7 s into it at the latest.
+    assert outlet._t0 is not None
+    k = np.rint((ts - outlet._t0) * FS).astype(int)
+    assert np.array_equal(np.diff(k), np.ones(k.size - 1, dtype=int))
+    assert np.all(k < outlet.sent)
+    np.testing.assert_array_equal(x, outlet.emg_mV[k])
+    assert len(emg) < 0.9 * FS
 
 
 def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path) -> None:
@@ -165,7 +210,7 @@ def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path
     out: dict[str, Any] = {}
     rows: list[np.ndarray] = []
     stamps: list[np.ndarray] = []
-    late: list[np.ndarray] = []  # arrival minus stamp of each sample, s
+    pulled: list[np.ndarray] = []  # when each sample was pulled here, LSL clock, s
     with SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS) as outlet:
         outlet.start()
         th = threading.Thread(
@@ -191,37 +236,39 @@ def test_the_state_stream_is_live_with_a_sample_per_control_cycle(tmp_path: Path
             if ts:
                 rows.append(np.asarray(x, dtype=float))
                 stamps.append(np.asarray(ts, dtype=float))
-                late.append(now - np.asarray(ts, dtype=float))
+                pulled.append(np.full(len(ts), now))
             quiet = 0 if ts or th.is_alive() else quiet + 1
         th.join(60.0)
         del inlet
     res = out["res"]
     assert res.stopped is None and res.recorded == [0, 1]
     assert labels == list(STATE_CHANNELS)
-    x, ts, lag = np.concatenate(rows), np.concatenate(stamps), np.concatenate(late)
-    # Two 1 s trials at 1 kHz: 2000 cycles; at most 2 % lost at the session's very end.
-    assert 0.98 * 2000 <= len(ts) <= 2000
+    x, ts, at = np.concatenate(rows), np.concatenate(stamps), np.concatenate(pulled)
+    # Two 1 s trials at 1 kHz: 2000 cycles, every one of them (the outlet lingers after its
+    # last push while this inlet is connected, so the session's end loses none).
+    assert len(ts) == 2000
     assert np.all(np.diff(ts) > 0)
     assert np.median(np.diff(ts)) == pytest.approx(0.001, abs=1e-6)
     assert np.all(np.isfinite(x[:, 1]))  # tau: the measured interaction torque, never NaN
     assert set(np.unique(x[:, 3])) == {0.0}  # no watchdog trip in a simulated trial
-    assert np.all(lag > -0.02)  # never sent before its cycle's time: live
-    # ... and while the trial runs: pulled every <= 0.2 s, a live sample is late by about
-    # 0.1 s at the median, whereas cycles pushed after each 1 s trial would be 0.6 s late.
-    assert np.median(lag) < 0.35
+    assert np.all(at - ts > -0.02)  # never sent before its cycle's time: live
     st = SessionStore(tmp_path / "s")
     for i in range(2):
         spec = st.planned(SID)[i]
+        n = round(float(spec["duration_s"]) / 0.001)  # the trial's cycles
+        cyc = slice(i * n, (i + 1) * n)
         rec = st.read_trial(SID, i)
-        k = np.searchsorted(ts, rec["lsl_time_s"].to_numpy() - 1e-7)
-        k = k[k < len(ts)]
-        ok = np.abs(ts[k] - rec["lsl_time_s"].to_numpy()[: len(k)]) < 1e-6
-        assert ok.sum() >= 95  # the 100 Hz record is every tenth published cycle
-        got = x[k[ok]]
-        kept = rec.iloc[: len(k)][ok]
-        np.testing.assert_allclose(got[:, 0], kept["robot_deg"] / DEG_PER_RAD, rtol=1e-12)
-        np.testing.assert_allclose(got[:, 1], kept["interaction_torque_Nm"], rtol=1e-12)
-        assert np.all(got[:, 2] == spec["robot_stiffness_Nm_per_rad"] / DEG_PER_RAD)
+        # The 100 Hz record is every tenth published cycle, stamped the same.
+        assert len(rec) == n // 10
+        np.testing.assert_array_equal(ts[cyc][::10], rec["lsl_time_s"].to_numpy())
+        got = x[cyc][::10]
+        np.testing.assert_allclose(got[:, 0], rec["robot_deg"] / DEG_PER_RAD, rtol=1e-12)
+        np.testing.assert_allclose(got[:, 1], rec["interaction_torque_Nm"], rtol=1e-12)
+        assert np.all(x[cyc, 2] == spec["robot_stiffness_Nm_per_rad"] / DEG_PER_RAD)
+        # ... and while the trial runs: most of its cycles were pulled here before its last
+        # cycle's time, which none pushed only after the trial could be (nor more than the
+        # few whose times have come while the simulation computes the trial).
+        assert np.mean(at[cyc] < ts[cyc][-1]) > 0.5
 
 
 def test_recalibrate_records_the_holds_from_the_emg_stream(tmp_path: Path) -> None:
@@ -330,9 +377,20 @@ def test_session_run_emg_lsl_on_the_command_line(tmp_path: Path) -> None:
     st = SessionStore(store)
     assert st.read_trial_emg(SID, 0) is None  # recorded without --emg
     emg = st.read_trial_emg(SID, 1)
-    assert emg is not None and len(emg) > 0.8 * FS  # the 1 s trial at 1 kHz
-    assert np.all(np.diff(emg["lsl_time_s"].to_numpy()) > 0)
+    assert emg is not None and len(emg) > 0
     assert np.all(np.isfinite(emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()))
+    # The trial's EMG: from the first sample at or after its time 0 (that of its samples),
+    # each 1 ms after the one before, none skipped, up to the last that had come when the
+    # trial ended, before its end (the session waits 0.1 s for late EMG; on a loaded machine
+    # some comes later still: test_the_stored_emg_is_what_was_sent_... waits for it all).
+    ts = emg["lsl_time_s"].to_numpy()
+    samples = st.read_trial(SID, 1)
+    t0 = float(samples["lsl_time_s"].iloc[0] - samples["time_s"].iloc[0])
+    stop = t0 + float(st.planned(SID)[1]["duration_s"])
+    assert t0 - 1e-6 <= ts[0] < t0 + 1.5 / FS and ts[-1] < stop + 1e-6
+    assert np.array_equal(np.rint(np.diff(ts) * FS), np.ones(ts.size - 1))
+    row = st.trial_table(SID).set_index("index").loc[1]
+    assert int(row["flag_emg_samples"]) == len(emg) and bool(row["flag_valid"])
 
 
 @pytest.mark.parametrize("action", ["run", "recalibrate"])

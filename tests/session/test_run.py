@@ -205,12 +205,23 @@ def test_session_over_udp_records_and_marks(tmp_path: Path, capsys: Any) -> None
     ts = st.read_trial("human-robot-P01", 0)
     for col in ("time_s", "seq", "valid", "tripped", "robot_deg", "target_deg", "command_Nm"):
         assert col in ts.columns
-    # About 100 samples of a 1 s trial at 100 Hz, fewer if the machine skipped periods: a
-    # real-time loop beside another test worker on 2 cores has kept only 56. The record
-    # still spans the whole trial, in time order.
-    assert 30 <= len(ts) <= 101
+    # A 1 s trial at 1 kHz: 1000 deadlines, each a cycle unless the machine skipped it (a
+    # real-time loop beside another test worker on 2 cores has kept only 560); at least 300,
+    # as in the soak test. The 100 Hz record is cycles 0, 10, 20, ...: exactly one sample per
+    # 10 cycles run.
+    row = table.set_index("index").loc[0]
+    cycles, missed = int(row["flag_cycles"]), int(row["flag_missed_deadlines"])
+    assert cycles + missed == 1000 and cycles >= 300
+    assert len(ts) == -(-cycles // 10)
+    assert (table["n_samples"] == -(-table["flag_cycles"] // 10)).all()
+    # The record spans the whole trial, in time order: sample i is cycle 10 i, which starts
+    # at or after its deadline, 10 i periods or more from the loop's start (skipped
+    # deadlines only push it later); so the last, within 10 cycles of the loop's last, at
+    # 990 periods or more less the deadlines skipped.
     t = ts["time_s"].to_numpy()
-    assert np.all(np.diff(t) > 0) and t[-1] - t[0] >= 0.9
+    assert np.all(np.diff(t) > 0) and t[0] >= 0
+    assert np.all(t >= 0.01 * np.arange(len(t)) - 1e-9)
+    assert t[-1] >= 0.001 * (990 - missed) - 1e-9
     valid = ts["valid"].to_numpy()
     assert valid.mean() > 0.5
     assert ts.loc[~valid, "robot_deg"].isna().all()  # nothing recorded from bad data

@@ -40,7 +40,8 @@ from soie.experiments.protocol import CalibrationResult
 
 __all__ = ["LslSession", "TrialState"]
 
-_SETTLE_S = 0.1  # wait for samples stamped before a trial's end to arrive
+_SETTLE_S = 0.5  # longest wait for the samples stamped before a trial's end (amplifiers send
+# in chunks of tens of ms; a loaded machine delays the reader by as much again)
 _PUSH_EVERY = 10  # cycles per push_chunk: one LSL call per 10 ms at 1 kHz
 
 
