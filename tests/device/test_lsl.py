@@ -15,6 +15,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import types
 import uuid
 from pathlib import Path
 
@@ -236,7 +237,8 @@ def test_a_marker_pushed_just_before_close_still_reaches_the_inlet(monkeypatch) 
     assert MarkerOutlet.linger_s <= closed_after < MarkerOutlet.linger_s + 2.0
     # Without an inlet it does not wait at all, pushed or not.
     sleeps: list[float] = []
-    monkeypatch.setattr(lsl_outlets.time, "sleep", sleeps.append)
+    clock = types.SimpleNamespace(monotonic=time.monotonic, sleep=sleeps.append)
+    monkeypatch.setattr(lsl_outlets, "time", clock)  # this module's time only
     for pushed in (False, True):
         quiet = MarkerOutlet(_name("markers"))
         if pushed:

@@ -58,7 +58,7 @@ def test_the_stored_emg_is_what_was_sent_and_every_marker_arrives(
     got: list[str] = []
     out: dict[str, Any] = {}
     # Each window waits until a sample stamped at or after its end has arrived (the sample
-    # before it then has too): up to 5 s here rather than the session's 0.1 s, so that a
+    # before it then has too): up to 5 s here rather than the session's 0.5 s, so that a
     # loaded machine's late EMG is waited for and every window is whole.
     monkeypatch.setattr(lsl_link, "_SETTLE_S", 5.0)
     windows: list[tuple[float, float]] = []  # (start, stop) of each EMG window, LSL clock
@@ -162,15 +162,18 @@ def test_a_lost_emg_outlet_marks_the_trial_invalid_and_stops(
     outlet = SimulatedEmgOutlet(name, duration_s=30.0, fs_hz=FS)
     outlet.start()
     killed: list[float] = []  # the time 0 of the trial in which the outlet was closed, LSL clock
+    flushed_trials: list[float] = []  # time 0 of each trial whose pushes passed 0.7 s
     real_flush = lsl_link.TrialState.flush
 
     def flush(self: Any, until_s: float = math.inf) -> int:
         # A trial pushes its state as the cycles' times come (every 10 ms or so): the first
         # push 0.2 s or more into the first trial kills the EMG outlet, mid-trial by the
         # session's own clock, leaving the trial's last 0.3 s or more to see the loss.
-        if not killed and self.t0_s + 0.2 <= until_s < self.t0_s + 0.7:
+        if not killed and not flushed_trials and self.t0_s + 0.2 <= until_s < self.t0_s + 0.7:
             outlet.close()
             killed.append(self.t0_s)
+        if until_s >= self.t0_s + 0.7 and self.t0_s not in flushed_trials:
+            flushed_trials.append(self.t0_s)  # past the kill's window: no later trial kills
         return real_flush(self, until_s)
 
     monkeypatch.setattr(lsl_link.TrialState, "flush", flush)
@@ -377,12 +380,14 @@ def test_session_run_emg_lsl_on_the_command_line(tmp_path: Path) -> None:
     st = SessionStore(store)
     assert st.read_trial_emg(SID, 0) is None  # recorded without --emg
     emg = st.read_trial_emg(SID, 1)
-    assert emg is not None and len(emg) > 0
+    # Most of the 1 s trial: the session waits up to 0.5 s for the EMG stamped before the
+    # trial's end (the window stops at the first sample at or after it).
+    assert emg is not None and len(emg) > 0.8 * FS
     assert np.all(np.isfinite(emg[["emg_flexor_mV", "emg_extensor_mV"]].to_numpy()))
     # The trial's EMG: from the first sample at or after its time 0 (that of its samples),
     # each 1 ms after the one before, none skipped, up to the last that had come when the
-    # trial ended, before its end (the session waits 0.1 s for late EMG; on a loaded machine
-    # some comes later still: test_the_stored_emg_is_what_was_sent_... waits for it all).
+    # trial ended, before its end (the session waits up to 0.5 s for late EMG;
+    # test_the_stored_emg_is_what_was_sent_... waits for all of it).
     ts = emg["lsl_time_s"].to_numpy()
     samples = st.read_trial(SID, 1)
     t0 = float(samples["lsl_time_s"].iloc[0] - samples["time_s"].iloc[0])
