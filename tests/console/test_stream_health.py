@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import itertools
+import sys
 import threading
 import time
+import types
 import uuid
 from pathlib import Path
 from typing import Any
@@ -70,6 +72,59 @@ def test_the_rate_and_the_missing_count_go_by_the_samples_own_stamps() -> None:
     h = watch.health()
     assert h["status"] == "lost" and h["age_s"] == pytest.approx(0.8) and h["rate_hz"] == 0
     assert h["missing"] == 50 + round(0.8 * FS)
+
+
+def test_a_stream_gone_between_its_resolve_and_its_connection_is_looked_for_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # liblsl's own behaviour, staged without a stream: the resolver still lists an outlet
+    # that has just closed, and the new inlet's info() raises LostError. The watch must look
+    # again (its thread had died there, and the console never saw the stream come back).
+    class LostError(RuntimeError):
+        pass
+
+    tries: list[int] = []
+
+    class Info:
+        def nominal_srate(self) -> float:
+            return FS
+
+    class Inlet:
+        def __init__(self, info: object, max_buflen: int) -> None:
+            self.sent = False
+
+        def info(self, timeout: float) -> Info:
+            tries.append(1)
+            if len(tries) == 1:
+                raise LostError("the stream has been lost.")
+            return Info()
+
+        def time_correction(self, timeout: float) -> float:
+            return 0.0
+
+        def pull_chunk(self, timeout: float) -> tuple[list[list[float]], list[float]]:
+            if self.sent:
+                time.sleep(timeout)
+                return [], []
+            self.sent = True
+            return [[1.0, 2.0]], [time.monotonic()]
+
+    fake = types.SimpleNamespace(
+        local_clock=time.monotonic,
+        resolve_byprop=lambda *a: [object()],
+        StreamInlet=Inlet,
+    )
+    monkeypatch.setitem(sys.modules, "pylsl", fake)
+    watch = LslWatch("soie-test-staged")
+    try:
+        end = time.monotonic() + 10.0
+        while watch.health()["received"] < 1:
+            assert watch._thread.is_alive(), "the watch's thread ended at the lost stream"
+            assert time.monotonic() < end
+            time.sleep(0.01)
+        assert len(tries) == 2 and watch.found and watch.nominal_hz == FS
+    finally:
+        watch.close()
 
 
 @needs_liblsl

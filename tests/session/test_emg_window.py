@@ -37,8 +37,8 @@ def test_a_window_waits_for_emg_that_a_loaded_reader_gets_late() -> None:
     # the trial's end (a loaded machine): the window still holds all of the trial.
     lag_s = 0.3
     assert lag_s < lsl_link._SETTLE_S
+    t = time.monotonic()  # before the feed starts its clock: the wait is at least lag_s
     _feed(link, _chunk(10_700, 310), lag_s)
-    t = time.monotonic()
     w = link.emg_window(10.0, 11.0)
     waited = time.monotonic() - t
     np.testing.assert_array_equal(w["lsl_time_s"], (10_000 + np.arange(1000)) / FS)

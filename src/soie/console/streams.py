@@ -91,8 +91,13 @@ class LslWatch:
                 found = pylsl.resolve_byprop("name", self.name, 1, RESOLVE_S)
                 if not found:
                     continue
-                inlet = pylsl.StreamInlet(found[0], max_buflen=30)
-                info = inlet.info()
+                try:
+                    inlet = pylsl.StreamInlet(found[0], max_buflen=30)
+                    info = inlet.info(timeout=RESOLVE_S)
+                except Exception:  # it went between the resolve and the connection: look again
+                    inlet = None
+                    self._done.wait(0.1)
+                    continue
                 self.nominal_hz = float(info.nominal_srate()) or math.nan
                 self.found = True
                 offset = 0.0
