@@ -163,22 +163,39 @@ def test_a_trials_index_comes_with_its_rests_phase(new_condition: bool) -> None:
     assert phase_name(s["phase"]) == ("condition_change" if new_condition else "rest")
 
 
+class _Clock:
+    """The feed module's clocks, set by hand: its stall limits are judged on the stamps and
+    times the tests set, not on how long this machine took between two statements."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import time
+        import types
+
+        from soie.session import feed as feed_module
+
+        self.now_s = 1000.0  # both the LSL clock and time.monotonic, s
+        clock = types.SimpleNamespace(
+            monotonic=lambda: self.now_s, perf_counter=time.perf_counter, sleep=time.sleep
+        )
+        monkeypatch.setattr(feed_module, "time", clock)  # the feed module's only
+        monkeypatch.setattr(feed_module, "clock_s", lambda: self.now_s)
+
+
 @pytest.fixture
-def screen_process():
-    """A feed whose 'screen' is a real process that never flips (nothing is drawn)."""
+def screen_process(monkeypatch: pytest.MonkeyPatch):
+    """A feed whose 'screen' is a real process that never flips (nothing is drawn), and
+    the feed module's hand-set clock."""
     import subprocess
     import sys
-    import time
 
+    clock = _Clock(monkeypatch)
     feed = SessionFeed(speed=0)
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     feed._proc, feed._display_opts = proc, {}
     feed.writer.back.write({"pid": proc.pid, "refresh_hz": 60.0, "frames": 0, "closed": 0})
-    from soie.data.live import clock_s
-
     # as open_display does when the refresh comes: here 1 s ago, within the first flip's limit
-    feed._opened_at, feed._opened_stamp = time.monotonic() - 1.0, clock_s() - 1.0
-    yield feed, proc
+    feed._opened_at, feed._opened_stamp = clock.now_s - 1.0, clock.now_s - 1.0
+    yield feed, proc, clock
     proc.kill()
     proc.wait(10.0)
     feed.writer.close()
@@ -195,20 +212,19 @@ def _closed(feed: SessionFeed) -> int:
 
 
 def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
-    from soie.data.live import clock_s
     from soie.session.feed import DISPLAY_LOST, DISPLAY_STALL_S
 
-    feed, proc = screen_process
+    feed, proc, clock = screen_process
     # Not flipped yet since its refresh came (1 s ago, under 2.5 s): not frozen.
     feed.poll()
     assert not feed.lost and proc.poll() is None
     # Flipping: its last flip well under the limit ago.
-    feed.writer.back.write({"frames": 5, "flip_stamp_s": clock_s() - 0.2 * DISPLAY_STALL_S})
+    feed.writer.back.write({"frames": 5, "flip_stamp_s": clock.now_s - 0.2 * DISPLAY_STALL_S})
     feed.poll()
     assert not feed.lost and feed.machine.state == "running"
     # Its last flip over the limit ago, the process alive (as a hung or dying one is):
     # lost, its process ended, the channel says closed, the session pauses.
-    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s() - 1.2 * DISPLAY_STALL_S})
+    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock.now_s - 1.2 * DISPLAY_STALL_S})
     feed.poll()
     assert feed.lost and proc.wait(10.0) != 0 and _closed(feed) == 1
     assert feed.machine.state == "pausing" and feed.machine.pause_reason == DISPLAY_LOST
@@ -219,38 +235,33 @@ def test_a_screen_that_stops_flipping_is_lost_and_ended(screen_process) -> None:
 
 
 def test_a_write_in_flight_is_judged_on_its_newest_stamp(screen_process) -> None:
-    import time
-
-    from soie.data.live import clock_s
     from soie.session.feed import DISPLAY_STALL_S
 
-    feed, proc = screen_process
+    feed, proc, clock = screen_process
     # The feed's last whole copy of the record is old (from before a trial run without
     # looking), and the display is writing its newest flip right now.
-    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock_s() - 10.0})
+    feed.writer.back.write({"frames": 6, "flip_stamp_s": clock.now_s - 10.0})
     feed.writer.back_sample()
-    feed.writer.back.write({"frames": 7, "flip_stamp_s": clock_s()})
+    feed.writer.back.write({"frames": 7, "flip_stamp_s": clock.now_s})
     feed.writer.back.seq[0] += 1  # a write in flight
     feed.poll()
     assert not feed.lost and proc.poll() is None
     # The display stopped there, mid-write: its stamp ages past the limit.
-    time.sleep(1.2 * DISPLAY_STALL_S)
+    clock.now_s += 1.2 * DISPLAY_STALL_S
     feed.poll()
     assert feed.lost and proc.wait(10.0) != 0
     assert _closed(feed) == 1  # written whole over the dead writer's half write
 
 
 def test_a_screen_that_never_flips_after_its_refresh_is_lost(screen_process) -> None:
-    import time
-
     from soie.session.feed import DISPLAY_STALL_S, FIRST_FLIP_STALLS
 
-    feed, proc = screen_process
-    feed._opened_at = time.monotonic() - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed, proc, clock = screen_process
+    feed._opened_at = clock.now_s - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
     # its first flip being written: the count new, the stamp still the reset's 0
     feed.writer.back.write({"frames": 1, "flip_stamp_s": 0.0})
     feed.poll()
     assert not feed.lost
-    feed._opened_at = time.monotonic() - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed._opened_at = clock.now_s - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
     feed.poll()
     assert feed.lost and proc.wait(10.0) != 0
