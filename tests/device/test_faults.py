@@ -53,13 +53,18 @@ def _through_proxy(rates: FaultRates, seed: int) -> tuple[list[bytes], dict[str,
             for i in range(N):
                 device.sendto(encode(Packet(KIND_STATE, i + 1)), back)
                 if i % 20 == 19:
-                    # Let the proxy keep up and empty the receiving socket as we go: a
-                    # socket buffer holds only a few hundred datagrams.
-                    time.sleep(0.002)
+                    # Let the proxy take in what was sent before sending more, and empty the
+                    # receiving socket as we go: a socket buffer holds only a few hundred
+                    # datagrams, which a proxy thread descheduled on a loaded machine for
+                    # tens of ms would otherwise see overflow (fewer draws, other counts).
+                    deadline = time.monotonic() + 10.0
+                    while proxy.counts()["to_controller"]["received"] < i + 1:
+                        assert time.monotonic() < deadline, proxy.counts()
+                        time.sleep(0.0005)
                     _drain(controller, got, wait_s=0.0)
             _drain(controller, got, wait_s=0.2)
             counts = proxy.counts()["to_controller"]
-            counts = proxy.counts()["to_controller"]
+            assert counts["received"] == N  # every datagram sent reached the proxy
     return got, counts
 
 
@@ -102,10 +107,11 @@ def test_blackout_drops_everything() -> None:
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as src:
                 for _ in range(20):
                     src.sendto(b"x", proxy.address)
-            deadline = time.monotonic() + 2.0
+            deadline = time.monotonic() + 10.0
             while proxy.counts()["to_device"]["blackout"] < 20 and time.monotonic() < deadline:
                 time.sleep(0.01)
             assert proxy.counts()["to_device"] == {
+                "received": 20,
                 "forwarded": 0,
                 "dropped": 0,
                 "corrupted": 0,

@@ -73,7 +73,7 @@ class FaultRates:
         return asdict(self)
 
 
-_COUNTS = ("forwarded", "dropped", "corrupted", "duplicated", "delayed", "blackout")
+_COUNTS = ("received", "forwarded", "dropped", "corrupted", "duplicated", "delayed", "blackout")
 
 
 class FaultProxy(ServingThread):
@@ -144,8 +144,9 @@ class FaultProxy(ServingThread):
         return f"udp://{self.address[0]}:{self.address[1]}"
 
     def counts(self) -> dict[str, dict[str, int]]:
-        """Per direction (``to_device``, ``to_controller``): datagrams forwarded, dropped,
-        corrupted, duplicated, delayed, and dropped in a blackout."""
+        """Per direction (``to_device``, ``to_controller``): datagrams received (taken in by
+        the proxy), forwarded, dropped, corrupted, duplicated, delayed, and dropped in a
+        blackout."""
         return {d: dict(c) for d, c in self._counts.items()}
 
     def blackout(self, seconds: float) -> None:
@@ -174,6 +175,7 @@ class FaultProxy(ServingThread):
 
     def _inject(self, direction: str, data: bytes, now: int) -> None:
         c = self._counts[direction]
+        c["received"] += 1
         if now < self._blackout_until:
             c["blackout"] += 1
             return

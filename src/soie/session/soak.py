@@ -316,7 +316,7 @@ def fault_report(
     Returns
     -------
     dict
-        ``rates``; ``proxy`` (per direction: forwarded, dropped, corrupted, duplicated,
+        ``rates``; ``proxy`` (per direction: received, forwarded, dropped, corrupted, duplicated,
         delayed); ``controller_link`` (the controller side's
         :class:`~soie.device.udp.LinkStats` summed over the trials); ``server`` (the device
         side's counters); ``watchdog_trips``; ``trials``, ``trials_marked``;
