@@ -21,7 +21,6 @@ import select
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import asdict
 from types import TracebackType
 from typing import Any
@@ -30,8 +29,8 @@ import numpy as np
 
 from soie._errors import InputError
 from soie.data.store import SessionStore
-from soie.device.faults import FaultProxy, FaultRates
-from soie.device.sim_server import SimHi5Server
+from soie.device.faults import FaultRates
+from soie.device.rig_child import rig_child
 from soie.device.udp import UdpDevice
 from soie.experiments.protocol import TrialSpec
 from soie.model import DEG_PER_RAD
@@ -47,58 +46,6 @@ __all__ = [
 
 
 # ------------------------------------------------------------------------------ the rig
-
-
-def rig_child() -> None:
-    """The child process of :class:`LoopbackRig`: JSON lines on stdin (orders) and stdout.
-
-    Reads one line of settings, starts the server (and the proxy), prints
-    ``{"address": [host, port]}``, then obeys ``{"blackout": s}`` and ``{"stop": true}``
-    until stopped, stdin closes or ``max_seconds`` passes; prints the counters last.
-    """
-    cfg = json.loads(sys.stdin.readline())
-    max_s = float(cfg["max_seconds"])
-    rates = None if cfg["rates"] is None else FaultRates(**cfg["rates"])
-    rt = bool(cfg["realtime"])
-    server = SimHi5Server(
-        seed=int(cfg["seed"]), log_states=bool(cfg["log"]), max_seconds=max_s, realtime=rt
-    )
-    proxy = None
-    try:
-        server.start()
-        address = server.address
-        if rates is not None:
-            proxy = FaultProxy(
-                address, rates=rates, seed=int(cfg["seed"]), max_seconds=max_s, realtime=rt
-            )
-            address = proxy.start().address
-        sys.stdout.write(json.dumps({"address": list(address)}) + "\n")
-        sys.stdout.flush()
-        end = time.monotonic() + max_s
-        while time.monotonic() < end:
-            ready, _, _ = select.select([sys.stdin], [], [], 0.05)
-            if not ready:
-                continue
-            line = sys.stdin.readline()
-            if not line:
-                break
-            msg = json.loads(line)
-            if "blackout" in msg and proxy is not None:
-                proxy.blackout(float(msg["blackout"]))
-            if msg.get("stop"):
-                break
-    finally:
-        if proxy is not None:
-            proxy.stop()
-        server.stop()
-        out = {
-            "server": server.stats().to_dict(),
-            "proxy": None if proxy is None else proxy.counts(),
-            "log": [[seq, *vals] for seq, vals in server.state_log().items()],
-        }
-        with contextlib.suppress(BrokenPipeError, OSError):  # the parent may be gone
-            sys.stdout.write(json.dumps(out) + "\n")
-            sys.stdout.flush()
 
 
 class LoopbackRig:
@@ -177,7 +124,7 @@ class LoopbackRig:
 
     def __enter__(self) -> LoopbackRig:
         self._proc = subprocess.Popen(
-            [sys.executable, "-c", "from soie.session.soak import rig_child; rig_child()"],
+            [sys.executable, "-c", "from soie.device.rig_child import rig_child; rig_child()"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
