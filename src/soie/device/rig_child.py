@@ -21,7 +21,8 @@ __all__ = ["rig_child"]
 
 
 def rig_child() -> None:
-    """The child process of :class:`LoopbackRig`: JSON lines on stdin (orders) and stdout.
+    """The child process of :class:`soie.session.soak.LoopbackRig`: JSON lines on stdin
+    (orders) and stdout.
 
     Reads one line of settings, starts the server (and the proxy), prints
     ``{"address": [host, port]}``, then obeys ``{"blackout": s}`` and ``{"stop": true}``

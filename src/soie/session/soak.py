@@ -30,7 +30,7 @@ import numpy as np
 from soie._errors import InputError
 from soie.data.store import SessionStore
 from soie.device.faults import FaultRates
-from soie.device.rig_child import rig_child
+from soie.device.rig_child import rig_child  # noqa: F401  (its former home)
 from soie.device.udp import UdpDevice
 from soie.experiments.protocol import TrialSpec
 from soie.model import DEG_PER_RAD
@@ -41,7 +41,6 @@ __all__ = [
     "LoopbackRig",
     "fault_report",
     "fault_table",
-    "rig_child",
 ]
 
 
