@@ -15,7 +15,7 @@ import pytest
 from starlette.testclient import TestClient
 
 from soie.console.app import make_app
-from soie.console.streams import LOST_S, RATE_WINDOW_S, LslWatch
+from soie.console.streams import CONNECT_S, LOST_S, RATE_WINDOW_S, LslWatch
 from soie.console.watch import SessionWatch
 from soie.data.store import SessionStore
 from soie.device.lsl import configure_lsl, liblsl_problem
@@ -78,31 +78,57 @@ def test_a_stream_gone_between_its_resolve_and_its_connection_is_looked_for_agai
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     # liblsl's own behaviour, staged without a stream: the resolver still lists an outlet
-    # that has just closed, and the new inlet's info() raises LostError. The watch must look
-    # again (its thread had died there, and the console never saw the stream come back).
+    # that has just closed, and the new inlet's info() raises pylsl's LostError, or its
+    # TimeoutError (a stream with a source id, recover=True). The watch must look again
+    # (its thread had died there, and the console never saw the stream come back).
+    if PROBLEM is None:  # what the watch catches: pylsl's errors are RuntimeErrors
+        import pylsl.util
+
+        assert issubclass(pylsl.util.LostError, RuntimeError)
+        assert issubclass(pylsl.util.TimeoutError, RuntimeError)
+
     class LostError(RuntimeError):
         pass
 
-    tries: list[int] = []
+    class LslTimeoutError(RuntimeError):  # pylsl.util.TimeoutError
+        pass
+
+    errors = [LostError("the stream has been lost."), LslTimeoutError("the operation failed")]
+    tries: list[float] = []
 
     class Info:
         def nominal_srate(self) -> float:
             return FS
 
-    class Inlet:
-        def __init__(self, info: object, max_buflen: int) -> None:
+    class Inlet:  # pylsl.StreamInlet's signatures and defaults
+        def __init__(
+            self,
+            info: object,
+            max_buflen: int = 360,
+            max_chunklen: int = 0,
+            recover: bool = True,
+            processing_flags: int = 0,
+            as_numpy: bool = False,
+        ) -> None:
             self.sent = False
 
-        def info(self, timeout: float) -> Info:
-            tries.append(1)
-            if len(tries) == 1:
-                raise LostError("the stream has been lost.")
+        def info(self, timeout: float = 32000000.0) -> Info:
+            tries.append(timeout)
+            if len(tries) <= len(errors):
+                raise errors[len(tries) - 1]
             return Info()
 
-        def time_correction(self, timeout: float) -> float:
+        def time_correction(self, timeout: float = 32000000.0) -> float:
             return 0.0
 
-        def pull_chunk(self, timeout: float) -> tuple[list[list[float]], list[float]]:
+        def pull_chunk(
+            self,
+            timeout: float = 0.0,
+            max_samples: int = 1024,
+            dest_obj: object = None,
+            min_samples: int | None = None,
+            as_numpy: bool | None = None,
+        ) -> tuple[list[list[float]], list[float]]:
             if self.sent:
                 time.sleep(timeout)
                 return [], []
@@ -111,7 +137,7 @@ def test_a_stream_gone_between_its_resolve_and_its_connection_is_looked_for_agai
 
     fake = types.SimpleNamespace(
         local_clock=time.monotonic,
-        resolve_byprop=lambda *a: [object()],
+        resolve_byprop=lambda prop, value, minimum=1, timeout=32000000.0: [object()],
         StreamInlet=Inlet,
     )
     monkeypatch.setitem(sys.modules, "pylsl", fake)
@@ -122,7 +148,8 @@ def test_a_stream_gone_between_its_resolve_and_its_connection_is_looked_for_agai
             assert watch._thread.is_alive(), "the watch's thread ended at the lost stream"
             assert time.monotonic() < end
             time.sleep(0.01)
-        assert len(tries) == 2 and watch.found and watch.nominal_hz == FS
+        assert len(tries) == 3 and watch.found and watch.nominal_hz == FS
+        assert set(tries) == {CONNECT_S}  # never the default: forever
     finally:
         watch.close()
 

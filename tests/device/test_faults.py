@@ -62,8 +62,18 @@ def _through_proxy(rates: FaultRates, seed: int) -> tuple[list[bytes], dict[str,
                         assert time.monotonic() < deadline, proxy.counts()
                         time.sleep(0.0005)
                     _drain(controller, got, wait_s=0.0)
-            _drain(controller, got, wait_s=0.2)
+            # Then until the proxy holds no delayed datagram and has sent all it counts as
+            # forwarded, its counts the same on two reads (a descheduled proxy cannot make
+            # the counts read here differ from its final ones).
+            deadline = time.monotonic() + 10.0
             counts = proxy.counts()["to_controller"]
+            while True:
+                _drain(controller, got, wait_s=0.05)
+                again = proxy.counts()["to_controller"]
+                if not proxy._held and again == counts and len(got) == again["forwarded"]:
+                    break
+                assert time.monotonic() < deadline, (again, len(got))
+                counts = again
             assert counts["received"] == N  # every datagram sent reached the proxy
     return got, counts
 

@@ -173,12 +173,20 @@ class _Clock:
 
         from soie.session import feed as feed_module
 
-        self.now_s = 1000.0  # both the LSL clock and time.monotonic, s
+        self.now_s = 1000.0  # the LSL clock, s
+        self.offset_s = 5000.0  # time.monotonic ahead of it: a swapped clock shows
         clock = types.SimpleNamespace(
-            monotonic=lambda: self.now_s, perf_counter=time.perf_counter, sleep=time.sleep
+            monotonic=lambda: self.now_s + self.offset_s,
+            perf_counter=time.perf_counter,
+            sleep=time.sleep,
         )
         monkeypatch.setattr(feed_module, "time", clock)  # the feed module's only
         monkeypatch.setattr(feed_module, "clock_s", lambda: self.now_s)
+
+    @property
+    def monotonic_s(self) -> float:
+        """The feed module's ``time.monotonic()``, s."""
+        return self.now_s + self.offset_s
 
 
 @pytest.fixture
@@ -194,7 +202,7 @@ def screen_process(monkeypatch: pytest.MonkeyPatch):
     feed._proc, feed._display_opts = proc, {}
     feed.writer.back.write({"pid": proc.pid, "refresh_hz": 60.0, "frames": 0, "closed": 0})
     # as open_display does when the refresh comes: here 1 s ago, within the first flip's limit
-    feed._opened_at, feed._opened_stamp = clock.now_s - 1.0, clock.now_s - 1.0
+    feed._opened_at, feed._opened_stamp = clock.monotonic_s - 1.0, clock.now_s - 1.0
     yield feed, proc, clock
     proc.kill()
     proc.wait(10.0)
@@ -257,11 +265,11 @@ def test_a_screen_that_never_flips_after_its_refresh_is_lost(screen_process) -> 
     from soie.session.feed import DISPLAY_STALL_S, FIRST_FLIP_STALLS
 
     feed, proc, clock = screen_process
-    feed._opened_at = clock.now_s - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed._opened_at = clock.monotonic_s - 0.8 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
     # its first flip being written: the count new, the stamp still the reset's 0
     feed.writer.back.write({"frames": 1, "flip_stamp_s": 0.0})
     feed.poll()
     assert not feed.lost
-    feed._opened_at = clock.now_s - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
+    feed._opened_at = clock.monotonic_s - 1.2 * FIRST_FLIP_STALLS * DISPLAY_STALL_S
     feed.poll()
     assert feed.lost and proc.wait(10.0) != 0

@@ -28,7 +28,7 @@ import threading
 import time
 from typing import Any
 
-__all__ = ["ENVELOPE_S", "LOST_S", "RATE_WINDOW_S", "RESOLVE_S", "LslWatch"]
+__all__ = ["CONNECT_S", "ENVELOPE_S", "LOST_S", "RATE_WINDOW_S", "RESOLVE_S", "LslWatch"]
 
 #: No sample for this long: the stream is lost, s.
 LOST_S = 0.5
@@ -38,6 +38,8 @@ RATE_WINDOW_S = 2.0
 ENVELOPE_S = 0.05
 #: How often an absent stream is looked for, s.
 RESOLVE_S = 1.0
+#: How long a resolved stream's full description may take to come, s.
+CONNECT_S = 5.0
 
 
 class LslWatch:
@@ -93,8 +95,8 @@ class LslWatch:
                     continue
                 try:
                     inlet = pylsl.StreamInlet(found[0], max_buflen=30)
-                    info = inlet.info(timeout=RESOLVE_S)
-                except Exception:  # it went between the resolve and the connection: look again
+                    info = inlet.info(timeout=CONNECT_S)
+                except RuntimeError:  # pylsl's lost or timed out: it went since the resolve
                     inlet = None
                     self._done.wait(0.1)
                     continue

@@ -1,8 +1,8 @@
 """The child process of :class:`soie.session.soak.LoopbackRig`: the simulated Hi5 server
 (and the fault proxy in front of it) on 127.0.0.1, ordered by JSON lines.
 
-A module of its own, importing only the device layer: the child starts in a fraction of
-the time the session modules (pandas, scipy) would take, and its 1 kHz threads get the CPU
+A module of its own, importing neither the session nor the experiments layers (nor scipy,
+which those bring): the child starts on about half the CPU, and its 1 kHz threads run
 sooner beside the controller under test.
 """
 
