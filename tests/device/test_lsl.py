@@ -355,6 +355,13 @@ out = SimulatedEmgOutlet(sys.argv[1], duration_s=0.5)
 inlet = EmgInlet(sys.argv[1], timeout_s=20)
 out.wait_for_consumers(20)
 out.push(100)
+# the samples in before the outlet goes, none in flight when liblsl destroys it (the
+# teardown crash upstream reports, sccn/liblsl#218, is with samples still referenced)
+got = 0
+for _ in range(100):
+    got += len(inlet.pull(timeout_s=0.2).emg_mV)
+    if got >= 100:
+        break
 out.close()
 try:
     for _ in range(300):  # up to 60 s: a loaded machine notices the loss late
@@ -372,7 +379,14 @@ def test_liblsl_writes_nothing_to_stderr(tmp_path: Path, to_file: bool) -> None:
     if to_file:
         args.append(str(log))
     env = {k: v for k, v in os.environ.items() if k != "LSLAPICFG"}
-    p = subprocess.run(args, capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path)
+    for _ in range(3):
+        p = subprocess.run(args, capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path)
+        # liblsl itself crashed this child once (SIGSEGV, liblsl 1.18.0b6): it has an
+        # outlet and an inlet in one process, whose teardown upstream reports crashing
+        # (sccn/liblsl#218, #220). Run again, at most twice; any other failure, or three
+        # crashes, fails the test.
+        if p.returncode != -signal.SIGSEGV:
+            break
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""  # liblsl logs "Stream transmission broke off" at ERR otherwise
     assert "was lost" in json.loads(p.stdout)["lost"]
