@@ -88,7 +88,8 @@ class Claim:
     sentence : str
         The sentence(s) it comes from, quoted.
     paper_value : float
-        The paper's number when there is one (NaN otherwise).
+        The paper's number when there is one (NaN otherwise), in the unit ``paper`` prints
+        with it (that of the measured key).
     reading : str
         How soie reads the sentence where the words leave a choice ("" when they do not).
     by_design : str
@@ -159,7 +160,9 @@ def evaluate(claim: Claim | Criterion, measured: Mapping[str, Any]) -> Verdict:
     claim : Claim or criterion
         What to judge.
     measured : mapping of str to float or array
-        Flat measured values by dotted key (see :mod:`soie.criteria`).
+        Flat measured values by dotted key (see :mod:`soie.criteria`), each in its measure's
+        own unit (named in the key where it has one, ``effort_rms_Nm``): a float, or an
+        array of shape (n_units,), its value in each unit of the experiment.
 
     Returns
     -------

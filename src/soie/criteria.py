@@ -293,7 +293,7 @@ class Within:
     key : str
         The measured key.
     value : float
-        The paper's number.
+        The paper's number, in the unit of the measured key.
     tolerance : float
         The largest accepted ``|measured - value|``, in the same unit; by default half a
         unit of the last digit the paper prints (:meth:`printed`).

@@ -127,7 +127,7 @@ def extra(measured: Measured, key: str, what: str, default: float = math.nan) ->
     what : str
         ``"se"``, ``"resolution"``, ``"floor"``.
     default : float
-        When there is none.
+        When there is none, in the same unit as the number returned.
 
     Returns
     -------
@@ -242,7 +242,7 @@ def paired_gap(
     a, b : str
         The keys.
     sign : float
-        +1 or -1: the claim's direction.
+        +1 or -1 (dimensionless): the claim's direction.
     magnitude : bool
         Compare ``|a|`` and ``|b|``.
 
@@ -287,7 +287,7 @@ class Verdict:
         of the keys: the signed value, the smallest gap, ``tolerance - |v - x|``, or
         ``bound - p`` (``p - bound`` for "similar").
     contrast_se : float
-        Its standard error (NaN where there is none, as for p values).
+        Its standard error, in the same unit (NaN where there is none, as for p values).
     note : str
         Why a verdict is ``unresolved`` or ``not_testable`` ("" otherwise).
     """
@@ -320,7 +320,7 @@ def gap_verdict(gap: float, se: float, resolution: float = 0.0) -> tuple[str, st
     Parameters
     ----------
     gap : float
-        The contrast (positive supports the claim).
+        The contrast (positive supports the claim), in the unit of the measured keys.
     se : float
         Its standard error, same unit.
     resolution : float

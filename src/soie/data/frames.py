@@ -113,7 +113,8 @@ def frames_frame(records: np.ndarray) -> pd.DataFrame:
 
     Parameters
     ----------
-    records : ndarray of FRAME_DTYPE
+    records : ndarray of FRAME_DTYPE, shape (n_flips,)
+        One record per flip (as :func:`read_frames` gives them).
 
     Returns
     -------

@@ -171,8 +171,9 @@ class DisplayOutlet(_Outlet):
 
         Parameters
         ----------
-        values : list of float
-            :data:`soie.data.frames.DISPLAY_CHANNELS`, in order.
+        values : list of float, shape (len(DISPLAY_CHANNELS),)
+            :data:`soie.data.frames.DISPLAY_CHANNELS`, in order, each in the unit its name
+            gives (``_deg``: deg, ``_s``: s); the rest are counts, indices, codes and a flag.
         timestamp_s : float
             The flip's time on the local LSL clock, s.
         """

@@ -141,7 +141,8 @@ class SettingsFit:
     free : tuple of str
         The fitted settings.
     fixed : dict of str to float
-        The settings held (Table I unless given).
+        The settings held (Table I unless given), each in its setting's unit
+        (:attr:`~soie.experiments.explain_model.Setting.unit`).
     fitted : dict of str to float
         The best values of the free settings, in their units.
     targets, model, model_table_i : ndarray, shape (4,)
@@ -268,7 +269,8 @@ def fit_settings(
     targets : array_like, shape (4,), optional
         Stiffness in SN, SS, NS, NN, Nm/rad, each > 0; the paper's by default.
     fixed : mapping of str to float, optional
-        Values of settings that are not free (Table I for the rest).
+        Values of settings that are not free (Table I for the rest), each in its setting's
+        unit (:attr:`~soie.experiments.explain_model.Setting.unit`).
     options : FitOptions, optional
         Starts, swarm, profile points, seed.
     profiles : bool

@@ -34,7 +34,8 @@ def ratio_sweeps(
     Parameters
     ----------
     values : mapping of str to float
-        Where the others are held (the fit's values).
+        Where the others are held (the fit's values), each in its setting's unit
+        (:attr:`~soie.experiments.explain_model.Setting.unit`).
     reading : str
         The model reading.
     points : int

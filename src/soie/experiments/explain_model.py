@@ -232,7 +232,8 @@ def apply_settings(base: SOIEParams, values: Mapping[str, float]) -> SOIEParams:
     base : SOIEParams
         The parameters to change.
     values : mapping of str to float
-        Settings by name; the haptic means are condition biases and are not applied here.
+        Settings by name, each in its setting's unit (:attr:`Setting.unit`); the haptic
+        means are condition biases and are not applied here.
 
     Returns
     -------
@@ -259,7 +260,8 @@ def model_params(
     Parameters
     ----------
     values : mapping of str to float, optional
-        Settings by name (Table I for the others, :func:`settings_vector`).
+        Settings by name, each in its setting's unit (Table I for the others,
+        :func:`settings_vector`).
     base : SOIEParams, optional
         The parameters the settings change; :func:`soie.params.paper_defaults` by default
         (the human-robot robot's model).
@@ -288,7 +290,8 @@ def stiffness(
     Parameters
     ----------
     values : mapping of str to float, optional
-        Settings by name; Table I for the others.
+        Settings by name, each in its setting's unit (:attr:`Setting.unit`); Table I for
+        the others.
     reading : {"paper", "plant", "dyad"}
         The model reading (:mod:`soie.readings`).
 
@@ -337,7 +340,7 @@ def stiffness_batch(
     reading : str
         The model reading.
     fixed : mapping of str to float, optional
-        Values of other settings (Table I for the rest).
+        Values of other settings, each in its setting's unit (Table I for the rest).
 
     Returns
     -------

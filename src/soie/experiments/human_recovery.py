@@ -196,7 +196,8 @@ class Recovery:
     Attributes
     ----------
     truth : dict of str to float
-        The generating values (the cohort's typical R and kappa).
+        The generating values by name of :data:`FREE` (the cohort's typical R,
+        dimensionless, and kappa, Nm/rad per Nm).
     fits : dict of str to list of ParameterFit
         One fit per seed for each of :data:`FITS`.
     seeds : tuple of int

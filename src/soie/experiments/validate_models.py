@@ -235,7 +235,8 @@ def reading_moments(
     own_bias_deg, partner_bias_deg : array_like
         Own sensing bias and the partner's (haptic bias for the one-agent readings), deg.
     lam_own, lam_partner : array_like
-        The robots' lambdas; the one-agent readings ignore ``lam_partner``.
+        The robots' impedance parameters lambda, dimensionless; broadcast together with the
+        biases. The one-agent readings ignore ``lam_partner``.
     n_samples : int
         Steps of ``params.cost.dt_s`` summed (1000: 10 s at 10 ms).
 

@@ -36,9 +36,11 @@ def cell_label(kind: str, measured: float, contrast: float = math.nan, se: float
         The criterion's kind (``"sign"``, ``"value"``, ``"ordering"``, ``"lowest"``,
         ``"p-bound"``).
     measured : float
-        The verdict's number: the value, the smallest gap of an order, or the p value.
+        The verdict's number, in the unit of the claim's measured keys: the value, the
+        smallest gap of an order, or the p value.
     contrast, se : float
-        The contrast in the claim's direction and its SE (left out when NaN).
+        The contrast in the claim's direction and its SE, in the same unit as ``measured``
+        (left out when NaN).
 
     Returns
     -------

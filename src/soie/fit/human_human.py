@@ -266,8 +266,10 @@ class ParameterFit:
         ones, then the fixed ones.
     free : tuple of str
     fixed : dict of str to float
+        The fixed parameters' values, each in its parameter's unit (as ``predict`` takes it).
     values : dict of str to float
-        Every parameter at the fit (free: the polished values; fixed: as given).
+        Every parameter at the fit (free: the polished values; fixed: as given), each in its
+        parameter's unit.
     objective : float
         Mean squared scaled residual at the fit (dimensionless).
     swarm : SwarmFit
@@ -365,8 +367,8 @@ def fit_parameters(
     names : sequence of str
         The free parameters (all > 0; searched in log10, see the module notes).
     fixed : mapping of str to float, optional
-        Values of the model's other parameters (> 0), passed to ``predict`` after the free
-        ones.
+        Values of the model's other parameters (> 0), each in its parameter's unit, passed
+        to ``predict`` after the free ones.
     bounds : FitBounds or mapping of name to (low, high), optional
         The box of every free parameter and of every profiled one (:class:`FitBounds`
         defaults for the names it has).

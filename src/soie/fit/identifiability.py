@@ -65,7 +65,7 @@ def log_jacobian(
     theta : ndarray, shape (k,)
         The point, every entry > 0.
     step : float
-        Step in ln(theta).
+        Step in ln(theta), dimensionless (a relative step of about ``step`` in theta).
 
     Returns
     -------
@@ -98,7 +98,8 @@ def curvature(
     names : sequence of str, length k
         The parameters of the columns.
     ratio : float
-        :data:`DEGENERATE_RATIO`.
+        Relative eigenvalue (over the largest, dimensionless) below which a direction is
+        degenerate; :data:`DEGENERATE_RATIO`.
 
     Returns
     -------

@@ -53,7 +53,8 @@ class Choice:
     hand : bool
         The relaxed hand in robot-robot's handle 2.
     motor : float
-        The motor noise as a multiple of :data:`soie.readings.DEFAULT_MOTOR_STD_NM`.
+        The motor noise as a multiple of :data:`soie.readings.DEFAULT_MOTOR_STD_NM`
+        (a dimensionless factor).
     haptic : {"white", "markov"}
         How the sensing humans model what they feel.
     """

@@ -186,9 +186,10 @@ def input_moves(
     f : callable
         ``f(inputs) -> {output: value}``.
     base : mapping of str to float
-        The inputs' values.
+        The inputs' values, each in its input's unit.
     spread : mapping of str to float
-        The spread of the inputs moved (a subset of ``base``'s keys).
+        The spread of the inputs moved (a subset of ``base``'s keys), each in the same unit
+        as its input.
 
     Returns
     -------

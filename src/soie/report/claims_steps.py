@@ -245,7 +245,7 @@ class Measurer:
         reading : str
             The model reading.
         motor : float
-            The motor noise as a multiple of the default.
+            The motor noise as a multiple of the default (a dimensionless factor).
 
         Returns
         -------

@@ -68,6 +68,7 @@ def explain_reading(
         The free settings; :func:`~soie.experiments.explain.choose_free` when None.
     fixed : mapping of str to float, optional
         Settings held at other values than Table I's (e.g. the commented haptic means),
+        each in its setting's unit (:attr:`~soie.experiments.explain_model.Setting.unit`),
         in the fit, the sweeps and the held-out claims alike.
     quick : bool
         :meth:`FitOptions.quick <soie.experiments.explain.FitOptions.quick>`, no four-setting
@@ -358,7 +359,8 @@ def run_explain(
     free : sequence of str, optional
         Free settings (the same for every reading); chosen per reading when None.
     fixed : mapping of str to float, optional
-        Settings held at other values than Table I's (:func:`explain_reading`).
+        Settings held at other values than Table I's, each in its setting's unit
+        (:func:`explain_reading`).
     quick : bool
         See :func:`explain_reading`.
     seed : int

@@ -169,8 +169,9 @@ def held_out(
     Parameters
     ----------
     fitted : mapping of str to float
-        The fitted settings by name (:data:`soie.experiments.explain_model.SETTINGS`),
-        applied over each part's own model; the rest as the claims' run has them.
+        The fitted settings by name (:data:`soie.experiments.explain_model.SETTINGS`), each
+        in its setting's unit, applied over each part's own model; the rest as the claims'
+        run has them.
     reading : str
         The model reading (the fit's).
     seed : int

@@ -169,7 +169,8 @@ class SessionFeed:
     Parameters
     ----------
     speed : float
-        The session's pacing (0: as fast as possible; nothing is waited out).
+        The session's pacing, session time per wall-clock time (dimensionless; X > 0 runs X
+        times faster than real time; 0: as fast as possible; nothing is waited out).
     display : dict, optional
         Open the participant's screen: keywords ``windowed`` (bool), ``screen`` (int),
         ``photodiode`` (bool: draw the photodiode patch), ``geometry`` (dict of

@@ -340,8 +340,9 @@ def run_human_human_session(
         Open both participants' screens (:class:`soie.session.pair_screens.PairScreens`):
         ``screens`` (two screen numbers), ``windowed``, ``photodiode``, ``geometry``.
     speed : float
-        With the screens: X > 0 paces the rests, scores and, on ``sim``, the trials X times
-        faster than real time; 0 as fast as possible.
+        With the screens: session time per wall-clock time (dimensionless): X > 0 paces the
+        rests, scores and, on ``sim``, the trials X times faster than real time; 0 as fast
+        as possible.
     emg : str, optional
         ``lsl:NAME``: both participants' EMG from that stream (:mod:`soie.session.pair_emg`):
         their calibrations from it, each trial's EMG recorded with it (trials then last

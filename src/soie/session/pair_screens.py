@@ -43,7 +43,8 @@ class PairScreens:
     seed : int
         The session's seed.
     speed : float
-        Pacing: X > 0 runs X times faster than real time, 0 as fast as possible.
+        Pacing, session time per wall-clock time (dimensionless): X > 0 runs X times faster
+        than real time, 0 as fast as possible.
     windowed : bool
         Windows, not full screen.
     photodiode : bool

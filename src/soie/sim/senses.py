@@ -293,8 +293,9 @@ class RunningMean:
         ----------
         measurement : array_like, shape (len(learners), m)
             This trial's measurements; a row with a NaN is skipped (nothing was felt).
-        learners : array_like of int, optional
-            Which learners measured.
+        learners : array_like of int, shape (k,), optional
+            Which learners measured: row indices of the prior's n learners (all n by
+            default).
         """
         idx = np.arange(self.value.shape[0]) if learners is None else np.asarray(learners)
         x = np.array(measurement, dtype=float, ndmin=2)
