@@ -142,7 +142,7 @@ class SettingsFit:
         The fitted settings.
     fixed : dict of str to float
         The settings held (Table I unless given), each in its setting's unit
-        (:attr:`~soie.experiments.explain_model.Setting.unit`).
+        (``Setting.unit``, :mod:`soie.experiments.explain_model`).
     fitted : dict of str to float
         The best values of the free settings, in their units.
     targets, model, model_table_i : ndarray, shape (4,)
@@ -270,7 +270,7 @@ def fit_settings(
         Stiffness in SN, SS, NS, NN, Nm/rad, each > 0; the paper's by default.
     fixed : mapping of str to float, optional
         Values of settings that are not free (Table I for the rest), each in its setting's
-        unit (:attr:`~soie.experiments.explain_model.Setting.unit`).
+        unit (``Setting.unit``, :mod:`soie.experiments.explain_model`).
     options : FitOptions, optional
         Starts, swarm, profile points, seed.
     profiles : bool

@@ -35,7 +35,7 @@ def ratio_sweeps(
     ----------
     values : mapping of str to float
         Where the others are held (the fit's values), each in its setting's unit
-        (:attr:`~soie.experiments.explain_model.Setting.unit`).
+        (``Setting.unit``, :mod:`soie.experiments.explain_model`).
     reading : str
         The model reading.
     points : int

@@ -232,7 +232,7 @@ def apply_settings(base: SOIEParams, values: Mapping[str, float]) -> SOIEParams:
     base : SOIEParams
         The parameters to change.
     values : mapping of str to float
-        Settings by name, each in its setting's unit (:attr:`Setting.unit`); the haptic
+        Settings by name, each in its setting's unit (``Setting.unit``); the haptic
         means are condition biases and are not applied here.
 
     Returns
@@ -290,7 +290,7 @@ def stiffness(
     Parameters
     ----------
     values : mapping of str to float, optional
-        Settings by name, each in its setting's unit (:attr:`Setting.unit`); Table I for
+        Settings by name, each in its setting's unit (``Setting.unit``); Table I for
         the others.
     reading : {"paper", "plant", "dyad"}
         The model reading (:mod:`soie.readings`).

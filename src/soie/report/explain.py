@@ -68,7 +68,7 @@ def explain_reading(
         The free settings; :func:`~soie.experiments.explain.choose_free` when None.
     fixed : mapping of str to float, optional
         Settings held at other values than Table I's (e.g. the commented haptic means),
-        each in its setting's unit (:attr:`~soie.experiments.explain_model.Setting.unit`),
+        each in its setting's unit (``Setting.unit``, :mod:`soie.experiments.explain_model`),
         in the fit, the sweeps and the held-out claims alike.
     quick : bool
         :meth:`FitOptions.quick <soie.experiments.explain.FitOptions.quick>`, no four-setting
