@@ -162,7 +162,7 @@ def evaluate(claim: Claim | Criterion, measured: Mapping[str, Any]) -> Verdict:
     measured : mapping of str to float or array
         Flat measured values by dotted key (see :mod:`soie.criteria`), each in its measure's
         own unit (named in the key where it has one, ``effort_rms_Nm``): a float, or an
-        array of shape (n_units,), its value in each unit of the experiment.
+        array of shape (n_units,), its value per experimental unit (a pair, a participant).
 
     Returns
     -------

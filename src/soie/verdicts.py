@@ -127,7 +127,7 @@ def extra(measured: Measured, key: str, what: str, default: float = math.nan) ->
     what : str
         ``"se"``, ``"resolution"``, ``"floor"``.
     default : float
-        When there is none, in the same unit as the number returned.
+        When there is none, in the value's unit (a p value for ``"floor"``).
 
     Returns
     -------
