@@ -84,8 +84,24 @@ def test_between_trials_the_link_runs_and_the_gate_is_live_and_recorded(tmp_path
         # from the trial's start) is as many published samples after another as the control
         # cycles between them.
         row_of = {float(x): i for i, x in enumerate(rec["time_s"]) if math.isfinite(x)}
+        # A state change after the trial (the pause here) republishes the newest sample, the
+        # last cycle's (phase trial, its time), under the next cycle numbers: that time is
+        # not one cycle's, so it is left out of the matching when the last cycle was a
+        # recorded one.
+        if (cycles - 1) % EVERY == 0:
+            row_of.pop(float(rec["time_s"].iloc[-1]), None)
         both = [(c, row_of[x]) for c, s in tr.items() if (x := float(s["trial_time_s"])) in row_of]
-        assert len(both) >= 2 and len({c - EVERY * i for c, i in both}) == 1, both
+        offsets = {c - EVERY * i for c, i in both}
+        assert len(both) >= 2 and len(offsets) == 1, both
+        c0 = offsets.pop()  # the trial's first cycle, as published
+        assert min(tr) >= c0
+        # after its cycles, only such republished samples: all with one time, the latest
+        after = {float(s["trial_time_s"]) for c, s in tr.items() if c >= c0 + cycles}
+        tr = {c: s for c, s in tr.items() if c < c0 + cycles}
+        assert len(after) <= 1 and all(
+            t >= float(s["trial_time_s"]) for t in after for s in tr.values()
+        )
+        good = {c: good[c] for c in tr}
         # One without a fresh packet (a stale read) carries NaN: where the recorded row says
         # invalid, and only as often as the trial counted stale reads.
         assert all(good[c] == bool(rec["valid"].iloc[i]) for c, i in both)
