@@ -11,10 +11,9 @@ import math
 import warnings
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from soie import cost_kernel
@@ -30,6 +29,9 @@ from soie.readings import check_reading, dyad_of, one_agent_noise
 from soie.sampled import SampledModel
 from soie.sampled_equilibrium import sampled_equilibria
 from soie.search import optimize_conditions
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["ImpedanceMap", "impedance_map"]
 
@@ -169,6 +171,8 @@ class ImpedanceMap:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per condition: the columns of ``impedance_map.csv``."""
+        import pandas as pd  # lazily: the controller's process needs no pandas
+
         A, P = np.meshgrid(self.own_bias_deg, self.partner_bias_deg, indexing="ij")
         return pd.DataFrame(
             {
@@ -273,6 +277,8 @@ class ImpedanceMap:
             )
         if not p.exists():
             raise InputError(f"no impedance map at {path}: run `soie map --out DIR` first")
+        import pandas as pd
+
         try:
             df = pd.read_parquet(p) if p.suffix == ".parquet" else pd.read_csv(p)
         except Exception as exc:  # a corrupt file of any kind

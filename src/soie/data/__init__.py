@@ -11,10 +11,12 @@
 from __future__ import annotations
 
 from importlib import resources
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from soie._errors import InputError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["DATASETS", "dataset_path", "read_dataset"]
 
@@ -55,5 +57,8 @@ def read_dataset(name: str) -> pd.DataFrame:
     """
     if name not in DATASETS:
         raise InputError(f"unknown data set {name!r}: use one of {', '.join(sorted(DATASETS))}")
+    # Imported here: the display and device processes import soie.data.live, not pandas.
+    import pandas as pd
+
     with resources.files(__name__).joinpath(DATASETS[name]).open("rb") as fh:
         return pd.read_csv(fh)

@@ -14,9 +14,12 @@ A flip is *dropped* when it comes more than 1.5 frame periods after the one befo
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DISPLAY_CHANNELS",
@@ -121,6 +124,8 @@ def frames_frame(records: np.ndarray) -> pd.DataFrame:
     pandas.DataFrame
         One row per flip; ``dot_angles_deg`` a list of ``n_dots`` floats, ``dropped`` bool.
     """
+    import pandas as pd  # lazily: the display process writes records, not tables
+
     from soie.data.live import phase_name
 
     n_dots = records["n_dots"].astype(int)
