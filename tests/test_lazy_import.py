@@ -41,10 +41,20 @@ def test_the_parser_of_every_command_loads_no_heavy_library() -> None:
     assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
 
 
-@pytest.mark.parametrize("module", ["soie.display.process", "soie.device.rig_child"])
-def test_the_screen_and_device_processes_load_no_table_or_scipy_library(module: str) -> None:
-    # The participant's screen and a device's own process start on each session: they read
-    # and write fixed-size records, so they should not wait on pandas, pyarrow or scipy.
+@pytest.mark.parametrize(
+    "module",
+    [
+        "soie.display.process",
+        "soie.device.lsl_outlets",  # the screen's process streams its flips from here
+        "soie.device.rig_child",
+    ],
+)
+def test_the_screen_and_simulated_device_processes_load_no_table_or_scipy_library(
+    module: str,
+) -> None:
+    # The participant's screen (a process per session) and the loopback rig's simulated
+    # device read and write fixed-size records: they should not wait on pandas, pyarrow
+    # or scipy to start.
     loaded = _modules(f"import {module}")
     assert not loaded & set(HEAVY), sorted(loaded & set(HEAVY))
 

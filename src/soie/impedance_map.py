@@ -171,7 +171,7 @@ class ImpedanceMap:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per condition: the columns of ``impedance_map.csv``."""
-        import pandas as pd  # lazily: the controller's process needs no pandas
+        import pandas as pd  # here: a process that only looks lambda up needs no pandas
 
         A, P = np.meshgrid(self.own_bias_deg, self.partner_bias_deg, indexing="ij")
         return pd.DataFrame(

@@ -25,7 +25,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from soie._errors import InputError
-from soie.analysis.emg import synthetic_emg
 from soie.data.frames import DISPLAY_CHANNELS, DISPLAY_STREAM_NAME
 from soie.data.streams import MARKER_STREAM_NAME, MARKER_STREAM_TYPE, encode_marker
 from soie.device.lsl import local_clock_s, require_pylsl
@@ -276,6 +275,10 @@ def synthetic_wrist_emg(duration_s: float, *, fs_hz: float = 1000.0, seed: int =
     ndarray, shape (round(duration_s fs_hz), 2)
         Flexor and extensor EMG, mV.
     """
+    # Imported here: the screen's process streams its flips from this module and needs
+    # neither scipy nor pandas, which soie.analysis.emg imports.
+    from soie.analysis.emg import synthetic_emg
+
     if not (math.isfinite(duration_s) and duration_s > 0.1):
         raise InputError(f"duration_s must be > 0.1 s, got {duration_s!r}")
     t = np.arange(round(duration_s * fs_hz)) / fs_hz
