@@ -27,13 +27,32 @@ SHORT = CalibrationProtocol(levels_Nm=(1.0,), hold_s=0.4, rest_s=0.3)
 FITTABLE = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.5)  # 2 per muscle
 
 
-def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
-    """The simulated partner pulls on the spring (up to 18.5 deg x 17.2 Nm/rad = 5.6 Nm);
-    the hold keeps the handle within that torque over K + spring."""
+# The hold's slowest mode decays with 1 / (zeta omega_n) = 1 / (0.56 x 112 rad/s) = 16 ms; 50 ms
+# is three of those (5 % left of a disturbance).
+SETTLE_TICKS = 50
+
+
+def _held_ticks(motor_Nm: np.ndarray) -> np.ndarray:
+    """Ticks at which the device applied the hold's torque in each of the SETTLE_TICKS before.
+
+    The simulated device applies 0 Nm when the newest command is over 3 ms old (its
+    watchdog): then the partner pulls the handle freely. In a test process the hold's thread
+    shares the interpreter with the server's, so that happens for a few to a hundred of the
+    ticks. The hold's bound is a claim about the ticks the hold was in charge of.
+    """
+    off = np.concatenate([[0], np.cumsum(motor_Nm == 0.0)])
+    i = np.arange(motor_Nm.size)
+    return (off[i + 1] - off[np.maximum(i + 1 - SETTLE_TICKS, 0)]) == 0
+
+
+def _hold_once() -> tuple[PositionHold, pd.DataFrame, np.ndarray, list[dict[str, float]]]:
     feed = SessionFeed(speed=1)
     reader = LiveReader(feed.writer.name)
     try:
-        with SimHi5Server(host="127.0.0.1", seed=0) as srv, UdpDevice(*srv.address) as dev:
+        with (
+            SimHi5Server(host="127.0.0.1", seed=0, log_states=True) as srv,
+            UdpDevice(*srv.address) as dev,
+        ):
             hold = PositionHold(dev, SHORT, feed, max_torque_Nm=15.38)
             hold.start()
             seen = []
@@ -42,13 +61,34 @@ def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
                 seen.append(reader.state_sample())
                 time.sleep(0.01)
             rec = hold.stop()
+            log = srv.state_log()
     finally:
         reader.close()
         feed.close()
+    states = np.array([log[k] for k in sorted(log)])  # seq order: one per 1 ms tick
+    return hold, rec, states, seen
+
+
+def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
+    """The simulated partner pulls on the spring (up to 18.5 deg x 17.2 Nm/rad = 5.6 Nm);
+    where the device applied the hold's torque, the hold keeps the handle within that torque
+    over K + spring."""
+    bound = math.degrees(5.6 / (HOLD_STIFFNESS_NM_PER_RAD + 17.2)) + 0.5  # 0.5 deg: damping
+    for _ in range(3):  # another try only when too few ticks were the hold's (see below)
+        hold, rec, states, seen = _hold_once()
+        held = _held_ticks(states[:, 3])
+        if held.sum() >= 100:
+            break
+    assert held.sum() >= 100, f"the hold was in charge of only {held.sum()} ticks in 3 tries"
+    q_deg = np.degrees(states[:, 0])
+    assert np.abs(q_deg[held]).max() < bound, np.abs(q_deg[held]).max()
     assert hold.error is None and len(rec) > 30
     ok = rec.dropna()
-    bound = math.degrees(5.6 / (HOLD_STIFFNESS_NM_PER_RAD + 17.2)) + 0.5  # 0.5 deg: damping
-    assert np.abs(ok["robot_deg"]).max() < bound, ok["robot_deg"].abs().max()
+    # what was recorded is what the device sent (its angle, unchanged, at 100 Hz)
+    logged = np.sort(q_deg)
+    at = np.clip(np.searchsorted(logged, ok["robot_deg"]), 1, logged.size - 1)
+    gap = np.minimum(abs(logged[at] - ok["robot_deg"]), abs(logged[at - 1] - ok["robot_deg"]))
+    assert gap.max() < 1e-9, gap.max()  # deg: the two conversions differ by rounding only
     # the command is the hold's law on what was read (clipped: never beyond the limit)
     assert np.abs(ok["command_Nm"]).max() <= 15.38
     assert ok["measured_torque_Nm"].abs().max() > 0.1  # the partner's pull was measured
@@ -58,6 +98,14 @@ def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
     cal = [s for s in seen if phase_name(s["phase"]) == "calibration"]
     assert len(cal) > 10 and any(math.isfinite(s["measured_Nm"]) for s in cal)
     assert {s["requested_Nm"] for s in cal} >= {0.0, 1.0}  # the screen's prompts
+
+
+def test_the_held_ticks_wait_for_the_hold_to_settle_after_a_motor_off_tick() -> None:
+    motor = np.full(200, 1.0)
+    motor[[0, 120]] = 0.0  # the reset's 0 Nm, then one tick of the watchdog
+    held = _held_ticks(motor)
+    assert not held[:SETTLE_TICKS].any() and held[SETTLE_TICKS:120].all()
+    assert not held[120 : 120 + SETTLE_TICKS].any() and held[120 + SETTLE_TICKS :].all()
 
 
 def test_measured_torque_beside_the_emg() -> None:
