@@ -6,6 +6,7 @@ import math
 import time
 import uuid
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -18,7 +19,6 @@ from soie.device.sim_server import SimHi5Server
 from soie.device.udp import UdpDevice
 from soie.session.feed import SessionFeed
 from soie.session.hold import (
-    HOLD_STIFFNESS_NM_PER_RAD,
     PositionHold,
     add_measured_torque,
 )
@@ -27,25 +27,39 @@ SHORT = CalibrationProtocol(levels_Nm=(1.0,), hold_s=0.4, rest_s=0.3)
 FITTABLE = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.5)  # 2 per muscle
 
 
-# The hold's slowest mode decays with 1 / (zeta omega_n) = 1 / (0.56 x 112 rad/s) = 16 ms; 50 ms
-# is three of those (5 % left of a disturbance).
-SETTLE_TICKS = 50
+# The hold's modes decay as exp(-D t / 2I): D / 2I = 1 / (2 x 0.008) = 62.5 /s whatever K and the
+# spring, a time constant of 16 ms (28 ms if the loop lags by 4 ms). 80 ms is five of those
+# (0.7 % left, 3 % at 28 ms): after the partner has pulled the free handle out to its peak
+# (17.55 deg at this seed), less than the 0.3 deg allowed below is left of it.
+SETTLE_TICKS = 80
+#: The hold's stiffness as designed (hold.py: a 4 Nm push moves the handle by 2.3 deg), Nm/rad.
+#: A literal, so that a changed constant shows here.
+K_HOLD = 100.0
+SPRING = 17.2  # Nm/rad, the virtual spring to the partner
 
 
 def _held_ticks(motor_Nm: np.ndarray) -> np.ndarray:
-    """Ticks at which the device applied the hold's torque in each of the SETTLE_TICKS before.
+    """Ticks whose angle follows SETTLE_TICKS ticks of the hold's torque applied.
 
     The simulated device applies 0 Nm when the newest command is over 3 ms old (its
-    watchdog): then the partner pulls the handle freely. In a test process the hold's thread
-    shares the interpreter with the server's, so that happens for a few to a hundred of the
-    ticks. The hold's bound is a claim about the ticks the hold was in charge of.
+    watchdog), when it is NaN, and on the reset's and the stop's 0 Nm commands: then the
+    partner pulls the handle freely. In a test process the hold's thread shares the
+    interpreter with the server's, so the watchdog acts on a few to a hundred of the ticks.
+    The hold's claims are about the ticks the hold was in charge of. Tick i's angle is
+    sampled before tick i's torque is applied, so it depends on the torques of ticks
+    i - SETTLE_TICKS .. i - 1.
+
+    Parameters
+    ----------
+    motor_Nm : numpy.ndarray, shape (n,)
+        The torque the device applied at each simulated 1 ms step, Nm.
     """
-    off = np.concatenate([[0], np.cumsum(motor_Nm == 0.0)])
+    off = np.concatenate([[0], np.cumsum(motor_Nm == 0.0)])  # off[j]: zeros among 0 .. j-1
     i = np.arange(motor_Nm.size)
-    return (off[i + 1] - off[np.maximum(i + 1 - SETTLE_TICKS, 0)]) == 0
+    return (i >= SETTLE_TICKS) & (off[i] == off[np.maximum(i - SETTLE_TICKS, 0)])
 
 
-def _hold_once() -> tuple[PositionHold, pd.DataFrame, np.ndarray, list[dict[str, float]]]:
+def _hold_once() -> tuple[PositionHold, pd.DataFrame, np.ndarray, list[dict[str, Any]], int]:
     feed = SessionFeed(speed=1)
     reader = LiveReader(feed.writer.name)
     try:
@@ -62,29 +76,38 @@ def _hold_once() -> tuple[PositionHold, pd.DataFrame, np.ndarray, list[dict[str,
                 time.sleep(0.01)
             rec = hold.stop()
             log = srv.state_log()
+            motor_off = srv.stats().motor_off_ticks
     finally:
         reader.close()
         feed.close()
-    states = np.array([log[k] for k in sorted(log)])  # seq order: one per 1 ms tick
-    return hold, rec, states, seen
+    # seq order: one per simulated 1 ms step (the server's skipped ticks neither simulate
+    # nor send)
+    states = np.array([log[k] for k in sorted(log)])
+    return hold, rec, states, seen, motor_off
 
 
 def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
     """The simulated partner pulls on the spring (up to 18.5 deg x 17.2 Nm/rad = 5.6 Nm);
-    where the device applied the hold's torque, the hold keeps the handle within that torque
-    over K + spring."""
-    bound = math.degrees(5.6 / (HOLD_STIFFNESS_NM_PER_RAD + 17.2)) + 0.5  # 0.5 deg: damping
+    where the device applied the hold's torque, the handle sits where the hold's stiffness
+    and the spring balance, within that torque over K + spring."""
+    bound = math.degrees(5.6 / (K_HOLD + SPRING)) + 0.5  # 0.5 deg: the lag and the 0.3 below
     for _ in range(3):  # another try only when too few ticks were the hold's (see below)
-        hold, rec, states, seen = _hold_once()
+        hold, rec, states, seen, motor_off = _hold_once()
+        assert hold.error is None, hold.error
         held = _held_ticks(states[:, 3])
         if held.sum() >= 100:
             break
-    assert held.sum() >= 100, f"the hold was in charge of only {held.sum()} ticks in 3 tries"
-    q_deg = np.degrees(states[:, 0])
+    assert held.sum() >= 100, f"{held.sum()} ticks held, {motor_off} at 0 Nm, in 3 tries"
+    q_deg, target_deg = np.degrees(states[:, 0]), np.degrees(states[:, 4])
     assert np.abs(q_deg[held]).max() < bound, np.abs(q_deg[held]).max()
-    assert hold.error is None and len(rec) > 30
+    # At each held tick: K q = spring (target - q). The lag of the damping and the inertia
+    # behind the moving target is 0.06 deg at most (measured over 12 runs); 0.3 deg also
+    # covers what an outage leaves after SETTLE_TICKS. K = 80 instead of 100 gives 0.5 deg.
+    balance = SPRING * target_deg / (K_HOLD + SPRING)
+    assert np.abs(q_deg - balance)[held].max() < 0.3, np.abs(q_deg - balance)[held].max()
+    assert len(rec) > 30
     ok = rec.dropna()
-    # what was recorded is what the device sent (its angle, unchanged, at 100 Hz)
+    # what was recorded is what the device sent (its angle, unchanged)
     logged = np.sort(q_deg)
     at = np.clip(np.searchsorted(logged, ok["robot_deg"]), 1, logged.size - 1)
     gap = np.minimum(abs(logged[at] - ok["robot_deg"]), abs(logged[at - 1] - ok["robot_deg"]))
@@ -101,11 +124,13 @@ def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
 
 
 def test_the_held_ticks_wait_for_the_hold_to_settle_after_a_motor_off_tick() -> None:
-    motor = np.full(200, 1.0)
+    motor = np.full(300, 1.0)
     motor[[0, 120]] = 0.0  # the reset's 0 Nm, then one tick of the watchdog
     held = _held_ticks(motor)
-    assert not held[:SETTLE_TICKS].any() and held[SETTLE_TICKS:120].all()
-    assert not held[120 : 120 + SETTLE_TICKS].any() and held[120 + SETTLE_TICKS :].all()
+    s = SETTLE_TICKS
+    assert not held[: s + 1].any() and held[s + 1 : 121].all()  # tick 120's angle: before it
+    assert not held[121 : 121 + s].any() and held[121 + s :].all()
+    assert not _held_ticks(np.full(s, 1.0)).any()  # no history, nothing held
 
 
 def test_measured_torque_beside_the_emg() -> None:
