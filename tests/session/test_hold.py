@@ -28,13 +28,15 @@ FITTABLE = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.5)  # 
 
 
 # The hold's modes decay as exp(-D t / 2I): D / 2I = 1 / (2 x 0.008) = 62.5 /s whatever K and the
-# spring, a time constant of 16 ms (28 ms if the loop lags by 4 ms). 80 ms is five of those
-# (0.7 % left, 3 % at 28 ms): after the partner has pulled the free handle out to its peak
-# (17.55 deg at this seed), less than the 0.3 deg allowed below is left of it.
+# spring, a time constant of 16 ms when the loop keeps up (28 ms if it lags by 4 ms). 80 ms is
+# five of those: 0.7 % is left of an excursion to the partner (at most 17.6 deg here), 0.12 deg,
+# inside the 0.66 deg between the largest balanced angle (2.58 deg) and the bound below. A long
+# outage while the loop lags 4 ms could leave 1 deg (5.7 %); no run measured so far came near.
 SETTLE_TICKS = 80
-#: The hold's stiffness as designed (hold.py: a 4 Nm push moves the handle by 2.3 deg), Nm/rad.
-#: A literal, so that a changed constant shows here.
+# The hold's stiffness as designed (hold.py: a 4 Nm push moves the handle by 2.3 deg), Nm/rad;
+# a literal, so that a changed constant shows here.
 K_HOLD = 100.0
+D_HOLD = 1.0  # Nm s/rad, the hold's damping as designed
 SPRING = 17.2  # Nm/rad, the virtual spring to the partner
 
 
@@ -90,21 +92,26 @@ def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
     """The simulated partner pulls on the spring (up to 18.5 deg x 17.2 Nm/rad = 5.6 Nm);
     where the device applied the hold's torque, the handle sits where the hold's stiffness
     and the spring balance, within that torque over K + spring."""
-    bound = math.degrees(5.6 / (K_HOLD + SPRING)) + 0.5  # 0.5 deg: the lag and the 0.3 below
+    bound = math.degrees(5.6 / (K_HOLD + SPRING)) + 0.5  # 0.5 deg: the lag, what outages leave
     for _ in range(3):  # another try only when too few ticks were the hold's (see below)
         hold, rec, states, seen, motor_off = _hold_once()
         assert hold.error is None, hold.error
         held = _held_ticks(states[:, 3])
-        if held.sum() >= 100:
+        # enough ticks, and some with the partner well out (it peaks at 17.6 deg here)
+        enough = held.sum() >= 100 and np.degrees(np.abs(states[held, 4])).max() > 10.0
+        if enough:
             break
-    assert held.sum() >= 100, f"{held.sum()} ticks held, {motor_off} at 0 Nm, in 3 tries"
-    q_deg, target_deg = np.degrees(states[:, 0]), np.degrees(states[:, 4])
+    assert enough, f"{held.sum()} ticks held, {motor_off} at 0 Nm, in 3 tries"
+    q_deg = np.degrees(states[:, 0])
     assert np.abs(q_deg[held]).max() < bound, np.abs(q_deg[held]).max()
-    # At each held tick: K q = spring (target - q). The lag of the damping and the inertia
-    # behind the moving target is 0.06 deg at most (measured over 12 runs); 0.3 deg also
-    # covers what an outage leaves after SETTLE_TICKS. K = 80 instead of 100 gives 0.5 deg.
-    balance = SPRING * target_deg / (K_HOLD + SPRING)
-    assert np.abs(q_deg - balance)[held].max() < 0.3, np.abs(q_deg - balance)[held].max()
+    # At each held tick the hold's law balances the spring: K q + D dq/dt = spring (target - q)
+    # (the handle's inertia aside). The stiffness this implies, fitted over the held ticks
+    # (least squares in q), is the hold's: over 18 runs beside a CI run, 99.7 to 100.4 Nm/rad
+    # (the inertia, the lag behind the moving target and what outages leave); with K = 95 or
+    # 90 in the hold it fails. Without D dq/dt the fit spreads over 97.7 to 101.6.
+    q, dq, tgt = states[held, 0], states[held, 1], states[held, 4]
+    k_fit = np.sum((SPRING * (tgt - q) - D_HOLD * dq) * q) / np.sum(q * q)
+    assert abs(k_fit - K_HOLD) < 3.0, k_fit
     assert len(rec) > 30
     ok = rec.dropna()
     # what was recorded is what the device sent (its angle, unchanged)
