@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from soie.analysis.emg import CalibrationProtocol
+from soie.control import Sensors
 from soie.data.live import LiveReader, phase_name
 from soie.device.lsl import liblsl_problem
 from soie.device.sim_server import SimHi5Server
@@ -29,9 +30,10 @@ FITTABLE = CalibrationProtocol(levels_Nm=(1.0, 2.0), hold_s=1.0, rest_s=0.5)  # 
 
 # The hold's modes decay as exp(-D t / 2I): D / 2I = 1 / (2 x 0.008) = 62.5 /s whatever K and the
 # spring, a time constant of 16 ms when the loop keeps up (28 ms if it lags by 4 ms). 80 ms is
-# five of those: 0.7 % is left of an excursion to the partner (at most 17.6 deg here), 0.12 deg,
-# inside the 0.66 deg between the largest balanced angle (2.58 deg) and the bound below. A long
-# outage while the loop lags 4 ms could leave 1 deg (5.7 %); no run measured so far came near.
+# five of those: 0.7 % is left of an excursion, 0.12 deg of one to the partner's peak (17.6 deg
+# here), inside the 0.66 deg between the largest balanced angle (2.58 deg) and the bound below.
+# A long outage lets the free handle swing past the partner (to about 32 deg), and if the loop
+# also lags 4 ms, 5.7 % of that is 1.7 deg; no run measured came near.
 SETTLE_TICKS = 80
 # The hold's stiffness as designed (hold.py: a 4 Nm push moves the handle by 2.3 deg), Nm/rad;
 # a literal, so that a changed constant shows here.
@@ -106,12 +108,23 @@ def test_the_hold_keeps_the_handle_at_zero_and_records_the_torque() -> None:
     assert np.abs(q_deg[held]).max() < bound, np.abs(q_deg[held]).max()
     # At each held tick the hold's law balances the spring: K q + D dq/dt = spring (target - q)
     # (the handle's inertia aside). The stiffness this implies, fitted over the held ticks
-    # (least squares in q), is the hold's: over 18 runs beside a CI run, 99.7 to 100.4 Nm/rad
+    # (least squares in q), is the hold's: over 18 runs, some beside a CI run, 99.7 to 100.4 Nm/rad
     # (the inertia, the lag behind the moving target and what outages leave); with K = 95 or
     # 90 in the hold it fails. Without D dq/dt the fit spreads over 97.7 to 101.6.
     q, dq, tgt = states[held, 0], states[held, 1], states[held, 4]
     k_fit = np.sum((SPRING * (tgt - q) - D_HOLD * dq) * q) / np.sum(q * q)
     assert abs(k_fit - K_HOLD) < 3.0, k_fit
+    # Exactly the law: each torque the device applied at a held tick is clip(-K q - D dq/dt) of
+    # a state it sent a few ticks before (1 to 4 in the runs measured; 20 allowed: a command
+    # is applied for 3 ms, a state read within 2 ms of its arrival, and the time in transit
+    # and in the hold's thread is not bounded). Packets carry float64, so to 1e-12 Nm.
+    applied = np.flatnonzero(held & (states[:, 3] != 0.0))
+    law = np.clip(-K_HOLD * states[:, 0] - D_HOLD * states[:, 1], -15.38, 15.38)
+    lag = [
+        next((j for j in range(1, 21) if abs(states[i, 3] - law[i - j]) < 1e-12), None)
+        for i in applied
+    ]
+    assert applied.size >= 100 and None not in lag, lag.count(None)
     assert len(rec) > 30
     ok = rec.dropna()
     # what was recorded is what the device sent (its angle, unchanged)
@@ -138,6 +151,50 @@ def test_the_held_ticks_wait_for_the_hold_to_settle_after_a_motor_off_tick() -> 
     assert not held[: s + 1].any() and held[s + 1 : 121].all()  # tick 120's angle: before it
     assert not held[121 : 121 + s].any() and held[121 + s :].all()
     assert not _held_ticks(np.full(s, 1.0)).any()  # no history, nothing held
+
+
+class _StubDevice:
+    """A device whose every read is one fixed sample; it keeps what was written."""
+
+    def __init__(self, angle_rad: float, velocity_rad_s: float) -> None:
+        self.sample = Sensors(angle_rad, velocity_rad_s, 0.0, 0.0, 0.0, 0.0)
+        self.written: list[float] = []
+
+    def start_trial(self) -> None:
+        pass
+
+    def read(self) -> Sensors:
+        return self.sample
+
+    def write(self, torque_Nm: float) -> None:
+        self.written.append(torque_Nm)
+
+
+@pytest.mark.parametrize(
+    ("angle_rad", "velocity_rad_s", "expected_Nm"),
+    [
+        (0.01, 0.5, -1.5),  # -100 x 0.01 - 1 x 0.5
+        (1.0, 0.0, -15.38),  # -100 Nm, clipped at the motor limit
+        (-1.0, -3.0, 15.38),
+        (math.nan, 0.0, 0.0),  # no fresh sample: no torque
+        (0.0, math.nan, 0.0),
+    ],
+)
+def test_the_hold_law_is_clipped_and_gives_nothing_on_a_stale_sample(
+    angle_rad: float, velocity_rad_s: float, expected_Nm: float
+) -> None:
+    dev = _StubDevice(angle_rad, velocity_rad_s)
+    feed = SessionFeed(speed=1)
+    try:
+        hold = PositionHold(dev, SHORT, feed, max_torque_Nm=15.38)
+        hold.start()
+        time.sleep(0.03)
+        hold.stop()
+    finally:
+        feed.close()
+    assert hold.error is None and len(dev.written) >= 3
+    assert dev.written[-1] == 0.0  # the motor off on stop
+    assert dev.written[:-1] == pytest.approx([expected_Nm] * (len(dev.written) - 1), abs=1e-12)
 
 
 def test_measured_torque_beside_the_emg() -> None:
