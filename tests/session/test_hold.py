@@ -48,7 +48,7 @@ def _held_ticks(motor_Nm: np.ndarray) -> np.ndarray:
     The simulated device applies 0 Nm when the newest command is over 3 ms old (its
     watchdog), when it is NaN, and on the reset's and the stop's 0 Nm commands: then the
     partner pulls the handle freely. In a test process the hold's thread shares the
-    interpreter with the server's, so the watchdog acts on a few to a hundred of the ticks.
+    interpreter with the server's, so the watchdog acts on a few to over a hundred ticks.
     The hold's claims are about the ticks the hold was in charge of. Tick i's angle is
     sampled before tick i's torque is applied, so it depends on the torques of ticks
     i - SETTLE_TICKS .. i - 1.
